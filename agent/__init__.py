@@ -1,0 +1,1 @@
+"""covtrack agent package."""

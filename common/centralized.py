@@ -1,0 +1,105 @@
+"""The centralised simulator: every agent's step computed in one process (the reference).
+
+It calls exactly the per-agent functions the agent processes call (``common.lloyd``) and Prim's
+MST (``common.mst``), which GHS must reproduce; the distributed run must equal it.  One step k
+(ARCHITECTURE.md): targets at o(k); Q(k) and the boundary agents (fictitious boundaries); beacons
+(believed positions); coverage and centroids; MST of the r-disk graph; motion limit; move.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from common import trajectories as tj
+from common.lloyd import (
+    Params,
+    believed_position,
+    coverage,
+    heard_within,
+    next_position,
+    region_for,
+)
+from common.mst import disk_graph, prim, tree_neighbours
+from common.scenario import Scenario
+from common.tracking import boundary_agents, bounding_rect
+
+Point = tuple[float, float]
+
+
+@dataclass
+class State:
+    """Positions (and headings) of the agents at the start of step ``step``."""
+
+    step: int
+    positions: dict[int, Point]
+    headings: dict[int, float] = field(default_factory=dict)
+
+
+def initial_state(sc: Scenario) -> State:
+    pos = {i: (float(x), float(y)) for i, (x, y) in enumerate(sc.agents.positions)}
+    return State(0, pos, {i: 0.0 for i in pos})
+
+
+def target_positions(sc: Scenario, k: int) -> list[Point]:
+    if sc.targets is None:
+        return []
+    return [tuple(map(float, p)) for p in tj.positions(sc.targets.formation, sc.targets.motion, k)]
+
+
+def step_rect(params: Params, positions: dict[int, Point], targets: list[Point]):
+    """Q(k) and the boundary agents for the fictitious-boundaries strategy (else None, [])."""
+    if params.method != "boundaries":
+        return None, []
+    rect = bounding_rect([*(positions[i] for i in sorted(positions)), *targets])
+    return rect, boundary_agents(positions, params.sensing_radius, rect)
+
+
+def agent_record(i, pos, centroid, goal, cell, voronoi, mst, boundary, heading=None) -> dict:
+    """One agent's entry of a ``steps.jsonl`` record (shared by both modes)."""
+    rec = {
+        "id": i, "pos": list(pos), "centroid": list(centroid), "goal": list(goal),
+        "voronoi": list(voronoi), "mst": list(mst), "boundary": bool(boundary),
+        "cell": [list(v) for v in cell],
+    }
+    if heading is not None:
+        rec["heading"] = heading
+    return rec
+
+
+def step_record(k: int, agents: list[dict], targets: list[Point], rect) -> dict:
+    """A full ``steps.jsonl`` record; MST edges are derived from the agents' tree neighbours."""
+    edges = sorted({(min(a["id"], j), max(a["id"], j)) for a in agents for j in a["mst"]})
+    return {
+        "step": k,
+        "agents": sorted(agents, key=lambda a: a["id"]),
+        "targets": [{"id": t, "pos": list(p)} for t, p in enumerate(targets)],
+        "rect": list(rect) if rect is not None else None,
+        "mst_edges": [list(e) for e in edges],
+    }
+
+
+def simulate_step(sc: Scenario, params: Params, st: State) -> tuple[dict, State]:
+    """Run step ``st.step``; returns its record and the state at step k+1."""
+    k = st.step
+    targets = target_positions(sc, k)
+    rect, boundary = step_rect(params, st.positions, targets)
+    bset = set(boundary)
+    belief = {i: believed_position(p, params, k, i) for i, p in st.positions.items()}
+    covs = {}
+    for i in sorted(belief):
+        heard = heard_within(belief[i], ((j, q) for j, q in belief.items() if j != i),
+                             params.comm_radius)
+        q = region_for(params.method, params.area, rect if i in bset else None)
+        covs[i] = coverage(belief[i], heard, q, targets, params)
+    tree = tree_neighbours(prim(disk_graph(belief, params.comm_radius)))
+    agents, nxt, heads = [], {}, {}
+    for i in sorted(belief):
+        partners = [belief[j] for j in tree.get(i, [])]
+        goal, reached, heads[i] = next_position(
+            st.positions[i], belief[i], covs[i].centroid, partners, st.headings.get(i, 0.0),
+            params)
+        nxt[i] = reached
+        heading = heads[i] if params.unicycle is not None else None
+        agents.append(agent_record(i, st.positions[i], covs[i].centroid, goal, covs[i].outline(),
+                                   covs[i].voronoi, tree.get(i, []), i in bset, heading))
+    return step_record(k, agents, targets, rect), State(k + 1, nxt, heads)

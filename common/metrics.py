@@ -1,0 +1,128 @@
+"""Per-step metrics (paper Sec. 5), pure functions registered by name.
+
+All are evaluated on the configuration a step starts from: agent positions p(k), targets o(k) and
+Q(k) (the rectangle of the fictitious boundaries, or the fixed area).
+
+- ``cost_H``: H = Σ_i ∫_{V_i ∩ Q} min(|q − p_i|², s²) φ(q) dq (paper Eq. 1 with the limited
+  sensing f of Sec. 3.2), V_i the full Voronoi cell; φ = 1 for boundaries/static, the importance
+  density for importance.  Computed exactly on the fan (``common.density``).
+- ``sum_dist_to_center`` / ``mean_dist_to_center``: Σ_i |p_i − O| (paper Eq. 14) and its mean, O
+  the targets' centre.
+- ``targets_covered``: targets within s of some agent.
+- ``connected`` (1/0), ``mst_length``, ``min_agent_spacing``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from common.density import gaussian_moments, uniform_moments
+from common.mst import components, disk_graph, prim
+from common.voronoi import fan, limited_cell
+
+Point = tuple[float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class View:
+    """What the metrics see of one step."""
+
+    positions: dict[int, Point]
+    targets: list[Point]
+    region: tuple[float, float, float, float] | None  # Q(k) or the fixed area
+    sensing_radius: float
+    comm_radius: float
+    method: str
+    sigma2: float
+
+
+REGISTRY: dict[str, Callable[[View], float]] = {}
+
+
+def metric(fn: Callable[[View], float]) -> Callable[[View], float]:
+    REGISTRY[fn.__name__] = fn
+    return fn
+
+
+def evaluate(view: View) -> dict[str, float]:
+    return {name: float(fn(view)) for name, fn in REGISTRY.items()}
+
+
+def _center(view: View) -> Point | None:
+    if not view.targets:
+        return None
+    n = len(view.targets)
+    return (sum(t[0] for t in view.targets) / n, sum(t[1] for t in view.targets) / n)
+
+
+@metric
+def cost_H(view: View) -> float:  # noqa: N802 - the paper's name
+    if view.region is None:
+        return math.nan
+    s = view.sensing_radius
+    total = 0.0
+    for i, p in view.positions.items():
+        others = [(j, q) for j, q in view.positions.items() if j != i]
+        cell = limited_cell(p, math.inf, others, view.region)  # V_i ∩ Q
+        inside = fan(list(cell.polygon), list(cell.tags), s)  # V_i ∩ Q ∩ B(p_i, s)
+        if view.method == "importance":
+            w = gaussian_moments(cell, view.targets, view.sigma2, pieces=inside, radius=s)
+            c = gaussian_moments(cell, view.targets, view.sigma2, pieces=cell.pieces)
+            total += w.polar * math.exp(w.log_scale) + s * s * (
+                c.mass * math.exp(c.log_scale) - w.mass * math.exp(w.log_scale))
+        else:
+            w = uniform_moments(inside, s)
+            c = uniform_moments(cell.pieces, s)
+            total += w.polar + s * s * (c.mass - w.mass)
+    return total
+
+
+@metric
+def sum_dist_to_center(view: View) -> float:
+    o = _center(view)
+    if o is None:
+        return math.nan
+    return sum(math.hypot(p[0] - o[0], p[1] - o[1]) for p in view.positions.values())
+
+
+@metric
+def mean_dist_to_center(view: View) -> float:
+    return sum_dist_to_center(view) / max(1, len(view.positions))
+
+
+@metric
+def targets_covered(view: View) -> float:
+    s = view.sensing_radius
+    pts = list(view.positions.values())
+    return sum(
+        1 for t in view.targets if any(math.hypot(t[0] - p[0], t[1] - p[1]) <= s for p in pts)
+    )
+
+
+@metric
+def connected(view: View) -> float:
+    return 1.0 if len(components(disk_graph(view.positions, view.comm_radius))) == 1 else 0.0
+
+
+@metric
+def mst_length(view: View) -> float:
+    adj = disk_graph(view.positions, view.comm_radius)
+    return sum(adj[i][j][0] for i, j in prim(adj))
+
+
+@metric
+def min_agent_spacing(view: View) -> float:
+    pts = sorted(view.positions.items())
+    if len(pts) < 2:
+        return math.nan
+    if len(pts) > 64:
+        from scipy.spatial import cKDTree
+
+        d, _ = cKDTree([p for _, p in pts]).query([p for _, p in pts], k=2)
+        return float(d[:, 1].min())
+    return min(
+        math.hypot(a[0] - b[0], a[1] - b[1])
+        for n, (_, a) in enumerate(pts) for _, b in pts[n + 1:]
+    )

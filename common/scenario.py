@@ -1,0 +1,259 @@
+"""Scenario format: one TOML file loaded with ``tomllib`` into frozen dataclasses.
+
+Every key carries its unit in its name (``_m``, ``_m_per_step``, ``_s``) or is unit-free.  Unknown
+keys, wrong types, non-finite numbers and out-of-range values are rejected with a
+``ScenarioError`` whose message names the file, the key and the value.  ``docs/scenarios.md``
+documents every key; a test checks that the documentation and these dataclasses agree.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from common import trajectories as tj
+
+Point = tuple[float, float]
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be run; the message is one line naming file, key and value."""
+
+
+@dataclass(frozen=True, slots=True)
+class RunSpec:
+    name: str = "run"
+    steps: int = 60
+    seed: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class AgentSpec:
+    positions: tuple[Point, ...] = ()  # [m] initial positions; or count + layout_* below
+    count: int = 0  # with positions empty: agents on a near-square grid
+    layout_spacing_m: float = 2.0
+    layout_origin: Point = (0.0, 0.0)  # [m] lower-left agent of the grid layout
+    sensing_radius_m: float = 3.0
+    comm_radius_m: float = 6.0
+    link_radius_m: float = 0.0  # 0 means comm_radius_m / 2 (Ando's limit)
+    safety_radius_m: float = 0.0
+    kinematics: str = "integrator"  # "integrator" | "unicycle"
+    goal_tolerance_m: float = 0.065
+    max_speed_m_per_s: float = 0.1
+    max_turn_rad_per_s: float = 1.5
+    dt_s: float = 0.1
+    noise_std_m: float = 0.0  # Gaussian localisation noise, seeded by run.seed
+
+
+@dataclass(frozen=True, slots=True)
+class TrackingSpec:
+    method: str = "boundaries"  # "boundaries" | "importance" | "static"
+    area: tuple[float, float, float, float] | None = None  # [m] xmin, xmax, ymin, ymax
+    density_sigma2: float = 0.5  # [m²] φ = Σ exp(−|q−o|²/(2σ²)); 0.5 is the paper's e^{−|q−o|²}
+
+
+@dataclass(frozen=True, slots=True)
+class TargetSpec:
+    formation: tj.Formation = field(default_factory=lambda: tj.Formation(kind="grid"))
+    motion: tj.Motion = field(default_factory=lambda: tj.Motion(kind="static"))
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario:
+    run: RunSpec
+    agents: AgentSpec
+    tracking: TrackingSpec
+    targets: TargetSpec | None
+    source: str = "<memory>"
+
+    @property
+    def n_agents(self) -> int:
+        return len(self.agents.positions)
+
+    @property
+    def n_targets(self) -> int:
+        return 0 if self.targets is None else tj.count(self.targets.formation)
+
+
+TABLES = {"run": RunSpec, "agents": AgentSpec, "tracking": TrackingSpec}
+TARGET_TABLES = {"formation": tj.Formation, "motion": tj.Motion}
+
+
+def load(path: str | Path, overrides: list[str] | None = None) -> Scenario:
+    """Read, override (``key.path=value``), validate and build a scenario."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    for item in overrides or []:
+        apply_override(raw, item, str(path))
+    return from_dict(raw, str(path))
+
+
+def apply_override(raw: dict, item: str, src: str) -> None:
+    """``a.b=value``: value parsed as TOML (a bare word is taken as a string)."""
+    key, sep, text = item.partition("=")
+    if not sep or not key.strip():
+        raise ScenarioError(f"{src}: --set {item!r}: expected key.path=value")
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text
+    parts = key.strip().split(".")
+    node = raw
+    for part in parts[:-1]:
+        node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise ScenarioError(f"{src}: --set {key}: {part} is not a table")
+    node[parts[-1]] = value
+
+
+def from_dict(raw: dict, src: str = "<memory>") -> Scenario:
+    unknown = sorted(set(raw) - {*TABLES, "targets"})
+    if unknown:
+        raise ScenarioError(f"{src}: unknown table or key {unknown[0]!r}")
+    parts = {name: _build(cls, raw.get(name, {}), name, src) for name, cls in TABLES.items()}
+    targets = None
+    if "targets" in raw:
+        t = _table(raw["targets"], "targets", src)
+        bad = sorted(set(t) - set(TARGET_TABLES))
+        if bad:
+            raise ScenarioError(f"{src}: targets.{bad[0]}: unknown key")
+        sub = {n: _build(c, t.get(n, {}), f"targets.{n}", src) for n, c in TARGET_TABLES.items()}
+        targets = TargetSpec(sub["formation"], sub["motion"])
+    agents = _layout(parts["agents"], src)
+    sc = Scenario(parts["run"], agents, parts["tracking"], targets, src)
+    from common.validate import validate
+
+    validate(sc)
+    return sc
+
+
+def _table(value, key: str, src: str) -> dict:
+    if not isinstance(value, dict):
+        raise ScenarioError(f"{src}: {key}: expected a table, got {value!r}")
+    return value
+
+
+def _build(cls, table, prefix: str, src: str):
+    table = _table(table, prefix, src)
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    for key in table:
+        if key not in names:
+            raise ScenarioError(f"{src}: {prefix}.{key}: unknown key (value {table[key]!r})")
+    kwargs = {k: _coerce(table[k], hints[k], f"{prefix}.{k}", src) for k in table}
+    return cls(**kwargs)
+
+
+def _coerce(value, hint, key: str, src: str):  # noqa: C901 - one branch per TOML type
+    """Check ``value`` against the dataclass type ``hint`` and convert lists to tuples."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        inner = [a for a in args if a is not type(None)]
+        return _coerce(value, inner[0], key, src)
+    if hint is bool:
+        if isinstance(value, bool):
+            return value
+    elif hint is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+    elif hint is float:
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            if not math.isfinite(value):
+                raise ScenarioError(f"{src}: {key}: must be a finite number, got {value!r}")
+            return float(value)
+    elif hint is str:
+        if isinstance(value, str):
+            return value
+    elif origin is tuple:
+        if isinstance(value, list):
+            if len(args) == 2 and args[1] is Ellipsis:
+                return tuple(_coerce(v, args[0], f"{key}[{n}]", src) for n, v in enumerate(value))
+            if len(value) == len(args):
+                return tuple(_coerce(v, a, f"{key}[{n}]", src) for n, (v, a) in
+                             enumerate(zip(value, args, strict=True)))
+            raise ScenarioError(f"{src}: {key}: expected {len(args)} values, got {value!r}")
+    else:  # pragma: no cover - a dataclass field of a type this loader does not know
+        raise TypeError(f"unsupported field type {hint} for {key}")
+    raise ScenarioError(f"{src}: {key}: expected {_type_name(hint)}, got {value!r}")
+
+
+def _type_name(hint) -> str:
+    if typing.get_origin(hint) is tuple:
+        return "a list"
+    return {bool: "true/false", int: "an integer", float: "a number", str: "a string"}.get(
+        hint, str(hint)
+    )
+
+
+def _layout(a: AgentSpec, src: str) -> AgentSpec:
+    """Fill ``positions`` from ``count`` (near-square grid) when no positions are given."""
+    if a.positions:
+        if a.count not in (0, len(a.positions)):
+            raise ScenarioError(
+                f"{src}: agents.count: {a.count} disagrees with {len(a.positions)} positions"
+            )
+        return dataclasses.replace(a, count=len(a.positions))
+    if a.count < 1:
+        raise ScenarioError(
+            f"{src}: agents.positions: at least 1 agent is needed (got none, count = {a.count})"
+        )
+    cols = math.ceil(math.sqrt(a.count))
+    ox, oy = a.layout_origin
+    h = a.layout_spacing_m
+    pts = tuple((ox + h * (n % cols), oy + h * (n // cols)) for n in range(a.count))
+    return dataclasses.replace(a, positions=pts)
+
+
+def link_radius(sc: Scenario) -> float:
+    return sc.agents.link_radius_m or 0.5 * sc.agents.comm_radius_m
+
+
+def to_dict(sc: Scenario) -> dict:
+    """The scenario with every default filled in (what ``scenario.toml`` records)."""
+    out = {name: dataclasses.asdict(getattr(sc, name)) for name in TABLES}
+    if sc.targets is not None:
+        out["targets"] = {n: dataclasses.asdict(getattr(sc.targets, n)) for n in TARGET_TABLES}
+    return out
+
+
+def dumps(sc: Scenario) -> str:
+    """TOML text of ``to_dict(sc)`` (None values are left out: they mean 'not set')."""
+    lines = [f"# covtrack scenario, every default filled in (from {sc.source})"]
+    _dump_tables(to_dict(sc), [], lines)
+    return "\n".join(lines) + "\n"
+
+
+def _dump_tables(d: dict, path: list[str], lines: list[str]) -> None:
+    scalars = {k: v for k, v in d.items() if not isinstance(v, dict)}
+    if path:
+        lines.append(f"\n[{'.'.join(path)}]")
+    for k, v in scalars.items():
+        if v is not None:
+            lines.append(f"{k} = {_toml_value(v)}")
+    for k, v in d.items():
+        if isinstance(v, dict):
+            _dump_tables(v, [*path, k], lines)
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | float):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} as TOML")

@@ -1,0 +1,101 @@
+"""Semantic checks of a scenario: ranges, geometry, and the initial communication graph.
+
+Each failure is one ``ScenarioError`` line naming the file, the key and the value.
+"""
+
+from __future__ import annotations
+
+from common import trajectories as tj
+from common.mst import components, disk_graph
+from common.scenario import Scenario, ScenarioError
+from common.tracking import METHODS
+
+_POSITIVE = ("sensing_radius_m", "comm_radius_m", "goal_tolerance_m", "max_speed_m_per_s",
+             "max_turn_rad_per_s", "dt_s", "layout_spacing_m")
+_NON_NEGATIVE = ("link_radius_m", "safety_radius_m", "noise_std_m")
+
+
+def validate(sc: Scenario) -> None:
+    src = sc.source
+    _check_run(sc, src)
+    _check_agents(sc, src)
+    _check_tracking(sc, src)
+    if sc.targets is not None:
+        try:
+            tj.validate(sc.targets.formation, sc.targets.motion)
+        except ValueError as exc:
+            raise ScenarioError(f"{src}: targets.{exc}") from None
+    _check_connected(sc, src)
+
+
+def _check_run(sc: Scenario, src: str) -> None:
+    if sc.run.steps < 1:
+        raise ScenarioError(f"{src}: run.steps: must be >= 1, got {sc.run.steps}")
+    if sc.run.seed < 0:
+        raise ScenarioError(f"{src}: run.seed: must be >= 0, got {sc.run.seed}")
+    if not sc.run.name or not all(c.isalnum() or c in "-_" for c in sc.run.name):
+        raise ScenarioError(f"{src}: run.name: letters, digits, - and _ only, got {sc.run.name!r}")
+
+
+def _check_agents(sc: Scenario, src: str) -> None:
+    a = sc.agents
+    for key in _POSITIVE:
+        v = getattr(a, key)
+        if not v > 0:
+            raise ScenarioError(f"{src}: agents.{key}: must be > 0, got {v}")
+    for key in _NON_NEGATIVE:
+        v = getattr(a, key)
+        if v < 0:
+            raise ScenarioError(f"{src}: agents.{key}: must be >= 0, got {v}")
+    if a.kinematics not in ("integrator", "unicycle"):
+        raise ScenarioError(
+            f"{src}: agents.kinematics: must be integrator or unicycle, got {a.kinematics!r}"
+        )
+    if a.link_radius_m > 0.5 * a.comm_radius_m:
+        raise ScenarioError(
+            f"{src}: agents.link_radius_m: must be <= comm_radius_m / 2 = "
+            f"{0.5 * a.comm_radius_m} to keep links, got {a.link_radius_m}"
+        )
+    seen: dict[tuple[float, float], int] = {}
+    for i, p in enumerate(a.positions):
+        if p in seen:
+            raise ScenarioError(
+                f"{src}: agents.positions[{i}]: agent {i} coincides with agent {seen[p]} at "
+                f"{list(p)}"
+            )
+        seen[p] = i
+
+
+def _check_tracking(sc: Scenario, src: str) -> None:
+    t = sc.tracking
+    if t.method not in METHODS:
+        raise ScenarioError(f"{src}: tracking.method: must be one of {METHODS}, got {t.method!r}")
+    if not t.density_sigma2 > 0:
+        raise ScenarioError(f"{src}: tracking.density_sigma2: must be > 0, got {t.density_sigma2}")
+    if t.method == "boundaries":
+        return
+    if t.area is None:
+        raise ScenarioError(f"{src}: tracking.area: required for method {t.method!r}")
+    x0, x1, y0, y1 = t.area
+    if not (x0 < x1 and y0 < y1):
+        raise ScenarioError(f"{src}: tracking.area: need xmin < xmax and ymin < ymax, "
+                            f"got {list(t.area)}")
+    for i, (x, y) in enumerate(sc.agents.positions):
+        if not (x0 <= x <= x1 and y0 <= y <= y1):
+            raise ScenarioError(
+                f"{src}: agents.positions[{i}]: {[x, y]} lies outside tracking.area {list(t.area)}"
+            )
+    if t.method == "importance" and sc.targets is None:
+        raise ScenarioError(f"{src}: targets: method 'importance' needs targets")
+
+
+def _check_connected(sc: Scenario, src: str) -> None:
+    pos = dict(enumerate(sc.agents.positions))
+    comps = components(disk_graph(pos, sc.agents.comm_radius_m))
+    if len(comps) > 1:
+        shown = "; ".join("{" + ", ".join(map(str, c)) + "}" for c in comps[:6])
+        more = "" if len(comps) <= 6 else f"; … {len(comps) - 6} more"
+        raise ScenarioError(
+            f"{src}: agents.positions: the initial communication graph (r = "
+            f"{sc.agents.comm_radius_m} m) is disconnected: {len(comps)} components {shown}{more}"
+        )

@@ -1,0 +1,38 @@
+"""The centralised simulator runner: ``covtrack run SCENARIO --centralized``."""
+
+from __future__ import annotations
+
+import time
+import warnings
+from pathlib import Path
+
+from common.centralized import initial_state, simulate_step
+from common.lloyd import Params
+from common.scenario import Scenario
+from supervisor.progress import Progress
+from supervisor.recorder import Recorder
+
+
+def run_centralized(sc: Scenario, out: Path, *, rerun: str = "file", progress: bool = True,
+                    rerun_url: str | None = None) -> dict:
+    """Run every step in this process; write the run directory ``out``; return the summary."""
+    params = Params.from_scenario(sc)
+    if params.sensing_reduced:
+        warnings.warn(f"r = {params.comm_radius} m < 2s: sensing radius reduced to "
+                      f"{params.sensing_radius} m", stacklevel=2)
+    rec = Recorder(out, sc, params, "centralized", rerun=rerun, rerun_url=rerun_url)
+    bar = Progress(sc.run.steps, "steps", enabled=progress)
+    state = initial_state(sc)
+    outcome = "completed"
+    try:
+        for _ in range(sc.run.steps):
+            t0 = time.perf_counter()
+            record, state = simulate_step(sc, params, state)
+            rec.step(record, {}, (time.perf_counter() - t0) * 1e3)
+            bar.update()
+    except KeyboardInterrupt:
+        outcome = "interrupted"
+        raise
+    finally:
+        summary = rec.finish(outcome)
+    return summary

@@ -1,0 +1,107 @@
+"""The run directory, the output contract other tools read (ARCHITECTURE.md, "Run directory").
+
+``runs/<run_id>/``: ``scenario.toml`` (every default filled in), ``steps.jsonl`` (one record per
+completed step, appended and flushed), ``metrics.csv`` (one row per step), ``summary.json``,
+``recording.rrd`` and ``plots/*.png``.  Files are append-only while a run goes on, so a crashed
+supervisor loses no completed step.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import secrets
+import time
+from pathlib import Path
+
+from common import scenario as scn
+from common.metrics import REGISTRY
+
+MESSAGE_KINDS = ("StepPrepare", "TargetPos", "StepStart", "Rect", "AgentPos", "Ghs", "Done",
+                 "Stop")
+COLUMNS = ("step", *REGISTRY, "boundary_agents", "rects_sent",
+           *(f"msgs_{k}" for k in MESSAGE_KINDS), "msgs_rejected", "step_wall_ms")
+
+
+def new_run_id(name: str) -> str:
+    return f"{name}-{time.strftime('%Y%m%d-%H%M%S')}-{secrets.token_hex(2)}"
+
+
+def summary_params(sc: scn.Scenario, params) -> dict:
+    """The ``params`` block of summary.json (the s actually used, etc.)."""
+    return {
+        "sensing_radius_m": params.sensing_radius,
+        "sensing_radius_requested_m": sc.agents.sensing_radius_m,
+        "sensing_reduced": params.sensing_reduced,
+        "comm_radius_m": params.comm_radius,
+        "method": params.method,
+        "area": list(params.area) if params.area is not None else None,
+        "density_sigma2": params.sigma2,
+        "link_radius_m": params.link_radius,
+        "safety_radius_m": params.safety_radius,
+        "kinematics": sc.agents.kinematics,
+        "steps": sc.run.steps,
+        "n_agents": sc.n_agents,
+        "n_targets": sc.n_targets,
+        "seed": sc.run.seed,
+    }
+
+
+class RunDir:
+    """Writer of one run directory."""
+
+    def __init__(self, path: Path, sc: scn.Scenario | None = None, *, resume: bool = False):
+        self.path = Path(path)
+        self.path.mkdir(parents=True, exist_ok=resume)
+        (self.path / "plots").mkdir(exist_ok=True)
+        if sc is not None and not resume:
+            (self.path / "scenario.toml").write_text(scn.dumps(sc))
+        new_csv = not (self.path / "metrics.csv").exists()
+        self._steps = open(self.path / "steps.jsonl", "a", encoding="utf-8")  # noqa: SIM115
+        self._csv_file = open(self.path / "metrics.csv", "a", newline="")  # noqa: SIM115
+        self._csv = csv.DictWriter(self._csv_file, fieldnames=COLUMNS, restval=0)
+        if new_csv:
+            self._csv.writeheader()
+
+    def append(self, record: dict, row: dict) -> None:
+        """Write one completed step (record, metrics row) and flush both files to disk."""
+        self._steps.write(json.dumps(record, separators=(",", ":")) + "\n")
+        self._csv.writerow({k: _cell(row.get(k, 0)) for k in COLUMNS})
+        for f in (self._steps, self._csv_file):
+            f.flush()
+            os.fsync(f.fileno())
+
+    def finish(self, summary: dict) -> None:
+        self.close()
+        tmp = self.path / "summary.json.tmp"
+        tmp.write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+        tmp.replace(self.path / "summary.json")
+
+    def close(self) -> None:
+        for f in (self._steps, self._csv_file):
+            if not f.closed:
+                f.close()
+
+
+def _cell(v):
+    if isinstance(v, float) and not math.isfinite(v):
+        return "nan"
+    return v
+
+
+def read_steps(path: Path) -> list[dict]:
+    """The complete records of steps.jsonl (a torn last line from a crash is left out)."""
+    out = []
+    with open(Path(path) / "steps.jsonl", encoding="utf-8") as f:
+        for line in f:
+            if not line.endswith("\n"):
+                break
+            out.append(json.loads(line))
+    return out
+
+
+def read_metrics(path: Path) -> list[dict]:
+    with open(Path(path) / "metrics.csv", newline="") as f:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]

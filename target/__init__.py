@@ -1,0 +1,1 @@
+"""covtrack target package."""
