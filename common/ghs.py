@@ -1,0 +1,358 @@
+"""Gallager–Humblet–Spira distributed minimum spanning tree, as a pure state machine.
+
+Reference: R. G. Gallager, P. A. Humblet, P. M. Spira, "A Distributed Algorithm for
+Minimum-Weight Spanning Trees", ACM TOPLAS 5(1):66-77, 1983 (the seed paper's
+[Gallager-ACM_TPLS1983], proposed there to distribute its Algorithm "MST calculation").
+
+The node follows the paper's appendix rule by rule (wake-up, Connect, Initiate, test, Test,
+Accept, Reject, report, Report, change-root, ChangeRoot). Additions, all documented in
+docs/ghs.md: a Halt broadcast over the tree started by both core nodes when the core finds no
+outgoing edge (so every node, not only the core, learns that its tree links are final); a step
+tag on every message (messages of another step are ignored and counted); deferred messages kept
+in a list and retried only after a message has been handled, never re-queued in a busy loop.
+Edge weights are (distance, min id, max id), compared lexicographically, hence unique.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, fields
+from enum import IntEnum
+
+Weight = tuple[float, int, int]
+
+
+class State(IntEnum):
+    """A node's state (SN in the paper); FIND and FOUND also travel in Initiate."""
+
+    SLEEPING = 0
+    FIND = 1
+    FOUND = 2
+
+
+class Edge(IntEnum):
+    """An adjacent edge's state (SE in the paper)."""
+
+    BASIC = 0
+    BRANCH = 1
+    REJECTED = 2
+
+
+@dataclass(frozen=True, slots=True)
+class Connect:
+    step: int
+    level: int
+
+
+@dataclass(frozen=True, slots=True)
+class Initiate:
+    step: int
+    level: int
+    fragment: Weight
+    state: State
+
+
+@dataclass(frozen=True, slots=True)
+class Test:
+    step: int
+    level: int
+    fragment: Weight
+
+
+@dataclass(frozen=True, slots=True)
+class Accept:
+    step: int
+
+
+@dataclass(frozen=True, slots=True)
+class Reject:
+    step: int
+
+
+@dataclass(frozen=True, slots=True)
+class Report:
+    step: int
+    best: Weight | None  # None is the paper's infinity: no outgoing edge in the subtree
+
+
+@dataclass(frozen=True, slots=True)
+class ChangeRoot:
+    step: int
+
+
+@dataclass(frozen=True, slots=True)
+class Halt:
+    step: int
+
+
+Message = Connect | Initiate | Test | Accept | Reject | Report | ChangeRoot | Halt
+
+
+@dataclass(frozen=True, slots=True)
+class Outgoing:
+    dst: int
+    msg: Message
+
+
+def _lt(a: Weight | None, b: Weight | None) -> bool:
+    """a < b, where None stands for infinity."""
+    return a is not None and (b is None or a < b)
+
+
+class GhsNode:
+    """One node of GHS. Drive it with start() and handle(); it never does I/O."""
+
+    def __init__(self, node_id: int, step: int, neighbours: Mapping[int, Weight]) -> None:
+        self.node_id = _nat(node_id, "node_id")
+        self.step = _nat(step, "step")
+        self.neighbours = {j: _check_link(node_id, j, w) for j, w in neighbours.items()}
+        self._order = sorted(self.neighbours, key=self.neighbours.__getitem__)
+        self._next_basic = 0  # edges never return to BASIC, so this index only advances
+        self.edge = dict.fromkeys(self._order, Edge.BASIC)
+        self.state, self.level, self.fragment = State.SLEEPING, 0, None
+        self.in_branch: int | None = None
+        self.best_edge: int | None = None
+        self.best_wt: Weight | None = None
+        self.test_edge: int | None = None
+        self.find_count = 0
+        self.halted = False
+        self.deferred: list[tuple[int, Message]] = []
+        self.sent: Counter[str] = Counter()
+        self.received: Counter[str] = Counter()
+        self.deferrals: Counter[str] = Counter()  # messages that had to wait, by type
+        self.stale = 0  # messages of another step, ignored
+        self.dropped = 0  # messages from a node that is not a neighbour, ignored
+        self._handlers: dict[type, Callable[[int, Message], list[Outgoing]]] = {
+            Connect: self._on_connect, Initiate: self._on_initiate, Test: self._on_test,
+            Accept: self._on_accept, Reject: self._on_reject, Report: self._on_report,
+            ChangeRoot: self._on_change_root, Halt: self._on_halt,
+        }
+
+    @property
+    def tree_neighbours(self) -> list[int]:
+        """Ids across BRANCH edges, sorted; final once `halted` is True."""
+        return sorted(j for j, s in self.edge.items() if s is Edge.BRANCH)
+
+    def start(self) -> list[Outgoing]:
+        """Spontaneous wake-up; does nothing if the node is already awake."""
+        return self._wakeup() if self.state is State.SLEEPING else []
+
+    def handle(self, src: int, msg: Message) -> list[Outgoing]:
+        """Process one message from neighbour `src`; return the messages to send."""
+        handler = self._handlers.get(type(msg))
+        if handler is None:
+            raise TypeError(f"not a GHS message: {msg!r}")
+        if msg.step != self.step:
+            self.stale += 1
+            return []
+        if src not in self.neighbours:
+            self.dropped += 1
+            return []
+        self.received[type(msg).__name__] += 1
+        out = self.start()
+        if not self._ready(src, msg):
+            self.deferred.append((src, msg))
+            self.deferrals[type(msg).__name__] += 1
+            return out
+        out += handler(src, msg)
+        return out + self._retry_deferred()
+
+    # -- deferral ----------------------------------------------------------------------------
+
+    def _ready(self, src: int, msg: Message) -> bool:
+        """False for the three messages the paper makes wait."""
+        if isinstance(msg, Connect):
+            return msg.level < self.level or self.edge[src] is not Edge.BASIC
+        if isinstance(msg, Test):
+            return msg.level <= self.level
+        if isinstance(msg, Report):
+            return src != self.in_branch or self.state is not State.FIND
+        return True
+
+    def _retry_deferred(self) -> list[Outgoing]:
+        """Handle deferred messages, oldest first, while some became ready; then stop."""
+        out: list[Outgoing] = []
+        while True:
+            ready = next((k for k, (s, m) in enumerate(self.deferred) if self._ready(s, m)), None)
+            if ready is None:
+                return out
+            src, msg = self.deferred.pop(ready)
+            out += self._handlers[type(msg)](src, msg)
+
+    # -- the paper's procedures ----------------------------------------------------------------
+
+    def _send(self, dst: int, msg: Message) -> Outgoing:
+        self.sent[type(msg).__name__] += 1
+        return Outgoing(dst, msg)
+
+    def _wakeup(self) -> list[Outgoing]:
+        self.state, self.level, self.find_count = State.FOUND, 0, 0
+        if not self._order:
+            self.halted = True  # an isolated node is its own minimum spanning tree
+            return []
+        m = self._order[0]
+        self.edge[m] = Edge.BRANCH
+        return [self._send(m, Connect(self.step, 0))]
+
+    def _on_connect(self, src: int, msg: Connect) -> list[Outgoing]:
+        if msg.level < self.level:  # absorb the lower-level fragment
+            self.edge[src] = Edge.BRANCH
+            if self.state is State.FIND:
+                self.find_count += 1
+            return [self._send(src, Initiate(self.step, self.level, self.fragment, self.state))]
+        # same level, and we sent Connect on this edge too: merge into level + 1
+        return [self._send(src, Initiate(self.step, self.level + 1, self.neighbours[src],
+                                         State.FIND))]
+
+    def _on_initiate(self, src: int, msg: Initiate) -> list[Outgoing]:
+        self.level, self.fragment, self.state = msg.level, msg.fragment, msg.state
+        self.in_branch, self.best_edge, self.best_wt = src, None, None
+        out = []
+        for j in self._order:
+            if j != src and self.edge[j] is Edge.BRANCH:
+                out.append(self._send(j, msg))
+                if msg.state is State.FIND:
+                    self.find_count += 1
+        return out + self._test() if msg.state is State.FIND else out
+
+    def _test(self) -> list[Outgoing]:
+        order, k = self._order, self._next_basic
+        while k < len(order) and self.edge[order[k]] is not Edge.BASIC:
+            k += 1
+        self._next_basic = k
+        if k < len(order):
+            self.test_edge = order[k]
+            return [self._send(self.test_edge, Test(self.step, self.level, self.fragment))]
+        self.test_edge = None
+        return self._report()
+
+    def _on_test(self, src: int, msg: Test) -> list[Outgoing]:
+        if msg.fragment != self.fragment:
+            return [self._send(src, Accept(self.step))]
+        if self.edge[src] is Edge.BASIC:
+            self.edge[src] = Edge.REJECTED
+        if self.test_edge != src:
+            return [self._send(src, Reject(self.step))]
+        return self._test()  # crossing Tests: each end takes the other's Test as a Reject
+
+    def _on_accept(self, src: int, msg: Accept) -> list[Outgoing]:
+        self.test_edge = None
+        if _lt(self.neighbours[src], self.best_wt):
+            self.best_edge, self.best_wt = src, self.neighbours[src]
+        return self._report()
+
+    def _on_reject(self, src: int, msg: Reject) -> list[Outgoing]:
+        if self.edge[src] is Edge.BASIC:
+            self.edge[src] = Edge.REJECTED
+        return self._test()
+
+    def _report(self) -> list[Outgoing]:
+        if self.find_count == 0 and self.test_edge is None:
+            self.state = State.FOUND
+            return [self._send(self.in_branch, Report(self.step, self.best_wt))]
+        return []
+
+    def _on_report(self, src: int, msg: Report) -> list[Outgoing]:
+        if src != self.in_branch:
+            self.find_count -= 1
+            if _lt(msg.best, self.best_wt):
+                self.best_edge, self.best_wt = src, msg.best
+            return self._report()
+        if _lt(self.best_wt, msg.best):  # the best outgoing edge is on our side of the core
+            return self._change_root()
+        if msg.best is None and self.best_wt is None:  # no outgoing edge: the tree is final
+            return self._halt(exclude=src)
+        return []
+
+    def _change_root(self) -> list[Outgoing]:
+        j = self.best_edge
+        if self.edge[j] is Edge.BRANCH:
+            return [self._send(j, ChangeRoot(self.step))]
+        self.edge[j] = Edge.BRANCH
+        return [self._send(j, Connect(self.step, self.level))]
+
+    def _on_change_root(self, src: int, msg: ChangeRoot) -> list[Outgoing]:
+        return self._change_root()
+
+    def _halt(self, exclude: int) -> list[Outgoing]:
+        self.halted = True
+        return [self._send(j, Halt(self.step)) for j in self._order
+                if j != exclude and self.edge[j] is Edge.BRANCH]
+
+    def _on_halt(self, src: int, msg: Halt) -> list[Outgoing]:
+        return [] if self.halted else self._halt(exclude=src)
+
+
+# -- wire format: [kind, step, *fields] of plain ints, floats, None and lists ------------------
+
+KINDS: tuple[type, ...] = (Connect, Initiate, Test, Accept, Reject, Report, ChangeRoot, Halt)
+_CODE = {cls: code for code, cls in enumerate(KINDS)}
+
+
+def _plain(value: object) -> object:
+    if value is None:
+        return None
+    if isinstance(value, tuple):
+        return [float(value[0]), int(value[1]), int(value[2])]
+    return int(value)
+
+
+def encode(msg: Message) -> list:
+    """A GHS message as a list of plain ints, floats, None and lists (for msgpack)."""
+    return [_CODE[type(msg)], *(_plain(getattr(msg, f.name)) for f in fields(msg))]
+
+
+def _is_int(v: object) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _nat(v: object, what: str) -> int:
+    if not _is_int(v) or v < 0:
+        raise ValueError(f"{what}: expected a non-negative int, got {v!r}")
+    return v
+
+
+def _weight(v: object, what: str) -> Weight:
+    if not isinstance(v, list | tuple) or len(v) != 3:
+        raise ValueError(f"{what}: expected a weight [distance, min id, max id], got {v!r}")
+    d, a, b = v
+    if isinstance(d, bool) or not isinstance(d, int | float) or not math.isfinite(d) or d < 0:
+        raise ValueError(f"{what}: distance must be a finite number >= 0, got {d!r}")
+    if _nat(a, what) >= _nat(b, what):
+        raise ValueError(f"{what}: weight ids must satisfy min id < max id, got {a!r}, {b!r}")
+    return (float(d), a, b)
+
+
+def _check_link(i: int, j: int, w: object) -> Weight:
+    w = _weight(w, f"weight of link {i}-{j}")
+    if w[1:] != (min(i, j), max(i, j)):
+        raise ValueError(f"weight of link {i}-{j} must name ({min(i, j)}, {max(i, j)}), got {w}")
+    return w
+
+
+def _field(cls: type, name: str, v: object) -> object:
+    what = f"{cls.__name__}.{name}"
+    if name == "fragment" or (name == "best" and v is not None):
+        return _weight(v, what)
+    if name == "state":
+        if v not in (State.FIND, State.FOUND) or not _is_int(v):
+            raise ValueError(f"{what}: expected {int(State.FIND)} (Find) or "
+                             f"{int(State.FOUND)} (Found), got {v!r}")
+        return State(v)
+    return None if name == "best" else _nat(v, what)
+
+
+def decode(obj: object) -> Message:
+    """Inverse of encode(); raises ValueError naming the bad field for anything malformed."""
+    if not isinstance(obj, list | tuple) or not obj:
+        raise ValueError(f"GHS message: expected a non-empty list, got {obj!r}")
+    code = obj[0]
+    if not _is_int(code) or not 0 <= code < len(KINDS):
+        raise ValueError(f"GHS message: unknown kind {code!r}")
+    cls, names = KINDS[code], [f.name for f in fields(KINDS[code])]
+    if len(obj) != 1 + len(names):
+        raise ValueError(f"{cls.__name__}: expected {1 + len(names)} items "
+                         f"[kind, {', '.join(names)}], got {len(obj)}")
+    return cls(*(_field(cls, n, v) for n, v in zip(names, obj[1:], strict=True)))
