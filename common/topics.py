@@ -1,0 +1,130 @@
+"""Key expressions of covtrack: the only module where a Zenoh key is written.
+
+Every key lives under ``covtrack/<run_id>/`` so that two runs sharing one router never see each
+other's traffic (a run id is a single key chunk without wildcards, so ``covtrack/a/**`` and
+``covtrack/b/**`` are disjoint). Layout::
+
+    covtrack/<run>/ctl/prepare            StepPrepare        supervisor -> all
+    covtrack/<run>/ctl/start              StepStart          supervisor -> all
+    covtrack/<run>/ctl/stop               Stop               supervisor -> all
+    covtrack/<run>/target/pos/<tid>       TargetPos          target -> all
+    covtrack/<run>/agent/beacon/<aid>     AgentPos           agent -> all
+    covtrack/<run>/inbox/<kind>/<pid>     Rect, Ghs, acks    unicast to one process
+    covtrack/<run>/done/<aid>             Done               agent -> supervisor
+    covtrack/<run>/alive/<kind>/<pid>     liveliness token   every process
+
+A process is named by its kind (``KINDS``) and an integer id ``pid`` >= 0 (agent id, target id,
+0 for the supervisor). Adding a kind means adding it to ``KINDS``; the key layout does not change.
+Pure functions, no I/O (see ARCHITECTURE.md, "Processes and Zenoh").
+"""
+
+import re
+
+ROOT = "covtrack"
+KINDS = ("agent", "target", "supervisor")
+
+_RUN_ID = re.compile(r"[A-Za-z0-9_-]+")
+_PID = re.compile(r"0|[1-9][0-9]*")
+
+
+def check_run_id(run: str) -> str:
+    """Return ``run`` if it is a valid run id (``[A-Za-z0-9_-]+``), else raise ValueError."""
+    if not isinstance(run, str) or _RUN_ID.fullmatch(run) is None:
+        raise ValueError(f"invalid run id {run!r}: expected one or more of [A-Za-z0-9_-]")
+    return run
+
+
+def _kind(kind: str) -> str:
+    if kind not in KINDS:
+        raise ValueError(f"invalid process kind {kind!r}: expected one of {KINDS}")
+    return kind
+
+
+def _id(value: int, what: str) -> str:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ValueError(f"invalid {what} {value!r}: expected an int >= 0")
+    return str(value)
+
+
+def _key(run: str, *chunks: str) -> str:
+    return "/".join((ROOT, check_run_id(run), *chunks))
+
+
+def run_all(run: str) -> str:
+    """Every key of one run (for recorders and debugging)."""
+    return _key(run, "**")
+
+
+def ctl_prepare(run: str) -> str:
+    """StepPrepare: supervisor -> all (targets publish their position for step k)."""
+    return _key(run, "ctl", "prepare")
+
+
+def ctl_start(run: str) -> str:
+    """StepStart: supervisor -> all agents."""
+    return _key(run, "ctl", "start")
+
+
+def ctl_stop(run: str) -> str:
+    """Stop: supervisor -> all (end of run)."""
+    return _key(run, "ctl", "stop")
+
+
+def target_pos(run: str, tid: int) -> str:
+    """TargetPos published by target ``tid``."""
+    return _key(run, "target", "pos", _id(tid, "target id"))
+
+
+def target_pos_all(run: str) -> str:
+    """Every target's TargetPos."""
+    return _key(run, "target", "pos", "*")
+
+
+def beacon(run: str, aid: int) -> str:
+    """AgentPos beacon of agent ``aid``."""
+    return _key(run, "agent", "beacon", _id(aid, "agent id"))
+
+
+def beacon_all(run: str) -> str:
+    """Every agent's beacon."""
+    return _key(run, "agent", "beacon", "*")
+
+
+def inbox(run: str, kind: str, pid: int) -> str:
+    """Unicast inbox of one process (Rect, GHS messages, acks...)."""
+    return _key(run, "inbox", _kind(kind), _id(pid, "process id"))
+
+
+def done(run: str, aid: int) -> str:
+    """Done report of agent ``aid``."""
+    return _key(run, "done", _id(aid, "agent id"))
+
+
+def done_all(run: str) -> str:
+    """Every agent's Done report."""
+    return _key(run, "done", "*")
+
+
+def alive(run: str, kind: str, pid: int) -> str:
+    """Liveliness token of one process."""
+    return _key(run, "alive", _kind(kind), _id(pid, "process id"))
+
+
+def alive_all(run: str) -> str:
+    """Every liveliness token of the run."""
+    return _key(run, "alive", "*", "*")
+
+
+def parse_alive(key: str) -> tuple[str, int]:
+    """``(kind, pid)`` of a key made by :func:`alive`; ValueError for any other key."""
+    chunks = key.split("/") if isinstance(key, str) else []
+    if (
+        len(chunks) != 5
+        or chunks[0] != ROOT
+        or _RUN_ID.fullmatch(chunks[1]) is None
+        or chunks[2] != "alive"
+        or chunks[3] not in KINDS
+        or _PID.fullmatch(chunks[4]) is None
+    ):
+        raise ValueError(f"not a covtrack liveliness key: {key!r}")
+    return chunks[3], int(chunks[4])

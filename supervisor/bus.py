@@ -1,0 +1,235 @@
+"""Zenoh glue shared by every process shell (agent, target, supervisor).
+
+Sessions. Every simulation process is a Zenoh *client* connected to one router: in Zenoh 1.10
+two peers that only connect to a router are not routed to each other. Multicast and gossip
+scouting are off and endpoints are explicit; ``connect/timeout_ms`` makes a client retry until
+the router is up, so start order does not matter, and fail with a clear error after it.
+
+Bus. Publish / subscribe of ``common.messages`` over the keys of ``common.topics``. Publishers
+are RELIABLE, BLOCK and express, declared once per key. Zenoh runs each subscriber callback on
+its own thread: the callbacks here only decode (or count a reject) and put ``(key, item)`` on one
+``queue.Queue``, which the process's single loop drains with :meth:`Bus.get`. Liveliness tokens
+announce processes; :meth:`Bus.watch_alive` turns their appearance and disappearance into
+:class:`Presence` items on the same queue.
+
+Readiness rule: declare every subscription first, then :meth:`Bus.declare_alive`. A process that
+sees the token (``Presence(..., alive=True)``) can publish to it without loss.
+
+Imports stay light (zenoh, msgpack): the target process uses this module.
+"""
+
+import json
+import queue
+import threading
+from collections import Counter
+from dataclasses import dataclass
+
+import zenoh
+
+from common import messages, topics
+from common.messages import DecodeError, Message
+
+DEFAULT_CONNECT_TIMEOUT_MS = 10_000
+# Zenoh's default retry (1 s, doubling up to 4 s) leaves a client started before its router
+# idle for seconds after the router came up; a connect attempt on loopback costs nothing.
+RETRY = {"period_init_ms": 50, "period_max_ms": 500, "period_increase_factor": 1.5}
+
+
+@dataclass(frozen=True, slots=True)
+class Presence:
+    """A process's liveliness token appeared (``alive``) or vanished. Local, never on the wire."""
+
+    kind: str
+    pid: int
+    alive: bool
+
+
+def _endpoints(endpoints: list[str], what: str) -> str:
+    if (
+        isinstance(endpoints, str)
+        or not endpoints
+        or not all(isinstance(e, str) and e for e in endpoints)
+    ):
+        raise ValueError(
+            f"{what}: expected a non-empty list of endpoints such as ['tcp/127.0.0.1:7447'], "
+            f"got {endpoints!r}"
+        )
+    return json.dumps(list(endpoints))
+
+
+def _base_config(mode: str) -> zenoh.Config:
+    config = zenoh.Config()
+    config.insert_json5("mode", json.dumps(mode))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("scouting/gossip/enabled", "false")
+    return config
+
+
+def client_config(
+    connect: list[str],
+    *,
+    timeout_ms: int = DEFAULT_CONNECT_TIMEOUT_MS,
+    lease_ms: int | None = None,
+) -> zenoh.Config:
+    """Client-mode config connected to ``connect`` (the router), retrying for ``timeout_ms``.
+
+    ``lease_ms`` (Zenoh's ``transport/link/tx/lease``, 10 s by default) bounds how long a hung,
+    not crashed, process stays alive for the others; a killed one is seen at once.
+    """
+    if isinstance(timeout_ms, bool) or not isinstance(timeout_ms, int) or timeout_ms <= 0:
+        raise ValueError(f"timeout_ms: expected an int > 0, got {timeout_ms!r}")
+    config = _base_config("client")
+    config.insert_json5("connect/endpoints", _endpoints(connect, "connect"))
+    config.insert_json5("connect/timeout_ms", json.dumps(timeout_ms))
+    config.insert_json5("connect/retry", json.dumps(RETRY))
+    if lease_ms is not None:
+        if isinstance(lease_ms, bool) or not isinstance(lease_ms, int) or lease_ms <= 0:
+            raise ValueError(f"lease_ms: expected an int > 0, got {lease_ms!r}")
+        config.insert_json5("transport/link/tx/lease", json.dumps(lease_ms))
+    return config
+
+
+def router_config(listen: list[str]) -> zenoh.Config:
+    """Router-mode config listening on ``listen`` (e.g. ``['tcp/127.0.0.1:7447']``)."""
+    config = _base_config("router")
+    config.insert_json5("listen/endpoints", _endpoints(listen, "listen"))
+    config.insert_json5("scouting/delay", "0")  # else open() idles 500 ms with nothing to scout
+    return config
+
+
+def open_session(config: zenoh.Config) -> zenoh.Session:
+    """``zenoh.open(config)``, with ConnectionError naming the endpoints if it fails.
+
+    Use it as ``with open_session(config) as session:`` (a session must be closed).
+    """
+    try:
+        return zenoh.open(config)
+    except zenoh.ZError as exc:
+        mode = json.loads(config.get_json("mode"))
+        where = config.get_json("connect/endpoints" if mode == "client" else "listen/endpoints")
+        hint = " (is the router running? python -m supervisor.router -l ...)"
+        raise ConnectionError(
+            f"cannot open a Zenoh {mode} session on {where}"
+            f"{hint if mode == 'client' else ''}: {exc}"
+        ) from exc
+
+
+class Bus:
+    """Messages of run ``run_id`` over one open session; owned by the process's single loop.
+
+    ``n_agents`` / ``n_targets``, when given, make decoding reject unknown ids. Call
+    ``publish`` from the owning loop only. Keep the Bus referenced while the process runs:
+    its subscribers and tokens are undeclared when it is garbage-collected (or closed).
+    """
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        run_id: str,
+        *,
+        n_agents: int | None = None,
+        n_targets: int | None = None,
+    ) -> None:
+        self.session = session
+        self.run_id = topics.check_run_id(run_id)
+        self.last_reject: str | None = None
+        self._scope = zenoh.KeyExpr(topics.run_all(run_id))
+        self._limits = {"n_agents": n_agents, "n_targets": n_targets}
+        self._queue: queue.Queue[tuple[str, Message | Presence]] = queue.Queue()
+        self._lock = threading.Lock()
+        self._counts: Counter[str] = Counter()
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._entities: list = []  # subscribers and tokens, kept alive until close()
+
+    def __enter__(self) -> "Bus":
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+    def _in_scope(self, key_expr: str) -> str:
+        try:
+            inside = self._scope.includes(zenoh.KeyExpr(key_expr))
+        except zenoh.ZError as exc:
+            raise ValueError(f"invalid key expression {key_expr!r}: {exc}") from None
+        if not inside:
+            raise ValueError(f"key {key_expr!r} is outside run {self.run_id!r}")
+        return key_expr
+
+    def _count(self, name: str) -> None:
+        with self._lock:
+            self._counts[name] += 1
+
+    def publish(self, key: str, msg: Message) -> None:
+        """Encode ``msg`` and put it on ``key`` (reliable, blocking, express)."""
+        payload = messages.encode(msg)
+        publisher = self._publishers.get(key)
+        if publisher is None:
+            publisher = self.session.declare_publisher(
+                self._in_scope(key),
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                reliability=zenoh.Reliability.RELIABLE,
+                express=True,
+            )
+            self._publishers[key] = publisher
+        publisher.put(payload)
+        self._count(f"sent.{msg.KIND}")
+
+    def subscribe(self, key_expr: str) -> None:
+        """Deliver every valid message on ``key_expr`` to the queue; count the others."""
+        self._entities.append(
+            self.session.declare_subscriber(self._in_scope(key_expr), self._on_sample)
+        )
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:  # Zenoh's thread: decode and enqueue
+        key = str(sample.key_expr)
+        try:
+            msg = messages.decode(sample.payload.to_bytes(), **self._limits)
+        except DecodeError as exc:
+            self.last_reject = f"{key}: {exc}"
+            self._count("rejected")
+            return
+        self._count(f"recv.{msg.KIND}")
+        self._queue.put((key, msg))
+
+    def declare_alive(self, kind: str, pid: int) -> None:
+        """Announce this process as ``(kind, pid)`` until the session closes or dies."""
+        token = self.session.liveliness().declare_token(topics.alive(self.run_id, kind, pid))
+        self._entities.append(token)
+
+    def watch_alive(self) -> None:
+        """Queue a Presence for every token of the run: those already there, then each change."""
+        self._entities.append(
+            self.session.liveliness().declare_subscriber(
+                topics.alive_all(self.run_id), self._on_alive, history=True
+            )
+        )
+
+    def _on_alive(self, sample: zenoh.Sample) -> None:  # Zenoh's thread: parse and enqueue
+        key = str(sample.key_expr)
+        try:
+            kind, pid = topics.parse_alive(key)
+        except ValueError as exc:
+            self.last_reject = str(exc)
+            self._count("rejected")
+            return
+        self._queue.put((key, Presence(kind, pid, sample.kind == zenoh.SampleKind.PUT)))
+
+    def get(self, timeout: float) -> tuple[str, Message | Presence] | None:
+        """The next ``(key, message or Presence)``, or None after ``timeout`` seconds."""
+        try:
+            return self._queue.get(timeout=timeout)
+        except queue.Empty:
+            return None
+
+    def counters(self) -> dict[str, int]:
+        """Snapshot: ``sent.<Kind>``, ``recv.<Kind>`` and ``rejected``."""
+        with self._lock:
+            return dict(sorted(self._counts.items()))
+
+    def close(self) -> None:
+        """Undeclare publishers, subscribers and tokens (closing the session does it too)."""
+        for entity in [*self._entities, *self._publishers.values()]:
+            entity.undeclare()
+        self._entities.clear()
+        self._publishers.clear()

@@ -1,0 +1,180 @@
+"""Key expressions: layout, namespacing per run, validation."""
+
+import itertools
+
+import pytest
+import zenoh
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from common import topics
+
+
+def specific_keys(run: str) -> dict[str, str]:
+    """One concrete key per family (the keys a process actually puts on)."""
+    return {
+        "prepare": topics.ctl_prepare(run),
+        "start": topics.ctl_start(run),
+        "stop": topics.ctl_stop(run),
+        "target_pos": topics.target_pos(run, 12),
+        "beacon": topics.beacon(run, 3),
+        "inbox": topics.inbox(run, "agent", 3),
+        "done": topics.done(run, 3),
+        "alive": topics.alive(run, "agent", 3),
+    }
+
+
+def wildcard_keys(run: str) -> dict[str, str]:
+    return {
+        "target_pos": topics.target_pos_all(run),
+        "beacon": topics.beacon_all(run),
+        "done": topics.done_all(run),
+        "alive": topics.alive_all(run),
+    }
+
+
+def all_keys(run: str) -> list[str]:
+    return [
+        *specific_keys(run).values(),
+        *wildcard_keys(run).values(),
+        topics.inbox(run, "target", 0),
+        topics.inbox(run, "supervisor", 0),
+        topics.alive(run, "supervisor", 0),
+        topics.run_all(run),
+    ]
+
+
+def test_layout_is_exact():
+    assert specific_keys("r1") == {
+        "prepare": "covtrack/r1/ctl/prepare",
+        "start": "covtrack/r1/ctl/start",
+        "stop": "covtrack/r1/ctl/stop",
+        "target_pos": "covtrack/r1/target/pos/12",
+        "beacon": "covtrack/r1/agent/beacon/3",
+        "inbox": "covtrack/r1/inbox/agent/3",
+        "done": "covtrack/r1/done/3",
+        "alive": "covtrack/r1/alive/agent/3",
+    }
+    assert wildcard_keys("r1") == {
+        "target_pos": "covtrack/r1/target/pos/*",
+        "beacon": "covtrack/r1/agent/beacon/*",
+        "done": "covtrack/r1/done/*",
+        "alive": "covtrack/r1/alive/*/*",
+    }
+    assert topics.run_all("r1") == "covtrack/r1/**"
+
+
+def test_every_key_is_canonical_and_inside_its_run():
+    scope = zenoh.KeyExpr(topics.run_all("run_A-1"))
+    for key in all_keys("run_A-1"):
+        assert str(zenoh.KeyExpr(key)) == key
+        assert scope.includes(zenoh.KeyExpr(key)), key
+
+
+def test_each_wildcard_matches_its_own_family_only():
+    specific, wild = specific_keys("r"), wildcard_keys("r")
+    for (wname, wkey), (sname, skey) in itertools.product(wild.items(), specific.items()):
+        assert zenoh.KeyExpr(wkey).intersects(skey) == (wname == sname), (wkey, skey)
+    for (a, ka), (b, kb) in itertools.combinations(specific.items(), 2):
+        assert not zenoh.KeyExpr(ka).intersects(kb), (a, b)
+
+
+def test_ids_and_kinds_get_distinct_keys():
+    assert topics.beacon("r", 1) != topics.beacon("r", 10)
+    assert not zenoh.KeyExpr(topics.inbox("r", "agent", 0)).intersects(
+        topics.inbox("r", "target", 0)
+    )
+    assert not zenoh.KeyExpr(topics.alive("r", "agent", 0)).intersects(
+        topics.alive("r", "supervisor", 0)
+    )
+
+
+def _assert_disjoint(run_a: str, run_b: str) -> None:
+    for ka, kb in itertools.product(all_keys(run_a), all_keys(run_b)):
+        assert not zenoh.KeyExpr(ka).intersects(kb), (ka, kb)
+
+
+@pytest.mark.parametrize("pair", [("a", "ab"), ("a", "a-b"), ("1", "10"), ("_", "-"), ("A", "a")])
+def test_two_runs_never_overlap_tricky_pairs(pair):
+    _assert_disjoint(*pair)
+
+
+run_ids = st.from_regex(r"[A-Za-z0-9_-]{1,16}", fullmatch=True)
+
+
+@settings(max_examples=60, deadline=None)
+@given(run_ids, run_ids)
+def test_two_runs_never_overlap(run_a, run_b):
+    if run_a != run_b:
+        _assert_disjoint(run_a, run_b)
+
+
+BAD_RUNS = ["", "a/b", "*", "**", "$*", "a b", "a?b", "a#b", "é", "run\n", "a/", None, 3, b"r"]
+
+
+@pytest.mark.parametrize("run", BAD_RUNS, ids=repr)
+@pytest.mark.parametrize(
+    "make",
+    [
+        topics.ctl_prepare,
+        topics.ctl_start,
+        topics.ctl_stop,
+        topics.target_pos_all,
+        topics.beacon_all,
+        topics.done_all,
+        topics.alive_all,
+        topics.run_all,
+        lambda run: topics.target_pos(run, 0),
+        lambda run: topics.beacon(run, 0),
+        lambda run: topics.inbox(run, "agent", 0),
+        lambda run: topics.done(run, 0),
+        lambda run: topics.alive(run, "agent", 0),
+    ],
+)
+def test_bad_run_id_rejected(make, run):
+    with pytest.raises(ValueError, match="run id"):
+        make(run)
+
+
+@pytest.mark.parametrize("kind", ["robot", "", "Agent", "*", "agent/1", None])
+def test_bad_kind_rejected(kind):
+    with pytest.raises(ValueError, match="kind"):
+        topics.inbox("r", kind, 0)
+    with pytest.raises(ValueError, match="kind"):
+        topics.alive("r", kind, 0)
+
+
+@pytest.mark.parametrize("pid", [-1, True, 1.0, "3", None])
+def test_bad_id_rejected(pid):
+    for make in (topics.target_pos, topics.beacon, topics.done):
+        with pytest.raises(ValueError, match="id"):
+            make("r", pid)
+    with pytest.raises(ValueError, match="id"):
+        topics.inbox("r", "agent", pid)
+    with pytest.raises(ValueError, match="id"):
+        topics.alive("r", "agent", pid)
+
+
+@pytest.mark.parametrize("kind", topics.KINDS)
+@pytest.mark.parametrize("pid", [0, 7, 123456])
+def test_parse_alive_inverts_alive(kind, pid):
+    assert topics.parse_alive(topics.alive("run-9", kind, pid)) == (kind, pid)
+
+
+@pytest.mark.parametrize(
+    "key",
+    [
+        topics.beacon("r", 1),
+        topics.alive_all("r"),
+        "covtrack/r/alive/agent/01",
+        "covtrack/r/alive/agent/-1",
+        "covtrack/r/alive/robot/1",
+        "other/r/alive/agent/1",
+        "covtrack/r/alive/agent/1/x",
+        "covtrack/r$/alive/agent/1",
+        None,
+    ],
+)
+def test_parse_alive_rejects_other_keys(key):
+    with pytest.raises(ValueError, match="liveliness key"):
+        topics.parse_alive(key)
