@@ -1,0 +1,352 @@
+"""Rerun sink: logs each completed step of a run to a Rerun recording.
+
+The supervisor hands every step record (the `steps.jsonl` object of ARCHITECTURE.md) and its
+metrics row to `RerunSink.log_step`. Everything is logged on the sequence timeline `step`.
+Colours, radii and labels are logged once as static data; only geometry changes per step.
+
+Entity paths (all 2D, world coordinates in metres):
+
+| path                  | archetype    | what                                                     |
+| --------------------- | ------------ | -------------------------------------------------------- |
+| `world/agents`        | Points2D     | agents p_i(k), red, labelled `a<id>` (static labels)     |
+| `world/targets`       | Points2D     | targets o_j(k), gray, labelled `t<id>`                   |
+| `world/cells`         | LineStrips2D | coverage regions W_i, closed polygons, blue              |
+| `world/disks`         | Ellipses2D   | sensing disks B(p_i, s), light blue                      |
+| `world/tree`          | LineStrips2D | MST links (`mst_edges`), gray                            |
+| `world/rect`          | Boxes2D      | fictitious rectangle Q(k), green (emptied when null)     |
+| `world/area`          | Boxes2D      | the fixed area `params["area"]`, static, dark green      |
+| `world/importance`    | Ellipses2D   | σ, 2σ, 3σ rings of each target's importance function     |
+|                       |              | (method `importance` only)                               |
+| `world/centroids`     | Points2D     | centroids C_i, blue                                      |
+| `world/goals`         | Points2D     | goals p_i(k+1), orange                                   |
+| `world/trails`        | LineStrips2D | one segment p_i(k-1) → p_i(k) per agent and step         |
+| `world/target_trails` | LineStrips2D | the same for targets                                     |
+| `metrics/<name>`      | Scalars      | every finite numeric value of the metrics row (bools as  |
+|                       |              | 0/1, numeric strings parsed; the `step` key skipped)     |
+
+Trails: each step logs only its newest segments; the default blueprint gives `world/trails` and
+`world/target_trails` a visible time range from −∞ to the time cursor, so the viewer draws the
+whole path so far (Rerun's documented way to draw trails) while the file grows linearly.
+
+The blueprint puts the 2D world view beside a grid of time-series plots: one per key metric
+(`KEY_METRICS`) and one "other metrics" plot for the rest (message counters, wall time, ...).
+
+Rerun's 2D view draws +y downward (rerun-io/rerun#1387), so the scene appears mirrored
+top-to-bottom relative to the matplotlib figures in `plots/`; hovered coordinates are the true
+ones.
+
+Modes: `file` (default; a file sink at `path`), `serve` (a gRPC server on 0.0.0.0:9876, Rerun's
+default, so reachable from the network; its URL in `.url`), `spawn` (start a local viewer),
+`connect` (to a viewer at `connect_url`), `off` (a no-op object). Each sink owns its own
+`rr.RecordingStream`, so one process can write several recordings in turn.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+MODES = ("file", "serve", "spawn", "connect", "off")
+KEY_METRICS = (
+    "cost_H",
+    "sum_dist_to_center",
+    "mean_dist_to_center",
+    "targets_covered",
+    "mst_length",
+    "min_agent_spacing",
+)
+TRAIL_PATHS = ("world/trails", "world/target_trails")
+
+
+def file_batcher() -> rr.ChunkBatcherConfig:
+    """File mode batches up to 2 s of steps per chunk: files 4-7x smaller than one chunk per
+    step (benchmarks/bench_rerun.py). steps.jsonl, not the recording, is what must survive a
+    crash; close() flushes."""
+    return rr.ChunkBatcherConfig(flush_tick=2.0, flush_num_bytes=8 << 20)
+
+
+RED, GRAY, BLUE, ORANGE = (220, 30, 30), (110, 110, 110), (30, 80, 220), (240, 140, 0)
+LIGHT_BLUE, TREE_GRAY = (120, 160, 255), (150, 150, 150)
+GREEN, DARK_GREEN = (0, 170, 0), (0, 110, 0)
+# matplotlib's tab10, so the trails match plots/trajectories.png
+PALETTE = ((31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207))  # fmt: skip  # noqa: E501
+
+
+def _xy(items: list[dict], key: str) -> np.ndarray:
+    return np.asarray([it[key] for it in items], dtype=np.float64).reshape(-1, 2)
+
+
+def _closed_cells(agents: list[dict]) -> np.ndarray:
+    """Cells as one (n, m, 2) array of closed strips, padded by repeating the first vertex.
+
+    Equal-length strips take Rerun's numpy fast path (~10x faster than a list of polygons)."""
+    cells = [np.asarray(a.get("cell") or [], dtype=np.float64).reshape(-1, 2) for a in agents]
+    cells = [c for c in cells if len(c) >= 3]
+    out = np.empty((len(cells), max((len(c) for c in cells), default=0) + 1, 2))
+    for n, c in enumerate(cells):
+        out[n, : len(c)] = c
+        out[n, len(c) :] = c[0]
+    return out
+
+
+def _as_float(value: object) -> float | None:
+    """A finite float from a metric value (number, bool, numeric string), else None."""
+    if isinstance(value, bool):
+        return float(value)
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) else None
+
+
+def _metric_path(name: str) -> str:
+    return "metrics/" + re.sub(r"[^A-Za-z0-9_.-]", "_", name)
+
+
+def make_blueprint() -> rrb.Blueprint:
+    """The 2D world view beside one plot per key metric and one for the others."""
+    history = rrb.VisibleTimeRanges(
+        timeline="step",
+        start=rrb.TimeRangeBoundary.infinite(),
+        end=rrb.TimeRangeBoundary.cursor_relative(),
+    )
+    world = rrb.Spatial2DView(
+        origin="/world", name="world", overrides={f"/{p}": history for p in TRAIL_PATHS}
+    )
+    plots = [rrb.TimeSeriesView(origin=f"/metrics/{m}", name=m) for m in KEY_METRICS]
+    others = rrb.TimeSeriesView(
+        origin="/metrics",
+        contents=["+ $origin/**"] + [f"- /metrics/{m}" for m in KEY_METRICS],
+        name="other metrics",
+    )
+    layout = rrb.Horizontal(world, rrb.Grid(*plots, others), column_shares=[3, 2])
+    return rrb.Blueprint(layout, collapse_panels=True)
+
+
+class RerunSink:
+    """Logs step records and metrics rows to one Rerun recording (see the module docstring)."""
+
+    def __init__(
+        self,
+        params: dict,
+        *,
+        mode: str = "file",
+        path: str | Path | None = None,
+        connect_url: str | None = None,
+        app_id: str = "covtrack",
+        recording_id: str | None = None,
+        batcher_config: rr.ChunkBatcherConfig | None = None,
+    ) -> None:
+        if mode not in MODES:
+            raise ValueError(f"RerunSink mode {mode!r} is not one of {MODES}")
+        if mode == "file" and path is None:
+            raise ValueError("RerunSink mode 'file' needs a path (e.g. RUN_DIR/recording.rrd)")
+        self.mode = mode
+        self.path = Path(path) if mode == "file" else None
+        self.url: str | None = connect_url if mode == "connect" else None
+        self._s = float(params["sensing_radius_m"])
+        self._method = params.get("method")
+        self._sigma = math.sqrt(float(params.get("density_sigma2", 0.5)))
+        self._area = params.get("area")
+        self._agent_ids: tuple | None = None
+        self._target_ids: tuple | None = None
+        self._prev: dict[str, dict] = {"agents": {}, "targets": {}}
+        self._series: set[str] = set()
+        self._rect_shown = False
+        self._rec: rr.RecordingStream | None = None
+        if mode == "off":
+            return
+        if batcher_config is None and mode == "file":
+            batcher_config = file_batcher()
+        self._rec = rr.RecordingStream(
+            app_id, recording_id=recording_id, batcher_config=batcher_config
+        )
+        self._open(make_blueprint())
+        self._log_static()
+
+    def _open(self, bp: rrb.Blueprint) -> None:
+        rec = self._rec
+        if self.mode == "file":
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            rec.save(self.path, default_blueprint=bp)
+        elif self.mode == "serve":
+            self.url = rec.serve_grpc(default_blueprint=bp)
+        elif self.mode == "spawn":
+            rec.spawn(default_blueprint=bp)
+        else:
+            rec.connect_grpc(self.url, default_blueprint=bp)
+
+    def _log_static(self) -> None:
+        """Styles and the fixed area, once: per step only geometry is logged."""
+        s, thin, thick = self._s, rr.Radius.ui_points(1.0), rr.Radius.ui_points(2.0)
+        styles = {
+            "world/agents": rr.Points2D.from_fields(colors=[RED], radii=[0.06 * s]),
+            "world/targets": rr.Points2D.from_fields(
+                colors=[GRAY], radii=[0.04 * s], show_labels=False
+            ),
+            "world/centroids": rr.Points2D.from_fields(colors=[BLUE], radii=[0.025 * s]),
+            "world/goals": rr.Points2D.from_fields(colors=[ORANGE], radii=[0.02 * s]),
+            "world/cells": rr.LineStrips2D.from_fields(colors=[BLUE], radii=[thick]),
+            "world/tree": rr.LineStrips2D.from_fields(colors=[TREE_GRAY], radii=[thick]),
+            "world/trails": rr.LineStrips2D.from_fields(radii=[thick]),
+            "world/target_trails": rr.LineStrips2D.from_fields(colors=[GRAY], radii=[thin]),
+            "world/disks": rr.Ellipses2D.from_fields(colors=[LIGHT_BLUE], line_radii=[thin]),
+            "world/rect": rr.Boxes2D.from_fields(colors=[GREEN], radii=[thick]),
+        }
+        if self._area is not None:
+            x0, x1, y0, y1 = (float(v) for v in self._area)
+            styles["world/area"] = rr.Boxes2D(
+                mins=[x0, y0], sizes=[x1 - x0, y1 - y0], colors=[DARK_GREEN], radii=[thick]
+            )
+        for path, arch in styles.items():
+            self._rec.log(path, arch, static=True)
+
+    def log_step(self, record: dict, metrics: Mapping[str, object]) -> None:
+        """Log one step record (steps.jsonl schema) and its metrics row at time `step`."""
+        if self._rec is None:
+            return
+        self._rec.set_time("step", sequence=int(record["step"]))
+        agents = sorted(record["agents"], key=lambda a: a["id"])
+        targets = sorted(record.get("targets", []), key=lambda t: t["id"])
+        self._log_agents(agents)
+        self._log_tree(agents, record.get("mst_edges", []))
+        self._log_targets(targets)
+        self._log_rect(record.get("rect"))
+        self._log_metrics(metrics)
+
+    def _log_agents(self, agents: list[dict]) -> None:
+        log, ids = self._rec.log, tuple(a["id"] for a in agents)
+        pos = _xy(agents, "pos")
+        if ids != self._agent_ids:
+            log("world/agents", rr.Points2D.from_fields(labels=[f"a{i}" for i in ids]), static=True)
+            self._agent_ids = ids
+        log("world/agents", rr.Points2D.from_fields(positions=pos))
+        log("world/centroids", rr.Points2D.from_fields(positions=_xy(agents, "centroid")))
+        log("world/goals", rr.Points2D.from_fields(positions=_xy(agents, "goal")))
+        half = np.full_like(pos, self._s)
+        log("world/disks", rr.Ellipses2D.from_fields(centers=pos, half_sizes=half))
+        log("world/cells", rr.LineStrips2D.from_fields(strips=_closed_cells(agents)))
+        self._log_trail("agents", ids, pos, "world/trails")
+
+    def _log_trail(self, kind: str, ids: tuple, pos: np.ndarray, path: str) -> None:
+        prev = self._prev[kind]
+        seen = [n for n, i in enumerate(ids) if i in prev]
+        if seen:
+            start = np.asarray([prev[ids[n]] for n in seen])
+            fields = (
+                {"colors": [PALETTE[n % len(PALETTE)] for n in seen]} if kind == "agents" else {}
+            )
+            strips = np.stack([start, pos[seen]], axis=1)
+            self._rec.log(path, rr.LineStrips2D.from_fields(strips=strips, **fields))
+        prev.update(zip(ids, pos, strict=True))
+
+    def _log_tree(self, agents: list[dict], edges: list) -> None:
+        where = {a["id"]: a["pos"] for a in agents}
+        links = [[where[i], where[j]] for i, j in edges if i in where and j in where]
+        strips = np.asarray(links, dtype=np.float64).reshape(-1, 2, 2)
+        self._rec.log("world/tree", rr.LineStrips2D.from_fields(strips=strips))
+
+    def _log_targets(self, targets: list[dict]) -> None:
+        log, ids = self._rec.log, tuple(t["id"] for t in targets)
+        pos = _xy(targets, "pos")
+        if ids != self._target_ids:
+            log(
+                "world/targets", rr.Points2D.from_fields(labels=[f"t{i}" for i in ids]), static=True
+            )
+            self._target_ids = ids
+        log("world/targets", rr.Points2D.from_fields(positions=pos))
+        self._log_trail("targets", ids, pos, "world/target_trails")
+        if self._method == "importance" and len(pos):
+            k = np.repeat([1.0, 2.0, 3.0], len(pos))
+            shades = [(g, g, g) for g in np.repeat([90, 140, 190], len(pos))]
+            log(
+                "world/importance",
+                rr.Ellipses2D(
+                    centers=np.tile(pos, (3, 1)),
+                    half_sizes=np.outer(k * self._sigma, [1, 1]),
+                    colors=shades,
+                    line_radii=[rr.Radius.ui_points(1.0)],
+                ),
+            )
+
+    def _log_rect(self, rect: list | None) -> None:
+        if rect is None:
+            if self._rect_shown:
+                none = np.zeros((0, 2))  # an empty batch, not rr.Clear: keeps the static style
+                self._rec.log("world/rect", rr.Boxes2D.from_fields(centers=none, half_sizes=none))
+                self._rect_shown = False
+            return
+        xmin, xmax, ymin, ymax = (float(v) for v in rect)
+        self._rec.log(
+            "world/rect",
+            rr.Boxes2D.from_fields(
+                centers=[(xmin + xmax) / 2, (ymin + ymax) / 2],
+                half_sizes=[(xmax - xmin) / 2, (ymax - ymin) / 2],
+            ),
+        )
+        self._rect_shown = True
+
+    def _log_metrics(self, metrics: Mapping[str, object]) -> None:
+        for name, value in metrics.items():
+            x = _as_float(value)
+            if x is None or name == "step":
+                continue
+            path = _metric_path(name)
+            if path not in self._series:
+                self._rec.log(path, rr.SeriesLines(names=[name]), static=True)
+                self._series.add(path)
+            self._rec.log(path, rr.Scalars(x))
+
+    def close(self) -> None:
+        """Flush everything and disconnect the sink (the file is complete afterwards)."""
+        if self._rec is None:
+            return
+        self._rec.flush()
+        self._rec.disconnect()
+        self._rec = None
+
+    def __enter__(self) -> RerunSink:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _rerun_command() -> list[str]:
+    exe = Path(sys.executable).with_name("rerun")
+    if exe.is_file():
+        return [str(exe)]
+    found = shutil.which("rerun")
+    return [found] if found else [sys.executable, "-m", "rerun"]
+
+
+def view(run_dir: str | Path, *, env: Mapping[str, str] | None = None) -> int:
+    """Open RUN_DIR/recording.rrd in the Rerun viewer; 0 if launched, non-zero otherwise."""
+    rrd = Path(run_dir) / "recording.rrd"
+    if not rrd.is_file():
+        print(f"covtrack: no Rerun recording at {rrd}", file=sys.stderr)
+        return 2
+    env = os.environ if env is None else env
+    if not (env.get("DISPLAY") or env.get("WAYLAND_DISPLAY")):
+        print(
+            "covtrack: no display here (DISPLAY and WAYLAND_DISPLAY are unset).\n"
+            f"Copy {rrd} to a machine with a display and open it with:\n"
+            f"    rerun {rrd.name}\n"
+            "(`pip install rerun-sdk==0.41.0` provides `rerun`), or serve it to a browser from\n"
+            f"here with `rerun --serve-web {rrd}` and forward ports 9090 (web) and 9876 (gRPC).",
+            file=sys.stderr,
+        )
+        return 1
+    subprocess.Popen([*_rerun_command(), str(rrd)], start_new_session=True)
+    return 0
