@@ -82,17 +82,23 @@ class Scenario:
 
 TABLES = {"run": RunSpec, "agents": AgentSpec, "tracking": TrackingSpec}
 TARGET_TABLES = {"formation": tj.Formation, "motion": tj.Motion}
+REQUIRED_CHOICES = {"targets.formation.kind": tj.FORMATION_KINDS,
+                    "targets.motion.kind": tj.MOTION_KINDS}
 
 
 def load(path: str | Path, overrides: list[str] | None = None) -> Scenario:
     """Read, override (``key.path=value``), validate and build a scenario."""
     path = Path(path)
     try:
-        raw = tomllib.loads(path.read_text())
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ScenarioError(f"{path}: file not found") from None
+    except OSError as exc:  # a directory, no permission, ...
+        raise ScenarioError(f"{path}: cannot read the file: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path}: not UTF-8 text (byte {exc.start})") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+        raise ScenarioError(f"{path}: not valid TOML: {_one_line(exc)}") from None
     for item in overrides or []:
         apply_override(raw, item, str(path))
     return from_dict(raw, str(path))
@@ -101,32 +107,41 @@ def load(path: str | Path, overrides: list[str] | None = None) -> Scenario:
 def apply_override(raw: dict, item: str, src: str) -> None:
     """``a.b=value``: value parsed as TOML (a bare word is taken as a string)."""
     key, sep, text = item.partition("=")
-    if not sep or not key.strip():
+    parts = [part.strip() for part in key.split(".")]
+    if not sep or not all(parts):
         raise ScenarioError(f"{src}: --set {item!r}: expected key.path=value")
     try:
         value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         value = text
-    parts = key.strip().split(".")
     node = raw
-    for part in parts[:-1]:
+    for n, part in enumerate(parts[:-1]):
         node = node.setdefault(part, {})
         if not isinstance(node, dict):
-            raise ScenarioError(f"{src}: --set {key}: {part} is not a table")
+            where = ".".join(parts[: n + 1])
+            raise ScenarioError(
+                f"{src}: --set {item!r}: {where} is not a table (its value is {node!r})"
+            )
     node[parts[-1]] = value
 
 
 def from_dict(raw: dict, src: str = "<memory>") -> Scenario:
     unknown = sorted(set(raw) - {*TABLES, "targets"})
     if unknown:
-        raise ScenarioError(f"{src}: unknown table or key {unknown[0]!r}")
+        raise ScenarioError(
+            f"{src}: {unknown[0]}: unknown table or key (value {raw[unknown[0]]!r}); "
+            f"the tables are {', '.join([*TABLES, 'targets'])}"
+        )
     parts = {name: _build(cls, raw.get(name, {}), name, src) for name, cls in TABLES.items()}
     targets = None
     if "targets" in raw:
         t = _table(raw["targets"], "targets", src)
         bad = sorted(set(t) - set(TARGET_TABLES))
         if bad:
-            raise ScenarioError(f"{src}: targets.{bad[0]}: unknown key")
+            raise ScenarioError(
+                f"{src}: targets.{bad[0]}: unknown key (value {t[bad[0]]!r}); "
+                f"[targets] holds the tables {', '.join(TARGET_TABLES)}"
+            )
         sub = {n: _build(c, t.get(n, {}), f"targets.{n}", src) for n, c in TARGET_TABLES.items()}
         targets = TargetSpec(sub["formation"], sub["motion"])
     agents = _layout(parts["agents"], src)
@@ -135,6 +150,10 @@ def from_dict(raw: dict, src: str = "<memory>") -> Scenario:
 
     validate(sc)
     return sc
+
+
+def _one_line(exc: Exception) -> str:
+    return " ".join(str(exc).split())
 
 
 def _table(value, key: str, src: str) -> dict:
@@ -150,6 +169,12 @@ def _build(cls, table, prefix: str, src: str):
     for key in table:
         if key not in names:
             raise ScenarioError(f"{src}: {prefix}.{key}: unknown key (value {table[key]!r})")
+    for f in dataclasses.fields(cls):
+        no_default = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+        if no_default and f.name not in table:
+            choices = REQUIRED_CHOICES.get(f"{prefix}.{f.name}")
+            hint = f" (one of {', '.join(choices)})" if choices else ""
+            raise ScenarioError(f"{src}: {prefix}.{f.name}: required key is missing{hint}")
     kwargs = {k: _coerce(table[k], hints[k], f"{prefix}.{k}", src) for k in table}
     return cls(**kwargs)
 
@@ -177,7 +202,7 @@ def _coerce(value, hint, key: str, src: str):  # noqa: C901 - one branch per TOM
         if isinstance(value, str):
             return value
     elif origin is tuple:
-        if isinstance(value, list):
+        if isinstance(value, list | tuple):
             if len(args) == 2 and args[1] is Ellipsis:
                 return tuple(_coerce(v, args[0], f"{key}[{n}]", src) for n, v in enumerate(value))
             if len(value) == len(args):
@@ -221,11 +246,22 @@ def link_radius(sc: Scenario) -> float:
 
 
 def to_dict(sc: Scenario) -> dict:
-    """The scenario with every default filled in (what ``scenario.toml`` records)."""
-    out = {name: dataclasses.asdict(getattr(sc, name)) for name in TABLES}
+    """The scenario with every default filled in (what ``scenario.toml`` records), as plain TOML
+    data (tables, lists, scalars; None for 'not set'): ``from_dict(to_dict(sc), sc.source) == sc``.
+    """
+    out = {name: _plain(dataclasses.asdict(getattr(sc, name))) for name in TABLES}
     if sc.targets is not None:
-        out["targets"] = {n: dataclasses.asdict(getattr(sc.targets, n)) for n in TARGET_TABLES}
+        out["targets"] = {n: _plain(dataclasses.asdict(getattr(sc.targets, n)))
+                          for n in TARGET_TABLES}
     return out
+
+
+def _plain(v):
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_plain(x) for x in v]
+    return v
 
 
 def dumps(sc: Scenario) -> str:

@@ -24,8 +24,16 @@ def validate(sc: Scenario) -> None:
         try:
             tj.validate(sc.targets.formation, sc.targets.motion)
         except ValueError as exc:
-            raise ScenarioError(f"{src}: targets.{exc}") from None
+            raise ScenarioError(f"{src}: {_targets_message(exc)}") from None
     _check_connected(sc, src)
+
+
+def _targets_message(exc: ValueError) -> str:
+    """``formation.rows must be ..., got 0`` -> ``targets.formation.rows: must be ..., got 0``."""
+    name, sep, rest = str(exc).partition(" must ")
+    if not sep or " " in name:
+        return f"targets: {exc}"
+    return f"targets.{name}: must {rest}"
 
 
 def _check_run(sc: Scenario, src: str) -> None:
@@ -72,14 +80,19 @@ def _check_tracking(sc: Scenario, src: str) -> None:
         raise ScenarioError(f"{src}: tracking.method: must be one of {METHODS}, got {t.method!r}")
     if not t.density_sigma2 > 0:
         raise ScenarioError(f"{src}: tracking.density_sigma2: must be > 0, got {t.density_sigma2}")
+    if t.area is not None:  # checked even where unused (boundaries), to catch typos
+        x0, x1, y0, y1 = t.area
+        if not (x0 < x1 and y0 < y1):
+            raise ScenarioError(f"{src}: tracking.area: need xmin < xmax and ymin < ymax, "
+                                f"got {list(t.area)}")
     if t.method == "boundaries":
         return
     if t.area is None:
-        raise ScenarioError(f"{src}: tracking.area: required for method {t.method!r}")
+        raise ScenarioError(
+            f"{src}: tracking.area: required for method {t.method!r} (got none), "
+            "e.g. area = [xmin, xmax, ymin, ymax]"
+        )
     x0, x1, y0, y1 = t.area
-    if not (x0 < x1 and y0 < y1):
-        raise ScenarioError(f"{src}: tracking.area: need xmin < xmax and ymin < ymax, "
-                            f"got {list(t.area)}")
     for i, (x, y) in enumerate(sc.agents.positions):
         if not (x0 <= x <= x1 and y0 <= y <= y1):
             raise ScenarioError(
