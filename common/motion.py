@@ -20,21 +20,34 @@ from dataclasses import dataclass
 Point = tuple[float, float]
 
 
+LINK_MARGIN = 1e-9  # relative; see limit_gain
+
+
 def limit_gain(p: Point, c: Point, partners: Iterable[Point], link_radius: float) -> float:
-    """Largest K in [0, 1] with |p + K(c − p) − (p + q)/2| <= link_radius for every partner q."""
+    """Largest K in [0, 1] with |p + K(c − p) − (p + q)/2| <= link_radius for every partner q.
+
+    The limit actually used is (1 − LINK_MARGIN)·link_radius: with the exact limit both ends of
+    a tight link land on its circle and rounding can make |p_i(k+1) − p_j(k+1)| = r + 1 ulp,
+    which drops the link from the r-disk graph and can split the network.  A link already in
+    the margin band may not get longer (its end stays as close to m_ij as it is now).
+    """
     dx, dy = c[0] - p[0], c[1] - p[1]
     a = dx * dx + dy * dy
     if a == 0.0:
         return 1.0
+    lim2 = (link_radius * (1.0 - LINK_MARGIN)) ** 2
     k = 1.0
     for q in partners:
         ox, oy = 0.5 * (p[0] - q[0]), 0.5 * (p[1] - q[1])  # p − m
         b = dx * ox + dy * oy
-        c0 = ox * ox + oy * oy - link_radius * link_radius
-        if c0 > 0.0:
+        o2 = ox * ox + oy * oy
+        if o2 > link_radius * link_radius:
             return 0.0  # the link is already longer than 2·link_radius: do not move
-        root = (-b + math.sqrt(b * b - a * c0)) / a
-        k = min(k, max(0.0, root))
+        c0 = min(o2 - lim2, 0.0)
+        root = math.sqrt(b * b - a * c0)
+        # the larger root of a K² + 2b K + c0, in the form without cancellation
+        upper = (root - b) / a if b <= 0.0 else -c0 / (b + root)
+        k = min(k, max(0.0, upper))
     return k
 
 

@@ -150,6 +150,7 @@ def limited_cell(
         (math.hypot(q[0] - cx, q[1] - cy), j, q[0] - cx, q[1] - cy) for j, q in known
     )
     used = 0
+    offsets: dict[int, float] = {}
     for d, j, qx, qy in cands:
         if d > 2.0 * (_reach(poly, radius) + safety):
             break
@@ -157,10 +158,11 @@ def limited_cell(
         if d <= _EPS:
             continue  # a coincident agent has no bisector (scenarios reject this at load)
         # the origin stays in the cell even if r_saf > d/2 (the cell then touches p_i)
-        poly, tags = clip(poly, tags, qx / d, qy / d, max(0.5 * d - safety, 0.0), j)
+        offsets[j] = max(0.5 * d - safety, 0.0)
+        poly, tags = clip(poly, tags, qx / d, qy / d, offsets[j], j)
         if not poly:
             break
-    pieces = fan(poly, tags, radius)
+    pieces = fan(poly, tags, radius, offsets)
     return Cell(center, radius, tuple(poly), tuple(tags), pieces, _neighbours(pieces), used)
 
 
@@ -173,27 +175,41 @@ def _neighbours(pieces: tuple[Piece, ...]) -> tuple[int, ...]:
     return tuple(sorted(ids))
 
 
-def _chord(a: Point, b: Point, s: float) -> tuple[float, float] | None:
-    """Parameter interval [u0, u1] ⊂ [0, 1] of segment a→b inside the disk |x| <= s."""
+def _chord(a: Point, b: Point, s: float, h: float | None = None) -> tuple[float, float] | None:
+    """Parameter interval [u0, u1] ⊂ [0, 1] of segment a→b inside the disk |x| <= s.
+
+    ``h`` is the distance from the origin to the line through a and b (the foot of the
+    perpendicular if not given); the half-width is sqrt((s − h)(s + h)) / |b − a|.  A chord near
+    tangency is ill-conditioned (length ~ sqrt(2 s (s − h))): with h from the rounded vertices a
+    tangent bisector (d = 2s exactly) got a spurious ~1e-8·s chord, so lattices spaced 2s apart
+    had spurious and one-sided Voronoi neighbours.  Bisector edges therefore pass their exact
+    offset d/2 − r_saf, the same number for both agents of a pair.
+    """
     ex, ey = b[0] - a[0], b[1] - a[1]
     qa = ex * ex + ey * ey
     if qa <= _EPS * _EPS:
         return None
-    qb = a[0] * ex + a[1] * ey
-    qc = a[0] * a[0] + a[1] * a[1] - s * s
-    disc = qb * qb - qa * qc
-    if disc <= 0.0:
+    t = -(a[0] * ex + a[1] * ey) / qa
+    if h is None:
+        h = math.hypot(a[0] + t * ex, a[1] + t * ey)
+    gap = (s - h) * (s + h)
+    if gap <= 0.0:
         return None
-    root = math.sqrt(disc)
-    u0 = max(0.0, (-qb - root) / qa)
-    u1 = min(1.0, (-qb + root) / qa)
+    root = math.sqrt(gap / qa)
+    u0 = max(0.0, t - root)
+    u1 = min(1.0, t + root)
     if u1 <= u0:
         return None
     return u0, u1
 
 
-def fan(poly: list[Point], tags: list[int], s: float) -> tuple[Piece, ...]:
-    """Decompose poly ∩ B(0, s) into triangles (0, a, b) and sectors, counter-clockwise."""
+def fan(
+    poly: list[Point], tags: list[int], s: float, offsets: dict[int, float] | None = None
+) -> tuple[Piece, ...]:
+    """Decompose poly ∩ B(0, s) into triangles (0, a, b) and sectors, counter-clockwise.
+
+    ``offsets``: {tag: distance from the origin to that edge's line}, where known exactly.
+    """
     if not poly:
         return ()
     if not math.isfinite(s):
@@ -203,7 +219,7 @@ def fan(poly: list[Point], tags: list[int], s: float) -> tuple[Piece, ...]:
     m = len(poly)
     for k in range(m):
         a, b = poly[k], poly[(k + 1) % m]
-        span = _chord(a, b, s)
+        span = _chord(a, b, s, offsets.get(tags[k]) if offsets else None)
         if span is None:
             continue
         u0, u1 = span

@@ -9,6 +9,13 @@ from pathlib import Path
 from common.scenario import ScenarioError, load
 
 
+def _zenoh_flags(p) -> None:
+    p.add_argument("-e", "--connect", action="append", default=None, metavar="ENDPOINT",
+                   help="Zenoh router endpoint, e.g. tcp/127.0.0.1:7447 (repeatable)")
+    p.add_argument("--connect-timeout-ms", type=int, default=30_000,
+                   help="keep retrying the router this long before giving up")
+
+
 def _add_run(sub) -> None:
     p = sub.add_parser("run", help="run a scenario (distributed by default)")
     p.add_argument("scenario", help="scenario TOML file (see scenarios/)")
@@ -21,6 +28,9 @@ def _add_run(sub) -> None:
                    help="where the Rerun recording goes (default: recording.rrd in the run)")
     p.add_argument("--rerun-connect", default=None, metavar="URL", help="viewer URL for connect")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--step-timeout", type=float, default=60.0, metavar="S",
+                   help="abort if a step does not complete in S seconds (fault detection)")
+    _zenoh_flags(p)
 
 
 def _add_compare(sub) -> None:
@@ -30,11 +40,32 @@ def _add_compare(sub) -> None:
     p.add_argument("--tol", type=float, default=1e-9, help="position tolerance [m]")
 
 
+def _add_processes(sub) -> None:
+    for kind, what in (("agent", "one ground robot"), ("target", "one aerial robot")):
+        p = sub.add_parser(kind, help=f"run {what} process")
+        p.add_argument("--run-id", required=True)
+        p.add_argument("--id", type=int, required=True, help=f"{kind} id")
+        p.add_argument("--scenario", required=True, help="the run's scenario.toml")
+        _zenoh_flags(p)
+    p = sub.add_parser("supervisor", help="run the supervisor alone (compose, several hosts)")
+    p.add_argument("scenario")
+    p.add_argument("--run-id", required=True)
+    p.add_argument("--out", default="runs")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--rerun", default="file", choices=["file", "spawn", "serve", "connect", "off"])
+    p.add_argument("--no-progress", action="store_true")
+    _zenoh_flags(p)
+    p = sub.add_parser("router", help="run a Zenoh router (a Python session in router mode)")
+    p.add_argument("-l", "--listen", action="append", default=None, metavar="ENDPOINT",
+                   help="endpoint to listen on (default tcp/127.0.0.1:7447)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="covtrack", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     _add_run(sub)
     _add_compare(sub)
+    _add_processes(sub)
     return parser
 
 
@@ -44,14 +75,77 @@ def cmd_run(args) -> int:
     sc = load(args.scenario, args.overrides)
     run_id = args.run_id or new_run_id(sc.run.name)
     out = Path(args.out) / run_id
-    if not args.centralized:
-        raise ScenarioError("distributed mode is not built yet; use --centralized")
-    from supervisor.central import run_centralized
+    if args.centralized:
+        from supervisor.central import run_centralized
 
-    summary = run_centralized(sc, out, rerun=args.rerun, rerun_url=args.rerun_connect,
-                              progress=not args.no_progress)
+        summary = run_centralized(sc, out, rerun=args.rerun, rerun_url=args.rerun_connect,
+                                  progress=not args.no_progress)
+    else:
+        from supervisor.launch import run_distributed
+
+        connect = args.connect[0] if args.connect else None
+        from supervisor.distributed import Timeouts
+
+        summary = run_distributed(sc, out, run_id, connect=connect, rerun=args.rerun,
+                                  rerun_url=args.rerun_connect, progress=not args.no_progress,
+                                  timeouts=Timeouts(step_s=args.step_timeout))
+    return _report(summary, out)
+
+
+def _report(summary: dict, out: Path) -> int:
+    if summary["outcome"] != "completed":
+        print(f"covtrack: error: run {summary['outcome']}: {summary.get('error')}",
+              file=sys.stderr)
     print(f"{summary['outcome']}: {summary['steps_completed']} steps -> {out}")
     return 0 if summary["outcome"] == "completed" else 1
+
+
+def _client(args):
+    from supervisor.bus import client_config
+
+    return client_config(args.connect or ["tcp/127.0.0.1:7447"],
+                         timeout_ms=args.connect_timeout_ms)
+
+
+def cmd_agent(args) -> int:
+    from agent.main import AgentConfig, main
+
+    main(AgentConfig(args.run_id, args.id, args.scenario), _client(args))
+    return 0
+
+
+def cmd_target(args) -> int:
+    from target.main import TargetConfig, main
+
+    main(TargetConfig(args.run_id, args.id, args.scenario), _client(args))
+    return 0
+
+
+def cmd_supervisor(args) -> int:
+    from common.lloyd import Params
+    from supervisor.launch import supervise
+    from supervisor.recorder import Recorder
+
+    sc = load(args.scenario, args.overrides)
+    params = Params.from_scenario(sc)
+    out = Path(args.out) / args.run_id
+    rec = Recorder(out, sc, params, "distributed", rerun=args.rerun)
+    connect = (args.connect or ["tcp/127.0.0.1:7447"])[0]
+    error = None
+    try:
+        startup, error = supervise(sc, params, rec, args.run_id, connect,
+                                   progress=not args.no_progress)
+    finally:
+        summary = rec.finish("completed" if error is None else "failed",
+                             {"run_id": args.run_id, "error": error})
+    return _report(summary, out)
+
+
+def cmd_router(args) -> int:
+    from supervisor.router import DEFAULT_LISTEN, run_router
+
+    run_router(args.listen or [DEFAULT_LISTEN])
+    return 0
 
 
 def cmd_compare(args) -> int:
@@ -66,7 +160,8 @@ def cmd_compare(args) -> int:
     return 0 if not diffs else 1
 
 
-COMMANDS = {"run": cmd_run, "compare": cmd_compare}
+COMMANDS = {"run": cmd_run, "compare": cmd_compare, "agent": cmd_agent, "target": cmd_target,
+            "supervisor": cmd_supervisor, "router": cmd_router}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -78,6 +173,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except FileNotFoundError as exc:
         print(f"covtrack: error: {exc.filename}: no such file", file=sys.stderr)
+        return 2
+    except ConnectionError as exc:
+        print(f"covtrack: error: {exc}", file=sys.stderr)
         return 2
 
 

@@ -21,7 +21,8 @@ from common.metrics import REGISTRY
 
 MESSAGE_KINDS = ("StepPrepare", "TargetPos", "StepStart", "Rect", "AgentPos", "Ghs", "Done",
                  "Stop")
-COLUMNS = ("step", *REGISTRY, "boundary_agents", "rects_sent",
+COLUMNS = ("step", *REGISTRY, "boundary_agents", "rects_sent", "rects_received",
+           "rects_to_non_boundary",
            *(f"msgs_{k}" for k in MESSAGE_KINDS), "msgs_rejected", "step_wall_ms")
 
 

@@ -1,0 +1,175 @@
+"""Integration: real processes over Zenoh on loopback must equal the centralised run.
+
+Each test starts a router, one process per agent and per target and the supervisor (through
+``supervisor.launch.run_distributed``) on free 127.0.0.1 ports with multicast off, bounds every
+wait, and checks that no child outlives the run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from common.scenario import from_dict, load
+from supervisor.central import run_centralized
+from supervisor.compare import compare_runs
+from supervisor.distributed import Timeouts
+from supervisor.launch import run_distributed
+from supervisor.router import free_port
+from supervisor.rundir import read_metrics, read_steps
+
+pytestmark = pytest.mark.integration
+FAST = Timeouts(startup_s=60.0, step_s=20.0)
+
+
+def _short(sc, steps: int):
+    return dataclasses.replace(sc, run=dataclasses.replace(sc.run, steps=steps))
+
+
+def _both(sc, tmp_path, **kw):
+    dist = tmp_path / "dist"
+    summary = run_distributed(sc, dist, "t" + str(free_port()), rerun="off", progress=False,
+                              timeouts=FAST, **kw)
+    assert summary["outcome"] == "completed", summary.get("error")
+    cent = tmp_path / "cent"
+    run_centralized(sc, cent, rerun="off", progress=False)
+    return dist, cent, summary
+
+
+def _assert_no_orphans(summary_dir):
+    for log in (summary_dir / "logs").glob("*.log"):
+        assert "Traceback" not in log.read_text(), log.read_text()[-2000:]
+
+
+def _check_radio_and_rects(run_dir, r):
+    for rec in read_steps(run_dir):
+        pos = {a["id"]: a["pos"] for a in rec["agents"]}
+        for a in rec["agents"]:
+            for j in set(a["voronoi"]) | set(a["mst"]):
+                assert math.dist(a["pos"], pos[j]) <= r + 1e-9
+    for row in read_metrics(run_dir):
+        assert row["rects_to_non_boundary"] == 0
+        assert row["rects_received"] == row["boundary_agents"] == row["rects_sent"]
+
+
+def test_base_scenario_distributed_equals_centralised(tmp_path):
+    sc = _short(load("scenarios/base.toml"), 25)
+    dist, cent, summary = _both(sc, tmp_path)
+    assert compare_runs(dist, cent) == []
+    assert summary["mode"] == "distributed"
+    _check_radio_and_rects(dist, sc.agents.comm_radius_m)
+    rows = read_metrics(dist)
+    assert all(r["msgs_AgentPos"] == sc.n_agents for r in rows)
+    assert all(r["msgs_Ghs"] > 0 for r in rows)
+    assert any(r["boundary_agents"] < sc.n_agents for r in rows) or sc.n_agents <= 6
+    _assert_no_orphans(dist)
+
+
+def test_importance_scenario_distributed_equals_centralised(tmp_path):
+    sc = _short(load("scenarios/importance.toml"), 15)
+    dist, cent, _ = _both(sc, tmp_path)
+    assert compare_runs(dist, cent) == []
+    assert all(r["rects_sent"] == 0 for r in read_metrics(dist))
+
+
+def test_sixteen_agents_distributed_equals_centralised(tmp_path):
+    raw = {"run": {"name": "sixteen", "steps": 12},
+           "agents": {"count": 16, "layout_spacing_m": 3.0, "layout_origin": [-14.0, -4.0]},
+           "targets": {"formation": {"kind": "grid", "rows": 3, "cols": 4, "spacing_m": 2.0},
+                       "motion": {"kind": "linear", "velocity_m_per_step": [0.3, 0.0]}}}
+    sc = from_dict(raw)
+    dist, cent, _ = _both(sc, tmp_path)
+    assert compare_runs(dist, cent) == []
+    _check_radio_and_rects(dist, sc.agents.comm_radius_m)
+    rows = read_metrics(dist)
+    assert any(0 < r["boundary_agents"] < 16 for r in rows)  # interior agents got no rectangle
+
+
+def test_fixed_targets_distributed_equals_centralised(tmp_path):
+    sc = _short(load("scenarios/fixed_targets.toml"), 15)
+    dist, cent, _ = _both(sc, tmp_path)
+    assert compare_runs(dist, cent) == []
+
+
+def test_compare_detects_a_difference(tmp_path):
+    sc = _short(load("scenarios/base.toml"), 3)
+    a, b = tmp_path / "a", tmp_path / "b"
+    run_centralized(sc, a, rerun="off", progress=False)
+    moved = ((-9.0, -2.4), *sc.agents.positions[1:])
+    run_centralized(dataclasses.replace(sc, agents=dataclasses.replace(sc.agents, positions=moved)),
+                    b, rerun="off", progress=False)
+    diffs = compare_runs(a, b)
+    assert any(d.startswith("step 0: agent 0 pos") for d in diffs)
+    assert compare_runs(a, a) == []
+
+
+def test_two_runs_on_one_router_do_not_interfere(tmp_path):
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    router = subprocess.Popen([sys.executable, "-m", "supervisor.cli", "router", "-l", ep],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        sc = _short(load("scenarios/base.toml"), 8)
+        results = {}
+
+        def go(name):
+            results[name] = run_distributed(sc, tmp_path / name, f"run{name}{port}",
+                                            connect=ep, rerun="off", progress=False,
+                                            timeouts=FAST)
+
+        threads = [threading.Thread(target=go, args=(n,)) for n in ("a", "b")]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(timeout=180)
+        assert all(results[n]["outcome"] == "completed" for n in ("a", "b")), results
+        run_centralized(sc, tmp_path / "c", rerun="off", progress=False)
+        assert compare_runs(tmp_path / "a", tmp_path / "c") == []
+        assert compare_runs(tmp_path / "b", tmp_path / "c") == []
+        for n in ("a", "b"):
+            assert all(r["msgs_rejected"] == 0 for r in read_metrics(tmp_path / n))
+    finally:
+        router.terminate()
+        router.wait(timeout=10)
+
+
+def test_missing_router_gives_a_clear_error_and_no_hang(tmp_path):
+    port = free_port()  # nothing listens there
+    sc = "scenarios/base.toml"
+    t0 = time.monotonic()
+    proc = subprocess.run(
+        [sys.executable, "-m", "supervisor.cli", "agent", "--run-id", "x", "--id", "0",
+         "--scenario", sc, "-e", f"tcp/127.0.0.1:{port}", "--connect-timeout-ms", "1500"],
+        capture_output=True, text=True, timeout=60)
+    assert time.monotonic() - t0 < 30
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert f"127.0.0.1:{port}" in proc.stderr and "router" in proc.stderr
+
+
+def test_a_process_that_fails_to_start_aborts_the_run_clearly(tmp_path, monkeypatch):
+    import supervisor.launch as launch
+
+    real = launch.child_argv
+
+    def broken(kind, run_id, pid, scenario, connect):
+        argv = real(kind, run_id, pid, scenario, connect)
+        if kind == "agent" and pid == 2:
+            argv[argv.index("--scenario") + 1] = str(tmp_path / "missing.toml")
+        return argv
+
+    monkeypatch.setattr(launch, "child_argv", broken)
+    sc = _short(load("scenarios/base.toml"), 3)
+    t0 = time.monotonic()
+    summary = run_distributed(sc, tmp_path / "run", "broken" + str(free_port()), rerun="off",
+                              progress=False, timeouts=FAST)
+    assert time.monotonic() - t0 < 60
+    assert summary["outcome"] == "failed"
+    assert "agent-2 exited with status 2" in summary["error"]
+    assert "missing.toml" in summary["error"]

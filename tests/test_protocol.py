@@ -1,0 +1,141 @@
+"""The agent step protocol (common.protocol), driven in memory under random message orders.
+
+A small seeded scheduler plays the supervisor and the network: messages on one directed link stay
+FIFO (as on a Zenoh session), links interleave at random.  Every schedule must reproduce the
+centralised simulator exactly, which is what the Zenoh runtime relies on.
+"""
+
+from __future__ import annotations
+
+import random
+from collections import deque
+
+import pytest
+
+from common import messages as m
+from common import trajectories as tj
+from common.centralized import initial_state, simulate_step, step_rect, target_positions
+from common.lloyd import Params
+from common.protocol import AgentProtocol
+from common.scenario import from_dict, load
+
+
+class Net:
+    """FIFO per (src, dst) link; the next link to deliver is drawn from a seeded RNG."""
+
+    def __init__(self, seed: int):
+        self.rng = random.Random(seed)
+        self.links: dict[tuple, deque] = {}
+
+    def send(self, src, dst, msg) -> None:
+        self.links.setdefault((src, dst), deque()).append(msg)
+
+    def pop(self):
+        live = [k for k, q in self.links.items() if q]
+        if not live:
+            return None
+        key = self.rng.choice(sorted(live, key=repr))
+        return key[1], self.links[key].popleft()
+
+
+def run_step(agents: dict[int, AgentProtocol], net: Net, k: int, sc, params, positions):
+    targets = target_positions(sc, k)
+    rect, boundary = step_rect(params, positions, targets)
+    live = tuple(sorted(agents))
+    for i in agents:
+        net.send("sup", i, m.StepStart(k, tuple(boundary), live))
+        for t, o in enumerate(targets):
+            net.send(("t", t), i, m.TargetPos(k, t, o))
+    for i in boundary:
+        net.send("sup", i, m.Rect(k, rect))
+    done = {}
+    while (item := net.pop()) is not None:
+        dst, msg = item
+        for s in agents[dst].handle(msg):
+            if s.channel == "beacon":
+                for j in agents:
+                    net.send(dst, j, s.msg)
+            elif s.channel == "inbox":
+                net.send(dst, s.to, s.msg)
+            elif s.channel == "done":
+                done[s.msg.agent_id] = s.msg
+    return done, targets, rect
+
+
+def run_protocol(sc, seed: int, steps: int):
+    params = Params.from_scenario(sc)
+    positions = {i: tuple(p) for i, p in enumerate(sc.agents.positions)}
+    agents = {i: AgentProtocol(i, p, params, sc.n_targets) for i, p in positions.items()}
+    net = Net(seed)
+    out = []
+    for k in range(steps):
+        done, _, _ = run_step(agents, net, k, sc, params, positions)
+        assert sorted(done) == sorted(agents), f"seed {seed} step {k}: missing Done"
+        positions = {i: d.goal for i, d in done.items()}
+        out.append(done)
+    return out
+
+
+def central(sc, steps: int):
+    params = Params.from_scenario(sc)
+    st = initial_state(sc)
+    recs = []
+    for _ in range(steps):
+        rec, st = simulate_step(sc, params, st)
+        recs.append(rec)
+    return recs
+
+
+def assert_same(done_steps, records):
+    for done, rec in zip(done_steps, records, strict=True):
+        for a in rec["agents"]:
+            d = done[a["id"]]
+            assert list(d.pos) == a["pos"] and list(d.goal) == a["goal"]
+            assert list(d.centroid) == a["centroid"]
+            assert list(d.voronoi) == a["voronoi"] and list(d.mst) == a["mst"]
+            assert d.boundary == a["boundary"]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_base_scenario_any_message_order_equals_centralised(seed):
+    sc = load("scenarios/base.toml")
+    assert_same(run_protocol(sc, seed, 12), central(sc, 12))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_importance_method_equals_centralised(seed):
+    raw = {"run": {"steps": 8}, "agents": {"count": 7, "layout_spacing_m": 2.5},
+           "tracking": {"method": "importance", "area": [-5.0, 15.0, -5.0, 15.0]},
+           "targets": {"formation": {"kind": "grid", "rows": 2, "cols": 2, "center": [6.0, 5.0]},
+                       "motion": {"kind": "linear", "velocity_m_per_step": [0.2, 0.1]}}}
+    sc = from_dict(raw)
+    assert_same(run_protocol(sc, seed, 8), central(sc, 8))
+
+
+def test_messages_of_a_later_step_are_held_and_earlier_ones_dropped():
+    sc = load("scenarios/base.toml")
+    params = Params.from_scenario(sc)
+    a = AgentProtocol(0, tuple(sc.agents.positions[0]), params, sc.n_targets)
+    early = m.AgentPos(3, 1, (0.0, 0.0))
+    assert a.handle(early) == []
+    assert a.counters["held_future"] == 1
+    out = a.handle(m.StepStart(0, (), tuple(range(6))))
+    assert [s.channel for s in out] == ["beacon"]
+    assert a.handle(m.StepStart(0, (), tuple(range(6)))) == []  # duplicate start
+    assert a.counters["stale"] == 1
+
+
+def test_beacons_from_beyond_r_are_not_used():
+    raw = {"run": {"steps": 1}, "agents": {"positions": [[0.0, 0.0], [5.0, 0.0], [10.0, 0.0]],
+                                           "sensing_radius_m": 2.5, "comm_radius_m": 6.0}}
+    sc = from_dict(raw)
+    done = run_protocol(sc, 0, 1)[0]
+    assert done[0].counters["beyond_radio"] == 1  # agent 2 is 10 m away
+    assert done[1].counters["beyond_radio"] == 0
+    assert list(done[0].mst) == [1] and list(done[2].mst) == [1]
+
+
+def test_trajectories_match_what_targets_publish():
+    sc = load("scenarios/base.toml")
+    f, mo = sc.targets.formation, sc.targets.motion
+    assert target_positions(sc, 7) == [tj.position(f, mo, t, 7) for t in range(sc.n_targets)]
