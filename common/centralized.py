@@ -54,7 +54,8 @@ def step_rect(params: Params, positions: dict[int, Point], targets: list[Point])
     return rect, boundary_agents(positions, params.sensing_radius, rect)
 
 
-def agent_record(i, pos, centroid, goal, cell, voronoi, mst, boundary, heading=None) -> dict:
+def agent_record(i, pos, centroid, goal, cell, voronoi, mst, boundary, heading=None,
+                 command=None) -> dict:
     """One agent's entry of a ``steps.jsonl`` record (shared by both modes)."""
     rec = {
         "id": i, "pos": list(pos), "centroid": list(centroid), "goal": list(goal),
@@ -63,6 +64,8 @@ def agent_record(i, pos, centroid, goal, cell, voronoi, mst, boundary, heading=N
     }
     if heading is not None:
         rec["heading"] = heading
+    if command is not None:
+        rec["command"] = list(command)
     return rec
 
 
@@ -78,6 +81,23 @@ def step_record(k: int, agents: list[dict], targets: list[Point], rect) -> dict:
     }
 
 
+def _candidates(belief: dict[int, Point], r: float):
+    """i -> ids that may be within r of agent i (a superset; ``heard_within`` decides).
+
+    All agents for small teams; a k-d tree query with a little slack above 64 agents, so the
+    radio model costs O(N log N) instead of O(N²) — the heard lists are the same.
+    """
+    ids = sorted(belief)
+    if len(ids) <= 64:
+        return lambda i: ids
+    from scipy.spatial import cKDTree
+
+    pts = [belief[i] for i in ids]
+    hits = cKDTree(pts).query_ball_point(pts, r * (1.0 + 1e-9) + 1e-9)
+    by_id = {i: [ids[n] for n in hit] for i, hit in zip(ids, hits, strict=True)}
+    return by_id.__getitem__
+
+
 def simulate_step(sc: Scenario, params: Params, st: State) -> tuple[dict, State]:
     """Run step ``st.step``; returns its record and the state at step k+1."""
     k = st.step
@@ -86,8 +106,9 @@ def simulate_step(sc: Scenario, params: Params, st: State) -> tuple[dict, State]
     bset = set(boundary)
     belief = {i: believed_position(p, params, k, i) for i, p in st.positions.items()}
     covs = {}
+    near = _candidates(belief, params.comm_radius)
     for i in sorted(belief):
-        heard = heard_within(belief[i], ((j, q) for j, q in belief.items() if j != i),
+        heard = heard_within(belief[i], ((j, belief[j]) for j in near(i) if j != i),
                              params.comm_radius)
         q = region_for(params.method, params.area, rect if i in bset else None)
         covs[i] = coverage(belief[i], heard, q, targets, params)
@@ -100,6 +121,8 @@ def simulate_step(sc: Scenario, params: Params, st: State) -> tuple[dict, State]
             params)
         nxt[i] = reached
         heading = heads[i] if params.unicycle is not None else None
-        agents.append(agent_record(i, st.positions[i], covs[i].centroid, goal, covs[i].outline(),
-                                   covs[i].voronoi, tree.get(i, []), i in bset, heading))
+        command = goal if params.unicycle is not None else None
+        agents.append(agent_record(i, st.positions[i], covs[i].centroid, reached,
+                                   covs[i].outline(), covs[i].voronoi, tree.get(i, []), i in bset,
+                                   heading, command))
     return step_record(k, agents, targets, rect), State(k + 1, nxt, heads)

@@ -180,13 +180,19 @@ def _body_item(item: Any, name: str, depth: int) -> Any:
 
 @dataclass(frozen=True, slots=True)
 class StepPrepare:
-    """Supervisor -> all: targets publish their position for step ``step``."""
+    """Supervisor -> each target: publish your position for step ``step``.
+
+    ``live``: the live agents, which receive TargetPos too (importance functions).
+    """
 
     KIND: ClassVar[str] = "StepPrepare"
+    AGENT_IDS: ClassVar[tuple[str, ...]] = ("live",)
     step: int
+    live: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         _set(self, "step", _int(self.step, "step"))
+        _set(self, "live", _ids(self.live, "live"))
 
 
 @dataclass(frozen=True, slots=True)
@@ -211,14 +217,17 @@ class StepStart:
 
     KIND: ClassVar[str] = "StepStart"
     AGENT_IDS: ClassVar[tuple[str, ...]] = ("boundary", "live")
+    TARGET_IDS: ClassVar[tuple[str, ...]] = ("targets",)
     step: int
     boundary: tuple[int, ...]
     live: tuple[int, ...]
+    targets: tuple[int, ...] = ()  # live targets, whose TargetPos the agents wait for
 
     def __post_init__(self) -> None:
         _set(self, "step", _int(self.step, "step"))
         _set(self, "boundary", _ids(self.boundary, "boundary"))
         _set(self, "live", _ids(self.live, "live"))
+        _set(self, "targets", _ids(self.targets, "targets"))
         if not set(self.boundary) <= set(self.live):
             raise ValueError("boundary: agents that are not live")
 
@@ -298,6 +307,7 @@ class Done:
     boundary: bool
     counters: dict[str, int] = field(hash=False)
     heading: float | None = None
+    command: Point | None = None  # unicycle: the commanded goal (goal = position reached)
 
     def __post_init__(self) -> None:
         _set(self, "step", _int(self.step, "step"))
@@ -311,6 +321,8 @@ class Done:
         _set(self, "counters", _counters(self.counters, "counters"))
         if self.heading is not None:
             _set(self, "heading", _float(self.heading, "heading"))
+        if self.command is not None:
+            _set(self, "command", _point(self.command, "command"))
 
 
 @dataclass(frozen=True, slots=True)
@@ -326,7 +338,73 @@ class Stop:
         _set(self, "reason", _text(self.reason, "reason", MAX_REASON_CHARS))
 
 
-Message = StepPrepare | TargetPos | StepStart | Rect | AgentPos | Ghs | Done | Stop
+PROCESS_KINDS = ("agent", "target", "supervisor")
+
+
+def _kind(value: Any, name: str) -> str:
+    if value not in PROCESS_KINDS or type(value) is not str:
+        raise ValueError(f"{name}: expected one of {PROCESS_KINDS}, got {_short(value)}")
+    return value
+
+
+def _payload(value: Any, name: str) -> bytes:
+    if not isinstance(value, bytes | bytearray):
+        raise TypeError(f"{name}: expected bytes, got {type(value).__name__}")
+    if len(value) > MAX_PAYLOAD_BYTES:
+        raise ValueError(f"{name}: {len(value)} bytes > {MAX_PAYLOAD_BYTES}")
+    return bytes(value)
+
+
+@dataclass(frozen=True, slots=True)
+class Frame:
+    """Link layer (``common.link``): one message on the directed link src -> dst of a round.
+
+    ``payload`` is the ``encode``d message; it is decoded (and validated) on delivery.
+    """
+
+    KIND: ClassVar[str] = "Frame"
+    round: int
+    src_kind: str
+    src: int
+    dst_kind: str
+    dst: int
+    seq: int
+    payload: bytes
+
+    def __post_init__(self) -> None:
+        _link_fields(self)
+        _set(self, "seq", _int(self.seq, "seq"))
+        _set(self, "payload", _payload(self.payload, "payload"))
+
+
+@dataclass(frozen=True, slots=True)
+class Ack:
+    """Link layer: every seq <= ``cum`` of the stream (round, dst -> src) arrived, and ``sack``."""
+
+    KIND: ClassVar[str] = "Ack"
+    round: int
+    src_kind: str
+    src: int
+    dst_kind: str
+    dst: int
+    cum: int
+    sack: tuple[int, ...] = ()
+
+    def __post_init__(self) -> None:
+        _link_fields(self)
+        _set(self, "cum", _int(self.cum, "cum", lo=-1))
+        _set(self, "sack", _ids(self.sack, "sack"))
+
+
+def _link_fields(msg: Any) -> None:
+    _set(msg, "round", _int(msg.round, "round"))
+    for end in ("src", "dst"):
+        _set(msg, f"{end}_kind", _kind(getattr(msg, f"{end}_kind"), f"{end}_kind"))
+        _set(msg, end, _int(getattr(msg, end), end))
+
+
+Message = (StepPrepare | TargetPos | StepStart | Rect | AgentPos | Ghs | Done | Stop | Frame
+           | Ack)
 MESSAGE_TYPES: tuple[type, ...] = (
     StepPrepare,
     TargetPos,
@@ -336,6 +414,8 @@ MESSAGE_TYPES: tuple[type, ...] = (
     Ghs,
     Done,
     Stop,
+    Frame,
+    Ack,
 )
 _FIELDS = {cls: tuple(f.name for f in fields(cls)) for cls in MESSAGE_TYPES}
 _BY_KIND = {cls.KIND: cls for cls in MESSAGE_TYPES}
@@ -406,4 +486,11 @@ def decode(data: bytes, *, n_agents: int | None = None, n_targets: int | None = 
         raise DecodeError(f"{cls.KIND}: {exc}") from None
     _check_ids(msg, n_agents, getattr(cls, "AGENT_IDS", ()), "agent")
     _check_ids(msg, n_targets, getattr(cls, "TARGET_IDS", ()), "target")
+    if isinstance(msg, Frame | Ack):
+        limits = {"agent": n_agents, "target": n_targets,
+                  "supervisor": None if n_agents is None else 1}
+        for end in ("src", "dst"):
+            limit = limits[getattr(msg, f"{end}_kind")]
+            if limit is not None and getattr(msg, end) >= limit:
+                raise DecodeError(f"{msg.KIND}.{end}: unknown id {getattr(msg, end)}")
     return msg

@@ -1,19 +1,22 @@
 """The step protocol of an agent, as a pure state machine (ARCHITECTURE.md, "One step k").
 
-``AgentProtocol.handle(msg) -> list[Send]`` — no I/O, no clocks; the agent process only delivers
-messages from Zenoh and publishes what comes out.  One step k for agent i:
+``AgentProtocol.handle(round, msg) -> list[Send]`` — no I/O, no clocks; the agent process only
+delivers messages from the link layer and sends what comes out.  One step k for agent i, in the
+round the supervisor started it with (``common.link.round_of(k, attempt)``):
 
-1. ``StepStart(k)`` (supervisor): beacon ``AgentPos(k)`` with the believed position.
+1. ``StepStart(k)``: send the beacon ``AgentPos(k)`` (believed position) to every live agent.
 2. Wait for the beacons of every other live agent, for ``Rect(k)`` if i is a boundary agent
-   (fictitious boundaries), for every ``TargetPos(k)`` (importance functions).
+   (fictitious boundaries), for every live target's ``TargetPos(k)`` (importance functions).
 3. Radio model: only beacons from within r are used (the others are counted and dropped).
    Cao's criterion, W_i and C_i (``common.lloyd.coverage``).
 4. GHS (``common.ghs``) with the r-neighbours, edge weight (distance, min id, max id); GHS
-   messages of step k that arrive before the node can start are held and delivered at start.
+   messages that arrive before the node can start are held and delivered at start.
 5. When GHS halts: the Ando limit with the tree neighbours, move, send ``Done(k)``.
 
-Messages of a later step are held until that step starts; messages of an earlier step (or of
-the current step once it is done) are counted as stale and dropped.
+Messages of a later round are held until that round starts; messages of an earlier round (or of
+the current one once Done is sent) are counted as stale and dropped.  A ``StepStart`` of a new
+round for the same step (the supervisor redoes a step after a crash) rewinds the agent to where
+it stood when the step began.
 """
 
 from __future__ import annotations
@@ -35,29 +38,39 @@ from common.lloyd import (
 from common.mst import edge_weight
 
 Point = tuple[float, float]
+Addr = tuple[str, int]
+SUPERVISOR: Addr = ("supervisor", 0)
 
 
 @dataclass(frozen=True, slots=True)
 class Send:
-    """One outgoing message: ``channel`` names the key family (``common.topics``)."""
-
-    channel: str  # "beacon" | "inbox" | "done" | "target_pos"
+    dst: Addr
     msg: m.Message
-    to: int | None = None  # inbox: the receiving agent
+
+
+def sender_ok(src: Addr, msg: m.Message) -> bool:
+    """Does the link the message came over match who the message says sent it?"""
+    if isinstance(msg, m.StepStart | m.Rect | m.Stop):
+        return src == SUPERVISOR
+    if isinstance(msg, m.TargetPos):
+        return src == ("target", msg.target_id)
+    if isinstance(msg, m.AgentPos):
+        return src == ("agent", msg.agent_id)
+    if isinstance(msg, m.Ghs):
+        return src == ("agent", msg.src)
+    return False
 
 
 class AgentProtocol:
     """Agent i's side of the step protocol."""
 
-    def __init__(self, agent_id: int, position: Point, params: Params, n_targets: int,
-                 heading: float = 0.0):
+    def __init__(self, agent_id: int, position: Point, params: Params, heading: float = 0.0):
         self.id = agent_id
-        self.pos = position
-        self.heading = heading
+        self.pos, self.heading = position, heading
         self.params = params
-        self.n_targets = n_targets
+        self.round = -1
         self.step = -1
-        self.done_step = -1
+        self.finished = False  # Done sent for the current round
         self.counters: Counter[str] = Counter()
         self._future: dict[int, list[m.Message]] = defaultdict(list)
         self._reset()
@@ -78,30 +91,27 @@ class AgentProtocol:
         if self.start is None:
             return "waiting for StepStart"
         missing = sorted(set(self.start.live) - {self.id} - self.beacons.keys())
-        return (f"beacons missing {missing}, rect {'ok' if self.rect else 'none'}, "
-                f"targets {len(self.targets)}/{self.n_targets}, "
-                f"ghs {'none' if self.node is None else ('halted' if self.node.halted else 'running')}")
+        ghs_state = "none" if self.node is None else ("halted" if self.node.halted else "running")
+        return (f"round {self.round}: beacons missing {missing}, rect "
+                f"{'ok' if self.rect else 'none'}, targets {len(self.targets)}, ghs {ghs_state}")
 
     # -- dispatch ---------------------------------------------------------------------------
-    def handle(self, msg: m.Message) -> list[Send]:
-        if isinstance(msg, m.Stop):
-            return []
-        k = msg.step
-        if k > self.step and not (isinstance(msg, m.StepStart) and k == self.done_step + 1):
-            self._future[k].append(msg)
+    def handle(self, rnd: int, msg: m.Message) -> list[Send]:
+        if rnd > self.round:
+            if isinstance(msg, m.StepStart):
+                return self._on_start(rnd, msg)
+            self._future[rnd].append(msg)
             self.counters["held_future"] += 1
             return []
-        if isinstance(msg, m.StepStart):
-            return self._on_start(msg) if k > self.step else self._stale()
-        if k < self.step or self.done_step == self.step:
-            return self._stale()
+        if rnd < self.round or self.finished or isinstance(msg, m.StepStart):
+            self.counters["stale"] += 1
+            return []
         return self._on_current(msg)
 
-    def _stale(self) -> list[Send]:
-        self.counters["stale"] += 1
-        return []
-
     def _on_current(self, msg: m.Message) -> list[Send]:
+        if msg.step != self.step:
+            self.counters["wrong_step"] += 1
+            return []
         if isinstance(msg, m.AgentPos):
             if msg.agent_id != self.id and msg.agent_id in self.start.live:
                 self.beacons[msg.agent_id] = msg.pos
@@ -116,13 +126,20 @@ class AgentProtocol:
             return []
         return self._progress()
 
-    def _on_start(self, msg: m.StepStart) -> list[Send]:
+    def _on_start(self, rnd: int, msg: m.StepStart) -> list[Send]:
+        if msg.step == self.step:  # the step is redone: rewind to where it began
+            self.pos, self.heading = self._at_start
+            self.counters["redone"] += 1
+        self._at_start = (self.pos, self.heading)
         self._reset()
-        self.step, self.start = msg.step, msg
+        self.round, self.step, self.start, self.finished = rnd, msg.step, msg, False
+        for old in [r for r in self._future if r < rnd]:
+            del self._future[old]
         self.belief = believed_position(self.pos, self.params, msg.step, self.id)
-        out = [Send("beacon", m.AgentPos(msg.step, self.id, self.belief))]
-        for held in self._future.pop(msg.step, []):
-            out += self.handle(held)
+        beacon = m.AgentPos(msg.step, self.id, self.belief)
+        out = [Send(("agent", j), beacon) for j in msg.live if j != self.id]
+        for held in self._future.pop(rnd, []):
+            out += self.handle(rnd, held)
         return out + self._progress()
 
     # -- the step ---------------------------------------------------------------------------
@@ -133,14 +150,14 @@ class AgentProtocol:
         if self.params.method == "boundaries" and self.id in self.start.boundary:
             if self.rect is None:
                 return False
-        return not (self.params.method == "importance" and len(self.targets) < self.n_targets)
+        if self.params.method == "importance":
+            return set(self.start.targets) <= self.targets.keys()
+        return True
 
     def _progress(self) -> list[Send]:
         if self.node is None:
-            if not self._ready():
-                return []
-            return self._compute()
-        if self.node.halted and self.done_step < self.step:
+            return self._compute() if self._ready() else []
+        if self.node.halted and not self.finished:
             return self._finish()
         return []
 
@@ -182,7 +199,7 @@ class AgentProtocol:
         return self._wrap(self.node.handle(msg.src, body))
 
     def _wrap(self, outs: list[ghs.Outgoing]) -> list[Send]:
-        return [Send("inbox", m.Ghs(self.step, self.id, o.dst, tuple(ghs.encode(o.msg))), o.dst)
+        return [Send(("agent", o.dst), m.Ghs(self.step, self.id, o.dst, tuple(ghs.encode(o.msg))))
                 for o in outs]
 
     def _finish(self) -> list[Send]:
@@ -190,10 +207,11 @@ class AgentProtocol:
         partners = [self.heard[j] for j in tree]
         goal, reached, heading = next_position(self.pos, self.belief, self.cov.centroid, partners,
                                                self.heading, self.params)
+        uni = self.params.unicycle is not None
         done = m.Done(
-            self.step, self.id, self.pos, goal, self.cov.centroid, tuple(self.cov.outline()),
-            self.cov.voronoi, tuple(tree), self.id in self.start.boundary,
-            dict(self.counters), heading if self.params.unicycle is not None else None,
+            self.step, self.id, self.pos, reached, self.cov.centroid, tuple(self.cov.outline()),
+            self.cov.voronoi, tuple(tree), self.id in self.start.boundary, dict(self.counters),
+            heading if uni else None, goal if uni else None,
         )
-        self.pos, self.heading, self.done_step = reached, heading, self.step
-        return [Send("done", done)]
+        self.pos, self.heading, self.finished = reached, heading, True
+        return [Send(SUPERVISOR, done)]

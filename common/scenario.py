@@ -64,12 +64,53 @@ class TargetSpec:
 
 
 @dataclass(frozen=True, slots=True)
+class NodeFaults:
+    node: str  # "agent:3", "target:0" or "supervisor:0": every link to or from it
+    loss: float | None = None
+    latency_ms: float | None = None
+    jitter_ms: float | None = None
+    duplicate: float | None = None
+    reorder: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class LinkFaultSpec:
+    src: str  # directed link src -> dst, e.g. "agent:1" -> "agent:2"
+    dst: str
+    loss: float | None = None
+    latency_ms: float | None = None
+    jitter_ms: float | None = None
+    duplicate: float | None = None
+    reorder: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class FaultSpec:
+    """Fault injection (``common.link``) and the crash policy; every link by default."""
+
+    loss: float = 0.0  # probability a frame is lost
+    latency_ms: float = 0.0  # [ms] fixed delay of every frame
+    jitter_ms: float = 0.0  # [ms] extra uniform delay in [0, jitter_ms]
+    duplicate: float = 0.0  # probability a frame arrives twice
+    reorder: float = 0.0  # probability a frame is held back so later ones overtake it
+    seed: int = 0
+    nodes: tuple[NodeFaults, ...] = ()
+    links: tuple[LinkFaultSpec, ...] = ()
+    policy: str = "respawn"  # "respawn" | "drop": what the supervisor does with a lost process
+    kill: tuple[str, ...] = ()  # e.g. "agent:3@step:10": SIGKILL it during that step
+    chaos_kill_prob: float = 0.0  # per step: probability one random agent is killed (seeded)
+    lease_ms: int = 1000  # [ms] Zenoh lease: a hung process is seen gone after about this
+    max_attempts: int = 5  # attempts at one step before the run is aborted
+
+
+@dataclass(frozen=True, slots=True)
 class Scenario:
     run: RunSpec
     agents: AgentSpec
     tracking: TrackingSpec
     targets: TargetSpec | None
     source: str = "<memory>"
+    faults: FaultSpec = field(default_factory=FaultSpec)
 
     @property
     def n_agents(self) -> int:
@@ -80,7 +121,7 @@ class Scenario:
         return 0 if self.targets is None else tj.count(self.targets.formation)
 
 
-TABLES = {"run": RunSpec, "agents": AgentSpec, "tracking": TrackingSpec}
+TABLES = {"run": RunSpec, "agents": AgentSpec, "tracking": TrackingSpec, "faults": FaultSpec}
 TARGET_TABLES = {"formation": tj.Formation, "motion": tj.Motion}
 REQUIRED_CHOICES = {"targets.formation.kind": tj.FORMATION_KINDS,
                     "targets.motion.kind": tj.MOTION_KINDS}
@@ -145,7 +186,7 @@ def from_dict(raw: dict, src: str = "<memory>") -> Scenario:
         sub = {n: _build(c, t.get(n, {}), f"targets.{n}", src) for n, c in TARGET_TABLES.items()}
         targets = TargetSpec(sub["formation"], sub["motion"])
     agents = _layout(parts["agents"], src)
-    sc = Scenario(parts["run"], agents, parts["tracking"], targets, src)
+    sc = Scenario(parts["run"], agents, parts["tracking"], targets, src, parts["faults"])
     from common.validate import validate
 
     validate(sc)
@@ -209,6 +250,8 @@ def _coerce(value, hint, key: str, src: str):  # noqa: C901 - one branch per TOM
                 return tuple(_coerce(v, a, f"{key}[{n}]", src) for n, (v, a) in
                              enumerate(zip(value, args, strict=True)))
             raise ScenarioError(f"{src}: {key}: expected {len(args)} values, got {value!r}")
+    elif dataclasses.is_dataclass(hint):
+        return _build(hint, value, key, src)
     else:  # pragma: no cover - a dataclass field of a type this loader does not know
         raise TypeError(f"unsupported field type {hint} for {key}")
     raise ScenarioError(f"{src}: {key}: expected {_type_name(hint)}, got {value!r}")
@@ -292,4 +335,6 @@ def _toml_value(v) -> str:
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(v, list | tuple):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items() if x is not None) + "}"
     raise TypeError(f"cannot write {v!r} as TOML")

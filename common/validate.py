@@ -6,6 +6,7 @@ Each failure is one ``ScenarioError`` line naming the file, the key and the valu
 from __future__ import annotations
 
 from common import trajectories as tj
+from common.link import parse_addr, parse_kill
 from common.mst import components, disk_graph
 from common.scenario import Scenario, ScenarioError
 from common.tracking import METHODS
@@ -25,7 +26,50 @@ def validate(sc: Scenario) -> None:
             tj.validate(sc.targets.formation, sc.targets.motion)
         except ValueError as exc:
             raise ScenarioError(f"{src}: {_targets_message(exc)}") from None
+    _check_faults(sc, src)
     _check_connected(sc, src)
+
+
+def _check_probabilities(obj, prefix: str, src: str) -> None:
+    for key in ("loss", "duplicate", "reorder"):
+        v = getattr(obj, key)
+        top = 0.95 if key == "loss" else 1.0
+        if v is not None and not 0.0 <= v <= top:
+            raise ScenarioError(f"{src}: {prefix}{key}: must be in [0, {top}], got {v}")
+    for key in ("latency_ms", "jitter_ms"):
+        v = getattr(obj, key)
+        if v is not None and not 0.0 <= v <= 10_000.0:
+            raise ScenarioError(f"{src}: {prefix}{key}: must be in [0, 10000] ms, got {v}")
+
+
+def _check_faults(sc: Scenario, src: str) -> None:
+    f = sc.faults
+    _check_probabilities(f, "faults.", src)
+    for n, node in enumerate(f.nodes):
+        _check_probabilities(node, f"faults.nodes[{n}].", src)
+        _parse(parse_addr, node.node, f"faults.nodes[{n}].node", src)
+    for n, link in enumerate(f.links):
+        _check_probabilities(link, f"faults.links[{n}].", src)
+        _parse(parse_addr, link.src, f"faults.links[{n}].src", src)
+        _parse(parse_addr, link.dst, f"faults.links[{n}].dst", src)
+    for n, item in enumerate(f.kill):
+        _parse(parse_kill, item, f"faults.kill[{n}]", src)
+    if f.policy not in ("respawn", "drop"):
+        raise ScenarioError(f"{src}: faults.policy: must be respawn or drop, got {f.policy!r}")
+    if not 0.0 <= f.chaos_kill_prob <= 1.0:
+        raise ScenarioError(f"{src}: faults.chaos_kill_prob: must be in [0, 1], "
+                            f"got {f.chaos_kill_prob}")
+    if f.lease_ms < 100:
+        raise ScenarioError(f"{src}: faults.lease_ms: must be >= 100, got {f.lease_ms}")
+    if f.max_attempts < 1:
+        raise ScenarioError(f"{src}: faults.max_attempts: must be >= 1, got {f.max_attempts}")
+
+
+def _parse(fn, text: str, key: str, src: str):
+    try:
+        return fn(text)
+    except ValueError as exc:
+        raise ScenarioError(f"{src}: {key}: {exc}") from None
 
 
 def _targets_message(exc: ValueError) -> str:

@@ -14,6 +14,38 @@ def _zenoh_flags(p) -> None:
                    help="Zenoh router endpoint, e.g. tcp/127.0.0.1:7447 (repeatable)")
     p.add_argument("--connect-timeout-ms", type=int, default=30_000,
                    help="keep retrying the router this long before giving up")
+    p.add_argument("--lease-ms", type=int, default=1000,
+                   help="Zenoh lease: a hung process is seen gone after about this long")
+
+
+FAULT_FLAGS = (("--loss", "loss", float, "probability a frame is lost (every link)"),
+               ("--latency-ms", "latency_ms", float, "fixed latency of every frame [ms]"),
+               ("--jitter-ms", "jitter_ms", float, "extra uniform latency in [0, J] [ms]"),
+               ("--duplicate", "duplicate", float, "probability a frame arrives twice"),
+               ("--reorder", "reorder", float, "probability a frame is overtaken"),
+               ("--fault-seed", "seed", int, "seed of every fault draw"),
+               ("--policy", "policy", str, "what to do with a lost process: respawn | drop"),
+               ("--chaos-kill", "chaos_kill_prob", float, "per-step probability to kill an agent"))
+
+
+def _fault_flags(p) -> None:
+    g = p.add_argument_group("faults (override the scenario's [faults] table)")
+    for flag, key, typ, text in FAULT_FLAGS:
+        g.add_argument(flag, dest=f"fault_{key}", type=typ, default=None, help=text)
+    g.add_argument("--kill", action="append", default=[], metavar="KIND:ID@step:K",
+                   help="SIGKILL a process during a step, e.g. agent:3@step:10 (repeatable)")
+
+
+def fault_overrides(args) -> list[str]:
+    """The --set items equivalent to the fault flags given on the command line."""
+    out = []
+    for _flag, key, typ, _text in FAULT_FLAGS:
+        v = getattr(args, f"fault_{key}")
+        if v is not None:
+            out.append(f"faults.{key}={v!r}" if typ is not str else f'faults.{key}="{v}"')
+    if args.kill:
+        out.append("faults.kill=[" + ", ".join(f'"{k}"' for k in args.kill) + "]")
+    return out
 
 
 def _add_run(sub) -> None:
@@ -31,6 +63,7 @@ def _add_run(sub) -> None:
     p.add_argument("--step-timeout", type=float, default=60.0, metavar="S",
                    help="abort if a step does not complete in S seconds (fault detection)")
     _zenoh_flags(p)
+    _fault_flags(p)
 
 
 def _add_compare(sub) -> None:
@@ -46,6 +79,10 @@ def _add_processes(sub) -> None:
         p.add_argument("--run-id", required=True)
         p.add_argument("--id", type=int, required=True, help=f"{kind} id")
         p.add_argument("--scenario", required=True, help="the run's scenario.toml")
+        p.add_argument("--parent", type=int, default=None, help="exit when this pid is gone")
+        if kind == "agent":
+            p.add_argument("--start", default=None, metavar="X,Y", help="start position [m]")
+            p.add_argument("--heading", type=float, default=0.0, help="start heading [rad]")
         _zenoh_flags(p)
     p = sub.add_parser("supervisor", help="run the supervisor alone (compose, several hosts)")
     p.add_argument("scenario")
@@ -58,6 +95,11 @@ def _add_processes(sub) -> None:
     p = sub.add_parser("router", help="run a Zenoh router (a Python session in router mode)")
     p.add_argument("-l", "--listen", action="append", default=None, metavar="ENDPOINT",
                    help="endpoint to listen on (default tcp/127.0.0.1:7447)")
+    p.add_argument("--parent", type=int, default=None, help="exit when this pid is gone")
+    p = sub.add_parser("resume", help="continue a distributed run whose supervisor died")
+    p.add_argument("run_dir")
+    p.add_argument("--rerun", default="file", choices=["file", "spawn", "serve", "connect", "off"])
+    p.add_argument("--no-progress", action="store_true")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -72,7 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
 def cmd_run(args) -> int:
     from supervisor.rundir import new_run_id
 
-    sc = load(args.scenario, args.overrides)
+    sc = load(args.scenario, [*args.overrides, *fault_overrides(args)])
     run_id = args.run_id or new_run_id(sc.run.name)
     out = Path(args.out) / run_id
     if args.centralized:
@@ -104,21 +146,39 @@ def _client(args):
     from supervisor.bus import client_config
 
     return client_config(args.connect or ["tcp/127.0.0.1:7447"],
-                         timeout_ms=args.connect_timeout_ms)
+                         timeout_ms=args.connect_timeout_ms, lease_ms=args.lease_ms)
+
+
+def _point(text: str | None):
+    if text is None:
+        return None
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ScenarioError(f"--start: expected X,Y, got {text!r}") from None
+    return (x, y)
 
 
 def cmd_agent(args) -> int:
     from agent.main import AgentConfig, main
 
-    main(AgentConfig(args.run_id, args.id, args.scenario), _client(args))
+    main(AgentConfig(args.run_id, args.id, args.scenario, _point(args.start), args.heading,
+                     args.parent), _client(args))
     return 0
 
 
 def cmd_target(args) -> int:
     from target.main import TargetConfig, main
 
-    main(TargetConfig(args.run_id, args.id, args.scenario), _client(args))
+    main(TargetConfig(args.run_id, args.id, args.scenario, args.parent), _client(args))
     return 0
+
+
+def cmd_resume(args) -> int:
+    from supervisor.resume import resume
+
+    summary = resume(Path(args.run_dir), rerun=args.rerun, progress=not args.no_progress)
+    return _report(summary, Path(args.run_dir))
 
 
 def cmd_supervisor(args) -> int:
@@ -133,8 +193,8 @@ def cmd_supervisor(args) -> int:
     connect = (args.connect or ["tcp/127.0.0.1:7447"])[0]
     error = None
     try:
-        startup, error = supervise(sc, params, rec, args.run_id, connect,
-                                   progress=not args.no_progress)
+        startup, error, _events = supervise(sc, params, rec, args.run_id, connect,
+                                            progress=not args.no_progress)
     finally:
         summary = rec.finish("completed" if error is None else "failed",
                              {"run_id": args.run_id, "error": error})
@@ -142,9 +202,20 @@ def cmd_supervisor(args) -> int:
 
 
 def cmd_router(args) -> int:
+    import os
+    import threading
+
     from supervisor.router import DEFAULT_LISTEN, run_router
 
-    run_router(args.listen or [DEFAULT_LISTEN])
+    stop = threading.Event()
+    if args.parent is not None:
+        def watch() -> None:
+            while not stop.wait(0.2):
+                if os.getppid() != args.parent:
+                    stop.set()
+
+        threading.Thread(target=watch, daemon=True).start()
+    run_router(args.listen or [DEFAULT_LISTEN], stop)
     return 0
 
 
@@ -161,7 +232,7 @@ def cmd_compare(args) -> int:
 
 
 COMMANDS = {"run": cmd_run, "compare": cmd_compare, "agent": cmd_agent, "target": cmd_target,
-            "supervisor": cmd_supervisor, "router": cmd_router}
+            "supervisor": cmd_supervisor, "router": cmd_router, "resume": cmd_resume}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,29 +1,43 @@
-"""The supervisor of a distributed run: presence, the step barrier, the boundary service.
+"""The supervisor of a distributed run: presence, the step barrier, the boundary service, crashes.
 
-For each step k (ARCHITECTURE.md, "One step k"): ``StepPrepare(k)`` → every target's
-``TargetPos(k)`` → Q(k) and the boundary agents (the supervisor plays the aerial team that sees
-the whole formation) → ``StepStart(k)`` to all agents and ``Rect(k)`` to the boundary agents only
-→ every agent's ``Done(k)`` → the step is written (``supervisor.recorder``).  Timeouts exist only
-to detect faults; logical time is the step number.
+For each step k (ARCHITECTURE.md, "One step k"), in round ``round_of(k, attempt)``:
+``StepPrepare(k)`` to every live target → every ``TargetPos(k)`` → Q(k) and the boundary agents
+(the supervisor plays the aerial team that sees the whole formation) → ``StepStart(k)`` to every
+live agent and ``Rect(k)`` to the boundary agents only → every ``Done(k)`` → the step is written
+(``supervisor.recorder``).  All traffic goes through the link layer (``supervisor.transport``).
+
+Crashes: a process whose liveliness token vanishes (killed: at once; hung: after the lease)
+aborts the step.  Policy ``respawn`` asks the launcher to restart it — an agent from where it
+stood when the step began — and redoes the step in a new round; policy ``drop`` goes on without
+it (the summary records who was dropped and when).  Timeouts exist only to detect faults.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from common import messages as m
-from common import topics
 from common.centralized import agent_record, step_record, step_rect
+from common.link import round_of
 from common.lloyd import Params
 from common.scenario import Scenario
-from supervisor.bus import Bus, Presence
+from supervisor.bus import Presence
 from supervisor.recorder import Recorder
+from supervisor.transport import Delivery, Transport
+
+Addr = tuple[str, int]
 
 
 class RunAborted(RuntimeError):
-    """The run cannot go on (a process is missing, died, or a step timed out)."""
+    """The run cannot go on (a process is missing, died for good, or a step timed out)."""
+
+
+class ProcessLost(RuntimeError):
+    def __init__(self, who: Addr):
+        super().__init__(f"{who[0]} {who[1]} vanished (crashed, hung or disconnected)")
+        self.who = who
 
 
 @dataclass
@@ -32,41 +46,53 @@ class Timeouts:
     step_s: float = 60.0
 
 
+@dataclass
+class Hooks:
+    """What the launcher lets the supervisor do to processes (absent in compose mode)."""
+
+    watchdog: Callable[[], None] = lambda: None
+    respawn: Callable[[Addr, tuple[float, float] | None, float], None] | None = None
+    during_step: Callable[[int], None] = lambda k: None  # scheduled kills (fault injection)
+
+
+@dataclass
+class Events:
+    lost: list[dict] = field(default_factory=list)
+    dropped: list[dict] = field(default_factory=list)
+    redone_steps: int = 0
+
+
 class Supervisor:
-    def __init__(self, bus: Bus, sc: Scenario, params: Params, rec: Recorder, *,
-                 timeouts: Timeouts | None = None, watchdog: Callable[[], None] | None = None):
-        self.bus, self.sc, self.params, self.rec = bus, sc, params, rec
-        self.run = bus.run_id
+    def __init__(self, tr: Transport, sc: Scenario, params: Params, rec: Recorder, *,
+                 timeouts: Timeouts | None = None, hooks: Hooks | None = None,
+                 first_step: int = 0, positions=None, headings=None):
+        self.tr, self.sc, self.params, self.rec = tr, sc, params, rec
         self.timeouts = timeouts or Timeouts()
-        self.watchdog = watchdog or (lambda: None)
+        self.hooks = hooks or Hooks()
+        self.policy = sc.faults.policy
+        self.first_step = first_step
         self.alive: dict[str, set[int]] = {"agent": set(), "target": set()}
-        self.positions = {i: tuple(p) for i, p in enumerate(sc.agents.positions)}
-        self.headings = {i: 0.0 for i in self.positions}
+        self.positions = dict(positions or {i: tuple(p) for i, p in
+                                            enumerate(sc.agents.positions)})
+        self.headings = dict(headings or {i: 0.0 for i in self.positions})
+        self.targets = set(range(sc.n_targets))
         self.prev_counters: dict[int, dict[str, int]] = {}
         self.prev_own: dict[str, int] = {}
+        self.events = Events()
         self.started = False
 
-    def open(self) -> None:
-        self.bus.subscribe(topics.target_pos_all(self.run))
-        self.bus.subscribe(topics.done_all(self.run))
-        self.bus.watch_alive()
-        self.bus.declare_alive("supervisor", 0)
-
-    # -- waiting ----------------------------------------------------------------------------
-    def _next(self, deadline: float, what: Callable[[], str]):
+    # -- presence ---------------------------------------------------------------------------
+    def _next(self, deadline: float, what: Callable[[], str]) -> Delivery:
         while True:
-            self.watchdog()
+            self.hooks.watchdog()
             left = deadline - time.monotonic()
             if left <= 0:
                 raise RunAborted(f"timed out waiting for {what()}")
-            item = self.bus.get(timeout=min(left, 0.2))
-            if item is None:
-                continue
-            msg = item[1]
-            if isinstance(msg, Presence):
-                self._presence(msg)
-                continue
-            return msg
+            item = self.tr.get(timeout=min(left, 0.2))
+            if isinstance(item, Presence):
+                self._presence(item)
+            elif item is not None:
+                return item
 
     def _presence(self, p: Presence) -> None:
         if p.kind not in self.alive:
@@ -75,92 +101,144 @@ class Supervisor:
             self.alive[p.kind].add(p.pid)
         elif p.pid in self.alive[p.kind]:
             self.alive[p.kind].discard(p.pid)
-            if self.started:
-                raise RunAborted(f"{p.kind} {p.pid} vanished (crashed or disconnected)")
+            in_run = p.pid in (self.positions if p.kind == "agent" else self.targets)
+            if self.started and in_run:
+                self.events.lost.append({"process": f"{p.kind}:{p.pid}", "time": time.time()})
+                raise ProcessLost((p.kind, p.pid))
 
-    def wait_ready(self) -> float:
-        """Wait until every agent and target process is present; returns the seconds waited."""
+    def wait_ready(self, agents=None, targets=None) -> float:
+        """Wait until the given (default: every) agent and target is present."""
         t0 = time.monotonic()
-        want = {"agent": set(range(self.sc.n_agents)), "target": set(range(self.sc.n_targets))}
-
-        def missing() -> str:
-            miss = {k: sorted(want[k] - self.alive[k]) for k in want}
-            return "processes: " + ", ".join(f"{k} {v}" for k, v in miss.items() if v)
-
+        want = {"agent": set(self.positions if agents is None else agents),
+                "target": set(self.targets if targets is None else targets)}
         deadline = t0 + self.timeouts.startup_s
         while any(want[k] - self.alive[k] for k in want):
-            self.watchdog()
-            item = self.bus.get(timeout=min(0.2, max(0.0, deadline - time.monotonic())))
-            if item is not None and isinstance(item[1], Presence):
-                self._presence(item[1])
+            self.hooks.watchdog()
             if time.monotonic() > deadline:
+                miss = ", ".join(f"{k} {sorted(want[k] - self.alive[k])}" for k in want
+                                 if want[k] - self.alive[k])
                 raise RunAborted(f"timed out after {self.timeouts.startup_s} s waiting for "
-                                 f"{missing()}")
+                                 f"processes: {miss}")
+            item = self.tr.get(timeout=0.2)
+            if isinstance(item, Presence):
+                self._presence(item)
         self.started = True
         return time.monotonic() - t0
 
-    def _collect(self, kind: type, k: int, ids: set[int], id_of) -> dict[int, m.Message]:
+    def _collect(self, kind: type, rnd: int, k: int, ids: set[int], id_of) -> dict:
         got: dict[int, m.Message] = {}
         deadline = time.monotonic() + self.timeouts.step_s
         while got.keys() != ids:
-            msg = self._next(deadline, lambda: f"{kind.KIND}({k}) from {sorted(ids - got.keys())}")
-            if isinstance(msg, kind) and msg.step == k and id_of(msg) in ids:
+            d = self._next(deadline, lambda: f"{kind.KIND}({k}) from {sorted(ids - got.keys())}")
+            msg = d.msg
+            if (d.round == rnd and isinstance(msg, kind) and msg.step == k
+                    and id_of(msg) in ids and d.src[1] == id_of(msg)):
                 got[id_of(msg)] = msg
         return got
 
     # -- one step ---------------------------------------------------------------------------
     def step(self, k: int) -> dict:
+        """Run step k to completion, redoing it after crashes; returns its record."""
         t0 = time.perf_counter()
-        run, live = self.run, tuple(sorted(self.positions))
-        self.bus.publish(topics.ctl_prepare(run), m.StepPrepare(k))
-        tpos = self._collect(m.TargetPos, k, set(range(self.sc.n_targets)), lambda x: x.target_id)
+        for attempt in range(self.sc.faults.max_attempts):
+            try:
+                record = self._attempt(k, attempt, t0)
+                self.events.redone_steps += attempt > 0
+                return record
+            except ProcessLost as lost:
+                self._recover(lost.who, k)
+        raise RunAborted(f"step {k} failed {self.sc.faults.max_attempts} times")
+
+    def _attempt(self, k: int, attempt: int, t0: float) -> dict:
+        rnd = round_of(k, attempt)
+        self.tr.advance(rnd)
+        live = tuple(sorted(self.positions))
+        for t in sorted(self.targets):
+            self.tr.send(rnd, ("target", t), m.StepPrepare(k, live))
+        tpos = self._collect(m.TargetPos, rnd, k, set(self.targets), lambda x: x.target_id)
         targets = [tpos[t].pos for t in sorted(tpos)]
         rect, boundary = step_rect(self.params, self.positions, targets)
-        self.bus.publish(topics.ctl_start(run), m.StepStart(k, tuple(boundary), live))
+        start = m.StepStart(k, tuple(boundary), live, tuple(sorted(self.targets)))
+        for i in live:
+            self.tr.send(rnd, ("agent", i), start)
         for i in boundary:
-            self.bus.publish(topics.inbox(run, "agent", i), m.Rect(k, rect))
-        done = self._collect(m.Done, k, set(live), lambda x: x.agent_id)
+            self.tr.send(rnd, ("agent", i), m.Rect(k, rect))
+        self.hooks.during_step(k)
+        done = self._collect(m.Done, rnd, k, set(live), lambda x: x.agent_id)
         record = self._record(k, done, targets, rect)
         extra = self._message_counts(done, set(boundary))
         self.rec.step(record, extra, (time.perf_counter() - t0) * 1e3)
         return record
+
+    def _recover(self, who: Addr, k: int) -> None:
+        kind, pid = who
+        if self.policy == "respawn" and self.hooks.respawn is not None:
+            start = self.positions.get(pid) if kind == "agent" else None
+            self.hooks.respawn(who, start, self.headings.get(pid, 0.0))
+            self.started = False
+            self.wait_ready()
+            if kind == "agent":
+                self.prev_counters.pop(pid, None)
+            return
+        if self.policy == "respawn":
+            raise RunAborted(f"{kind} {pid} was lost and this supervisor cannot respawn it")
+        if kind == "agent":
+            self.positions.pop(pid, None)
+        else:
+            self.targets.discard(pid)
+        self.events.dropped.append({"process": f"{kind}:{pid}", "step": k})
+        if kind == "agent" and not self.positions:
+            raise RunAborted("every agent is lost")
 
     def _record(self, k, done: dict[int, m.Done], targets, rect) -> dict:
         agents = []
         for i in sorted(done):
             d = done[i]
             agents.append(agent_record(i, d.pos, d.centroid, d.goal, d.cell, d.voronoi, d.mst,
-                                       d.boundary, d.heading))
-            self.positions[i] = d.goal if getattr(d, 'reached', None) is None else d.reached
+                                       d.boundary, d.heading, d.command))
+            self.positions[i] = d.goal
             if d.heading is not None:
                 self.headings[i] = d.heading
         return step_record(k, agents, targets, rect)
 
     def _message_counts(self, done: dict[int, m.Done], boundary: set[int]) -> dict:
-        """Messages sent during this step, by kind (agents' counters + the supervisor's own)."""
+        """Messages sent during this step by kind (agents' counters + the supervisor's own)."""
         sent: dict[str, int] = {}
-        rects_recv = rects_wrong = rejected = 0
+        totals = {"rects_received": 0, "rects_to_non_boundary": 0, "msgs_rejected": 0,
+                  "msgs_retransmitted": 0, "msgs_acks": 0, "msgs_lost": 0, "msgs_stale": 0}
         for i, d in done.items():
             prev = self.prev_counters.get(i, {})
             delta = {key: v - prev.get(key, 0) for key, v in d.counters.items()}
             self.prev_counters[i] = d.counters
-            for key, v in delta.items():
-                if key.startswith("sent.") and key != "sent.Done":
-                    sent[key[5:]] = sent.get(key[5:], 0) + v
-            rects_recv += delta.get("recv.Rect", 0)
-            rects_wrong += 0 if i in boundary else delta.get("recv.Rect", 0)
-            rejected += delta.get("rejected", 0)
-        own = self.bus.counters()
-        for key, v in own.items():
-            if key.startswith("sent."):
-                sent[key[5:]] = sent.get(key[5:], 0) + v - self.prev_own.get(key, 0)
-        sent["TargetPos"] = sent.get("TargetPos", 0) + self.sc.n_targets
-        sent["Done"] = len(done)
-        rejected += own.get("rejected", 0) - self.prev_own.get("rejected", 0)
+            _tally(delta, sent, totals, exclude_done=True)
+            totals["rects_received"] += delta.get("recv.Rect", 0)
+            if i not in boundary:
+                totals["rects_to_non_boundary"] += delta.get("recv.Rect", 0)
+        own = self.tr.all_counters()
+        _tally({key: v - self.prev_own.get(key, 0) for key, v in own.items()}, sent, totals,
+               exclude_done=False)
         self.prev_own = own
-        row = {f"msgs_{kind}": v for kind, v in sent.items()}
-        return {**row, "msgs_rejected": rejected, "rects_sent": len(boundary),
-                "rects_received": rects_recv, "rects_to_non_boundary": rects_wrong}
+        sent["TargetPos"] = len(self.targets) * (1 + (self.params.method == "importance")
+                                                 * len(done))
+        sent["Done"] = len(done)
+        return {**{f"msgs_{kind}": v for kind, v in sent.items()}, **totals,
+                "rects_sent": len(boundary)}
 
     def stop(self, reason: str, step: int) -> None:
-        self.bus.publish(topics.ctl_stop(self.run), m.Stop(max(0, step), reason[:200]))
+        rnd = round_of(step + 1, 0)
+        for i in sorted(self.positions):
+            self.tr.send(rnd, ("agent", i), m.Stop(max(0, step), reason[:200]))
+        for t in sorted(self.targets):
+            self.tr.send(rnd, ("target", t), m.Stop(max(0, step), reason[:200]))
+
+
+def _tally(delta: dict, sent: dict, totals: dict, exclude_done: bool) -> None:
+    for key, v in delta.items():
+        if key.startswith("sent.") and not (exclude_done and key == "sent.Done"):
+            sent[key[5:]] = sent.get(key[5:], 0) + v
+    totals["msgs_rejected"] += (delta.get("rejected", 0) + delta.get("rejected.payload", 0)
+                                + delta.get("rejected.kind", 0))
+    totals["msgs_retransmitted"] += delta.get("link.retransmits", 0)
+    totals["msgs_acks"] += delta.get("link.acks_sent", 0)
+    totals["msgs_lost"] += delta.get("fault.lost", 0)
+    totals["msgs_stale"] += delta.get("link.stale_round", 0) + delta.get("stale", 0)

@@ -9,7 +9,7 @@ from pathlib import Path
 from common.lloyd import Params
 from common.metrics import View, evaluate
 from common.scenario import Scenario
-from supervisor.rundir import RunDir, summary_params
+from supervisor.rundir import RunDir, read_metrics, read_steps, summary_params
 
 
 def metrics_for(params: Params, record: dict) -> dict[str, float]:
@@ -33,10 +33,12 @@ class Recorder:
         self.path, self.sc, self.params, self.mode = Path(path), sc, params, mode
         self.run = RunDir(self.path, sc, resume=resume)
         self.params_summary = summary_params(sc, params)
-        self.records: list[dict] = []
-        self.rows: list[dict] = []
+        self.records: list[dict] = read_steps(self.path) if resume else []
+        self.rows: list[dict] = read_metrics(self.path) if resume else []
         self.t0 = time.perf_counter()
         self.sink = _make_sink(self.params_summary, self.path, rerun, rerun_url)
+        for record, row in zip(self.records, self.rows, strict=False):  # a resumed run
+            self.sink.log_step(record, row)
 
     def step(self, record: dict, extra: dict, wall_ms: float) -> dict:
         row = {"step": record["step"], **metrics_for(self.params, record), **extra,

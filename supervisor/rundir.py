@@ -23,7 +23,8 @@ MESSAGE_KINDS = ("StepPrepare", "TargetPos", "StepStart", "Rect", "AgentPos", "G
                  "Stop")
 COLUMNS = ("step", *REGISTRY, "boundary_agents", "rects_sent", "rects_received",
            "rects_to_non_boundary",
-           *(f"msgs_{k}" for k in MESSAGE_KINDS), "msgs_rejected", "step_wall_ms")
+           *(f"msgs_{k}" for k in MESSAGE_KINDS), "msgs_acks", "msgs_retransmitted",
+           "msgs_lost", "msgs_stale", "msgs_rejected", "step_wall_ms")
 
 
 def new_run_id(name: str) -> str:

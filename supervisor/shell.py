@@ -1,18 +1,21 @@
 """The loop every robot process runs (agent and target shells share it).
 
-One loop owns the process's state: it takes each queued item from the bus and hands messages to
-``handle``.  It returns why it stopped: ``"stop"`` (the supervisor's Stop), ``"supervisor-gone"``
-(its liveliness token vanished after having been seen — no orphan outlives its supervisor) or
+One loop owns the process's state: it takes each delivered message from the transport and hands
+it to ``handle``.  It returns why it stopped: ``"stop"`` (the supervisor's Stop),
+``"supervisor-gone"`` (its liveliness token vanished after having been seen, so no orphan
+outlives its supervisor), ``"orphaned"`` (the parent process that started it died) or
 ``"signal"`` (SIGTERM / SIGINT).
 """
 
 from __future__ import annotations
 
+import os
 import signal
 from collections.abc import Callable
 
 from common import messages as m
-from supervisor.bus import Bus, Presence
+from supervisor.bus import Presence
+from supervisor.transport import Delivery, Transport
 
 
 def _signal_flag() -> list[int]:
@@ -22,21 +25,23 @@ def _signal_flag() -> list[int]:
     return flag
 
 
-def serve(bus: Bus, handle: Callable[[m.Message], None], poll_s: float = 0.5) -> str:
+def serve(tr: Transport, handle: Callable[[Delivery], None], poll_s: float = 0.2,
+          parent: int | None = None) -> str:
     stop = _signal_flag()
     seen_supervisor = False
     while not stop:
-        item = bus.get(timeout=poll_s)
+        if parent is not None and os.getppid() != parent:
+            return "orphaned"
+        item = tr.get(timeout=poll_s)
         if item is None:
             continue
-        msg = item[1]
-        if isinstance(msg, Presence):
-            if msg.kind == "supervisor":
-                seen_supervisor |= msg.alive
-                if not msg.alive and seen_supervisor:
+        if isinstance(item, Presence):
+            if item.kind == "supervisor":
+                seen_supervisor |= item.alive
+                if not item.alive and seen_supervisor:
                     return "supervisor-gone"
-        elif isinstance(msg, m.Stop):
+        elif isinstance(item.msg, m.Stop):
             return "stop"
         else:
-            handle(msg)
+            handle(item)
     return "signal"

@@ -1,7 +1,8 @@
-"""The aerial-robot process: publishes its position o_t(k) when the supervisor prepares step k.
+"""The aerial-robot process: sends its position o_t(k) when the supervisor prepares step k.
 
-Its trajectory is a pure function of k and the scenario (``common.trajectories``).  Imports stay
-light (no numpy, scipy or networkx): zenoh, msgpack and the standard library.
+Its trajectory is a pure function of k and the scenario (``common.trajectories``); with the
+importance-function strategy every live agent gets it too.  Imports stay light (no numpy, scipy
+or networkx): zenoh, msgpack and the standard library.
 """
 
 from __future__ import annotations
@@ -9,11 +10,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from common import messages as m
-from common import topics
 from common import trajectories as tj
+from common.link import model_from_spec
 from common.scenario import load
 from supervisor.bus import Bus, open_session
 from supervisor.shell import serve
+from supervisor.transport import Delivery, Transport
 
 
 @dataclass(frozen=True, slots=True)
@@ -21,6 +23,7 @@ class TargetConfig:
     run_id: str
     target_id: int
     scenario: str
+    parent: int | None = None
 
 
 def main(cfg: TargetConfig, zenoh_config) -> str:
@@ -29,16 +32,24 @@ def main(cfg: TargetConfig, zenoh_config) -> str:
     if sc.targets is None or not 0 <= cfg.target_id < sc.n_targets:
         raise ValueError(f"{cfg.scenario}: no target {cfg.target_id} (it has {sc.n_targets})")
     f, mo = sc.targets.formation, sc.targets.motion
-    run, tid = cfg.run_id, cfg.target_id
-
-    def handle(msg: m.Message) -> None:
-        if isinstance(msg, m.StepPrepare):
-            pos = tj.position(f, mo, tid, msg.step)
-            bus.publish(topics.target_pos(run, tid), m.TargetPos(msg.step, tid, pos))
-
-    with open_session(zenoh_config) as session, Bus(session, run, n_targets=sc.n_targets) as bus:
-        bus.subscribe(topics.ctl_prepare(run))
-        bus.subscribe(topics.ctl_stop(run))
+    tid = cfg.target_id
+    to_agents = sc.tracking.method == "importance"
+    with open_session(zenoh_config) as session, Bus(
+        session, cfg.run_id, n_agents=sc.n_agents, n_targets=sc.n_targets
+    ) as bus:
+        tr = Transport(bus, ("target", tid), model_from_spec(sc.faults),
+                       n_agents=sc.n_agents, n_targets=sc.n_targets)
         bus.watch_alive()
         bus.declare_alive("target", tid)
-        return serve(bus, handle)
+
+        def handle(d: Delivery) -> None:
+            if not isinstance(d.msg, m.StepPrepare) or d.src != ("supervisor", 0):
+                tr.counters["unexpected"] += 1
+                return
+            tr.advance(d.round)
+            msg = m.TargetPos(d.msg.step, tid, tj.position(f, mo, tid, d.msg.step))
+            tr.send(d.round, ("supervisor", 0), msg)
+            for j in d.msg.live if to_agents else ():
+                tr.send(d.round, ("agent", j), msg)
+
+        return serve(tr, handle, parent=cfg.parent)

@@ -65,7 +65,10 @@ def test_base_scenario_distributed_equals_centralised(tmp_path):
     assert summary["mode"] == "distributed"
     _check_radio_and_rects(dist, sc.agents.comm_radius_m)
     rows = read_metrics(dist)
-    assert all(r["msgs_AgentPos"] == sc.n_agents for r in rows)
+    n = sc.n_agents
+    assert all(r["msgs_AgentPos"] == n * (n - 1) for r in rows)  # one beacon to each peer
+    assert all(r["msgs_StepStart"] == n and r["msgs_Done"] == n for r in rows)
+    assert all(r["msgs_acks"] == 0 and r["msgs_retransmitted"] == 0 for r in rows)  # no faults
     assert all(r["msgs_Ghs"] > 0 for r in rows)
     assert any(r["boundary_agents"] < sc.n_agents for r in rows) or sc.n_agents <= 6
     _assert_no_orphans(dist)
@@ -158,8 +161,8 @@ def test_a_process_that_fails_to_start_aborts_the_run_clearly(tmp_path, monkeypa
 
     real = launch.child_argv
 
-    def broken(kind, run_id, pid, scenario, connect):
-        argv = real(kind, run_id, pid, scenario, connect)
+    def broken(kind, run_id, pid, scenario, connect, *rest):
+        argv = real(kind, run_id, pid, scenario, connect, *rest)
         if kind == "agent" and pid == 2:
             argv[argv.index("--scenario") + 1] = str(tmp_path / "missing.toml")
         return argv

@@ -20,9 +20,11 @@ from common.messages import (
     INT_MIN,
     MESSAGE_TYPES,
     SCHEMA_VERSION,
+    Ack,
     AgentPos,
     DecodeError,
     Done,
+    Frame,
     Ghs,
     Rect,
     StepPrepare,
@@ -57,6 +59,8 @@ EXAMPLES = [
     Ghs(7, 0, 2, (1, 7, 0, (1.5, 0, 2), 1)),
     DONE,
     Stop(9, "all steps done"),
+    Frame(3001, "agent", 2, "supervisor", 0, 17, encode(AgentPos(6, 1, (0.25, 0.5)))),
+    Ack(3001, "supervisor", 0, "agent", 2, 16, (18, 20)),
 ]
 BY_KIND = {msg.KIND: msg for msg in EXAMPLES}
 
@@ -152,6 +156,11 @@ any_message = st.one_of(
     st.builds(Ghs, nat, nat, nat, bodies),
     dones,
     st.builds(Stop, nat, st.text(max_size=200)),
+    st.builds(Frame, nat, st.sampled_from(["agent", "target", "supervisor"]), nat,
+              st.sampled_from(["agent", "target", "supervisor"]), nat, nat,
+              st.binary(max_size=200)),
+    st.builds(Ack, nat, st.just("agent"), nat, st.just("supervisor"), nat,
+              st.integers(-1, 10**6), st.lists(nat, unique=True, max_size=32).map(tuple)),
 )
 
 

@@ -15,6 +15,7 @@ import pytest
 from common import messages as m
 from common import trajectories as tj
 from common.centralized import initial_state, simulate_step, step_rect, target_positions
+from common.link import round_of
 from common.lloyd import Params
 from common.protocol import AgentProtocol
 from common.scenario import from_dict, load
@@ -38,26 +39,26 @@ class Net:
         return key[1], self.links[key].popleft()
 
 
-def run_step(agents: dict[int, AgentProtocol], net: Net, k: int, sc, params, positions):
+def run_step(agents: dict[int, AgentProtocol], net: Net, k: int, sc, params, positions, rnd=None):
+    rnd = round_of(k, 0) if rnd is None else rnd
     targets = target_positions(sc, k)
     rect, boundary = step_rect(params, positions, targets)
     live = tuple(sorted(agents))
+    tids = tuple(range(len(targets)))
     for i in agents:
-        net.send("sup", i, m.StepStart(k, tuple(boundary), live))
+        net.send("sup", i, (rnd, m.StepStart(k, tuple(boundary), live, tids)))
         for t, o in enumerate(targets):
-            net.send(("t", t), i, m.TargetPos(k, t, o))
+            net.send(("t", t), i, (rnd, m.TargetPos(k, t, o)))
     for i in boundary:
-        net.send("sup", i, m.Rect(k, rect))
+        net.send("sup", i, (rnd, m.Rect(k, rect)))
     done = {}
     while (item := net.pop()) is not None:
-        dst, msg = item
-        for s in agents[dst].handle(msg):
-            if s.channel == "beacon":
-                for j in agents:
-                    net.send(dst, j, s.msg)
-            elif s.channel == "inbox":
-                net.send(dst, s.to, s.msg)
-            elif s.channel == "done":
+        dst, (r, msg) = item
+        for s in agents[dst].handle(r, msg):
+            if s.dst[0] == "agent":
+                net.send(dst, s.dst[1], (r, s.msg))
+            else:
+                assert s.dst == ("supervisor", 0) and isinstance(s.msg, m.Done)
                 done[s.msg.agent_id] = s.msg
     return done, targets, rect
 
@@ -65,7 +66,7 @@ def run_step(agents: dict[int, AgentProtocol], net: Net, k: int, sc, params, pos
 def run_protocol(sc, seed: int, steps: int):
     params = Params.from_scenario(sc)
     positions = {i: tuple(p) for i, p in enumerate(sc.agents.positions)}
-    agents = {i: AgentProtocol(i, p, params, sc.n_targets) for i, p in positions.items()}
+    agents = {i: AgentProtocol(i, p, params) for i, p in positions.items()}
     net = Net(seed)
     out = []
     for k in range(steps):
@@ -115,14 +116,39 @@ def test_importance_method_equals_centralised(seed):
 def test_messages_of_a_later_step_are_held_and_earlier_ones_dropped():
     sc = load("scenarios/base.toml")
     params = Params.from_scenario(sc)
-    a = AgentProtocol(0, tuple(sc.agents.positions[0]), params, sc.n_targets)
+    a = AgentProtocol(0, tuple(sc.agents.positions[0]), params)
     early = m.AgentPos(3, 1, (0.0, 0.0))
-    assert a.handle(early) == []
+    assert a.handle(round_of(3, 0), early) == []
     assert a.counters["held_future"] == 1
-    out = a.handle(m.StepStart(0, (), tuple(range(6))))
-    assert [s.channel for s in out] == ["beacon"]
-    assert a.handle(m.StepStart(0, (), tuple(range(6)))) == []  # duplicate start
+    out = a.handle(round_of(0, 0), m.StepStart(0, (), tuple(range(6))))
+    assert [s.dst for s in out] == [("agent", j) for j in range(1, 6)]
+    assert all(isinstance(s.msg, m.AgentPos) for s in out)
+    assert a.handle(round_of(0, 0), m.StepStart(0, (), tuple(range(6)))) == []  # duplicate
     assert a.counters["stale"] == 1
+
+
+def test_a_redone_step_rewinds_and_ignores_the_aborted_round():
+    """Step 0 is aborted half-way (round 0) and redone (round 1): same result as once."""
+    sc = load("scenarios/base.toml")
+    params = Params.from_scenario(sc)
+    positions = {i: tuple(p) for i, p in enumerate(sc.agents.positions)}
+    agents = {i: AgentProtocol(i, p, params) for i, p in positions.items()}
+    net = Net(3)
+    targets = target_positions(sc, 0)
+    rect, boundary = step_rect(params, positions, targets)
+    for i in agents:  # round 0: only some agents hear the start; a few messages flow
+        if i % 2 == 0:
+            net.send("sup", i, (round_of(0, 0), m.StepStart(0, tuple(boundary), tuple(agents))))
+    for _ in range(7):
+        item = net.pop()
+        if item is None:
+            break
+        dst, (r, msg) = item
+        for s in agents[dst].handle(r, msg):
+            net.send(dst, s.dst[1], (r, s.msg))
+    done, _, _ = run_step(agents, net, 0, sc, params, positions, rnd=round_of(0, 1))
+    ref = central(sc, 1)[0]
+    assert_same([done], [ref])
 
 
 def test_beacons_from_beyond_r_are_not_used():
@@ -139,3 +165,16 @@ def test_trajectories_match_what_targets_publish():
     sc = load("scenarios/base.toml")
     f, mo = sc.targets.formation, sc.targets.motion
     assert target_positions(sc, 7) == [tj.position(f, mo, t, 7) for t in range(sc.n_targets)]
+
+
+def test_a_step_redone_after_done_rewinds_positions():
+    sc = load("scenarios/base.toml")
+    params = Params.from_scenario(sc)
+    positions = {i: tuple(p) for i, p in enumerate(sc.agents.positions)}
+    agents = {i: AgentProtocol(i, p, params) for i, p in positions.items()}
+    net = Net(5)
+    first, _, _ = run_step(agents, net, 0, sc, params, positions, rnd=round_of(0, 0))
+    assert all(a.pos == first[i].goal for i, a in agents.items())  # everyone moved
+    again, _, _ = run_step(agents, net, 0, sc, params, positions, rnd=round_of(0, 1))
+    assert all(a.counters["redone"] == 1 for a in agents.values())
+    assert_same([again], central(sc, 1))

@@ -1,0 +1,244 @@
+"""Faults: lossy links, crashes, a dead supervisor, a hung agent, hostile input — real processes.
+
+Every run must still equal the centralised reference (positions within 1e-9, identical MST and
+Voronoi sets).  Processes run on 127.0.0.1 with free ports; every wait is bounded; every
+process started here is killed in ``finally``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import msgpack
+import pytest
+
+from common import messages as m
+from common import topics
+from common.link import round_of
+from common.scenario import load
+from supervisor.central import run_centralized
+from supervisor.compare import compare_runs
+from supervisor.distributed import Timeouts
+from supervisor.launch import run_distributed
+from supervisor.router import free_port
+from supervisor.rundir import read_metrics, read_steps
+
+pytestmark = pytest.mark.integration
+CLI = [sys.executable, "-m", "supervisor.cli"]
+
+
+def _base(steps: int, *overrides: str):
+    return load("scenarios/base.toml", [f"run.steps={steps}", *overrides])
+
+
+def _reference(sc, tmp_path: Path) -> Path:
+    out = tmp_path / "central"
+    run_centralized(sc, out, rerun="off", progress=False)
+    return out
+
+
+def _pids(pattern: str) -> list[int]:
+    res = subprocess.run(["pgrep", "-f", pattern], capture_output=True, text=True)
+    return [int(p) for p in res.stdout.split()]
+
+
+def _wait(pred, timeout: float, what: str):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = pred()
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+def _lines(path: Path) -> int:
+    try:
+        return sum(1 for line in path.read_text().splitlines() if line.strip())
+    except FileNotFoundError:
+        return 0
+
+
+def test_lossy_slow_duplicating_reordering_links_give_the_same_run(tmp_path):
+    sc = _base(6, "faults.loss=0.2", "faults.latency_ms=1.0", "faults.jitter_ms=19.0",
+               "faults.duplicate=0.05", "faults.reorder=0.05", "faults.seed=7")
+    summary = run_distributed(sc, tmp_path / "dist", "lossy" + str(free_port()), rerun="off",
+                              progress=False, timeouts=Timeouts(step_s=60.0))
+    assert summary["outcome"] == "completed", summary["error"]
+    assert compare_runs(tmp_path / "dist", _reference(sc, tmp_path)) == []
+    rows = read_metrics(tmp_path / "dist")
+    lost = sum(r["msgs_lost"] for r in rows)
+    sent = sum(r[k] for r in rows for k in r if k.startswith("msgs_") and k[5:6].isupper())
+    assert 0.1 < lost / (sent + sum(r["msgs_acks"] for r in rows)) < 0.35
+    assert sum(r["msgs_retransmitted"] for r in rows) > 0
+
+
+def test_an_agent_killed_mid_run_is_respawned_and_the_run_is_unchanged(tmp_path):
+    sc = _base(8, 'faults.kill=["agent:3@step:4", "target:5@step:6"]')
+    summary = run_distributed(sc, tmp_path / "dist", "kill" + str(free_port()), rerun="off",
+                              progress=False, timeouts=Timeouts(step_s=30.0))
+    assert summary["outcome"] == "completed", summary["error"]
+    lost = [e["process"] for e in summary["faults"]["lost"]]
+    assert lost == ["agent:3", "target:5"]
+    assert summary["faults"]["redone_steps"] == 2
+    assert compare_runs(tmp_path / "dist", _reference(sc, tmp_path)) == []
+
+
+def test_drop_policy_goes_on_without_the_lost_agent(tmp_path):
+    sc = _base(6, 'faults.kill=["agent:5@step:2"]', 'faults.policy="drop"')
+    summary = run_distributed(sc, tmp_path / "dist", "drop" + str(free_port()), rerun="off",
+                              progress=False, timeouts=Timeouts(step_s=30.0))
+    assert summary["outcome"] == "completed", summary["error"]
+    assert summary["faults"]["dropped"] == [{"process": "agent:5", "step": 2}]
+    recs = read_steps(tmp_path / "dist")
+    assert [len(r["agents"]) for r in recs] == [6, 6, 5, 5, 5, 5]
+
+
+def test_a_killed_supervisor_is_resumed_to_the_uninterrupted_run(tmp_path):
+    run_id = "resume" + str(free_port())
+    steps = 14
+    cmd = [*CLI, "run", "scenarios/base.toml", "--set", f"run.steps={steps}", "--out",
+           str(tmp_path), "--run-id", run_id, "--rerun", "off", "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    run_dir = tmp_path / run_id
+    try:
+        _wait(lambda: _lines(run_dir / "steps.jsonl") >= 5, 60, "5 completed steps")
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+        # every child notices its supervisor is gone and exits by itself
+        _wait(lambda: not _pids(run_id), 15, "the orphaned children to exit")
+        done_before = _lines(run_dir / "steps.jsonl")
+        assert 5 <= done_before < steps
+        res = subprocess.run([*CLI, "resume", str(run_dir), "--rerun", "off", "--no-progress"],
+                             capture_output=True, text=True, timeout=120)
+        assert res.returncode == 0, res.stderr[-2000:]
+    finally:
+        for pid in _pids(run_id):
+            os.kill(pid, signal.SIGKILL)
+    sc = _base(steps)
+    assert compare_runs(run_dir, _reference(sc, tmp_path)) == []
+    assert len(read_metrics(run_dir)) == steps
+    assert json.loads((run_dir / "summary.json").read_text())["outcome"] == "completed"
+
+
+def test_a_hung_agent_is_detected_within_two_seconds(tmp_path):
+    run_id = "hung" + str(free_port())
+    sc = _base(10)
+    stopped: list[float] = []
+
+    def stop_agent(k: int) -> None:
+        if k == 4 and not stopped:
+            (pid,) = _pids(f"agent --run-id {run_id} --id 2 ")
+            os.kill(pid, signal.SIGSTOP)
+            stopped.append(time.time())
+
+    import supervisor.launch as launch
+
+    real_hooks = launch.Launch.hooks
+
+    def hooks(self):
+        h = real_hooks(self)
+        return dataclasses.replace(h, during_step=stop_agent)
+
+    launch.Launch.hooks = hooks
+    try:
+        summary = run_distributed(sc, tmp_path / "dist", run_id, rerun="off", progress=False,
+                                  timeouts=Timeouts(step_s=30.0))
+    finally:
+        launch.Launch.hooks = real_hooks
+    assert summary["outcome"] == "completed", summary["error"]
+    (lost,) = summary["faults"]["lost"]
+    assert lost["process"] == "agent:2"
+    detection = lost["time"] - stopped[0]
+    assert 0.0 < detection <= 2.0, detection
+    assert compare_runs(tmp_path / "dist", _reference(sc, tmp_path)) == []
+
+
+def _malformed(rng: random.Random, n_agents: int, stale_round: int | None) -> bytes:
+    """One hostile payload: random bytes, wrong kinds, NaN, huge arrays, unknown ids, stale.
+
+    None is a valid frame of a live round: that would be spoofing, which a link layer without
+    authentication cannot tell from the real sender (not what this test is about).
+    """
+    kind = rng.randrange(7)
+    if kind == 5 and stale_round is None:
+        kind = 0
+    if kind == 0:
+        return rng.randbytes(rng.randrange(1, 200))
+    if kind == 1:  # a valid message that is not a frame, straight onto an inbox
+        return m.encode(m.AgentPos(rng.randrange(50), rng.randrange(n_agents), (1.0, 2.0)))
+    if kind == 2:  # NaN inside the payload of a frame of a round that never comes
+        inner = msgpack.packb([m.SCHEMA_VERSION, "AgentPos", 1, 0, [float("nan"), 0.0]])
+        return m.encode(m.Frame(10**15, "agent", 0, "agent", 1, rng.randrange(10**6), inner))
+    if kind == 3:  # huge array
+        return msgpack.packb([m.SCHEMA_VERSION, "Frame", *([0] * 50_000)])
+    if kind == 4:  # unknown id
+        return msgpack.packb([m.SCHEMA_VERSION, "Frame", 1, "agent", 999, "agent", 0, 0, b"x"])
+    if kind == 5:  # a well-formed frame of a round that is over
+        return m.encode(m.Frame(stale_round, "supervisor", 0, "agent", rng.randrange(n_agents),
+                                rng.randrange(20), m.encode(m.StepStart(0, (), (0,)))))
+    return msgpack.packb([m.SCHEMA_VERSION, "Nope", 1, 2, 3])  # unknown kind
+
+
+def test_ten_thousand_malformed_payloads_change_nothing(tmp_path):
+    import threading
+
+    import zenoh
+
+    from supervisor.bus import client_config, open_session
+
+    sc = _base(40, "faults.latency_ms=2.0")  # ~4 s of steps to spray into
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    run_id = "spray" + str(port)
+    router = subprocess.Popen([*CLI, "router", "-l", ep], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)
+    sent = [0]
+    stop = threading.Event()
+
+    def spray() -> None:
+        rng = random.Random(1)
+        keys = [topics.inbox(run_id, "agent", i) for i in range(sc.n_agents)]
+        keys += [topics.inbox(run_id, "supervisor", 0), topics.inbox(run_id, "target", 0)]
+        with open_session(client_config([ep])) as session:
+            pubs = [session.declare_publisher(k, congestion_control=zenoh.CongestionControl.BLOCK)
+                    for k in keys]
+            stale = None
+            while sent[0] < 40_000 and not stop.is_set():
+                if sent[0] % 100 == 0:
+                    done = _lines(tmp_path / "dist" / "steps.jsonl")
+                    stale = round_of(done - 2, 0) if done >= 3 else None
+                pubs[rng.randrange(len(pubs))].put(_malformed(rng, sc.n_agents, stale))
+                sent[0] += 1
+                if sent[0] % 40 == 0:
+                    time.sleep(0.01)
+
+    sprayer = threading.Thread(target=spray)
+    try:
+        sprayer.start()
+        summary = run_distributed(sc, tmp_path / "dist", run_id, connect=ep, rerun="off",
+                                  progress=False, timeouts=Timeouts(step_s=30.0))
+        during_run = sent[0]
+        stop.set()
+        sprayer.join(timeout=30)
+    finally:
+        stop.set()
+        router.terminate()
+        router.wait(timeout=10)
+    assert during_run >= 10_000, during_run
+    assert summary["outcome"] == "completed", summary["error"]
+    rows = read_metrics(tmp_path / "dist")
+    rejected = sum(r["msgs_rejected"] + r["msgs_stale"] for r in rows)
+    assert rejected > 1000
+    assert compare_runs(tmp_path / "dist", _reference(sc, tmp_path)) == []
+    for log in (tmp_path / "dist" / "logs").glob("*.log"):
+        assert "Traceback" not in log.read_text(), log.name
