@@ -207,10 +207,10 @@ def test_bad_override_is_a_scenario_error(item, says):
 
 # ------------------------------------------------------------------ docs/scenarios.md
 
-DOC_TABLES = {"run": TABLES["run"], "agents": TABLES["agents"], "tracking": TABLES["tracking"],
-              **{f"targets.{n}": c for n, c in TARGET_TABLES.items()}}
+DOC_TABLES = {**TABLES, **{f"targets.{n}": c for n, c in TARGET_TABLES.items()}}
 ENUMS = {("agents", "kinematics"): ("integrator", "unicycle"),
          ("tracking", "method"): METHODS,
+         ("faults", "policy"): ("respawn", "drop"),
          ("targets.formation", "kind"): tj.FORMATION_KINDS,
          ("targets.motion", "kind"): tj.MOTION_KINDS}
 
