@@ -96,6 +96,8 @@ def _add_processes(sub) -> None:
     p.add_argument("-l", "--listen", action="append", default=None, metavar="ENDPOINT",
                    help="endpoint to listen on (default tcp/127.0.0.1:7447)")
     p.add_argument("--parent", type=int, default=None, help="exit when this pid is gone")
+    p = sub.add_parser("view", help="open a run's Rerun recording in the viewer")
+    p.add_argument("run_dir")
     p = sub.add_parser("resume", help="continue a distributed run whose supervisor died")
     p.add_argument("run_dir")
     p.add_argument("--rerun", default="file", choices=["file", "spawn", "serve", "connect", "off"])
@@ -174,6 +176,12 @@ def cmd_target(args) -> int:
     return 0
 
 
+def cmd_view(args) -> int:
+    from supervisor.rerun_sink import view
+
+    return view(Path(args.run_dir))
+
+
 def cmd_resume(args) -> int:
     from supervisor.resume import resume
 
@@ -232,7 +240,8 @@ def cmd_compare(args) -> int:
 
 
 COMMANDS = {"run": cmd_run, "compare": cmd_compare, "agent": cmd_agent, "target": cmd_target,
-            "supervisor": cmd_supervisor, "router": cmd_router, "resume": cmd_resume}
+            "supervisor": cmd_supervisor, "router": cmd_router, "resume": cmd_resume,
+            "view": cmd_view}
 
 
 def main(argv: list[str] | None = None) -> int:
