@@ -36,6 +36,12 @@ PLOT_METRICS = {
 AGENT_RED, TARGET_GRAY, TREE_GRAY = "#d71e1e", "#6e6e6e", "#969696"
 CELL_BLUE, DISK_BLUE, RECT_GREEN = "#1e50dc", "#5a8cff", "#00aa00"
 DPI = 120
+LEGEND_OUTSIDE = {
+    "loc": "upper left",
+    "bbox_to_anchor": (1.02, 1.0),
+    "fontsize": 8,
+    "frameon": False,
+}
 
 
 def _xy(items: list[dict], key: str = "pos") -> np.ndarray:
@@ -121,29 +127,27 @@ def _draw_frame(ax, record: dict, params: dict) -> None:
 
 
 def _legend_handles(record: dict, params: dict) -> list[Line2D]:
+    s = float(params["sensing_radius_m"])
     handles = [
         Line2D([], [], marker="o", ls="", color=AGENT_RED, mec="k", label="agents"),
-        Line2D([], [], marker="o", ls="", color=TARGET_GRAY, ms=4, label="targets"),
         Line2D([], [], color=CELL_BLUE, label="coverage regions"),
-        Line2D(
-            [],
-            [],
-            color=DISK_BLUE,
-            ls=":",
-            label=f"sensing disks (s = {float(params['sensing_radius_m']):g} m)",
-        ),
+        Line2D([], [], color=DISK_BLUE, ls=":", label=f"sensing disks (s = {s:g} m)"),
         Line2D([], [], color=TREE_GRAY, lw=1.6, label="MST links"),
         Line2D([], [], marker="x", ls="", color=CELL_BLUE, ms=4, label="centroids"),
     ]
-    if record.get("rect") is not None or params.get("area") is not None:
-        label = "fictitious rectangle" if record.get("rect") is not None else "area"
-        handles.append(Line2D([], [], color=RECT_GREEN, label=label))
+    if record["targets"]:
+        dot = Line2D([], [], marker="o", ls="", color=TARGET_GRAY, ms=4, label="targets")
+        handles.insert(1, dot)
+    if record.get("rect") is not None:
+        handles.append(Line2D([], [], color=RECT_GREEN, label="fictitious rectangle"))
+    elif params.get("area") is not None:
+        handles.append(Line2D([], [], color=RECT_GREEN, ls="--", label="area"))
     return handles
 
 
 def plot_layout(out_png: Path, record: dict, params: dict) -> Path:
     """One step drawn as in the paper's figures; equal axes."""
-    fig = Figure(figsize=(8, 6), dpi=DPI, layout="constrained")
+    fig = Figure(figsize=(8, 6), dpi=DPI)
     ax = fig.add_subplot()
     lims = _bounds(record, params)
     _draw_importance(ax, record, params, lims)
@@ -157,12 +161,7 @@ def plot_layout(out_png: Path, record: dict, params: dict) -> Path:
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title(f"step {record['step']} ({params.get('method', '?')})")
-    fig.legend(
-        handles=_legend_handles(record, params),
-        loc="outside right upper",
-        fontsize=8,
-        frameon=False,
-    )
+    ax.legend(handles=_legend_handles(record, params), **LEGEND_OUTSIDE)
     return _save(fig, out_png)
 
 
@@ -177,7 +176,7 @@ def _paths(records: list[dict], kind: str) -> dict:
 
 def plot_trajectories(out_png: Path, records: list[dict], params: dict) -> Path:
     """Agent paths (solid) and target paths (dashed); hollow start, filled end markers."""
-    fig = Figure(figsize=(8, 6), dpi=DPI, layout="constrained")
+    fig = Figure(figsize=(8, 6), dpi=DPI)
     ax = fig.add_subplot()
     for n, p in enumerate(_paths(records, "targets").values()):
         ax.plot(
@@ -197,7 +196,7 @@ def plot_trajectories(out_png: Path, records: list[dict], params: dict) -> Path:
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title(f"trajectories, steps {records[0]['step']}-{records[-1]['step']}")
-    fig.legend(loc="outside right upper", fontsize=8, frameon=False)
+    ax.legend(**LEGEND_OUTSIDE)
     return _save(fig, out_png)
 
 
@@ -272,5 +271,5 @@ def plot_sweep(
 def _save(fig: Figure, out_png: str | Path) -> Path:
     out = Path(out_png)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, format="png")
+    fig.savefig(out, format="png", bbox_inches="tight")
     return out

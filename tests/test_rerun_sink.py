@@ -162,6 +162,23 @@ def test_importance_rings_and_rect_cleared(tmp_path):
     assert rows == {0: 1, 1: 1, 2: 0}  # emptied once, when Q(k) turned null
 
 
+def test_trails_follow_agents_that_leave_and_return(tmp_path):
+    path = tmp_path / "recording.rrd"
+    records = synthetic_run(n_steps=5)
+    records[2]["agents"] = [a for a in records[2]["agents"] if a["id"] != 1]
+    records[2]["mst_edges"] = [[0, 2], [2, 3]]
+    write_run(path, records)
+    counts = {}
+    for chunk in RrdReader(path).stream().filter(content="/world/trails", is_static=False):
+        b = chunk.to_record_batch()
+        strips = b.column("LineStrips2D:strips").to_pylist()
+        colors = b.column("LineStrips2D:colors").to_pylist()
+        for step, st, co in zip(b.column("step").to_pylist(), strips, colors, strict=True):
+            assert len(co) == len(st) and all(len(seg) == 2 for seg in st)
+            counts[step] = len(st)
+    assert counts == {1: 4, 2: 3, 3: 3, 4: 4}  # agent 1 gone at step 2, back from step 3
+
+
 def test_two_recordings_in_one_process(tmp_path):
     write_run(tmp_path / "a.rrd", synthetic_run(n_steps=2))
     write_run(tmp_path / "b.rrd", synthetic_run(n_steps=4))
