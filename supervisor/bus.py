@@ -89,11 +89,16 @@ def client_config(
     return config
 
 
-def router_config(listen: list[str]) -> zenoh.Config:
-    """Router-mode config listening on ``listen`` (e.g. ``['tcp/127.0.0.1:7447']``)."""
+def router_config(listen: list[str], lease_ms: int = 1000) -> zenoh.Config:
+    """Router-mode config listening on ``listen`` (e.g. ``['tcp/127.0.0.1:7447']``).
+
+    ``lease_ms``: clients cut off from the router notice it after about this long (Zenoh's
+    default is 10 s).
+    """
     config = _base_config("router")
     config.insert_json5("listen/endpoints", _endpoints(listen, "listen"))
     config.insert_json5("scouting/delay", "0")  # else open() idles 500 ms with nothing to scout
+    config.insert_json5("transport/link/tx/lease", json.dumps(lease_ms))
     return config
 
 

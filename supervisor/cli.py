@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from common.scenario import ScenarioError, load
+from supervisor import compose
 
 
 def _zenoh_flags(p) -> None:
@@ -110,6 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run(sub)
     _add_compare(sub)
     _add_processes(sub)
+    compose.add_parser(sub)
     return parser
 
 
@@ -202,7 +204,8 @@ def cmd_supervisor(args) -> int:
     error = None
     try:
         startup, error, _events = supervise(sc, params, rec, args.run_id, connect,
-                                            progress=not args.no_progress)
+                                            progress=not args.no_progress,
+                                            connect_timeout_ms=args.connect_timeout_ms)
     finally:
         summary = rec.finish("completed" if error is None else "failed",
                              {"run_id": args.run_id, "error": error})
@@ -241,7 +244,7 @@ def cmd_compare(args) -> int:
 
 COMMANDS = {"run": cmd_run, "compare": cmd_compare, "agent": cmd_agent, "target": cmd_target,
             "supervisor": cmd_supervisor, "router": cmd_router, "resume": cmd_resume,
-            "view": cmd_view}
+            "view": cmd_view, "compose": compose.cmd_compose}
 
 
 def main(argv: list[str] | None = None) -> int:

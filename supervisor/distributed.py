@@ -146,8 +146,23 @@ class Supervisor:
                 self.events.redone_steps += attempt > 0
                 return record
             except ProcessLost as lost:
-                self._recover(lost.who, k)
+                for who in self._gather_lost(lost.who):
+                    self._recover(who, k)
         raise RunAborted(f"step {k} failed {self.sc.faults.max_attempts} times")
+
+    def _gather_lost(self, first: Addr, window_s: float = 0.5) -> list[Addr]:
+        """Every process that vanishes within ``window_s`` of the first (one host going down
+        takes all its processes): they are recovered together, in one new attempt."""
+        lost = [first]
+        deadline = time.monotonic() + window_s
+        while (left := deadline - time.monotonic()) > 0:
+            try:
+                self._next(time.monotonic() + left, lambda: "")
+            except ProcessLost as more:
+                lost.append(more.who)
+            except RunAborted:
+                break
+        return lost
 
     def _attempt(self, k: int, attempt: int, t0: float) -> dict:
         rnd = round_of(k, attempt)

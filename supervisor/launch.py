@@ -210,13 +210,14 @@ def _fault_summary(sc: Scenario, events) -> dict:
 
 
 def supervise(sc, params, rec, run_id, connect, hooks=None, timeouts=None, progress=True,
-              t0=None, *, first_step: int = 0, positions=None, headings=None):
+              t0=None, *, first_step: int = 0, positions=None, headings=None,
+              connect_timeout_ms: int = 15_000):
     """Open the supervisor's session and run the steps; returns (startup s, error, events).
 
     ``covtrack supervisor`` (docker compose, several hosts) calls this too, without a fleet.
     """
     t0 = time.perf_counter() if t0 is None else t0
-    cfg = client_config([connect], timeout_ms=15_000, lease_ms=sc.faults.lease_ms)
+    cfg = client_config([connect], timeout_ms=connect_timeout_ms, lease_ms=sc.faults.lease_ms)
     with open_session(cfg) as session, Bus(session, run_id, n_agents=sc.n_agents,
                                            n_targets=sc.n_targets) as bus:
         tr = Transport(bus, ("supervisor", 0), model_from_spec(sc.faults),

@@ -56,7 +56,10 @@ class RunDir:
 
     def __init__(self, path: Path, sc: scn.Scenario | None = None, *, resume: bool = False):
         self.path = Path(path)
-        self.path.mkdir(parents=True, exist_ok=resume)
+        if not resume and (self.path / "steps.jsonl").exists():
+            raise scn.ScenarioError(f"{self.path}: a run directory already exists there "
+                                    "(pick another --run-id, or `covtrack resume` it)")
+        self.path.mkdir(parents=True, exist_ok=True)
         (self.path / "plots").mkdir(exist_ok=True)
         if sc is not None and not resume:
             (self.path / "scenario.toml").write_text(scn.dumps(sc))
