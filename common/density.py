@@ -103,15 +103,22 @@ def _angular_nodes(pieces, radius: float, max_step: float, n: int):
 
 
 def _log_interval(x0: np.ndarray, x1: np.ndarray) -> np.ndarray:
-    """log(Φ(x1) − Φ(x0)) for x1 >= x0, stable in both tails."""
+    """log(Φ(x1) − Φ(x0)) for x1 >= x0, stable in both tails.
+
+    Each element takes the form stable for its side (upper tail when x0 > 0); only that form
+    is evaluated (log_ndtr is the cost of the importance centroid).
+    """
+    out = np.empty(x0.shape)
+    right = x0 > 0.0
+    left = ~right
     with np.errstate(divide="ignore", invalid="ignore"):
-        lo = log_ndtr(-x0)
-        hi = log_ndtr(-x1)
-        right = lo + np.log1p(-np.exp(hi - lo))
-        a = log_ndtr(x1)
-        b = log_ndtr(x0)
-        left = a + np.log1p(-np.exp(b - a))
-    return np.where(x0 > 0.0, right, left)
+        lo = log_ndtr(-x0[right])
+        hi = log_ndtr(-x1[right])
+        out[right] = lo + np.log1p(-np.exp(hi - lo))
+        a = log_ndtr(x1[left])
+        b = log_ndtr(x0[left])
+        out[left] = a + np.log1p(-np.exp(b - a))
+    return out
 
 
 def _truncated_moments(x0: np.ndarray, x1: np.ndarray, kmax: int):
@@ -135,11 +142,12 @@ def _radial(rho_max, u, w, sigma2: float, kmax: int):
     x0 = b / sig
     x1 = (rho_max[:, None] + b) / sig
     t, log_t = _truncated_moments(x0, x1, kmax + 1)
+    powers = [(-b) ** e for e in range(kmax + 2)]  # (−b)^e, each computed once
     out = []
     for m in range(1, kmax + 2):
         acc = 0.0
         for j in range(m + 1):
-            acc = acc + math.comb(m, j) * sig**j * (-b) ** (m - j) * t[j]
+            acc = acc + math.comb(m, j) * sig**j * powers[m - j] * t[j]
         out.append(np.maximum(acc * sig, 0.0))
     return out, log_t - perp2 / (2.0 * sigma2)
 

@@ -12,8 +12,8 @@ links.  Each link draws from its own ``random.Random`` seeded by (seed, src, dst
 with no injected fault Zenoh's own reliable channel — TCP, RELIABLE, BLOCK — loses nothing, so
 frames keep their sequence numbers for de-duplication and ordering but no acks are sent):
 per (round, peer) stream, sequence numbers, cumulative + selective acknowledgements (delayed a
-little and batched, so an ack covers many frames), retransmission with exponential backoff, de-duplication and re-ordering
-into FIFO order.  This gives GHS the reliable FIFO channels it assumes, and no barrier waits
+little and batched, so an ack covers many frames), retransmission with exponential backoff,
+de-duplication and re-ordering into FIFO order.  This gives GHS the reliable FIFO channels it assumes, and no barrier waits
 forever on a lost message.  Streams of rounds older than the current one are dropped
 (``advance``): a redone step starts from fresh streams, so a respawned process needs no state.
 

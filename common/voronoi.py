@@ -77,6 +77,8 @@ def clip(poly: list[Point], tags: list[int], nx: float, ny: float, c: float, tag
         return out, out_tags
     tol = _EPS * (1.0 + abs(c))
     d = [nx * x + ny * y - c for x, y in poly]
+    if max(d) <= tol:  # the half-plane holds the whole polygon (what the loop would return)
+        return _dedupe(list(poly), list(tags))
     for k in range(m):
         a, da, t = poly[k], d[k], tags[k]
         kb = (k + 1) % m

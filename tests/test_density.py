@@ -10,7 +10,6 @@ import math
 
 import numpy as np
 import pytest
-from scipy.special import logsumexp
 
 from common.density import centroid, gaussian_moments, uniform_moments
 from common.voronoi import limited_cell, outline
@@ -57,7 +56,7 @@ def test_empty_region_centroid_is_the_agent():
     assert centroid(cell, uniform_moments((), 1.0)) == (1.0, 2.0)
 
 
-# --------------------------------------------------------------------------- Gaussian: closed form
+# ---------------------------------------------------------------------- Gaussian: closed form
 
 
 @pytest.mark.parametrize("s", [0.3, 1.0, 3.0, 8.0])
@@ -82,7 +81,7 @@ def test_gaussian_centroid_is_the_target_when_the_disk_holds_it_all():
     assert m.mass * math.exp(m.log_scale) == pytest.approx(2 * math.pi * SIGMA2, rel=1e-12)
 
 
-# --------------------------------------------------------------------------- Gaussian: grid reference
+# ------------------------------------------------------------------ Gaussian: grid reference
 
 
 def _signed_distance(cell, x, y):

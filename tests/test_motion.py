@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from common.motion import LINK_MARGIN, Unicycle, drive_unicycle, goal_position, limit_gain
@@ -88,8 +88,12 @@ def test_a_link_in_the_margin_band_does_not_get_longer():
 
 # the pair below, with the exact limit L (no margin), ended 6.000000000000001 m apart: the link
 # left the r-disk graph (found by a random search; the same happened in a centralised run)
-ROUNDING_PAIR = ((0.826, -6.407), (1.1219941924270298, -5.7924325522220785),
-                 (-2.1991123268137356, -12.687808871008286), (4.427565761364959, 1.0706723738386017))
+ROUNDING_PAIR = (
+    (0.826, -6.407),
+    (1.1219941924270298, -5.7924325522220785),
+    (-2.1991123268137356, -12.687808871008286),
+    (4.427565761364959, 1.0706723738386017),
+)
 
 
 def test_tight_pair_stays_within_r_exactly():
@@ -106,6 +110,7 @@ def pulling_apart(draw):
     ang = draw(st.floats(0.0, 2 * math.pi))
     u = (math.cos(ang), math.sin(ang))
     q = (p[0] + d * u[0], p[1] + d * u[1])
+    assume(math.dist(p, q) <= 6.0)  # a link of the r-disk graph (d = 6 may round above)
     fp, fq = draw(st.floats(0.5, 10.0)), draw(st.floats(0.5, 10.0))
     jit = st.floats(-1e-3, 1e-3)
     cp = (p[0] - fp * u[0] + draw(jit), p[1] - fp * u[1] + draw(jit))

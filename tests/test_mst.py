@@ -78,7 +78,8 @@ def test_equal_distances_are_broken_by_ids():
 
 
 def test_disconnected_graph_gives_the_spanning_forest():
-    pts = {0: (0.0, 0.0), 1: (1.0, 0.0), 2: (2.5, 0.0), 7: (10.0, 0.0), 8: (10.0, 1.5), 9: (50.0, 0)}
+    pts = {0: (0.0, 0.0), 1: (1.0, 0.0), 2: (2.5, 0.0), 7: (10.0, 0.0), 8: (10.0, 1.5),
+           9: (50.0, 0.0)}
     adj = disk_graph(pts, 1.6)
     assert components(adj) == [[0, 1, 2], [7, 8], [9]]
     assert prim(adj) == [(0, 1), (1, 2), (7, 8)]

@@ -15,8 +15,8 @@ from hypothesis import strategies as st
 
 from common.density import centroid, gaussian_moments, uniform_moments
 from common.tracking import (
-    bounding_rect,
     boundary_agents,
+    bounding_rect,
     disk_inside,
     effective_sensing_radius,
 )

@@ -12,6 +12,7 @@ from collections import Counter
 
 import numpy as np
 import pytest
+import shapely
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.spatial import Voronoi
@@ -181,7 +182,8 @@ def test_cao_neighbours_equal_scipy_voronoi():
     assert stats["rect"] >= 50 and stats["free"] >= 50
     assert stats["neighbours"] >= 500  # the reference does find neighbours to compare
     assert stats["skipped_short"] <= 0.001 * stats["pairs"], stats
-    assert stats["skipped_tangent"] <= 0.01 * stats["pairs"], stats  # lattices with s = h/2
+    # tangency needs s = d/2 to ~1e-9; only lattices and nice numbers make it this common
+    assert stats["skipped_tangent"] <= 0.03 * stats["pairs"], stats
 
 
 def test_near_collinear_chain_neighbours_are_consecutive():
@@ -194,6 +196,35 @@ def test_near_collinear_chain_neighbours_are_consecutive():
         assert cell.neighbours == tuple(j for j in (i - 1, i + 1) if 0 <= j < len(pts))
 
 
+def test_tangent_bisector_is_not_a_neighbour_and_relations_are_symmetric():
+    """d = 2s exactly: W_i and W_j touch at one point, so they are not neighbours.
+
+    The chord of a tangent line is ill-conditioned (~1e-8·s from rounding alone); computed from
+    the rounded clip vertices it made spurious, one-sided neighbours in lattices spaced 2s.
+    """
+    pts = [(1.0, 1.0), (2.0, 1.0), (3.0, 1.0)]
+    for i, p in enumerate(pts):
+        assert limited_cell(p, 0.5, [(j, q) for j, q in enumerate(pts) if j != i]).neighbours == ()
+    one_sided = relations = 0
+    for s in (0.3, 0.5, 0.7, 1.5, 2.5, 3.0):
+        for ox, oy in ((0.0, 0.0), (0.1, 0.7), (-3.3, 1.9), (10.05, -7.2)):
+            for ang in (0.0, math.pi / 6, math.pi / 4):
+                lattice = []
+                for r in range(3):
+                    for c in range(3):
+                        x, y = 2 * s * c, 2 * s * r
+                        lattice.append((ox + x * math.cos(ang) - y * math.sin(ang),
+                                        oy + x * math.sin(ang) + y * math.cos(ang)))
+                nbrs = {i: limited_cell(p, s, [(j, q) for j, q in enumerate(lattice)
+                                               if j != i]).neighbours
+                        for i, p in enumerate(lattice)}
+                relations += sum(map(len, nbrs.values()))
+                one_sided += sum(i not in nbrs[j] for i in nbrs for j in nbrs[i])
+                if (ox, oy, ang) == (0.0, 0.0, 0.0):
+                    assert all(v == () for v in nbrs.values())  # exact: all tangent
+    assert one_sided == 0 and relations > 0  # rounding decides some, but both sides agree
+
+
 def test_criterion_stops_early_in_a_large_lattice():
     """Cao's criterion examines only the ring around an interior lattice agent, not all 399."""
     pts = [(float(c), float(r)) for r in range(20) for c in range(20)]
@@ -201,7 +232,8 @@ def test_criterion_stops_early_in_a_large_lattice():
     others = [(j, q) for j, q in enumerate(pts) if j != i]
     cell = limited_cell(pts[i], math.inf, others, (-0.5, 19.5, -0.5, 19.5))
     assert cell.neighbours == (i - 20, i - 1, i + 1, i + 20)
-    # 2R = 2·√2/2·√… : R = √0.5 (the unit cell's corner), so d <= √2 -> the 8-ring only
+    # after the 4 axis neighbours R = √0.5 (the unit square's corner): the 4 diagonal ones at
+    # d = √2 = 2R are examined (they touch a corner), the next ring (d = 2 > 2R) is not
     assert cell.candidates_used == 8
     assert abs(polygon_area(cell.polygon) - 1.0) < 1e-12
 
@@ -236,7 +268,10 @@ def test_large_s_cells_tile_the_rectangle(cfg):
     for a in range(len(polys)):
         assert math.isclose(polys[a].area, masses[a], rel_tol=1e-9, abs_tol=1e-12)
         for b in range(a + 1, len(polys)):
-            assert polys[a].intersection(polys[b]).area <= 1e-9 * area_q
+            # snap-rounded overlay: GEOS' floating overlay returns a whole cell as the
+            # "intersection" of two cells whose shared edge differs by 1 ulp
+            overlap = shapely.intersection(polys[a], polys[b], grid_size=1e-12).area
+            assert overlap <= 1e-9 * area_q
     q_poly = box(rect[0], rect[2], rect[1], rect[3]).buffer(1e-9)
     assert all(q_poly.contains(poly) for poly in polys)  # inside Q, disjoint, areas sum to |Q|
     for cell, poly, m in zip(cells, polys, masses, strict=True):
@@ -273,7 +308,8 @@ def test_finite_s_regions_equal_shapely_reference(seed, with_rect):
     rect = (0.5, 7.0, 0.0, 7.5) if with_rect else None
     checked = 0
     for i in range(n):
-        if rect is not None and not (rect[0] < pts[i, 0] < rect[1] and rect[2] < pts[i, 1] < rect[3]):
+        x, y = pts[i]
+        if rect is not None and not (rect[0] < x < rect[1] and rect[2] < y < rect[3]):
             continue
         cell = limited_cell(tuple(pts[i]), s, [(j, tuple(q)) for j, q in enumerate(pts) if j != i],
                             rect)
