@@ -8,14 +8,15 @@ loss probability, latency (fixed + uniform jitter), duplication, reordering (a r
 is held back by an extra delay so that later frames overtake it).  Acks cross the same faulty
 links.  Each link draws from its own ``random.Random`` seeded by (seed, src, dst).
 
-``Endpoint`` — reliability above it (selective-repeat ARQ, on whenever a fault is injected;
-with no injected fault Zenoh's own reliable channel — TCP, RELIABLE, BLOCK — loses nothing, so
-frames keep their sequence numbers for de-duplication and ordering but no acks are sent):
-per (round, peer) stream, sequence numbers, cumulative + selective acknowledgements (delayed a
-little and batched, so an ack covers many frames), retransmission with exponential backoff,
-de-duplication and re-ordering into FIFO order.  This gives GHS the reliable FIFO channels it assumes, and no barrier waits
-forever on a lost message.  Streams of rounds older than the current one are dropped
-(``advance``): a redone step starts from fresh streams, so a respawned process needs no state.
+``Endpoint`` — reliability above it: selective-repeat ARQ per (round, peer) stream, on
+whenever a fault is injected.  Sequence numbers, cumulative + selective acknowledgements
+(delayed a little and batched, so an ack covers many frames), retransmission with exponential
+backoff, de-duplication and re-ordering into FIFO order.  This gives GHS the reliable FIFO
+channels it assumes, and no barrier waits forever on a lost message.  With no injected fault,
+Zenoh's own reliable channel (TCP, RELIABLE, BLOCK) loses nothing: frames keep their sequence
+numbers for de-duplication and ordering, but no acks are sent.  Streams of rounds older than
+the current one are dropped (``advance``): a redone step starts from fresh streams, so a
+respawned process needs no state.
 
 Time is an argument (``now``, seconds); nothing here reads a clock.
 """
