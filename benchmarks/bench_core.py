@@ -1,0 +1,188 @@
+"""Cost of the centralised core: one simulate_step, and the importance-function centroid.
+
+Prints Markdown tables (no assertions; docs/performance.md holds a real run):
+
+1. ``common.centralized.simulate_step`` wall time per step (record building included, metrics
+   and I/O not) for the fictitious-boundaries strategy: the base scenario, and N = 6, 16, 100,
+   1000 agents on a grid 2 m apart (s = 3 m, r = 6 m) with the 3 x 4 target formation beside
+   them.  Median and p95 of wall time, and the median thread CPU time (steadier on a loaded
+   machine).  Targets: base scenario <= 2 ms/step, N = 1000 <= 200 ms/step.
+2. The importance strategy (base scenario, 6 agents, 12 targets): per-step time, and per cell
+   the time of ``common.density.gaussian_moments`` and its centroid error against a brute-force
+   fine grid (anti-aliased cell, log-sum-exp density), for several Gauss–Legendre node counts.
+   Target: <= 2 ms per cell at 1e-3 m.
+
+    .venv/bin/python benchmarks/bench_core.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from common.centralized import initial_state, simulate_step, target_positions
+from common.density import centroid, gaussian_moments
+from common.lloyd import Params, believed_position, heard_within
+from common.scenario import Scenario, from_dict, load
+from common.voronoi import limited_cell, outline
+
+ROOT = Path(__file__).resolve().parents[1]
+BASE = ROOT / "scenarios" / "base.toml"
+IMPORTANCE_AREA = "[-15.0, 35.0, -12.0, 12.0]"
+
+
+def grid_scenario(n: int, steps: int) -> Scenario:
+    """n agents on a near-square grid 2 m apart; the 3 x 4 formation just right of them."""
+    cols = math.ceil(math.sqrt(n))
+    rows = math.ceil(n / cols)
+    return from_dict({
+        "run": {"name": f"bench{n}", "steps": steps},
+        "agents": {"count": n, "layout_spacing_m": 2.0, "sensing_radius_m": 3.0,
+                   "comm_radius_m": 6.0},
+        "tracking": {"method": "boundaries"},
+        "targets": {
+            "formation": {"kind": "grid", "rows": 3, "cols": 4, "spacing_m": 2.0,
+                          "center": [2.0 * cols + 4.0, float(rows - 1)]},
+            "motion": {"kind": "linear", "velocity_m_per_step": [0.3, 0.0]},
+        },
+    })
+
+
+def time_steps(sc: Scenario, steps: int, warmup: int = 1) -> tuple[list[float], list[float]]:
+    """Wall and thread-CPU time [ms] of each of ``steps`` steps after ``warmup`` steps."""
+    params = Params.from_scenario(sc)
+    state = initial_state(sc)
+    wall, cpu = [], []
+    for k in range(warmup + steps):
+        t0, c0 = time.perf_counter(), time.thread_time()
+        _, state = simulate_step(sc, params, state)
+        if k >= warmup:
+            wall.append((time.perf_counter() - t0) * 1e3)
+            cpu.append((time.thread_time() - c0) * 1e3)
+    return wall, cpu
+
+
+def p95(xs: list[float]) -> float:
+    return float(np.percentile(xs, 95))
+
+
+def step_table(quick: bool) -> list[str]:
+    rows = ["| case | agents | steps timed | median ms | p95 ms | CPU median ms | target ms |",
+            "|---|---:|---:|---:|---:|---:|---:|"]
+    base = load(BASE)
+    wall, cpu = time_steps(base, base.run.steps - 1)
+    rows.append(_row("base.toml (boundaries)", 6, wall, cpu, 2.0))
+    plan = [(6, 60), (16, 60), (100, 20), (1000, 8)]
+    for n, steps in plan:
+        steps = max(3, steps // 4) if quick else steps
+        wall, cpu = time_steps(grid_scenario(n, steps + 1), steps)
+        rows.append(_row("grid, boundaries", n, wall, cpu, 200.0 if n == 1000 else None))
+    return rows
+
+
+def _row(case, n, wall, cpu, target) -> str:
+    t = f"{target:g}" if target else "–"
+    return (f"| {case} | {n} | {len(wall)} | {statistics.median(wall):.2f} | {p95(wall):.2f} | "
+            f"{statistics.median(cpu):.2f} | {t} |")
+
+
+# --------------------------------------------------------------------------- importance
+
+
+def importance_scenario() -> Scenario:
+    return load(BASE, ["tracking.method=importance", f"tracking.area={IMPORTANCE_AREA}"])
+
+
+def grid_reference(cell, targets, sigma2: float, h: float) -> np.ndarray:
+    """Brute-force centroid on an h-grid (coarse pass first to find where φ matters)."""
+    pts = np.array(outline(cell, arc_step_rad=1e-3))
+    box = (pts[:, 0].min(), pts[:, 0].max(), pts[:, 1].min(), pts[:, 1].max())
+    x, y, w = _grid(cell, targets, sigma2, box, 0.02)
+    keep = w > 1e-16 * w.max()
+    box = (x[keep].min() - 0.05, x[keep].max() + 0.05, y[keep].min() - 0.05, y[keep].max() + 0.05)
+    x, y, w = _grid(cell, targets, sigma2, box, h)
+    return np.array([(w * x).sum(), (w * y).sum()]) / w.sum()
+
+
+def _grid(cell, targets, sigma2, box, h):
+    x, y = np.meshgrid(np.arange(box[0] + h / 2, box[1], h), np.arange(box[2] + h / 2, box[3], h))
+    qx, qy = x - cell.center[0], y - cell.center[1]
+    sd = np.hypot(qx, qy) - cell.radius
+    poly = cell.polygon
+    for k in range(len(poly)):
+        (ax, ay), (bx, by) = poly[k], poly[(k + 1) % len(poly)]
+        ex, ey = bx - ax, by - ay
+        sd = np.maximum(sd, (ey * (qx - ax) - ex * (qy - ay)) / math.hypot(ex, ey))
+    inside = np.clip(0.5 - sd / h, 0.0, 1.0)
+    logphi = np.full(x.shape, -np.inf)
+    for ox, oy in targets:
+        logphi = np.logaddexp(logphi, -((x - ox) ** 2 + (y - oy) ** 2) / (2 * sigma2))
+    return x, y, inside * np.exp(logphi - logphi[inside > 0].max())
+
+
+def importance_cells(sc: Scenario, every: int):
+    """(cell, targets) of every agent at every ``every``-th step of the importance run."""
+    params = Params.from_scenario(sc)
+    state = initial_state(sc)
+    out = []
+    for k in range(sc.run.steps):
+        if k % every == 0:
+            targets = target_positions(sc, k)
+            belief = {i: believed_position(p, params, k, i) for i, p in state.positions.items()}
+            for i, p in sorted(belief.items()):
+                heard = heard_within(p, ((j, q) for j, q in belief.items() if j != i),
+                                     params.comm_radius)
+                cell = limited_cell(p, params.sensing_radius, heard, params.area,
+                                    params.safety_radius)
+                out.append((cell, targets))
+        _, state = simulate_step(sc, params, state)
+    return out, params.sigma2
+
+
+def importance_tables(quick: bool) -> list[str]:
+    sc = importance_scenario()
+    wall, cpu = time_steps(sc, sc.run.steps - 1)
+    rows = ["| case | agents | targets | steps timed | median ms | p95 ms | CPU median ms |",
+            "|---|---:|---:|---:|---:|---:|---:|",
+            f"| base.toml, importance | 6 | {sc.n_targets} | {len(wall)} | "
+            f"{statistics.median(wall):.2f} | {p95(wall):.2f} | {statistics.median(cpu):.2f} |",
+            ""]
+    cells, sigma2 = importance_cells(sc, 20 if quick else 6)
+    refs = [grid_reference(c, t, sigma2, 0.004) for c, t in cells]
+    rows += [f"gaussian_moments per cell ({len(cells)} cells of the importance run, "
+             "error = |centroid − grid reference|, grid h = 4 mm):", "",
+             "| GL nodes | median µs/cell | p95 µs/cell | max error m | median error m |",
+             "|---:|---:|---:|---:|---:|"]
+    for nodes in (4, 6, 8, 12):
+        times, errs = [], []
+        for (cell, targets), ref in zip(cells, refs, strict=True):
+            reps = []
+            for _ in range(5 if quick else 15):
+                t0 = time.perf_counter()
+                m = gaussian_moments(cell, targets, sigma2, nodes=nodes)
+                reps.append((time.perf_counter() - t0) * 1e6)
+            times.append(min(reps))
+            errs.append(float(np.hypot(*(np.array(centroid(cell, m)) - ref))))
+        mark = " (default)" if nodes == 8 else ""
+        rows.append(f"| {nodes}{mark} | {statistics.median(times):.0f} | {p95(times):.0f} | "
+                    f"{max(errs):.1e} | {statistics.median(errs):.1e} |")
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer steps and cells (a smoke run)")
+    args = ap.parse_args()
+    print("### simulate_step, fictitious boundaries\n")
+    print("\n".join(step_table(args.quick)))
+    print("\n### Importance functions\n")
+    print("\n".join(importance_tables(args.quick)))
+
+
+if __name__ == "__main__":
+    main()
