@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from common.scenario import ScenarioError, load
-from supervisor import compose
+from supervisor import compose, sweep
 
 
 def _zenoh_flags(p) -> None:
@@ -112,6 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_compare(sub)
     _add_processes(sub)
     compose.add_parser(sub)
+    sweep.add_parser(sub)
     return parser
 
 
@@ -244,7 +245,8 @@ def cmd_compare(args) -> int:
 
 COMMANDS = {"run": cmd_run, "compare": cmd_compare, "agent": cmd_agent, "target": cmd_target,
             "supervisor": cmd_supervisor, "router": cmd_router, "resume": cmd_resume,
-            "view": cmd_view, "compose": compose.cmd_compose}
+            "view": cmd_view, "compose": compose.cmd_compose,
+            "sweep": sweep.cmd_sweep}
 
 
 def main(argv: list[str] | None = None) -> int:
