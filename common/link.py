@@ -181,6 +181,11 @@ class Endpoint:
         for key in [k for k in self._streams if k[0] < rnd]:
             del self._streams[key]
 
+    def forget_peer(self, peer: Addr) -> None:
+        """Drop every stream with ``peer`` (it was restarted and knows none of them)."""
+        for key in [k for k in self._streams if k[1] == peer]:
+            del self._streams[key]
+
     def send(self, rnd: int, dst: Addr, payload: bytes, now: float) -> Frame:
         st = self._stream(rnd, dst)
         fr = Frame(rnd, self.me[0], self.me[1], dst[0], dst[1], st.next_seq, payload)

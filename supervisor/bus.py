@@ -174,7 +174,7 @@ class Bus:
                 self._in_scope(key),
                 congestion_control=zenoh.CongestionControl.BLOCK,
                 reliability=zenoh.Reliability.RELIABLE,
-                express=True,
+                express=False,
             )
             self._publishers[key] = publisher
         publisher.put(payload)

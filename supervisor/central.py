@@ -28,7 +28,7 @@ def run_centralized(sc: Scenario, out: Path, *, rerun: str = "file", progress: b
         for _ in range(sc.run.steps):
             t0 = time.perf_counter()
             record, state = simulate_step(sc, params, state)
-            rec.step(record, {}, (time.perf_counter() - t0) * 1e3)
+            rec.step(record, {}, t0)
             bar.update()
     except KeyboardInterrupt:
         outcome = "interrupted"

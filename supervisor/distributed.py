@@ -30,6 +30,9 @@ from supervisor.transport import Delivery, Transport
 Addr = tuple[str, int]
 
 
+_SENDER = {m.TargetPos: "target", m.Done: "agent"}
+
+
 class RunAborted(RuntimeError):
     """The run cannot go on (a process is missing, died for good, or a step timed out)."""
 
@@ -80,6 +83,8 @@ class Supervisor:
         self.prev_own: dict[str, int] = {}
         self.events = Events()
         self.started = False
+        self.prepared: set[int] = set()  # rounds whose StepPrepare went out
+        self.early: dict[int, list[Delivery]] = {}  # deliveries of a later round, kept
 
     # -- presence ---------------------------------------------------------------------------
     def _next(self, deadline: float, what: Callable[[], str]) -> Delivery:
@@ -127,14 +132,23 @@ class Supervisor:
 
     def _collect(self, kind: type, rnd: int, k: int, ids: set[int], id_of) -> dict:
         got: dict[int, m.Message] = {}
+        for d in self.early.pop(rnd, []):
+            self._take(d, kind, rnd, k, ids, id_of, got)
         deadline = time.monotonic() + self.timeouts.step_s
         while got.keys() != ids:
             d = self._next(deadline, lambda: f"{kind.KIND}({k}) from {sorted(ids - got.keys())}")
-            msg = d.msg
-            if (d.round == rnd and isinstance(msg, kind) and msg.step == k
-                    and id_of(msg) in ids and d.src[1] == id_of(msg)):
-                got[id_of(msg)] = msg
+            if d.round > rnd:  # the next step's target positions, asked for in advance
+                self.early.setdefault(d.round, []).append(d)
+                continue
+            self._take(d, kind, rnd, k, ids, id_of, got)
         return got
+
+    @staticmethod
+    def _take(d: Delivery, kind, rnd, k, ids, id_of, got: dict) -> None:
+        msg = d.msg
+        if (d.round == rnd and isinstance(msg, kind) and msg.step == k
+                and id_of(msg) in ids and d.src == (_SENDER[kind], id_of(msg))):
+            got[id_of(msg)] = msg
 
     # -- one step ---------------------------------------------------------------------------
     def step(self, k: int) -> dict:
@@ -164,12 +178,19 @@ class Supervisor:
                 break
         return lost
 
+    def _prepare(self, k: int, rnd: int, live: tuple[int, ...]) -> None:
+        """Ask every live target for its position at step k (round ``rnd``)."""
+        for t in sorted(self.targets):
+            self.tr.send(rnd, ("target", t), m.StepPrepare(k, live))
+        self.prepared.add(rnd)
+
     def _attempt(self, k: int, attempt: int, t0: float) -> dict:
         rnd = round_of(k, attempt)
         self.tr.advance(rnd)
+        self.early = {r: ds for r, ds in self.early.items() if r >= rnd}
         live = tuple(sorted(self.positions))
-        for t in sorted(self.targets):
-            self.tr.send(rnd, ("target", t), m.StepPrepare(k, live))
+        if rnd not in self.prepared:
+            self._prepare(k, rnd, live)
         tpos = self._collect(m.TargetPos, rnd, k, set(self.targets), lambda x: x.target_id)
         targets = [tpos[t].pos for t in sorted(tpos)]
         rect, boundary = step_rect(self.params, self.positions, targets)
@@ -178,15 +199,21 @@ class Supervisor:
             self.tr.send(rnd, ("agent", i), start)
         for i in boundary:
             self.tr.send(rnd, ("agent", i), m.Rect(k, rect))
+        if k + 1 < self.sc.run.steps and round_of(k + 1, 0) not in self.prepared:
+            # o(k+1) does not depend on step k: ask for it now, off the critical path
+            self._prepare(k + 1, round_of(k + 1, 0), live)
         self.hooks.during_step(k)
         done = self._collect(m.Done, rnd, k, set(live), lambda x: x.agent_id)
         record = self._record(k, done, targets, rect)
         extra = self._message_counts(done, set(boundary))
-        self.rec.step(record, extra, (time.perf_counter() - t0) * 1e3)
+        self.rec.step(record, extra, t0)
         return record
 
     def _recover(self, who: Addr, k: int) -> None:
         kind, pid = who
+        self.tr.endpoint.forget_peer(who)  # a new process starts its streams from seq 0
+        self.prepared = {r for r in self.prepared if r < round_of(k, 0)}
+        self.early.clear()
         if self.policy == "respawn" and self.hooks.respawn is not None:
             start = self.positions.get(pid) if kind == "agent" else None
             self.hooks.respawn(who, start, self.headings.get(pid, 0.0))

@@ -40,10 +40,13 @@ class Recorder:
         for record, row in zip(self.records, self.rows, strict=False):  # a resumed run
             self.sink.log_step(record, row)
 
-    def step(self, record: dict, extra: dict, wall_ms: float) -> dict:
+    def step(self, record: dict, extra: dict, t0: float) -> dict:
+        """Write one completed step; ``t0`` = perf_counter() when the step began, so
+        ``step_wall_ms`` covers the whole step up to its metrics (file and Rerun writes, about
+        0.5 ms, come after)."""
         row = {"step": record["step"], **metrics_for(self.params, record), **extra,
-               "boundary_agents": sum(a["boundary"] for a in record["agents"]),
-               "step_wall_ms": wall_ms}
+               "boundary_agents": sum(a["boundary"] for a in record["agents"])}
+        row["step_wall_ms"] = (time.perf_counter() - t0) * 1e3
         self.run.append(record, row)
         self.sink.log_step(record, row)
         self.records.append(record)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 from common import messages as m
 from common import trajectories as tj
-from common.link import model_from_spec
+from common.link import ATTEMPTS_PER_STEP, model_from_spec
 from common.scenario import load
 from supervisor.bus import Bus, open_session
 from supervisor.shell import serve
@@ -46,7 +46,9 @@ def main(cfg: TargetConfig, zenoh_config) -> str:
             if not isinstance(d.msg, m.StepPrepare) or d.src != ("supervisor", 0):
                 tr.counters["unexpected"] += 1
                 return
-            tr.advance(d.round)
+            # keep the previous step's streams: the supervisor asks for o(k+1) while step k
+            # runs, and with importance functions the agents may still need o(k) resent
+            tr.advance(d.round - ATTEMPTS_PER_STEP)
             msg = m.TargetPos(d.msg.step, tid, tj.position(f, mo, tid, d.msg.step))
             tr.send(d.round, ("supervisor", 0), msg)
             for j in d.msg.live if to_agents else ():

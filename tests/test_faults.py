@@ -104,7 +104,7 @@ def test_drop_policy_goes_on_without_the_lost_agent(tmp_path):
 
 def test_a_killed_supervisor_is_resumed_to_the_uninterrupted_run(tmp_path):
     run_id = "resume" + str(free_port())
-    steps = 14
+    steps = 40  # long enough that the kill lands mid-run
     cmd = [*CLI, "run", "scenarios/base.toml", "--set", f"run.steps={steps}", "--out",
            str(tmp_path), "--run-id", run_id, "--rerun", "off", "--no-progress"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
