@@ -63,9 +63,10 @@ class TargetSpec:
     motion: tj.Motion = field(default_factory=lambda: tj.Motion(kind="static"))
 
 
-@dataclass(frozen=True, slots=True)
-class NodeFaults:
-    node: str  # "agent:3", "target:0" or "supervisor:0": every link to or from it
+@dataclass(frozen=True, slots=True, kw_only=True)
+class FaultOverride:
+    """Faults of some links; a key left out takes the value of the ``[faults]`` table."""
+
     loss: float | None = None
     latency_ms: float | None = None
     jitter_ms: float | None = None
@@ -73,15 +74,15 @@ class NodeFaults:
     reorder: float | None = None
 
 
-@dataclass(frozen=True, slots=True)
-class LinkFaultSpec:
+@dataclass(frozen=True, slots=True, kw_only=True)
+class NodeFaults(FaultOverride):
+    node: str  # "agent:3", "target:0" or "supervisor:0": every link to or from it
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class LinkFaultSpec(FaultOverride):
     src: str  # directed link src -> dst, e.g. "agent:1" -> "agent:2"
     dst: str
-    loss: float | None = None
-    latency_ms: float | None = None
-    jitter_ms: float | None = None
-    duplicate: float | None = None
-    reorder: float | None = None
 
 
 @dataclass(frozen=True, slots=True)
