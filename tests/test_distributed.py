@@ -176,3 +176,16 @@ def test_a_process_that_fails_to_start_aborts_the_run_clearly(tmp_path, monkeypa
     assert summary["outcome"] == "failed"
     assert "agent-2 exited with status 2" in summary["error"]
     assert "missing.toml" in summary["error"]
+
+
+@pytest.mark.parametrize("name, overrides", [
+    ("experiment", ["agents.noise_std_m=0.01"]),  # unicycles, safety radius, localisation noise
+    ("expansion", []),  # static coverage, no target processes at all
+])
+def test_other_setups_distributed_equal_centralised(tmp_path, name, overrides):
+    sc = load(f"scenarios/{name}.toml", ["run.steps=6", *overrides])
+    dist, cent, _ = _both(sc, tmp_path)
+    assert compare_runs(dist, cent) == []
+    if name == "experiment":
+        rec = read_steps(dist)[-1]
+        assert all("heading" in a and "command" in a for a in rec["agents"])
