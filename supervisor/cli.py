@@ -17,6 +17,8 @@ def _zenoh_flags(p) -> None:
                    help="keep retrying the router this long before giving up")
     p.add_argument("--lease-ms", type=int, default=1000,
                    help="Zenoh lease: a hung process is seen gone after about this long")
+    p.add_argument("--zenoh-config", default=None, metavar="FILE",
+                   help="JSON5 Zenoh config whose TLS / authentication sections are added")
 
 
 FAULT_FLAGS = (("--loss", "loss", float, "probability a frame is lost (every link)"),
@@ -97,6 +99,8 @@ def _add_processes(sub) -> None:
     p.add_argument("-l", "--listen", action="append", default=None, metavar="ENDPOINT",
                    help="endpoint to listen on (default tcp/127.0.0.1:7447)")
     p.add_argument("--parent", type=int, default=None, help="exit when this pid is gone")
+    p.add_argument("--zenoh-config", default=None, metavar="FILE",
+                   help="JSON5 Zenoh config whose TLS / authentication sections are added")
     p = sub.add_parser("view", help="open a run's Rerun recording in the viewer")
     p.add_argument("run_dir")
     p = sub.add_parser("resume", help="continue a distributed run whose supervisor died")
@@ -135,7 +139,8 @@ def cmd_run(args) -> int:
 
         summary = run_distributed(sc, out, run_id, connect=connect, rerun=args.rerun,
                                   rerun_url=args.rerun_connect, progress=not args.no_progress,
-                                  timeouts=Timeouts(step_s=args.step_timeout))
+                                  timeouts=Timeouts(step_s=args.step_timeout),
+                                  zenoh_config_file=args.zenoh_config)
     return _report(summary, out)
 
 
@@ -150,8 +155,11 @@ def _report(summary: dict, out: Path) -> int:
 def _client(args):
     from supervisor.bus import client_config
 
-    return client_config(args.connect or ["tcp/127.0.0.1:7447"],
-                         timeout_ms=args.connect_timeout_ms, lease_ms=args.lease_ms)
+    cfg = client_config(args.connect or ["tcp/127.0.0.1:7447"],
+                        timeout_ms=args.connect_timeout_ms, lease_ms=args.lease_ms)
+    if args.zenoh_config:
+        compose.apply_zenoh_config_file(cfg, args.zenoh_config)
+    return cfg
 
 
 def _point(text: str | None):
@@ -206,7 +214,8 @@ def cmd_supervisor(args) -> int:
     try:
         startup, error, _events = supervise(sc, params, rec, args.run_id, connect,
                                             progress=not args.no_progress,
-                                            connect_timeout_ms=args.connect_timeout_ms)
+                                            connect_timeout_ms=args.connect_timeout_ms,
+                                            zenoh_config_file=args.zenoh_config)
     finally:
         summary = rec.finish("completed" if error is None else "failed",
                              {"run_id": args.run_id, "error": error})
@@ -227,7 +236,7 @@ def cmd_router(args) -> int:
                     stop.set()
 
         threading.Thread(target=watch, daemon=True).start()
-    run_router(args.listen or [DEFAULT_LISTEN], stop)
+    run_router(args.listen or [DEFAULT_LISTEN], stop, args.zenoh_config)
     return 0
 
 
@@ -259,7 +268,7 @@ def main(argv: list[str] | None = None) -> int:
     except FileNotFoundError as exc:
         print(f"covtrack: error: {exc.filename}: no such file", file=sys.stderr)
         return 2
-    except ConnectionError as exc:
+    except (ConnectionError, ValueError) as exc:
         print(f"covtrack: error: {exc}", file=sys.stderr)
         return 2
 

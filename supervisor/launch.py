@@ -107,9 +107,10 @@ def _tail(path: Path, lines: int = 3) -> str:
 
 
 def child_argv(kind: str, run_id: str, pid: int, scenario: Path, connect: str,
-               lease_ms: int = 1000) -> list[str]:
-    return [*PY, kind, "--run-id", run_id, "--id", str(pid), "--scenario", str(scenario),
+               lease_ms: int = 1000, zenoh_config_file: str | None = None) -> list[str]:
+    argv = [*PY, kind, "--run-id", run_id, "--id", str(pid), "--scenario", str(scenario),
             "--connect", connect, "--lease-ms", str(lease_ms), "--parent", str(os.getpid())]
+    return argv + ([f"--zenoh-config={zenoh_config_file}"] if zenoh_config_file else [])
 
 
 @dataclass
@@ -121,10 +122,11 @@ class Launch:
     scenario: Path
     connect: str
     fleet: Fleet
+    zenoh_config_file: str | None = None
 
     def spawn(self, kind: str, pid: int, start=None, heading: float = 0.0) -> None:
         argv = child_argv(kind, self.run_id, pid, self.scenario, self.connect,
-                          self.sc.faults.lease_ms)
+                          self.sc.faults.lease_ms, self.zenoh_config_file)
         if start is not None:
             argv += [f"--start={start[0]!r},{start[1]!r}", f"--heading={heading!r}"]
         self.fleet.spawn(f"{kind}-{pid}", argv)
@@ -156,7 +158,8 @@ class Launch:
 
 def run_distributed(sc: Scenario, out: Path, run_id: str, *, connect: str | None = None,
                     rerun: str = "file", rerun_url: str | None = None, progress: bool = True,
-                    timeouts: Timeouts | None = None, resume_from=None) -> dict:
+                    timeouts: Timeouts | None = None, resume_from=None,
+                    zenoh_config_file: str | None = None) -> dict:
     """Run ``sc`` as real processes; write the run directory ``out``; return the summary.
 
     ``resume_from`` = (first step, positions, headings, old records, old rows) continues a run.
@@ -172,9 +175,10 @@ def run_distributed(sc: Scenario, out: Path, run_id: str, *, connect: str | None
     try:
         if connect is None:
             connect = f"tcp/127.0.0.1:{free_port()}"
+            extra_args = [f"--zenoh-config={zenoh_config_file}"] if zenoh_config_file else []
             fleet.spawn("router", [*PY, "router", "--listen", connect,
-                                   "--parent", str(os.getpid())])
-        launch = Launch(sc, run_id, out / "scenario.toml", connect, fleet)
+                                   "--parent", str(os.getpid()), *extra_args])
+        launch = Launch(sc, run_id, out / "scenario.toml", connect, fleet, zenoh_config_file)
         for i in range(sc.n_agents) if positions is None else sorted(positions):
             launch.spawn("agent", i, None if positions is None else positions[i],
                          0.0 if headings is None else headings.get(i, 0.0))
@@ -182,7 +186,8 @@ def run_distributed(sc: Scenario, out: Path, run_id: str, *, connect: str | None
             launch.spawn("target", t)
         startup, error, events = supervise(
             sc, params, rec, run_id, connect, launch.hooks(), timeouts, progress, t0,
-            first_step=first, positions=positions, headings=headings)
+            first_step=first, positions=positions, headings=headings,
+            zenoh_config_file=zenoh_config_file)
         if error is not None:
             outcome = "failed"
     except KeyboardInterrupt:
@@ -211,13 +216,17 @@ def _fault_summary(sc: Scenario, events) -> dict:
 
 def supervise(sc, params, rec, run_id, connect, hooks=None, timeouts=None, progress=True,
               t0=None, *, first_step: int = 0, positions=None, headings=None,
-              connect_timeout_ms: int = 15_000):
+              connect_timeout_ms: int = 15_000, zenoh_config_file: str | None = None):
     """Open the supervisor's session and run the steps; returns (startup s, error, events).
 
     ``covtrack supervisor`` (docker compose, several hosts) calls this too, without a fleet.
     """
     t0 = time.perf_counter() if t0 is None else t0
     cfg = client_config([connect], timeout_ms=connect_timeout_ms, lease_ms=sc.faults.lease_ms)
+    if zenoh_config_file is not None:
+        from supervisor.compose import apply_zenoh_config_file
+
+        apply_zenoh_config_file(cfg, zenoh_config_file)
     with open_session(cfg) as session, Bus(session, run_id, n_agents=sc.n_agents,
                                            n_targets=sc.n_targets) as bus:
         tr = Transport(bus, ("supervisor", 0), model_from_spec(sc.faults),

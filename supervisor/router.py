@@ -49,17 +49,24 @@ def _on_signals(flag: list[int]) -> Callable[[], None]:
     return restore
 
 
-def run_router(listen: list[str], stop_event: threading.Event | None = None) -> None:
+def run_router(listen: list[str], stop_event: threading.Event | None = None,
+               zenoh_config_file: str | None = None) -> None:
     """Route on ``listen`` until ``stop_event`` is set or SIGTERM / SIGINT arrives.
 
     Signals are handled only when called from the main thread. Raises ConnectionError if the
-    endpoints cannot be listened on (e.g. the port is taken).
+    endpoints cannot be listened on (e.g. the port is taken). ``zenoh_config_file``: TLS and
+    authentication sections to add (``supervisor.compose.apply_zenoh_config_file``).
     """
     stop = stop_event if stop_event is not None else threading.Event()
     signalled: list[int] = []
     restore = _on_signals(signalled)
     try:
-        with open_session(router_config(listen)) as session:
+        config = router_config(listen)
+        if zenoh_config_file is not None:
+            from supervisor.compose import apply_zenoh_config_file
+
+            apply_zenoh_config_file(config, zenoh_config_file)
+        with open_session(config) as session:
             log.info("router %s listening on %s", session.zid(), " ".join(listen))
             while not signalled and not stop.wait(_POLL_S):
                 pass

@@ -189,3 +189,15 @@ def test_other_setups_distributed_equal_centralised(tmp_path, name, overrides):
     if name == "experiment":
         rec = read_steps(dist)[-1]
         assert all("heading" in a and "command" in a for a in rec["agents"])
+
+
+def test_a_run_with_user_password_authentication(tmp_path):
+    """--zenoh-config reaches the router and every client: an authenticated run is the same."""
+    creds = tmp_path / "creds.txt"
+    creds.write_text("robot:secret\n")
+    conf = tmp_path / "auth.json5"
+    conf.write_text('{transport: {auth: {usrpwd: {user: "robot", password: "secret", '
+                    'dictionary_file: "' + str(creds) + '"}}}}\n')
+    sc = _short(load("scenarios/base.toml"), 3)
+    dist, cent, _ = _both(sc, tmp_path, zenoh_config_file=str(conf))
+    assert compare_runs(dist, cent) == []
