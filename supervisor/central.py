@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import time
-import warnings
 from pathlib import Path
 
 from common.centralized import initial_state, simulate_step
@@ -17,9 +16,6 @@ def run_centralized(sc: Scenario, out: Path, *, rerun: str = "file", progress: b
                     rerun_url: str | None = None) -> dict:
     """Run every step in this process; write the run directory ``out``; return the summary."""
     params = Params.from_scenario(sc)
-    if params.sensing_reduced:
-        warnings.warn(f"r = {params.comm_radius} m < 2s: sensing radius reduced to "
-                      f"{params.sensing_radius} m", stacklevel=2)
     rec = Recorder(out, sc, params, "centralized", rerun=rerun, rerun_url=rerun_url)
     bar = Progress(sc.run.steps, "steps", enabled=progress)
     state = initial_state(sc)

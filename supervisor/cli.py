@@ -124,6 +124,7 @@ def cmd_run(args) -> int:
     from supervisor.rundir import new_run_id
 
     sc = load(args.scenario, [*args.overrides, *fault_overrides(args)])
+    _warn_reduced(sc)
     run_id = args.run_id or new_run_id(sc.run.name)
     out = Path(args.out) / run_id
     if args.centralized:
@@ -142,6 +143,16 @@ def cmd_run(args) -> int:
                                   timeouts=Timeouts(step_s=args.step_timeout),
                                   zenoh_config_file=args.zenoh_config)
     return _report(summary, out)
+
+
+def _warn_reduced(sc) -> None:
+    from common.tracking import effective_sensing_radius
+
+    s, reduced = effective_sensing_radius(sc.agents.sensing_radius_m, sc.agents.comm_radius_m)
+    if reduced:
+        print(f"covtrack: warning: r = {sc.agents.comm_radius_m} m < 2s: the sensing radius is "
+              f"reduced from {sc.agents.sensing_radius_m} m to r/2 = {s} m (paper, Sec. 3.3)",
+              file=sys.stderr)
 
 
 def _report(summary: dict, out: Path) -> int:

@@ -1,0 +1,55 @@
+"""The covtrack command line: the r < 2s warning, compare's exit status, the run directory."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+CLI = [sys.executable, "-m", "supervisor.cli"]
+
+
+def _run(*args, cwd=None):
+    return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=120, cwd=cwd)
+
+
+def test_r_below_2s_reduces_s_and_warns_in_one_line(tmp_path):
+    res = _run("run", "scenarios/base.toml", "--centralized", "--set", "agents.comm_radius_m=5.0",
+               "--set", "run.steps=2", "--out", str(tmp_path), "--run-id", "w", "--rerun", "off",
+               "--no-progress")
+    assert res.returncode == 0, res.stderr
+    lines = [x for x in res.stderr.splitlines() if "warning" in x]
+    assert len(lines) == 1 and "reduced from 3.0 m to r/2 = 2.5 m" in lines[0]
+    summary = json.loads((tmp_path / "w" / "summary.json").read_text())
+    assert summary["params"]["sensing_radius_m"] == 2.5
+    assert summary["params"]["sensing_radius_requested_m"] == 3.0
+    assert summary["warnings"] and "2.5" in summary["warnings"][0]
+
+
+def test_run_directory_holds_the_contract_files_and_refuses_reuse(tmp_path):
+    args = ("run", "scenarios/base.toml", "--centralized", "--set", "run.steps=3", "--out",
+            str(tmp_path), "--run-id", "r", "--no-progress")
+    assert _run(*args).returncode == 0
+    run = tmp_path / "r"
+    for name in ("scenario.toml", "steps.jsonl", "metrics.csv", "summary.json",
+                 "recording.rrd", "plots/final_layout.png"):
+        assert (run / name).stat().st_size > 0, name
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["mode"] == "centralized" and summary["outcome"] == "completed"
+    for key in ("sensing_radius_m", "comm_radius_m", "method", "area", "density_sigma2",
+                "link_radius_m", "steps"):
+        assert key in summary["params"]
+    again = _run(*args)
+    assert again.returncode == 2 and "already exists" in again.stderr
+    assert "Traceback" not in again.stderr
+
+
+def test_compare_exit_status(tmp_path):
+    for rid, extra in (("a", []), ("b", []), ("c", ["--set", "agents.sensing_radius_m=2.9"])):
+        assert _run("run", "scenarios/base.toml", "--centralized", "--set", "run.steps=3",
+                    "--out", str(tmp_path), "--run-id", rid, "--rerun", "off", "--no-progress",
+                    *extra).returncode == 0
+    same = _run("compare", str(tmp_path / "a"), str(tmp_path / "b"))
+    assert same.returncode == 0 and same.stdout.strip().endswith("equal")
+    diff = _run("compare", str(tmp_path / "a"), str(tmp_path / "c"))
+    assert diff.returncode == 1 and "differences" in diff.stdout
