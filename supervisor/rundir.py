@@ -71,12 +71,15 @@ class RunDir:
             self._csv.writeheader()
 
     def append(self, record: dict, row: dict) -> None:
-        """Write one completed step (record, metrics row) and flush both files to disk."""
-        self._steps.write(json.dumps(record, separators=(",", ":")) + "\n")
+        """Write one completed step and flush it to disk: the metrics row first, then the
+        record, so ``steps.jsonl`` is the commit point — after a crash metrics.csv holds every
+        recorded step (maybe one more, which ``covtrack resume`` cuts)."""
         self._csv.writerow({k: _cell(row.get(k, 0)) for k in COLUMNS})
-        for f in (self._steps, self._csv_file):
-            f.flush()
-            os.fsync(f.fileno())
+        self._csv_file.flush()
+        os.fsync(self._csv_file.fileno())
+        self._steps.write(json.dumps(record, separators=(",", ":")) + "\n")
+        self._steps.flush()
+        os.fsync(self._steps.fileno())
 
     def finish(self, summary: dict) -> None:
         self.close()

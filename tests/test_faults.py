@@ -242,3 +242,19 @@ def test_ten_thousand_malformed_payloads_change_nothing(tmp_path):
     assert compare_runs(tmp_path / "dist", _reference(sc, tmp_path)) == []
     for log in (tmp_path / "dist" / "logs").glob("*.log"):
         assert "Traceback" not in log.read_text(), log.name
+
+
+def test_resume_cuts_a_torn_record_and_the_extra_metrics_row(tmp_path):
+    """A supervisor killed while writing: steps.jsonl ends in a torn line, metrics.csv has one
+    row more than the complete records; resume makes them agree before it goes on."""
+    from supervisor.resume import truncate_to_complete
+
+    sc = _base(4)
+    run = tmp_path / "run"
+    run_centralized(sc, run, rerun="off", progress=False)
+    lines = (run / "steps.jsonl").read_text().splitlines(keepends=True)
+    (run / "steps.jsonl").write_text("".join(lines[:2]) + lines[2][:40])  # torn third record
+    records = truncate_to_complete(run)
+    assert [r["step"] for r in records] == [0, 1]
+    assert len(read_metrics(run)) == 2
+    assert (run / "steps.jsonl").read_text() == "".join(lines[:2])
