@@ -68,12 +68,11 @@ class Events:
 class Supervisor:
     def __init__(self, tr: Transport, sc: Scenario, params: Params, rec: Recorder, *,
                  timeouts: Timeouts | None = None, hooks: Hooks | None = None,
-                 first_step: int = 0, positions=None, headings=None):
+                 positions=None, headings=None):
         self.tr, self.sc, self.params, self.rec = tr, sc, params, rec
         self.timeouts = timeouts or Timeouts()
         self.hooks = hooks or Hooks()
         self.policy = sc.faults.policy
-        self.first_step = first_step
         self.alive: dict[str, set[int]] = {"agent": set(), "target": set()}
         self.positions = dict(positions or {i: tuple(p) for i, p in
                                             enumerate(sc.agents.positions)})
@@ -84,6 +83,7 @@ class Supervisor:
         self.events = Events()
         self.started = False
         self.prepared: set[int] = set()  # rounds whose StepPrepare went out
+        self.first_attempt: dict[int, int] = {}  # steps whose first rounds must be skipped
         self.early: dict[int, list[Delivery]] = {}  # deliveries of a later round, kept
 
     # -- presence ---------------------------------------------------------------------------
@@ -111,11 +111,10 @@ class Supervisor:
                 self.events.lost.append({"process": f"{p.kind}:{p.pid}", "time": time.time()})
                 raise ProcessLost((p.kind, p.pid))
 
-    def wait_ready(self, agents=None, targets=None) -> float:
-        """Wait until the given (default: every) agent and target is present."""
+    def wait_ready(self) -> float:
+        """Wait until every live agent and target process is present."""
         t0 = time.monotonic()
-        want = {"agent": set(self.positions if agents is None else agents),
-                "target": set(self.targets if targets is None else targets)}
+        want = {"agent": set(self.positions), "target": set(self.targets)}
         deadline = t0 + self.timeouts.startup_s
         while any(want[k] - self.alive[k] for k in want):
             self.hooks.watchdog()
@@ -154,10 +153,11 @@ class Supervisor:
     def step(self, k: int) -> dict:
         """Run step k to completion, redoing it after crashes; returns its record."""
         t0 = time.perf_counter()
-        for attempt in range(self.sc.faults.max_attempts):
+        first = self.first_attempt.get(k, 0)
+        for attempt in range(first, first + self.sc.faults.max_attempts):
             try:
                 record = self._attempt(k, attempt, t0)
-                self.events.redone_steps += attempt > 0
+                self.events.redone_steps += attempt > first
                 return record
             except ProcessLost as lost:
                 for who in self._gather_lost(lost.who):
@@ -199,9 +199,10 @@ class Supervisor:
             self.tr.send(rnd, ("agent", i), start)
         for i in boundary:
             self.tr.send(rnd, ("agent", i), m.Rect(k, rect))
-        if k + 1 < self.sc.run.steps and round_of(k + 1, 0) not in self.prepared:
+        nxt = round_of(k + 1, self.first_attempt.get(k + 1, 0))
+        if k + 1 < self.sc.run.steps and nxt not in self.prepared:
             # o(k+1) does not depend on step k: ask for it now, off the critical path
-            self._prepare(k + 1, round_of(k + 1, 0), live)
+            self._prepare(k + 1, nxt, live)
         self.hooks.during_step(k)
         done = self._collect(m.Done, rnd, k, set(live), lambda x: x.agent_id)
         record = self._record(k, done, targets, rect)
@@ -212,7 +213,11 @@ class Supervisor:
     def _recover(self, who: Addr, k: int) -> None:
         kind, pid = who
         self.tr.endpoint.forget_peer(who)  # a new process starts its streams from seq 0
+        # Rounds that already carried messages to or from the lost process are never reused:
+        # the others' streams with it would not start from seq 0.  The next step's round was
+        # prepared in advance, so that step starts at a later attempt.
         self.prepared = {r for r in self.prepared if r < round_of(k, 0)}
+        self.first_attempt[k + 1] = self.first_attempt.get(k + 1, 0) + 1
         self.early.clear()
         if self.policy == "respawn" and self.hooks.respawn is not None:
             start = self.positions.get(pid) if kind == "agent" else None

@@ -258,3 +258,15 @@ def test_resume_cuts_a_torn_record_and_the_extra_metrics_row(tmp_path):
     assert [r["step"] for r in records] == [0, 1]
     assert len(read_metrics(run)) == 2
     assert (run / "steps.jsonl").read_text() == "".join(lines[:2])
+
+
+def test_importance_with_a_respawned_agent_and_target(tmp_path):
+    """With importance functions targets send to agents too, and the next step's positions are
+    asked for in advance: a respawned process must still get a clean round."""
+    sc = load("scenarios/importance.toml",
+              ["run.steps=7", 'faults.kill=["agent:2@step:3", "target:4@step:5"]'])
+    summary = run_distributed(sc, tmp_path / "dist", "imp" + str(free_port()), rerun="off",
+                              progress=False, timeouts=Timeouts(step_s=30.0))
+    assert summary["outcome"] == "completed", summary["error"]
+    assert [e["process"] for e in summary["faults"]["lost"]] == ["agent:2", "target:4"]
+    assert compare_runs(tmp_path / "dist", _reference(sc, tmp_path)) == []
