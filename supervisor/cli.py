@@ -133,7 +133,14 @@ def cmd_run(args) -> int:
         summary = run_centralized(sc, out, rerun=args.rerun, rerun_url=args.rerun_connect,
                                   progress=not args.no_progress)
     else:
+        import signal
+
         from supervisor.launch import run_distributed
+
+        def _interrupt(_sig, _frame):  # SIGTERM: stop like Ctrl-C, children shut down cleanly
+            raise KeyboardInterrupt
+
+        signal.signal(signal.SIGTERM, _interrupt)
 
         connect = args.connect[0] if args.connect else None
         from supervisor.distributed import Timeouts

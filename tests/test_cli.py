@@ -53,3 +53,26 @@ def test_compare_exit_status(tmp_path):
     assert same.returncode == 0 and same.stdout.strip().endswith("equal")
     diff = _run("compare", str(tmp_path / "a"), str(tmp_path / "c"))
     assert diff.returncode == 1 and "differences" in diff.stdout
+
+
+def test_sigint_and_sigterm_stop_a_distributed_run_cleanly(tmp_path):
+    import signal
+    import time
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        rid = f"stop{int(sig)}"
+        p = subprocess.Popen([*CLI, "run", "scenarios/base.toml", "--set", "run.steps=2000",
+                              "--out", str(tmp_path), "--run-id", rid, "--rerun", "off",
+                              "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True)
+        steps = tmp_path / rid / "steps.jsonl"
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and (not steps.exists() or not steps.read_text()):
+            time.sleep(0.1)
+        p.send_signal(sig)
+        _, err = p.communicate(timeout=60)
+        assert p.returncode == 1 and "interrupted" in err
+        summary = json.loads((tmp_path / rid / "summary.json").read_text())
+        assert summary["outcome"] == "interrupted" and summary["steps_completed"] >= 1
+        left = subprocess.run(["pgrep", "-f", f"run-id {rid} "], capture_output=True, text=True)
+        assert left.stdout.split() == []
