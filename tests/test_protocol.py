@@ -63,10 +63,15 @@ def run_step(agents: dict[int, AgentProtocol], net: Net, k: int, sc, params, pos
     return done, targets, rect
 
 
-def run_protocol(sc, seed: int, steps: int):
+def fleet(sc):
+    """(params, initial positions, one AgentProtocol per agent) of a scenario."""
     params = Params.from_scenario(sc)
     positions = {i: tuple(p) for i, p in enumerate(sc.agents.positions)}
-    agents = {i: AgentProtocol(i, p, params) for i, p in positions.items()}
+    return params, positions, {i: AgentProtocol(i, p, params) for i, p in positions.items()}
+
+
+def run_protocol(sc, seed: int, steps: int):
+    params, positions, agents = fleet(sc)
     net = Net(seed)
     out = []
     for k in range(steps):
@@ -130,9 +135,7 @@ def test_messages_of_a_later_step_are_held_and_earlier_ones_dropped():
 def test_a_redone_step_rewinds_and_ignores_the_aborted_round():
     """Step 0 is aborted half-way (round 0) and redone (round 1): same result as once."""
     sc = load("scenarios/base.toml")
-    params = Params.from_scenario(sc)
-    positions = {i: tuple(p) for i, p in enumerate(sc.agents.positions)}
-    agents = {i: AgentProtocol(i, p, params) for i, p in positions.items()}
+    params, positions, agents = fleet(sc)
     net = Net(3)
     targets = target_positions(sc, 0)
     rect, boundary = step_rect(params, positions, targets)
@@ -169,9 +172,7 @@ def test_trajectories_match_what_targets_publish():
 
 def test_a_step_redone_after_done_rewinds_positions():
     sc = load("scenarios/base.toml")
-    params = Params.from_scenario(sc)
-    positions = {i: tuple(p) for i, p in enumerate(sc.agents.positions)}
-    agents = {i: AgentProtocol(i, p, params) for i, p in positions.items()}
+    params, positions, agents = fleet(sc)
     net = Net(5)
     first, _, _ = run_step(agents, net, 0, sc, params, positions, rnd=round_of(0, 0))
     assert all(a.pos == first[i].goal for i, a in agents.items())  # everyone moved
