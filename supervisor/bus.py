@@ -21,6 +21,7 @@ Imports stay light (zenoh, msgpack): the target process uses this module.
 import json
 import queue
 import threading
+import time
 from collections import Counter
 from dataclasses import dataclass
 
@@ -30,6 +31,7 @@ from common import messages, topics
 from common.messages import DecodeError, Message
 
 DEFAULT_CONNECT_TIMEOUT_MS = 10_000
+MATCH_WAIT_S = 2.0  # longest a put waits for the session to learn of a matching subscriber
 # Zenoh's default retry (1 s, doubling up to 4 s) leaves a client started before its router
 # idle for seconds after the router came up; a connect attempt on loopback costs nothing.
 RETRY = {"period_init_ms": 50, "period_max_ms": 500, "period_increase_factor": 1.5}
@@ -166,7 +168,15 @@ class Bus:
             self._counts[name] += 1
 
     def publish(self, key: str, msg: Message) -> None:
-        """Encode ``msg`` and put it on ``key`` (reliable, blocking, express)."""
+        """Encode ``msg`` and put it on ``key`` (reliable, blocking).
+
+        A client's session drops a put while it knows no subscriber matching the key, and it
+        learns of subscribers from the router asynchronously: a subscriber the router already
+        has (its process's liveliness token was seen) can still be unknown here for a moment,
+        most often for the first message to a new process.  So a put waits (up to
+        ``MATCH_WAIT_S``) until the publisher matches; if nobody subscribes by then, the message
+        goes out anyway and ``unmatched`` is counted.
+        """
         payload = messages.encode(msg)
         publisher = self._publishers.get(key)
         if publisher is None:
@@ -177,8 +187,21 @@ class Bus:
                 express=False,
             )
             self._publishers[key] = publisher
+        if not publisher.matching_status.matching and not self._await_match(publisher):
+            self._count("unmatched")
         publisher.put(payload)
         self._count(f"sent.{msg.KIND}")
+
+    @staticmethod
+    def _await_match(publisher: zenoh.Publisher) -> bool:
+        deadline = time.monotonic() + MATCH_WAIT_S
+        pause = 0.0005
+        while time.monotonic() < deadline:
+            time.sleep(pause)
+            if publisher.matching_status.matching:
+                return True
+            pause = min(2 * pause, 0.02)
+        return False
 
     def subscribe(self, key_expr: str) -> None:
         """Deliver every valid message on ``key_expr`` to the queue; count the others."""
