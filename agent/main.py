@@ -13,13 +13,11 @@ import sys
 from dataclasses import dataclass
 
 from common import messages as m
-from common.link import model_from_spec
 from common.lloyd import Params
 from common.protocol import AgentProtocol, sender_ok
 from common.scenario import load
-from supervisor.bus import Bus, open_session
 from supervisor.shell import serve
-from supervisor.transport import Delivery, Transport
+from supervisor.transport import Delivery, open_transport
 
 
 @dataclass(frozen=True, slots=True)
@@ -38,13 +36,7 @@ def main(cfg: AgentConfig, zenoh_config) -> str:
     params = Params.from_scenario(sc)
     start = cfg.start or tuple(sc.agents.positions[cfg.agent_id])
     proto = AgentProtocol(cfg.agent_id, start, params, cfg.start_heading)
-    with open_session(zenoh_config) as session, Bus(
-        session, cfg.run_id, n_agents=sc.n_agents, n_targets=sc.n_targets
-    ) as bus:
-        tr = Transport(bus, ("agent", cfg.agent_id), model_from_spec(sc.faults),
-                       n_agents=sc.n_agents, n_targets=sc.n_targets)
-        bus.watch_alive()
-        bus.declare_alive("agent", cfg.agent_id)
+    with open_transport(zenoh_config, cfg.run_id, ("agent", cfg.agent_id), sc) as tr:
 
         def handle(d: Delivery) -> None:
             if not sender_ok(d.src, d.msg):

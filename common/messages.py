@@ -275,6 +275,8 @@ MESSAGE_TYPES: tuple[type, ...] = (
     Frame,
     Ack,
 )
+# what protocols exchange, carried inside link-layer frames (``common.link``)
+PROTOCOL_TYPES: tuple[type, ...] = tuple(t for t in MESSAGE_TYPES if t not in (Frame, Ack))
 _FIELDS = {cls: tuple(f.name for f in fields(cls)) for cls in MESSAGE_TYPES}
 _BY_KIND = {cls.KIND: cls for cls in MESSAGE_TYPES}
 

@@ -23,15 +23,15 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from common.link import model_from_spec, parse_kill
+from common.link import parse_kill
 from common.lloyd import Params
 from common.scenario import Scenario
-from supervisor.bus import Bus, client_config, open_session
+from supervisor.bus import client_config
 from supervisor.distributed import Hooks, RunAborted, Supervisor, Timeouts
 from supervisor.progress import Progress
 from supervisor.recorder import Recorder
 from supervisor.router import free_port
-from supervisor.transport import Transport
+from supervisor.transport import open_transport
 
 PY = [sys.executable, "-m", "supervisor.cli"]
 
@@ -227,12 +227,7 @@ def supervise(sc, params, rec, run_id, connect, hooks=None, timeouts=None, progr
         from supervisor.compose import apply_zenoh_config_file
 
         apply_zenoh_config_file(cfg, zenoh_config_file)
-    with open_session(cfg) as session, Bus(session, run_id, n_agents=sc.n_agents,
-                                           n_targets=sc.n_targets) as bus:
-        tr = Transport(bus, ("supervisor", 0), model_from_spec(sc.faults),
-                       n_agents=sc.n_agents, n_targets=sc.n_targets)
-        bus.watch_alive()
-        bus.declare_alive("supervisor", 0)
+    with open_transport(cfg, run_id, ("supervisor", 0), sc) as tr:
         sup = Supervisor(tr, sc, params, rec, timeouts=timeouts, hooks=hooks,
                          positions=positions, headings=headings)
         bar = Progress(sc.run.steps - first_step, "steps", enabled=progress)

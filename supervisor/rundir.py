@@ -17,10 +17,10 @@ import time
 from pathlib import Path
 
 from common import scenario as scn
+from common.messages import PROTOCOL_TYPES
 from common.metrics import REGISTRY
 
-MESSAGE_KINDS = ("StepPrepare", "TargetPos", "StepStart", "Rect", "AgentPos", "Ghs", "Done",
-                 "Stop")
+MESSAGE_KINDS = tuple(t.KIND for t in PROTOCOL_TYPES)
 COLUMNS = ("step", *REGISTRY, "boundary_agents", "rects_sent", "rects_received",
            "rects_to_non_boundary",
            *(f"msgs_{k}" for k in MESSAGE_KINDS), "msgs_acks", "msgs_retransmitted",

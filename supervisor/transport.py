@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import time
 from collections import Counter, deque
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 from common import messages, topics
-from common.link import Addr, Endpoint, FaultModel, Injector
-from supervisor.bus import Bus, Presence
-
-INNER_TYPES = tuple(t for t in messages.MESSAGE_TYPES if t not in (messages.Frame, messages.Ack))
+from common.link import Addr, Endpoint, FaultModel, Injector, model_from_spec
+from common.messages import PROTOCOL_TYPES
+from supervisor.bus import Bus, Presence, open_session
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,7 +72,7 @@ class Transport:
         except messages.DecodeError:
             self.counters["rejected.payload"] += 1
             return
-        if not isinstance(msg, INNER_TYPES):
+        if not isinstance(msg, PROTOCOL_TYPES):
             self.counters["rejected.payload"] += 1
             return
         self.counters[f"recv.{msg.KIND}"] += 1
@@ -111,3 +112,18 @@ class Transport:
         out.update(self.injector.counters)
         out["rejected"] = self.bus.counters().get("rejected", 0)
         return dict(out)
+
+
+@contextmanager
+def open_transport(zenoh_config, run_id: str, me: Addr, sc) -> Iterator[Transport]:
+    """The session, bus and transport of process ``me`` of a run of scenario ``sc``.
+
+    Readiness rule (``supervisor.bus``): the inbox is subscribed before the liveliness token is
+    declared, so whoever sees the token can send to this process.
+    """
+    limits = {"n_agents": sc.n_agents, "n_targets": sc.n_targets}
+    with open_session(zenoh_config) as session, Bus(session, run_id, **limits) as bus:
+        tr = Transport(bus, me, model_from_spec(sc.faults), **limits)
+        bus.watch_alive()
+        bus.declare_alive(*me)
+        yield tr

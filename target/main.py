@@ -11,11 +11,10 @@ from dataclasses import dataclass
 
 from common import messages as m
 from common import trajectories as tj
-from common.link import ATTEMPTS_PER_STEP, model_from_spec
+from common.link import ATTEMPTS_PER_STEP
 from common.scenario import load
-from supervisor.bus import Bus, open_session
 from supervisor.shell import serve
-from supervisor.transport import Delivery, Transport
+from supervisor.transport import Delivery, open_transport
 
 
 @dataclass(frozen=True, slots=True)
@@ -34,13 +33,7 @@ def main(cfg: TargetConfig, zenoh_config) -> str:
     f, mo = sc.targets.formation, sc.targets.motion
     tid = cfg.target_id
     to_agents = sc.tracking.method == "importance"
-    with open_session(zenoh_config) as session, Bus(
-        session, cfg.run_id, n_agents=sc.n_agents, n_targets=sc.n_targets
-    ) as bus:
-        tr = Transport(bus, ("target", tid), model_from_spec(sc.faults),
-                       n_agents=sc.n_agents, n_targets=sc.n_targets)
-        bus.watch_alive()
-        bus.declare_alive("target", tid)
+    with open_transport(zenoh_config, cfg.run_id, ("target", tid), sc) as tr:
 
         def handle(d: Delivery) -> None:
             if not isinstance(d.msg, m.StepPrepare) or d.src != ("supervisor", 0):
