@@ -105,6 +105,13 @@ def done_all(run: str) -> str:
     return _key(run, "done", "*")
 
 
+def wake(run: str, token: str) -> str:
+    """A Bus's private key for waking its own loop (``token``: its session's id)."""
+    if not re.fullmatch(r"[A-Za-z0-9]+", token):
+        raise ValueError(f"wake token: expected letters and digits, got {token!r}")
+    return _key(run, "wake", token)
+
+
 def alive(run: str, kind: str, pid: int) -> str:
     """Liveliness token of one process."""
     return _key(run, "alive", _kind(kind), _id(pid, "process id"))

@@ -6,11 +6,18 @@ scouting are off and endpoints are explicit; ``connect/timeout_ms`` makes a clie
 the router is up, so start order does not matter, and fail with a clear error after it.
 
 Bus. Publish / subscribe of ``common.messages`` over the keys of ``common.topics``. Publishers
-are RELIABLE, BLOCK and express, declared once per key. Zenoh runs each subscriber callback on
-its own thread: the callbacks here only decode (or count a reject) and put ``(key, item)`` on one
-``queue.Queue``, which the process's single loop drains with :meth:`Bus.get`. Liveliness tokens
-announce processes; :meth:`Bus.watch_alive` turns their appearance and disappearance into
-:class:`Presence` items on the same queue.
+are RELIABLE and BLOCK, declared once per key. The process's single loop takes every item with
+:meth:`Bus.get`. Liveliness tokens announce processes; :meth:`Bus.watch_alive` turns their
+appearance and disappearance into :class:`Presence` items.
+
+Receive path. The first subscription (a process's inbox) is a Zenoh FIFO channel that the loop
+itself blocks on: a frame goes from Zenoh's network thread straight to the loop, with no Python
+thread in between (a Python callback costs a thread hand-off and GIL contention per message:
+``docs/performance.md``). Every other subscription, and liveliness, is a callback that only
+decodes and appends to a local deque, then *wakes* the loop with a session-local put on the
+channel's key of a random token that never leaves the process (anything else arriving there,
+an empty payload included, is decoded and rejected if invalid). A timeout is such a wake too,
+sent by a small alarm thread when the loop is still blocked at its deadline.
 
 Readiness rule: declare every subscription first, then :meth:`Bus.declare_alive`. A process that
 sees the token (``Presence(..., alive=True)``) can publish to it without loss.
@@ -19,10 +26,11 @@ Imports stay light (zenoh, msgpack): the target process uses this module.
 """
 
 import json
-import queue
+import math
+import os
 import threading
 import time
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import dataclass
 
 import zenoh
@@ -35,6 +43,7 @@ MATCH_WAIT_S = 2.0  # longest a put waits for the session to learn of a matching
 # Zenoh's default retry (1 s, doubling up to 4 s) leaves a client started before its router
 # idle for seconds after the router came up; a connect attempt on loopback costs nothing.
 RETRY = {"period_init_ms": 50, "period_max_ms": 500, "period_increase_factor": 1.5}
+CHANNEL_CAPACITY = 4096  # frames queued for the loop; a full channel back-pressures Zenoh
 
 
 @dataclass(frozen=True, slots=True)
@@ -142,11 +151,17 @@ class Bus:
         self.last_reject: str | None = None
         self._scope = zenoh.KeyExpr(topics.run_all(run_id))
         self._limits = {"n_agents": n_agents, "n_targets": n_targets}
-        self._queue: queue.Queue[tuple[str, Message | Presence]] = queue.Queue()
         self._lock = threading.Lock()
         self._counts: Counter[str] = Counter()
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._entities: list = []  # subscribers and tokens, kept alive until close()
+        self._channel = None  # the handler the loop blocks on (first subscription)
+        self._channel_key: str | None = None
+        self._local: deque[tuple[str, Message | Presence]] = deque()  # from callbacks
+        self._alarm: _Alarm | None = None
+        self._wake_pub: zenoh.Publisher | None = None
+        self._wake_lock = threading.Lock()
+        self._wake_token = os.urandom(16)
 
     def __enter__(self) -> "Bus":
         return self
@@ -204,21 +219,52 @@ class Bus:
         return False
 
     def subscribe(self, key_expr: str) -> None:
-        """Deliver every valid message on ``key_expr`` to the queue; count the others."""
-        self._entities.append(
-            self.session.declare_subscriber(self._in_scope(key_expr), self._on_sample)
-        )
+        """Deliver every valid message on ``key_expr`` to :meth:`get`; count the others.
 
-    def _on_sample(self, sample: zenoh.Sample) -> None:  # Zenoh's thread: decode and enqueue
-        key = str(sample.key_expr)
+        The first subscription becomes the loop's channel; later ones are callbacks.
+        """
+        key_expr = self._in_scope(key_expr)
+        if self._channel is None:
+            self._open_channel(key_expr)
+        else:
+            self._entities.append(self.session.declare_subscriber(key_expr, self._on_sample))
+
+    def _open_channel(self, key_expr: str) -> None:
+        channel = zenoh.handlers.FifoChannel(CHANNEL_CAPACITY)
+        sub = self.session.declare_subscriber(key_expr, channel)
+        self._entities.append(sub)
+        self._channel, self._channel_key = sub.handler, key_expr
+        # its own publisher: callbacks put on it while the loop may be inside a session call
+        self._wake_pub = self.session.declare_publisher(
+            key_expr, allowed_destination=zenoh.Locality.SESSION_LOCAL)
+        self._alarm = _Alarm(self._wake)
+
+    def _ensure_channel(self) -> None:
+        if self._channel is None:  # nothing subscribed yet: a private key only this Bus uses
+            self._open_channel(topics.wake(self.run_id, str(self.session.zid())))
+
+    def _wake(self) -> None:
+        """Make the loop's blocking receive return (the put never leaves this session)."""
+        with self._wake_lock:  # pyo3 objects: no undeclare() during a put() on another thread
+            if self._wake_pub is not None:  # else closed: nobody is waiting
+                self._wake_pub.put(self._wake_token)
+
+    def _decode(self, key: str, payload: bytes) -> Message | None:
         try:
-            msg = messages.decode(sample.payload.to_bytes(), **self._limits)
+            msg = messages.decode(payload, **self._limits)
         except DecodeError as exc:
             self.last_reject = f"{key}: {exc}"
             self._count("rejected")
-            return
+            return None
         self._count(f"recv.{msg.KIND}")
-        self._queue.put((key, msg))
+        return msg
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:  # Zenoh's thread: decode and enqueue
+        key = str(sample.key_expr)
+        msg = self._decode(key, sample.payload.to_bytes())
+        if msg is not None:
+            self._local.append((key, msg))
+            self._wake()
 
     def declare_alive(self, kind: str, pid: int) -> None:
         """Announce this process as ``(kind, pid)`` until the session closes or dies."""
@@ -227,6 +273,7 @@ class Bus:
 
     def watch_alive(self) -> None:
         """Queue a Presence for every token of the run: those already there, then each change."""
+        self._ensure_channel()
         self._entities.append(
             self.session.liveliness().declare_subscriber(
                 topics.alive_all(self.run_id), self._on_alive, history=True
@@ -241,14 +288,29 @@ class Bus:
             self.last_reject = str(exc)
             self._count("rejected")
             return
-        self._queue.put((key, Presence(kind, pid, sample.kind == zenoh.SampleKind.PUT)))
+        self._local.append((key, Presence(kind, pid, sample.kind == zenoh.SampleKind.PUT)))
+        self._wake()
 
     def get(self, timeout: float) -> tuple[str, Message | Presence] | None:
         """The next ``(key, message or Presence)``, or None after ``timeout`` seconds."""
-        try:
-            return self._queue.get(timeout=timeout)
-        except queue.Empty:
-            return None
+        self._ensure_channel()
+        deadline = time.monotonic() + timeout
+        while True:
+            if self._local:
+                return self._local.popleft()
+            sample = self._channel.try_recv()
+            if sample is None:
+                if time.monotonic() >= deadline:
+                    return None
+                self._alarm.arm(deadline)
+                sample = self._channel.recv()  # blocks without the GIL
+                self._alarm.disarm()
+            payload = sample.payload.to_bytes()
+            if payload == self._wake_token:  # look at the local items and the clock again
+                continue
+            msg = self._decode(self._channel_key, payload)
+            if msg is not None:
+                return (str(sample.key_expr), msg)
 
     def counters(self) -> dict[str, int]:
         """Snapshot: ``sent.<Kind>``, ``recv.<Kind>`` and ``rejected``."""
@@ -257,7 +319,64 @@ class Bus:
 
     def close(self) -> None:
         """Undeclare publishers, subscribers and tokens (closing the session does it too)."""
+        if self._alarm is not None:
+            self._alarm.stop()
         for entity in [*self._entities, *self._publishers.values()]:
             entity.undeclare()
+        # last, once no callback can be halfway through a wake (if one hangs, the session's
+        # close undeclares the publisher)
+        if self._wake_lock.acquire(timeout=1.0):
+            pub, self._wake_pub = self._wake_pub, None
+            if pub is not None:
+                pub.undeclare()
+            self._wake_lock.release()
         self._entities.clear()
         self._publishers.clear()
+
+
+class _Alarm:
+    """Wakes a loop blocked in its channel's ``recv`` once its deadline has passed.
+
+    The loop calls ``arm(deadline)`` before blocking and ``disarm()`` after. The thread sleeps
+    until the armed deadline and only wakes early when a nearer one is armed, so a loop that
+    keeps re-arming later deadlines (a poll every 0.2 s) costs the thread a wake-up or two per
+    period, not one per message. A wake that comes after the loop returned is harmless: the
+    next ``get`` treats it as a spurious wake.
+    """
+
+    def __init__(self, wake) -> None:
+        self._wake = wake
+        self._cv = threading.Condition()
+        self._deadline = math.inf
+        self._blocked = False
+        self._sleeping_until = math.inf
+        self._stopped = False
+        self._thread = threading.Thread(target=self._run, name="bus-alarm", daemon=True)
+        self._thread.start()
+
+    def arm(self, deadline: float) -> None:
+        with self._cv:
+            self._deadline, self._blocked = deadline, True
+            if deadline < self._sleeping_until:
+                self._cv.notify()
+
+    def disarm(self) -> None:
+        self._blocked = False
+
+    def stop(self) -> None:
+        with self._cv:
+            self._stopped = True
+            self._cv.notify()
+        self._thread.join(timeout=1.0)
+
+    def _run(self) -> None:
+        with self._cv:
+            while not self._stopped:
+                now = time.monotonic()
+                if self._blocked and self._deadline <= now:
+                    self._blocked = False
+                    self._wake()
+                    continue
+                self._sleeping_until = self._deadline if self._blocked else math.inf
+                timeout = None if self._sleeping_until == math.inf else self._sleeping_until - now
+                self._cv.wait(timeout)
