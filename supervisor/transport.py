@@ -88,23 +88,29 @@ class Transport:
     def get(self, timeout: float) -> Delivery | Presence | None:
         """The next delivered message or presence change, or None after ``timeout`` s."""
         deadline = self.clock() + timeout
+        timers = not self.model.none  # no fault: no delayed frames, no acks, no retransmission
         while True:
             now = self.clock()
-            self._service(now)
+            if timers:
+                self._service(now)
             if self._ready:
                 return self._ready.popleft()
             if now >= deadline:
                 return None
-            item = self.bus.get(timeout=self._wait_s(now, deadline))
+            wait = self._wait_s(now, deadline) if timers else deadline - now
+            item = self.bus.get(timeout=wait)
             if item is None:
                 continue
             msg = item[1]
             if isinstance(msg, Presence):
                 return msg
-            if isinstance(msg, messages.Frame | messages.Ack):
+            if not isinstance(msg, messages.Frame | messages.Ack):
+                self.counters["rejected.kind"] += 1
+            elif timers:
                 self.injector.arrive(msg, self.clock())
             else:
-                self.counters["rejected.kind"] += 1
+                for rnd, src, payload in self.endpoint.receive(msg, self.clock()):
+                    self._deliver(rnd, src, payload)
 
     def all_counters(self) -> dict[str, int]:
         out = Counter(self.counters)
