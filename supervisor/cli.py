@@ -65,8 +65,15 @@ def _add_run(sub) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--step-timeout", type=float, default=60.0, metavar="S",
                    help="abort if a step does not complete in S seconds (fault detection)")
+    _low_latency_flag(p)
     _zenoh_flags(p)
     _fault_flags(p)
+
+
+def _low_latency_flag(p) -> None:
+    p.add_argument("--low-latency", action="store_true",
+                   help="keep the CPUs out of slow idle states during the run (Linux PM QoS, "
+                        "/dev/cpu_dma_latency, usually root; costs power): faster steps")
 
 
 def _add_compare(sub) -> None:
@@ -94,6 +101,7 @@ def _add_processes(sub) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--rerun", default="file", choices=["file", "spawn", "serve", "connect", "off"])
     p.add_argument("--no-progress", action="store_true")
+    _low_latency_flag(p)
     _zenoh_flags(p)
     p = sub.add_parser("router", help="run a Zenoh router (a Python session in router mode)")
     p.add_argument("-l", "--listen", action="append", default=None, metavar="ENDPOINT",
@@ -107,6 +115,7 @@ def _add_processes(sub) -> None:
     p.add_argument("run_dir")
     p.add_argument("--rerun", default="file", choices=["file", "spawn", "serve", "connect", "off"])
     p.add_argument("--no-progress", action="store_true")
+    _low_latency_flag(p)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -148,7 +157,8 @@ def cmd_run(args) -> int:
         summary = run_distributed(sc, out, run_id, connect=connect, rerun=args.rerun,
                                   rerun_url=args.rerun_connect, progress=not args.no_progress,
                                   timeouts=Timeouts(step_s=args.step_timeout),
-                                  zenoh_config_file=args.zenoh_config)
+                                  zenoh_config_file=args.zenoh_config,
+                                  low_latency=args.low_latency)
     return _report(summary, out)
 
 
@@ -214,16 +224,24 @@ def cmd_view(args) -> int:
 def cmd_resume(args) -> int:
     from supervisor.resume import resume
 
-    summary = resume(Path(args.run_dir), rerun=args.rerun, progress=not args.no_progress)
+    summary = resume(Path(args.run_dir), rerun=args.rerun, progress=not args.no_progress,
+                     low_latency=args.low_latency)
     return _report(summary, Path(args.run_dir))
 
 
 def cmd_supervisor(args) -> int:
+    from supervisor.lowlatency import cpu_latency_request
+
+    sc = load(args.scenario, args.overrides)
+    with cpu_latency_request(args.low_latency):
+        return _supervisor(args, sc)
+
+
+def _supervisor(args, sc) -> int:
     from common.lloyd import Params
     from supervisor.launch import supervise
     from supervisor.recorder import Recorder
 
-    sc = load(args.scenario, args.overrides)
     params = Params.from_scenario(sc)
     out = Path(args.out) / args.run_id
     rec = Recorder(out, sc, params, "distributed", rerun=args.rerun)
@@ -236,7 +254,8 @@ def cmd_supervisor(args) -> int:
                                             zenoh_config_file=args.zenoh_config)
     finally:
         summary = rec.finish("completed" if error is None else "failed",
-                             {"run_id": args.run_id, "error": error})
+                             {"run_id": args.run_id, "error": error,
+                              "low_latency": args.low_latency})
     return _report(summary, out)
 
 
@@ -287,6 +306,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"covtrack: error: {exc.filename}: no such file", file=sys.stderr)
         return 2
     except (ConnectionError, ValueError) as exc:
+        print(f"covtrack: error: {exc}", file=sys.stderr)
+        return 2
+    except RuntimeError as exc:
+        from supervisor.lowlatency import LowLatencyUnavailable
+
+        if not isinstance(exc, LowLatencyUnavailable):
+            raise
         print(f"covtrack: error: {exc}", file=sys.stderr)
         return 2
 

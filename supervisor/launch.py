@@ -28,6 +28,7 @@ from common.lloyd import Params
 from common.scenario import Scenario
 from supervisor.bus import client_config
 from supervisor.distributed import Hooks, RunAborted, Supervisor, Timeouts
+from supervisor.lowlatency import cpu_latency_request
 from supervisor.progress import Progress
 from supervisor.recorder import Recorder
 from supervisor.router import free_port
@@ -159,11 +160,20 @@ class Launch:
 def run_distributed(sc: Scenario, out: Path, run_id: str, *, connect: str | None = None,
                     rerun: str = "file", rerun_url: str | None = None, progress: bool = True,
                     timeouts: Timeouts | None = None, resume_from=None,
-                    zenoh_config_file: str | None = None) -> dict:
+                    zenoh_config_file: str | None = None, low_latency: bool = False) -> dict:
     """Run ``sc`` as real processes; write the run directory ``out``; return the summary.
 
     ``resume_from`` = (first step, positions, headings, old records, old rows) continues a run.
+    ``low_latency``: hold a PM QoS CPU latency request for the run (``supervisor.lowlatency``);
+    if it cannot be made, LowLatencyUnavailable is raised before anything is written.
     """
+    with cpu_latency_request(low_latency):
+        return _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeouts,
+                                resume_from, zenoh_config_file, low_latency)
+
+
+def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeouts,
+                     resume_from, zenoh_config_file, low_latency) -> dict:
     params = Params.from_scenario(sc)
     rec = Recorder(out, sc, params, "distributed", rerun=rerun, rerun_url=rerun_url,
                    resume=resume_from is not None)
@@ -196,7 +206,7 @@ def run_distributed(sc: Scenario, out: Path, run_id: str, *, connect: str | None
         fleet.shutdown()
         extra = {"run_id": run_id, "error": error, "startup_s": startup,
                  "processes": len(fleet.children) + len(fleet.retired),
-                 "total_wall_s": time.perf_counter() - t0,
+                 "total_wall_s": time.perf_counter() - t0, "low_latency": low_latency,
                  "faults": _fault_summary(sc, events)}
         summary = rec.finish(outcome, extra)
     return summary

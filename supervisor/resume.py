@@ -14,6 +14,7 @@ from pathlib import Path
 
 from common.scenario import ScenarioError, load
 from supervisor.launch import run_distributed
+from supervisor.lowlatency import cpu_latency_request
 from supervisor.rundir import read_steps
 
 
@@ -31,8 +32,13 @@ def truncate_to_complete(run_dir: Path) -> list[dict]:
     return records
 
 
-def resume(run_dir: Path, *, rerun: str = "file", progress: bool = True) -> dict:
-    run_dir = Path(run_dir)
+def resume(run_dir: Path, *, rerun: str = "file", progress: bool = True,
+           low_latency: bool = False) -> dict:
+    with cpu_latency_request(low_latency):  # fails before the run directory is touched
+        return _resume(Path(run_dir), rerun, progress, low_latency)
+
+
+def _resume(run_dir: Path, rerun: str, progress: bool, low_latency: bool) -> dict:
     sc = load(run_dir / "scenario.toml")
     records = truncate_to_complete(run_dir)
     if not records:
@@ -43,4 +49,5 @@ def resume(run_dir: Path, *, rerun: str = "file", progress: bool = True) -> dict
     positions = {a["id"]: tuple(a["goal"]) for a in last["agents"]}
     headings = {a["id"]: a.get("heading", 0.0) for a in last["agents"]}
     return run_distributed(sc, run_dir, run_dir.name, rerun=rerun, progress=progress,
-                           resume_from=(last["step"] + 1, positions, headings))
+                           resume_from=(last["step"] + 1, positions, headings),
+                           low_latency=low_latency)

@@ -1,0 +1,62 @@
+"""The opt-in low-latency mode (PM QoS CPU latency request): held for a run, released after."""
+
+import os
+import struct
+from pathlib import Path
+
+import pytest
+
+from supervisor import lowlatency
+from supervisor.cli import main
+from supervisor.lowlatency import LowLatencyUnavailable, cpu_latency_request, current_bound_us
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_disabled_touches_nothing(tmp_path):
+    with cpu_latency_request(False, device=str(tmp_path / "absent")) as held:
+        assert held is False
+
+
+def test_missing_device_is_a_clear_error(tmp_path):
+    dev = tmp_path / "no-such-device"
+    with pytest.raises(LowLatencyUnavailable, match=f"cannot open {dev}: No such file"):
+        with cpu_latency_request(device=str(dev)):
+            pytest.fail("the block must not run")
+
+
+def test_request_is_written_and_the_file_closed(tmp_path):
+    dev = tmp_path / "dev"
+    dev.write_bytes(b"")
+    fds_before = set(os.listdir("/proc/self/fd"))
+    with cpu_latency_request(max_latency_us=7, device=str(dev)) as held:
+        assert held is True
+        assert struct.unpack("=i", dev.read_bytes()) == (7,)
+    assert set(os.listdir("/proc/self/fd")) == fds_before  # released
+
+
+def test_bad_bound_is_rejected(tmp_path):
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ValueError, match="max_latency_us"):
+            with cpu_latency_request(max_latency_us=bad, device=str(tmp_path / "d")):
+                pass
+
+
+def test_run_without_access_fails_before_writing_anything(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(lowlatency, "DEVICE", str(tmp_path / "no-pm-qos"))
+    out = tmp_path / "runs"
+    code = main(["run", str(ROOT / "scenarios/base.toml"), "--low-latency", "--out", str(out),
+                 "--no-progress", "--rerun", "off"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1 and "--low-latency: cannot open" in err and "no-pm-qos" in err
+    assert not out.exists()
+
+
+@pytest.mark.skipif(current_bound_us() is None or not os.access(lowlatency.DEVICE, os.W_OK),
+                    reason="no writable /dev/cpu_dma_latency on this machine")
+def test_real_device_bound_is_zero_while_held_and_restored_after():
+    before = current_bound_us()
+    with cpu_latency_request():
+        assert current_bound_us() == 0
+    assert current_bound_us() == before
