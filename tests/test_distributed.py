@@ -62,7 +62,7 @@ def test_base_scenario_distributed_equals_centralised(tmp_path):
     sc = _short(load("scenarios/base.toml"), 25)
     dist, cent, summary = _both(sc, tmp_path)
     assert compare_runs(dist, cent) == []
-    assert summary["mode"] == "distributed"
+    assert summary["mode"] == "distributed" and summary["low_latency"] is False
     _check_radio_and_rects(dist, sc.agents.comm_radius_m)
     rows = read_metrics(dist)
     n = sc.n_agents
