@@ -4,8 +4,12 @@
 
 For the base scenario (60 steps) and N = 16 and N = 50 agents (boundaries, a 3 x 4 formation),
 each run both as real processes over Zenoh (router, supervisor, one process per agent and per
-target) and in the centralised simulator.  Step times exclude step 0 (start-up).  Prints a
-Markdown table; numbers depend on the machine's load, so compare the ratios of one run.
+target) and in the centralised simulator.  Every distributed case runs twice, in the default
+mode and with ``--low-latency`` (a PM QoS CPU latency request, ``supervisor.lowlatency``) when
+this machine allows it; the base scenario runs ``--repeat`` times in each mode, alternating, and
+the table gives the median and the range of the run medians.  Step times exclude step 0
+(start-up).  Prints Markdown tables; numbers depend on the machine's load, so compare the
+ratios of one run.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from supervisor import launch
 from supervisor.central import run_centralized
 from supervisor.compare import compare_runs
 from supervisor.distributed import Timeouts
+from supervisor.lowlatency import LowLatencyUnavailable, cpu_latency_request
 from supervisor.rundir import read_metrics
 
 
@@ -49,7 +54,8 @@ def rss_mb(run_id: str) -> list[float]:
     return sizes
 
 
-def measure(sc, tmp: Path) -> dict:
+def distributed(sc, tmp: Path, low_latency: bool) -> dict:
+    """One distributed run: its step times, start-up, messages per step and RSS."""
     run_id = f"bench-{sc.run.name}-{int(time.time() * 1000) % 10**8}"
     samples: list[list[float]] = []
     real_hooks = launch.Launch.hooks
@@ -65,27 +71,51 @@ def measure(sc, tmp: Path) -> dict:
         return dataclasses.replace(h, during_step=during)
 
     launch.Launch.hooks = hooks
+    out = tmp / f"d-{low_latency}-{run_id}"
     try:
-        t0 = time.perf_counter()
-        summary = launch.run_distributed(sc, tmp / "d", run_id, rerun="off", progress=False,
-                                         timeouts=Timeouts(step_s=120))
-        total = time.perf_counter() - t0
+        summary = launch.run_distributed(sc, out, run_id, rerun="off", progress=False,
+                                         timeouts=Timeouts(step_s=120), low_latency=low_latency)
     finally:
         launch.Launch.hooks = real_hooks
-    t1 = time.perf_counter()
+    rows = read_metrics(out)
+    ms = [r["step_wall_ms"] for r in rows[1:]]
+    kinds = [k for k in rows[0] if k.startswith("msgs_") and rows[0][k] >= 0]
+    return {"out": out, "outcome": summary["outcome"], "med": statistics.median(ms),
+            "p95": _p95(ms), "startup": summary["startup_s"],
+            "msgs": {k[5:]: statistics.mean(r[k] for r in rows) for k in kinds},
+            "rss": samples[0] if samples else []}
+
+
+def measure(sc, tmp: Path, repeat: int, modes: list[bool]) -> dict:
+    runs: dict[bool, list[dict]] = {mode: [] for mode in modes}
+    for i in range(repeat):
+        for mode in modes:
+            print(f"  {'low-latency' if mode else 'default'} run {i + 1}/{repeat}", flush=True)
+            runs[mode].append(distributed(sc, tmp, mode))
     run_centralized(sc, tmp / "c", rerun="off", progress=False)
-    central_total = time.perf_counter() - t1
-    drows, crows = read_metrics(tmp / "d"), read_metrics(tmp / "c")
-    dms = [r["step_wall_ms"] for r in drows[1:]]
-    cms = [r["step_wall_ms"] for r in crows[1:]]
-    kinds = [k for k in drows[0] if k.startswith("msgs_") and drows[0][k] >= 0]
-    per_step = {k[5:]: statistics.mean(r[k] for r in drows) for k in kinds}
+    cms = [r["step_wall_ms"] for r in read_metrics(tmp / "c")[1:]]
+    first = runs[False][0]
     return {"name": sc.run.name, "n": sc.n_agents, "m": sc.n_targets, "steps": sc.run.steps,
-            "outcome": summary["outcome"], "equal": compare_runs(tmp / "d", tmp / "c") == [],
-            "d_med": statistics.median(dms), "d_p95": _p95(dms),
-            "c_med": statistics.median(cms), "c_p95": _p95(cms),
-            "startup": summary["startup_s"], "total": total, "central_total": central_total,
-            "msgs": per_step, "rss": samples[0] if samples else []}
+            "runs": runs, "c_med": statistics.median(cms), "c_p95": _p95(cms),
+            "equal": all(compare_runs(r["out"], tmp / "c") == [] for rs in runs.values()
+                         for r in rs),
+            "outcome": ", ".join(sorted({r["outcome"] for rs in runs.values() for r in rs})),
+            "startup": first["startup"], "msgs": first["msgs"], "rss": first["rss"]}
+
+
+def _summary(runs: list[dict]) -> str:
+    meds = [r["med"] for r in runs]
+    text = f"{statistics.median(meds):.1f} / {statistics.median(r['p95'] for r in runs):.1f}"
+    return text + (f" ({min(meds):.1f}–{max(meds):.1f})" if len(runs) > 1 else "")
+
+
+def low_latency_available() -> str | None:
+    """None if a PM QoS request can be made here, else why not."""
+    try:
+        with cpu_latency_request():
+            return None
+    except LowLatencyUnavailable as exc:
+        return str(exc)
 
 
 def _p95(xs: list[float]) -> float:
@@ -94,29 +124,40 @@ def _p95(xs: list[float]) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true", help="fewer steps")
+    ap.add_argument("--quick", action="store_true", help="fewer steps, one run per mode")
+    ap.add_argument("--repeat", type=int, default=3, help="runs of the base scenario per mode")
     args = ap.parse_args()
+    why_not = low_latency_available()
+    modes = [False] if why_not else [False, True]
+    if why_not:
+        print(f"low-latency mode not measured: {why_not}")
     base = load("scenarios/base.toml")
-    cases = [base if not args.quick else dataclasses.replace(
-        base, run=dataclasses.replace(base.run, steps=20)),
-             crowd(16, 20 if not args.quick else 8), crowd(50, 10 if not args.quick else 4)]
+    cases = [(base if not args.quick else dataclasses.replace(
+        base, run=dataclasses.replace(base.run, steps=20)), 1 if args.quick else args.repeat),
+             (crowd(16, 20 if not args.quick else 8), 1),
+             (crowd(50, 10 if not args.quick else 4), 1)]
     rows = []
-    for sc in cases:
+    for sc, repeat in cases:
         with tempfile.TemporaryDirectory() as tmp:
             print(f"running {sc.run.name}: {sc.n_agents} agents, {sc.n_targets} targets, "
                   f"{sc.run.steps} steps ...", flush=True)
-            rows.append(measure(sc, Path(tmp)))
+            rows.append(measure(sc, Path(tmp), repeat, modes))
+    ll = "--low-latency" if True in modes else "--low-latency (not available)"
     print("\n| scenario | agents | processes | outcome | = centralised | distributed median / p95 "
-          "ms/step | centralised median / p95 ms/step | ratio | start-up s | RSS per process MB "
-          "(median, max) |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          f"ms/step, default | distributed, {ll} | centralised median / p95 ms/step | ratio "
+          "(default, low-latency) | start-up s | RSS per process MB (median, max) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         rss = r["rss"]
         rss_txt = f"{statistics.median(rss):.0f}, {max(rss):.0f}" if rss else "n/a"
+        dflt, low = r["runs"][False], r["runs"].get(True)
+        ratio = f"{statistics.median(x['med'] for x in dflt) / r['c_med']:.0f}x"
+        if low:
+            ratio += f", {statistics.median(x['med'] for x in low) / r['c_med']:.0f}x"
         print(f"| {r['name']} | {r['n']} | {r['n'] + r['m'] + 2} | {r['outcome']} | "
-              f"{'yes' if r['equal'] else 'NO'} | {r['d_med']:.1f} / {r['d_p95']:.1f} | "
-              f"{r['c_med']:.2f} / {r['c_p95']:.2f} | {r['d_med'] / r['c_med']:.0f}x | "
-              f"{r['startup']:.2f} | {rss_txt} |")
+              f"{'yes' if r['equal'] else 'NO'} | {_summary(dflt)} | "
+              f"{_summary(low) if low else 'n/a'} | {r['c_med']:.2f} / {r['c_p95']:.2f} | "
+              f"{ratio} | {r['startup']:.2f} | {rss_txt} |")
     print("\nMessages per step (mean), by kind:\n")
     kinds = sorted({k for r in rows for k in r["msgs"]})
     print("| scenario | " + " | ".join(kinds) + " |")

@@ -85,6 +85,7 @@ class Supervisor:
         self.prepared: set[int] = set()  # rounds whose StepPrepare went out
         self.first_attempt: dict[int, int] = {}  # steps whose first rounds must be skipped
         self.early: dict[int, list[Delivery]] = {}  # deliveries of a later round, kept
+        self.unwritten: tuple | None = None  # the last completed step, written during the next
 
     # -- presence ---------------------------------------------------------------------------
     def _next(self, deadline: float, what: Callable[[], str]) -> Delivery:
@@ -204,11 +205,23 @@ class Supervisor:
             # o(k+1) does not depend on step k: ask for it now, off the critical path
             self._prepare(k + 1, nxt, live)
         self.hooks.during_step(k)
+        self.flush()  # step k-1 is written while the agents work on step k
         done = self._collect(m.Done, rnd, k, set(live), lambda x: x.agent_id)
+        t_end = time.perf_counter()
         record = self._record(k, done, targets, rect)
-        extra = self._message_counts(done, set(boundary))
-        self.rec.step(record, extra, t0)
+        self.unwritten = (record, self._message_counts(done, set(boundary)), t0, t_end)
         return record
+
+    def flush(self) -> None:
+        """Write the completed step not written yet (its metrics, the run directory, Rerun).
+
+        Writing step k-1 once StepStart(k) is out keeps the metrics and the file and Rerun
+        writes off the critical path; the run's end, an abort or an interrupt flush it too.
+        """
+        if self.unwritten is not None:
+            record, extra, t0, t_end = self.unwritten
+            self.unwritten = None
+            self.rec.step(record, extra, t0, t_end)
 
     def _recover(self, who: Addr, k: int) -> None:
         kind, pid = who

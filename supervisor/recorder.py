@@ -40,13 +40,14 @@ class Recorder:
         for record, row in zip(self.records, self.rows, strict=False):  # a resumed run
             self.sink.log_step(record, row)
 
-    def step(self, record: dict, extra: dict, t0: float) -> dict:
-        """Write one completed step; ``t0`` = perf_counter() when the step began, so
-        ``step_wall_ms`` covers the whole step up to its metrics (file and Rerun writes, about
-        0.5 ms, come after)."""
+    def step(self, record: dict, extra: dict, t0: float, t_end: float | None = None) -> dict:
+        """Write one completed step.  ``step_wall_ms`` = ``t_end - t0`` (perf_counter() when
+        the step began and when its last result came; ``t_end`` defaults to now).  The metrics,
+        the file and the Rerun writes are not part of it."""
+        t_end = time.perf_counter() if t_end is None else t_end
         row = {"step": record["step"], **metrics_for(self.params, record), **extra,
                "boundary_agents": sum(a["boundary"] for a in record["agents"])}
-        row["step_wall_ms"] = (time.perf_counter() - t0) * 1e3
+        row["step_wall_ms"] = (t_end - t0) * 1e3
         self.run.append(record, row)
         self.sink.log_step(record, row)
         self.records.append(record)
