@@ -71,9 +71,14 @@ def _add_run(sub) -> None:
 
 
 def _low_latency_flag(p) -> None:
-    p.add_argument("--low-latency", action="store_true",
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--low-latency", dest="low_latency", action="store_const", const=True,
+                   default="auto",
                    help="keep the CPUs out of slow idle states during the run (Linux PM QoS, "
-                        "/dev/cpu_dma_latency, usually root; costs power): faster steps")
+                        "/dev/cpu_dma_latency, usually root; costs power), or fail; default: "
+                        "do it when this machine allows it")
+    g.add_argument("--no-low-latency", dest="low_latency", action="store_const", const=False,
+                   help="never ask for it")
 
 
 def _add_compare(sub) -> None:
@@ -233,11 +238,11 @@ def cmd_supervisor(args) -> int:
     from supervisor.lowlatency import cpu_latency_request
 
     sc = load(args.scenario, args.overrides)
-    with cpu_latency_request(args.low_latency):
-        return _supervisor(args, sc)
+    with cpu_latency_request(args.low_latency) as held:
+        return _supervisor(args, sc, held)
 
 
-def _supervisor(args, sc) -> int:
+def _supervisor(args, sc, low_latency: bool) -> int:
     from common.lloyd import Params
     from supervisor.launch import supervise
     from supervisor.recorder import Recorder
@@ -255,7 +260,7 @@ def _supervisor(args, sc) -> int:
     finally:
         summary = rec.finish("completed" if error is None else "failed",
                              {"run_id": args.run_id, "error": error,
-                              "low_latency": args.low_latency})
+                              "low_latency": low_latency})
     return _report(summary, out)
 
 

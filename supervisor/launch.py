@@ -160,16 +160,17 @@ class Launch:
 def run_distributed(sc: Scenario, out: Path, run_id: str, *, connect: str | None = None,
                     rerun: str = "file", rerun_url: str | None = None, progress: bool = True,
                     timeouts: Timeouts | None = None, resume_from=None,
-                    zenoh_config_file: str | None = None, low_latency: bool = False) -> dict:
+                    zenoh_config_file: str | None = None, low_latency: bool | str = False) -> dict:
     """Run ``sc`` as real processes; write the run directory ``out``; return the summary.
 
     ``resume_from`` = (first step, positions, headings, old records, old rows) continues a run.
-    ``low_latency``: hold a PM QoS CPU latency request for the run (``supervisor.lowlatency``);
-    if it cannot be made, LowLatencyUnavailable is raised before anything is written.
+    ``low_latency``: hold a PM QoS CPU latency request for the run (``supervisor.lowlatency``):
+    True (LowLatencyUnavailable before anything is written if it cannot be made), False, or
+    ``"auto"`` (if it can be made). ``summary["low_latency"]`` says whether it was held.
     """
-    with cpu_latency_request(low_latency):
+    with cpu_latency_request(low_latency) as held:
         return _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeouts,
-                                resume_from, zenoh_config_file, low_latency)
+                                resume_from, zenoh_config_file, held)
 
 
 def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeouts,

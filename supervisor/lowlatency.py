@@ -9,11 +9,14 @@ process ask for a bound on that exit latency: while ``/dev/cpu_dma_latency`` is 
 a value of 0, the cpuidle governor only uses states with no exit latency, so an idle CPU polls
 instead of halting (see the kernel's ``Documentation/power/pm_qos_interface.rst``).
 
-The price is power: the CPUs do not sleep while the request is held.  So it is off by default,
-requested with ``covtrack run --low-latency`` (also ``resume`` and ``supervisor``), held only
+The price is power: the CPUs do not sleep while the request is held.  The request is held only
 for the run and released when the run ends, however it ends (the kernel drops the request when
-the file is closed, so even a killed process cannot leave it behind).  The device is root-only
-on most systems; without access the run does not start and the error says why.
+the file is closed, so even a killed process cannot leave it behind).  ``covtrack run`` (also
+``resume`` and ``supervisor``) makes it when it can (``auto``, the default, as latency tools
+such as rt-tests' cyclictest do); ``--no-low-latency`` never makes it; ``--low-latency`` insists
+and the run does not start without it, saying why.  The device is root-only on most systems,
+so a user's run usually goes without.  ``summary.json`` records whether it was held
+(``low_latency``).  The Python API (``run_distributed``) makes it only when asked.
 """
 
 from __future__ import annotations
@@ -30,21 +33,10 @@ class LowLatencyUnavailable(RuntimeError):
     """The PM QoS request could not be made (no such device, or no permission)."""
 
 
-@contextmanager
-def cpu_latency_request(enabled: bool = True, max_latency_us: int = 0,
-                        device: str | None = None) -> Iterator[bool]:
-    """Hold a CPU wake-up latency bound of ``max_latency_us`` for the ``with`` block.
+AUTO = "auto"
 
-    Yields whether a request is held (False when ``enabled`` is False).  Raises
-    LowLatencyUnavailable, naming the device and the reason, if it cannot be made.
-    """
-    if not enabled:
-        yield False
-        return
-    if isinstance(max_latency_us, bool) or not isinstance(max_latency_us, int) \
-            or max_latency_us < 0:
-        raise ValueError(f"max_latency_us: expected an int >= 0, got {max_latency_us!r}")
-    device = device or DEVICE
+
+def _open(device: str, max_latency_us: int) -> int:
     try:
         fd = os.open(device, os.O_WRONLY)
     except OSError as exc:
@@ -52,14 +44,42 @@ def cpu_latency_request(enabled: bool = True, max_latency_us: int = 0,
             f"--low-latency: cannot open {device}: {exc.strerror} (it needs Linux's PM QoS "
             "interface and write access to the device, usually root)") from None
     try:
-        try:
-            os.write(fd, struct.pack("=i", max_latency_us))
-        except OSError as exc:
-            raise LowLatencyUnavailable(
-                f"--low-latency: cannot write {device}: {exc.strerror}") from None
-        yield True
-    finally:
+        os.write(fd, struct.pack("=i", max_latency_us))
+    except OSError as exc:
         os.close(fd)
+        raise LowLatencyUnavailable(f"--low-latency: cannot write {device}: {exc.strerror}") \
+            from None
+    return fd
+
+
+@contextmanager
+def cpu_latency_request(mode: bool | str = True, max_latency_us: int = 0,
+                        device: str | None = None) -> Iterator[bool]:
+    """Hold a CPU wake-up latency bound of ``max_latency_us`` for the ``with`` block.
+
+    ``mode``: True (make the request; LowLatencyUnavailable, naming the device and the reason,
+    if it cannot be made), False (do nothing) or ``"auto"`` (make it if possible).  Yields
+    whether a request is held.
+    """
+    if mode not in (True, False, AUTO) or (mode != AUTO and not isinstance(mode, bool)):
+        raise ValueError(f"low-latency mode: expected True, False or 'auto', got {mode!r}")
+    if isinstance(max_latency_us, bool) or not isinstance(max_latency_us, int) \
+            or max_latency_us < 0:
+        raise ValueError(f"max_latency_us: expected an int >= 0, got {max_latency_us!r}")
+    if mode is False:
+        yield False
+        return
+    try:
+        fd = _open(device or DEVICE, max_latency_us)
+    except LowLatencyUnavailable:
+        if mode is True:
+            raise
+        fd = None
+    try:
+        yield fd is not None
+    finally:
+        if fd is not None:
+            os.close(fd)
 
 
 def current_bound_us(device: str | None = None) -> int | None:

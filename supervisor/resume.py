@@ -33,9 +33,9 @@ def truncate_to_complete(run_dir: Path) -> list[dict]:
 
 
 def resume(run_dir: Path, *, rerun: str = "file", progress: bool = True,
-           low_latency: bool = False) -> dict:
-    with cpu_latency_request(low_latency):  # fails before the run directory is touched
-        return _resume(Path(run_dir), rerun, progress, low_latency)
+           low_latency: bool | str = False) -> dict:
+    with cpu_latency_request(low_latency) as held:  # fails before the run directory is touched
+        return _resume(Path(run_dir), rerun, progress, held)
 
 
 def _resume(run_dir: Path, rerun: str, progress: bool, low_latency: bool) -> dict:

@@ -1,5 +1,6 @@
 """The opt-in low-latency mode (PM QoS CPU latency request): held for a run, released after."""
 
+import json
 import os
 import struct
 from pathlib import Path
@@ -35,11 +36,35 @@ def test_request_is_written_and_the_file_closed(tmp_path):
     assert set(os.listdir("/proc/self/fd")) == fds_before  # released
 
 
-def test_bad_bound_is_rejected(tmp_path):
+def test_bad_bound_or_mode_is_rejected(tmp_path):
     for bad in (-1, 1.5, True):
         with pytest.raises(ValueError, match="max_latency_us"):
             with cpu_latency_request(max_latency_us=bad, device=str(tmp_path / "d")):
                 pass
+    for bad in (1, "on", None):
+        with pytest.raises(ValueError, match="low-latency mode"):
+            with cpu_latency_request(bad, device=str(tmp_path / "d")):
+                pass
+
+
+def test_auto_goes_without_when_unavailable_and_holds_when_possible(tmp_path):
+    with cpu_latency_request("auto", device=str(tmp_path / "absent")) as held:
+        assert held is False
+    dev = tmp_path / "dev"
+    dev.write_bytes(b"")
+    with cpu_latency_request("auto", device=str(dev)) as held:
+        assert held is True and struct.unpack("=i", dev.read_bytes()) == (0,)
+
+
+def test_an_error_inside_the_block_is_not_swallowed_and_the_request_is_released(tmp_path):
+    dev = tmp_path / "dev"
+    dev.write_bytes(b"")
+    fds_before = set(os.listdir("/proc/self/fd"))
+    for mode in (True, "auto"):
+        with pytest.raises(KeyError):
+            with cpu_latency_request(mode, device=str(dev)):
+                raise KeyError("boom")
+    assert set(os.listdir("/proc/self/fd")) == fds_before
 
 
 def test_run_without_access_fails_before_writing_anything(tmp_path, monkeypatch, capsys):
@@ -53,6 +78,15 @@ def test_run_without_access_fails_before_writing_anything(tmp_path, monkeypatch,
     assert not out.exists()
 
 
+def test_default_run_goes_without_when_unavailable(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(lowlatency, "DEVICE", str(tmp_path / "no-pm-qos"))
+    out = tmp_path / "runs"
+    code = main(["run", str(ROOT / "scenarios/base.toml"), "--set", "run.steps=3", "--out",
+                 str(out), "--run-id", "r", "--no-progress", "--rerun", "off"])
+    assert code == 0, capsys.readouterr().err
+    assert json.loads((out / "r" / "summary.json").read_text())["low_latency"] is False
+
+
 @pytest.mark.skipif(current_bound_us() is None or not os.access(lowlatency.DEVICE, os.W_OK),
                     reason="no writable /dev/cpu_dma_latency on this machine")
 def test_real_device_bound_is_zero_while_held_and_restored_after():
@@ -60,3 +94,18 @@ def test_real_device_bound_is_zero_while_held_and_restored_after():
     with cpu_latency_request():
         assert current_bound_us() == 0
     assert current_bound_us() == before
+
+
+@pytest.mark.skipif(current_bound_us() is None or not os.access(lowlatency.DEVICE, os.W_OK),
+                    reason="no writable /dev/cpu_dma_latency on this machine")
+def test_default_run_holds_the_request_when_it_can(tmp_path, capsys):
+    out = tmp_path / "runs"
+    code = main(["run", str(ROOT / "scenarios/base.toml"), "--set", "run.steps=3", "--out",
+                 str(out), "--run-id", "r", "--no-progress", "--rerun", "off"])
+    assert code == 0, capsys.readouterr().err
+    assert json.loads((out / "r" / "summary.json").read_text())["low_latency"] is True
+    code = main(["run", str(ROOT / "scenarios/base.toml"), "--set", "run.steps=3", "--out",
+                 str(out), "--run-id", "off", "--no-progress", "--rerun", "off",
+                 "--no-low-latency"])
+    assert code == 0
+    assert json.loads((out / "off" / "summary.json").read_text())["low_latency"] is False
