@@ -67,7 +67,8 @@ def run_case(sc: Scenario, out: Path, distributed: bool, run_id: str) -> dict:
     if distributed:
         from supervisor.launch import run_distributed
 
-        summary = run_distributed(sc, out, run_id, rerun="off", progress=False)
+        summary = run_distributed(sc, out, run_id, rerun="off", progress=False,
+                                  low_latency="auto")  # as covtrack run
     else:
         from supervisor.central import run_centralized
 
