@@ -4,14 +4,15 @@ Every key lives under ``covtrack/<run_id>/`` so that two runs sharing one router
 other's traffic (a run id is a single key chunk without wildcards, so ``covtrack/a/**`` and
 ``covtrack/b/**`` are disjoint). Layout::
 
-    covtrack/<run>/ctl/prepare            StepPrepare        supervisor -> all
-    covtrack/<run>/ctl/start              StepStart          supervisor -> all
-    covtrack/<run>/ctl/stop               Stop               supervisor -> all
-    covtrack/<run>/target/pos/<tid>       TargetPos          target -> all
-    covtrack/<run>/agent/beacon/<aid>     AgentPos           agent -> all
-    covtrack/<run>/inbox/<kind>/<pid>     Rect, Ghs, acks    unicast to one process
-    covtrack/<run>/done/<aid>             Done               agent -> supervisor
+    covtrack/<run>/inbox/<kind>/<pid>     every message      link-layer frames and acks to one
+                                                             process (common.link)
+    covtrack/<run>/wake/<token>           (never sent)       a Bus's private key for waking its
+                                                             own loop, session-local only
     covtrack/<run>/alive/<kind>/<pid>     liveliness token   every process
+
+Every protocol message (StepPrepare, TargetPos, StepStart, Rect, AgentPos, Ghs, Done, Stop)
+travels inside a frame on one directed link, so that faults and reliability are per link: there
+are no broadcast keys.
 
 A process is named by its kind (``KINDS``) and an integer id ``pid`` >= 0 (agent id, target id,
 0 for the supervisor). Adding a kind means adding it to ``KINDS``; the key layout does not change.
@@ -55,39 +56,11 @@ def run_all(run: str) -> str:
     return _key(run, "**")
 
 
-def ctl_prepare(run: str) -> str:
-    """StepPrepare: supervisor -> all (targets publish their position for step k)."""
-    return _key(run, "ctl", "prepare")
 
 
-def ctl_start(run: str) -> str:
-    """StepStart: supervisor -> all agents."""
-    return _key(run, "ctl", "start")
 
 
-def ctl_stop(run: str) -> str:
-    """Stop: supervisor -> all (end of run)."""
-    return _key(run, "ctl", "stop")
 
-
-def target_pos(run: str, tid: int) -> str:
-    """TargetPos published by target ``tid``."""
-    return _key(run, "target", "pos", _id(tid, "target id"))
-
-
-def target_pos_all(run: str) -> str:
-    """Every target's TargetPos."""
-    return _key(run, "target", "pos", "*")
-
-
-def beacon(run: str, aid: int) -> str:
-    """AgentPos beacon of agent ``aid``."""
-    return _key(run, "agent", "beacon", _id(aid, "agent id"))
-
-
-def beacon_all(run: str) -> str:
-    """Every agent's beacon."""
-    return _key(run, "agent", "beacon", "*")
 
 
 def inbox(run: str, kind: str, pid: int) -> str:
@@ -95,19 +68,11 @@ def inbox(run: str, kind: str, pid: int) -> str:
     return _key(run, "inbox", _kind(kind), _id(pid, "process id"))
 
 
-def done(run: str, aid: int) -> str:
-    """Done report of agent ``aid``."""
-    return _key(run, "done", _id(aid, "agent id"))
-
-
-def done_all(run: str) -> str:
-    """Every agent's Done report."""
-    return _key(run, "done", "*")
 
 
 def wake(run: str, token: str) -> str:
     """A Bus's private key for waking its own loop (``token``: its session's id)."""
-    if not re.fullmatch(r"[A-Za-z0-9]+", token):
+    if not isinstance(token, str) or not re.fullmatch(r"[A-Za-z0-9]+", token):
         raise ValueError(f"wake token: expected letters and digits, got {token!r}")
     return _key(run, "wake", token)
 

@@ -150,24 +150,26 @@ def spawn_child(endpoint: str, run: str, pid: int, lease_ms: int = 10_000) -> su
 def one_of_each(run: str, aid: int) -> list[tuple[str, m.Message]]:
     done = m.Done(4, aid, (0.0, 1.0), (0.5, 1.0), (1.0, 1.0), ((0.0, 0.0), (2.0, 0.0), (1.0, 2.0)),
                   (0, 1), (1,), True, {"sent.Ghs": 12}, None)  # fmt: skip
+    agent, target = topics.inbox(run, "agent", aid), topics.inbox(run, "target", 1)
+    sup = topics.inbox(run, "supervisor", 0)
     return [
-        (topics.ctl_prepare(run), m.StepPrepare(4)),
-        (topics.target_pos(run, 1), m.TargetPos(4, 1, (3.0, 4.0))),
-        (topics.ctl_start(run), m.StepStart(4, (aid,), (0, 1, aid))),
-        (topics.inbox(run, "agent", aid), m.Rect(4, (-1.0, 5.0, -2.0, 6.0))),
-        (topics.beacon(run, aid), m.AgentPos(4, aid, (0.0, 1.0))),
-        (topics.inbox(run, "agent", aid), m.Ghs(4, 0, aid, (1, 4, 0, (1.5, 0, aid)))),
-        (topics.done(run, aid), done),
-        (topics.ctl_stop(run), m.Stop(4, "test over")),
+        (target, m.StepPrepare(4)),
+        (sup, m.TargetPos(4, 1, (3.0, 4.0))),
+        (agent, m.StepStart(4, (aid,), (0, 1, aid))),
+        (agent, m.Rect(4, (-1.0, 5.0, -2.0, 6.0))),
+        (agent, m.AgentPos(4, aid, (0.0, 1.0))),
+        (agent, m.Ghs(4, 0, aid, (1, 4, 0, (1.5, 0, aid)))),
+        (sup, done),
+        (target, m.Stop(4, "test over")),
     ]
 
 
 def test_every_kind_round_trips_through_the_router(router):
     run, aid = "roundtrip", 2
     with buses(router, run, 2, n_agents=3, n_targets=2) as (sup, agent):
-        for key in (topics.ctl_prepare(run), topics.ctl_start(run), topics.ctl_stop(run),
-                    topics.target_pos_all(run), topics.beacon_all(run), topics.done_all(run),
-                    topics.inbox(run, "agent", aid)):  # fmt: skip
+        # the first subscription is the loop's channel, the others callbacks: both paths
+        for key in (topics.inbox(run, "agent", aid), topics.inbox(run, "target", 1),
+                    topics.inbox(run, "supervisor", 0)):
             agent.subscribe(key)
         ready(agent, sup, aid)
         sent = one_of_each(run, aid)
@@ -196,7 +198,7 @@ def test_order_is_kept_on_one_subscription(router):
 def test_garbage_is_counted_and_dropped(router):
     run = "garbage"
     with buses(router, run, 2, n_agents=3) as (sender, receiver):
-        receiver.subscribe(topics.beacon_all(run))
+        receiver.subscribe(topics.inbox(run, "agent", 1))
         ready(receiver, sender, 0)
         garbage = [
             b"",
@@ -208,10 +210,10 @@ def test_garbage_is_counted_and_dropped(router):
             m.encode(m.AgentPos(0, 7, (0.0, 0.0))),  # agent 7 of 3
         ]
         for payload in garbage:
-            sender.session.put(topics.beacon(run, 1), payload)
+            sender.session.put(topics.inbox(run, "agent", 1), payload)
         good = m.AgentPos(1, 1, (2.0, 3.0))
-        sender.publish(topics.beacon(run, 1), good)
-        assert receiver.get(WAIT_S) == (topics.beacon(run, 1), good)  # the subscriber survived
+        sender.publish(topics.inbox(run, "agent", 1), good)
+        assert receiver.get(WAIT_S) == (topics.inbox(run, "agent", 1), good)  # it survived
         assert receiver.counters() == {"recv.AgentPos": 1, "rejected": len(garbage)}
         assert receiver.last_reject.endswith("AgentPos.agent_id: unknown agent id 7 (n=3)")
         assert receiver.get(0.05) is None
@@ -220,7 +222,7 @@ def test_garbage_is_counted_and_dropped(router):
 def test_bus_refuses_keys_of_other_runs(router):
     with buses(router, "mine", 1) as (bus,):
         with pytest.raises(ValueError, match="outside run"):
-            bus.publish(topics.beacon("theirs", 0), m.AgentPos(0, 0, (0.0, 0.0)))
+            bus.publish(topics.inbox("theirs", "agent", 0), m.AgentPos(0, 0, (0.0, 0.0)))
         with pytest.raises(ValueError, match="outside run"):
             bus.subscribe(topics.run_all("theirs"))
         with pytest.raises(ValueError, match="invalid key expression"):
@@ -231,12 +233,12 @@ def test_bus_refuses_keys_of_other_runs(router):
 def test_two_runs_on_one_router_do_not_mix(router):
     with buses(router, "run1", 2) as (pub1, sub1), buses(router, "run2", 2) as (pub2, sub2):
         for run, pub, sub in (("run1", pub1, sub1), ("run2", pub2, sub2)):
-            sub.subscribe(topics.beacon_all(run))
-            sub.subscribe(topics.ctl_start(run))
+            sub.subscribe(topics.inbox(run, "agent", 0))
+            sub.subscribe(topics.inbox(run, "agent", 1))
             ready(sub, pub, 0)
         for run, pub, step in (("run1", pub1, 1), ("run2", pub2, 2)):
-            pub.publish(topics.beacon(run, 0), m.AgentPos(step, 0, (0.0, 0.0)))
-            pub.publish(topics.ctl_start(run), m.StepStart(step, (), (0,)))
+            pub.publish(topics.inbox(run, "agent", 0), m.AgentPos(step, 0, (0.0, 0.0)))
+            pub.publish(topics.inbox(run, "agent", 1), m.StepStart(step, (), (0,)))
         for sub, step in ((sub1, 1), (sub2, 2)):
             got = [sub.get(WAIT_S) for _ in range(2)]
             assert {msg.step for _, msg in got} == {step}

@@ -13,24 +13,14 @@ from common import topics
 def specific_keys(run: str) -> dict[str, str]:
     """One concrete key per family (the keys a process actually puts on)."""
     return {
-        "prepare": topics.ctl_prepare(run),
-        "start": topics.ctl_start(run),
-        "stop": topics.ctl_stop(run),
-        "target_pos": topics.target_pos(run, 12),
-        "beacon": topics.beacon(run, 3),
         "inbox": topics.inbox(run, "agent", 3),
-        "done": topics.done(run, 3),
+        "wake": topics.wake(run, "a1b2"),
         "alive": topics.alive(run, "agent", 3),
     }
 
 
 def wildcard_keys(run: str) -> dict[str, str]:
-    return {
-        "target_pos": topics.target_pos_all(run),
-        "beacon": topics.beacon_all(run),
-        "done": topics.done_all(run),
-        "alive": topics.alive_all(run),
-    }
+    return {"alive": topics.alive_all(run)}
 
 
 def all_keys(run: str) -> list[str]:
@@ -46,21 +36,11 @@ def all_keys(run: str) -> list[str]:
 
 def test_layout_is_exact():
     assert specific_keys("r1") == {
-        "prepare": "covtrack/r1/ctl/prepare",
-        "start": "covtrack/r1/ctl/start",
-        "stop": "covtrack/r1/ctl/stop",
-        "target_pos": "covtrack/r1/target/pos/12",
-        "beacon": "covtrack/r1/agent/beacon/3",
         "inbox": "covtrack/r1/inbox/agent/3",
-        "done": "covtrack/r1/done/3",
+        "wake": "covtrack/r1/wake/a1b2",
         "alive": "covtrack/r1/alive/agent/3",
     }
-    assert wildcard_keys("r1") == {
-        "target_pos": "covtrack/r1/target/pos/*",
-        "beacon": "covtrack/r1/agent/beacon/*",
-        "done": "covtrack/r1/done/*",
-        "alive": "covtrack/r1/alive/*/*",
-    }
+    assert wildcard_keys("r1") == {"alive": "covtrack/r1/alive/*/*"}
     assert topics.run_all("r1") == "covtrack/r1/**"
 
 
@@ -80,7 +60,7 @@ def test_each_wildcard_matches_its_own_family_only():
 
 
 def test_ids_and_kinds_get_distinct_keys():
-    assert topics.beacon("r", 1) != topics.beacon("r", 10)
+    assert topics.inbox("r", "agent", 1) != topics.inbox("r", "agent", 10)
     assert not zenoh.KeyExpr(topics.inbox("r", "agent", 0)).intersects(
         topics.inbox("r", "target", 0)
     )
@@ -116,18 +96,10 @@ BAD_RUNS = ["", "a/b", "*", "**", "$*", "a b", "a?b", "a#b", "é", "run\n", "a/"
 @pytest.mark.parametrize(
     "make",
     [
-        topics.ctl_prepare,
-        topics.ctl_start,
-        topics.ctl_stop,
-        topics.target_pos_all,
-        topics.beacon_all,
-        topics.done_all,
         topics.alive_all,
         topics.run_all,
-        lambda run: topics.target_pos(run, 0),
-        lambda run: topics.beacon(run, 0),
         lambda run: topics.inbox(run, "agent", 0),
-        lambda run: topics.done(run, 0),
+        lambda run: topics.wake(run, "abc"),
         lambda run: topics.alive(run, "agent", 0),
     ],
 )
@@ -146,13 +118,16 @@ def test_bad_kind_rejected(kind):
 
 @pytest.mark.parametrize("pid", [-1, True, 1.0, "3", None])
 def test_bad_id_rejected(pid):
-    for make in (topics.target_pos, topics.beacon, topics.done):
-        with pytest.raises(ValueError, match="id"):
-            make("r", pid)
     with pytest.raises(ValueError, match="id"):
         topics.inbox("r", "agent", pid)
     with pytest.raises(ValueError, match="id"):
         topics.alive("r", "agent", pid)
+
+
+@pytest.mark.parametrize("token", ["", "a/b", "*", "a-b", None, 3])
+def test_bad_wake_token_rejected(token):
+    with pytest.raises(ValueError, match="wake token"):
+        topics.wake("r", token)
 
 
 @pytest.mark.parametrize("kind", topics.KINDS)
@@ -164,7 +139,7 @@ def test_parse_alive_inverts_alive(kind, pid):
 @pytest.mark.parametrize(
     "key",
     [
-        topics.beacon("r", 1),
+        topics.inbox("r", "agent", 1),
         topics.alive_all("r"),
         "covtrack/r/alive/agent/01",
         "covtrack/r/alive/agent/-1",
