@@ -33,6 +33,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_rerun.py
 
 bench-distributed: $(STAMP)
+	$(BIN)/python benchmarks/bench_wakeup.py
 	$(BIN)/python benchmarks/bench_distributed.py
 	$(BIN)/python benchmarks/bench_faults.py
 
