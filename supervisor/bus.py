@@ -26,7 +26,6 @@ Imports stay light (zenoh, msgpack): the target process uses this module.
 """
 
 import json
-import math
 import os
 import threading
 import time
@@ -37,6 +36,7 @@ import zenoh
 
 from common import messages, topics
 from common.messages import DecodeError, Message
+from supervisor.alarm import Alarm
 
 DEFAULT_CONNECT_TIMEOUT_MS = 10_000
 MATCH_WAIT_S = 2.0  # longest a put waits for the session to learn of a matching subscriber
@@ -158,7 +158,7 @@ class Bus:
         self._channel = None  # the handler the loop blocks on (first subscription)
         self._channel_key: str | None = None
         self._local: deque[tuple[str, Message | Presence]] = deque()  # from callbacks
-        self._alarm: _Alarm | None = None
+        self._alarm: Alarm | None = None
         self._wake_pub: zenoh.Publisher | None = None
         self._wake_lock = threading.Lock()
         self._wake_token = os.urandom(16)
@@ -237,7 +237,7 @@ class Bus:
         # its own publisher: callbacks put on it while the loop may be inside a session call
         self._wake_pub = self.session.declare_publisher(
             key_expr, allowed_destination=zenoh.Locality.SESSION_LOCAL)
-        self._alarm = _Alarm(self._wake)
+        self._alarm = Alarm(self._wake)
 
     def _ensure_channel(self) -> None:
         if self._channel is None:  # nothing subscribed yet: a private key only this Bus uses
@@ -333,50 +333,3 @@ class Bus:
         self._entities.clear()
         self._publishers.clear()
 
-
-class _Alarm:
-    """Wakes a loop blocked in its channel's ``recv`` once its deadline has passed.
-
-    The loop calls ``arm(deadline)`` before blocking and ``disarm()`` after. The thread sleeps
-    until the armed deadline and only wakes early when a nearer one is armed, so a loop that
-    keeps re-arming later deadlines (a poll every 0.2 s) costs the thread a wake-up or two per
-    period, not one per message. A wake that comes after the loop returned is harmless: the
-    next ``get`` treats it as a spurious wake.
-    """
-
-    def __init__(self, wake) -> None:
-        self._wake = wake
-        self._cv = threading.Condition()
-        self._deadline = math.inf
-        self._blocked = False
-        self._sleeping_until = math.inf
-        self._stopped = False
-        self._thread = threading.Thread(target=self._run, name="bus-alarm", daemon=True)
-        self._thread.start()
-
-    def arm(self, deadline: float) -> None:
-        with self._cv:
-            self._deadline, self._blocked = deadline, True
-            if deadline < self._sleeping_until:
-                self._cv.notify()
-
-    def disarm(self) -> None:
-        self._blocked = False
-
-    def stop(self) -> None:
-        with self._cv:
-            self._stopped = True
-            self._cv.notify()
-        self._thread.join(timeout=1.0)
-
-    def _run(self) -> None:
-        with self._cv:
-            while not self._stopped:
-                now = time.monotonic()
-                if self._blocked and self._deadline <= now:
-                    self._blocked = False
-                    self._wake()
-                    continue
-                self._sleeping_until = self._deadline if self._blocked else math.inf
-                timeout = None if self._sleeping_until == math.inf else self._sleeping_until - now
-                self._cv.wait(timeout)

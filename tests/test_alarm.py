@@ -1,0 +1,66 @@
+"""The Bus's alarm thread: wakes a blocked loop at its deadline, never when it is not blocked."""
+
+import threading
+import time
+
+from supervisor.alarm import Alarm
+
+WAIT_S = 5.0  # generous: only liveness is checked, never speed
+
+
+def make():
+    fired = threading.Event()
+    return Alarm(fired.set), fired
+
+
+def test_wakes_a_blocked_loop_after_its_deadline():
+    alarm, fired = make()
+    try:
+        t0 = time.monotonic()
+        alarm.arm(t0 + 0.05)
+        assert fired.wait(WAIT_S)
+        assert time.monotonic() >= t0 + 0.05
+    finally:
+        alarm.stop()
+
+
+def test_no_wake_once_disarmed():
+    alarm, fired = make()
+    try:
+        alarm.arm(time.monotonic() + 0.05)
+        alarm.disarm()
+        assert not fired.wait(0.3)
+    finally:
+        alarm.stop()
+
+
+def test_a_nearer_deadline_interrupts_a_far_one():
+    alarm, fired = make()
+    try:
+        alarm.arm(time.monotonic() + 60)
+        time.sleep(0.05)  # the thread now sleeps towards the far deadline
+        alarm.arm(time.monotonic() + 0.05)
+        assert fired.wait(WAIT_S)
+    finally:
+        alarm.stop()
+
+
+def test_fires_once_per_arming():
+    count = []
+    alarm = Alarm(lambda: count.append(1))
+    try:
+        alarm.arm(time.monotonic() + 0.02)
+        time.sleep(0.3)
+        assert count == [1]
+        alarm.arm(time.monotonic() + 0.02)
+        time.sleep(0.3)
+        assert count == [1, 1]
+    finally:
+        alarm.stop()
+
+
+def test_stop_ends_the_thread():
+    alarm, _ = make()
+    alarm.arm(time.monotonic() + 60)
+    alarm.stop()
+    assert not alarm._thread.is_alive()
