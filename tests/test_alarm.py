@@ -27,9 +27,9 @@ def test_wakes_a_blocked_loop_after_its_deadline():
 def test_no_wake_once_disarmed():
     alarm, fired = make()
     try:
-        alarm.arm(time.monotonic() + 0.05)
+        alarm.arm(time.monotonic() + 0.5)  # disarmed long before the deadline, even on a slow CI
         alarm.disarm()
-        assert not fired.wait(0.3)
+        assert not fired.wait(0.8)
     finally:
         alarm.stop()
 
@@ -47,14 +47,20 @@ def test_a_nearer_deadline_interrupts_a_far_one():
 
 def test_fires_once_per_arming():
     count = []
-    alarm = Alarm(lambda: count.append(1))
+    fired = threading.Event()
+
+    def wake():
+        count.append(1)
+        fired.set()
+
+    alarm = Alarm(wake)
     try:
-        alarm.arm(time.monotonic() + 0.02)
-        time.sleep(0.3)
-        assert count == [1]
-        alarm.arm(time.monotonic() + 0.02)
-        time.sleep(0.3)
-        assert count == [1, 1]
+        for n in (1, 2):
+            fired.clear()
+            alarm.arm(time.monotonic() + 0.02)
+            assert fired.wait(WAIT_S)
+            time.sleep(0.2)  # a second wake for the same arming would come now
+            assert len(count) == n
     finally:
         alarm.stop()
 
