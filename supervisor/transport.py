@@ -37,11 +37,13 @@ class Transport:
                  n_agents: int | None = None, n_targets: int | None = None, clock=time.monotonic):
         self.bus, self.me, self.clock = bus, me, clock
         self.model = model or FaultModel()
+        # a fault somewhere: delayed frames, acks and retransmissions, so timers to run
+        self.timers = not self.model.none
         # a round trip of the slowest link, plus the receiver's ack delay and some slack
         ack_delay = 0.005
         rto = 2.0 * self.model.max_delay_s() + 2 * ack_delay + 0.01
         self.endpoint = Endpoint(me, rto_s=rto, max_rto_s=max(0.5, 8 * rto),
-                                 ack_delay_s=ack_delay, arq=not self.model.none)
+                                 ack_delay_s=ack_delay, arq=self.timers)
         self.injector = Injector(me, self.model)
         self.limits = {"n_agents": n_agents, "n_targets": n_targets}
         self.counters: Counter[str] = Counter()
@@ -88,7 +90,7 @@ class Transport:
     def get(self, timeout: float) -> Delivery | Presence | None:
         """The next delivered message or presence change, or None after ``timeout`` s."""
         deadline = self.clock() + timeout
-        timers = not self.model.none  # no fault: no delayed frames, no acks, no retransmission
+        timers = self.timers
         while True:
             now = self.clock()
             if timers:
