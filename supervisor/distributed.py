@@ -216,7 +216,8 @@ class Supervisor:
         """Write the completed step not written yet (its metrics, the run directory, Rerun).
 
         Writing step k-1 once StepStart(k) is out keeps the metrics and the file and Rerun
-        writes off the critical path; the run's end, an abort or an interrupt flush it too.
+        writes off the critical path; ``stop`` (the run's end, an abort, an interrupt) flushes
+        it too.
         """
         if self.unwritten is not None:
             record, extra, t0, t_end = self.unwritten
@@ -285,6 +286,8 @@ class Supervisor:
                 "rects_sent": len(boundary)}
 
     def stop(self, reason: str, step: int) -> None:
+        """End the run: write the last completed step, then tell every process to stop."""
+        self.flush()
         rnd = round_of(step + 1, 0)
         for i in sorted(self.positions):
             self.tr.send(rnd, ("agent", i), m.Stop(max(0, step), reason[:200]))

@@ -249,14 +249,11 @@ def supervise(sc, params, rec, run_id, connect, hooks=None, timeouts=None, progr
             for step in range(first_step, sc.run.steps):
                 sup.step(step)
                 bar.update()
-            sup.flush()
             sup.stop("completed", step)
             return startup, None, sup.events
         except RunAborted as exc:
-            sup.flush()
             sup.stop(f"aborted: {exc}", step)
             return time.perf_counter() - t0, str(exc), sup.events
         except KeyboardInterrupt:
-            sup.flush()
             sup.stop("interrupted", step)
             raise
