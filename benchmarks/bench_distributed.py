@@ -27,7 +27,7 @@ from supervisor import launch
 from supervisor.central import run_centralized
 from supervisor.compare import compare_runs
 from supervisor.distributed import Timeouts
-from supervisor.lowlatency import LowLatencyUnavailable, cpu_latency_request
+from supervisor.lowlatency import unavailable_reason
 from supervisor.rundir import read_metrics
 
 
@@ -109,15 +109,6 @@ def _summary(runs: list[dict]) -> str:
     return text + (f" ({min(meds):.1f}–{max(meds):.1f})" if len(runs) > 1 else "")
 
 
-def low_latency_available() -> str | None:
-    """None if a PM QoS request can be made here, else why not."""
-    try:
-        with cpu_latency_request():
-            return None
-    except LowLatencyUnavailable as exc:
-        return str(exc)
-
-
 def _p95(xs: list[float]) -> float:
     return sorted(xs)[min(len(xs) - 1, int(0.95 * len(xs)))]
 
@@ -127,7 +118,7 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="fewer steps, one run per mode")
     ap.add_argument("--repeat", type=int, default=3, help="runs of the base scenario per mode")
     args = ap.parse_args()
-    why_not = low_latency_available()
+    why_not = unavailable_reason()
     modes = [False] if why_not else [False, True]
     if why_not:
         print(f"low-latency mode not measured: {why_not}")

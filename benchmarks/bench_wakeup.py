@@ -95,7 +95,7 @@ def main() -> None:
         child(args.child, args.role, args.endpoint, args.n)
         return
     sys.path.insert(0, str(ROOT))
-    from supervisor.lowlatency import LowLatencyUnavailable, cpu_latency_request
+    from supervisor.lowlatency import cpu_latency_request, unavailable_reason
     from supervisor.router import free_port
 
     endpoint = f"tcp/127.0.0.1:{free_port()}"
@@ -103,13 +103,10 @@ def main() -> None:
                               cwd=ROOT, stderr=subprocess.DEVNULL)
     try:
         time.sleep(0.7)
-        modes = [False, True]
-        try:
-            with cpu_latency_request():
-                pass
-        except LowLatencyUnavailable as exc:
-            print(f"low-latency rows not measured: {exc}")
-            modes = [False]
+        why_not = unavailable_reason()
+        modes = [False] if why_not else [False, True]
+        if why_not:
+            print(f"low-latency rows not measured: {why_not}")
         print(f"\n{args.n} round trips per case, 60-byte payload, client -> router -> client\n")
         print("| receive path | CPUs when idle | RTT median µs | RTT p90 µs | "
               "CPU per RTT µs (ping, pong) |")

@@ -82,6 +82,15 @@ def cpu_latency_request(mode: bool | str = True, max_latency_us: int = 0,
             os.close(fd)
 
 
+def unavailable_reason(device: str | None = None) -> str | None:
+    """None if a request can be made here (it is made and released at once), else why not."""
+    try:
+        with cpu_latency_request(True, device=device):
+            return None
+    except LowLatencyUnavailable as exc:
+        return str(exc)
+
+
 def current_bound_us(device: str | None = None) -> int | None:
     """The bound the kernel applies now (the smallest request held), or None if unreadable."""
     try:

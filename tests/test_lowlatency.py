@@ -9,7 +9,12 @@ import pytest
 
 from supervisor import lowlatency
 from supervisor.cli import main
-from supervisor.lowlatency import LowLatencyUnavailable, cpu_latency_request, current_bound_us
+from supervisor.lowlatency import (
+    LowLatencyUnavailable,
+    cpu_latency_request,
+    current_bound_us,
+    unavailable_reason,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -87,8 +92,7 @@ def test_default_run_goes_without_when_unavailable(tmp_path, monkeypatch, capsys
     assert json.loads((out / "r" / "summary.json").read_text())["low_latency"] is False
 
 
-@pytest.mark.skipif(current_bound_us() is None or not os.access(lowlatency.DEVICE, os.W_OK),
-                    reason="no writable /dev/cpu_dma_latency on this machine")
+@pytest.mark.skipif(unavailable_reason() is not None, reason=str(unavailable_reason()))
 def test_real_device_bound_is_zero_while_held_and_restored_after():
     before = current_bound_us()
     with cpu_latency_request():
@@ -96,8 +100,7 @@ def test_real_device_bound_is_zero_while_held_and_restored_after():
     assert current_bound_us() == before
 
 
-@pytest.mark.skipif(current_bound_us() is None or not os.access(lowlatency.DEVICE, os.W_OK),
-                    reason="no writable /dev/cpu_dma_latency on this machine")
+@pytest.mark.skipif(unavailable_reason() is not None, reason=str(unavailable_reason()))
 def test_default_run_holds_the_request_when_it_can(tmp_path, capsys):
     out = tmp_path / "runs"
     code = main(["run", str(ROOT / "scenarios/base.toml"), "--set", "run.steps=3", "--out",
