@@ -8,6 +8,7 @@ from pathlib import Path
 
 from common.scenario import ScenarioError, load
 from supervisor import compose, sweep
+from supervisor.lowlatency import LowLatencyUnavailable
 
 
 def _zenoh_flags(p) -> None:
@@ -310,16 +311,10 @@ def main(argv: list[str] | None = None) -> int:
     except FileNotFoundError as exc:
         print(f"covtrack: error: {exc.filename}: no such file", file=sys.stderr)
         return 2
-    except (ConnectionError, ValueError) as exc:
+    except (ConnectionError, ValueError, LowLatencyUnavailable) as exc:
         print(f"covtrack: error: {exc}", file=sys.stderr)
         return 2
-    except RuntimeError as exc:
-        from supervisor.lowlatency import LowLatencyUnavailable
 
-        if not isinstance(exc, LowLatencyUnavailable):
-            raise
-        print(f"covtrack: error: {exc}", file=sys.stderr)
-        return 2
 
 
 if __name__ == "__main__":
