@@ -28,14 +28,14 @@ lint: $(STAMP)
 
 # Benchmarks print tables (docs/performance.md, docs/ghs.md, docs/faults.md); none asserts times.
 bench: $(STAMP)
-	$(BIN)/python benchmarks/bench_core.py
-	$(BIN)/python benchmarks/bench_ghs.py
-	$(BIN)/python benchmarks/bench_rerun.py
+	$(BIN)/python -m benchmarks.bench_core
+	$(BIN)/python -m benchmarks.bench_ghs
+	$(BIN)/python -m benchmarks.bench_rerun
 
 bench-distributed: $(STAMP)
-	$(BIN)/python benchmarks/bench_wakeup.py
-	$(BIN)/python benchmarks/bench_distributed.py
-	$(BIN)/python benchmarks/bench_faults.py
+	$(BIN)/python -m benchmarks.bench_wakeup
+	$(BIN)/python -m benchmarks.bench_distributed
+	$(BIN)/python -m benchmarks.bench_faults
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -15,7 +15,7 @@ services:
       retries: 30
   supervisor:
     image: "covtrack:latest"
-    command: ["supervisor", "/covtrack/scenarios/base.toml", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--out", "/covtrack/runs", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "60000", "--no-progress"]
+    command: ["supervisor", "/covtrack/scenarios/base.toml", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--out", "/covtrack/runs", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000", "--no-progress"]
     init: true
     restart: "no"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro", "./runs:/covtrack/runs"]
@@ -61,7 +61,7 @@ services:
     user: "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}"
   agent-0:
     image: "covtrack:latest"
-    command: ["agent", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "0", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "60000"]
+    command: ["agent", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "0", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000"]
     init: true
     restart: "no"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
@@ -70,7 +70,7 @@ services:
         condition: "service_healthy"
   agent-1:
     image: "covtrack:latest"
-    command: ["agent", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "1", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "60000"]
+    command: ["agent", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "1", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000"]
     init: true
     restart: "no"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
@@ -79,7 +79,7 @@ services:
         condition: "service_healthy"
   agent-2:
     image: "covtrack:latest"
-    command: ["agent", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "2", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "60000"]
+    command: ["agent", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "2", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000"]
     init: true
     restart: "no"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
@@ -88,7 +88,7 @@ services:
         condition: "service_healthy"
   agent-3:
     image: "covtrack:latest"
-    command: ["agent", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "3", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "60000"]
+    command: ["agent", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "3", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000"]
     init: true
     restart: "no"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
@@ -97,7 +97,7 @@ services:
         condition: "service_healthy"
   agent-4:
     image: "covtrack:latest"
-    command: ["agent", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "4", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "60000"]
+    command: ["agent", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "4", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000"]
     init: true
     restart: "no"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
@@ -106,7 +106,7 @@ services:
         condition: "service_healthy"
   agent-5:
     image: "covtrack:latest"
-    command: ["agent", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "5", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "60000"]
+    command: ["agent", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "5", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000"]
     init: true
     restart: "no"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
@@ -115,7 +115,7 @@ services:
         condition: "service_healthy"
   target-0:
     image: "covtrack:latest"
-    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "0", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "60000"]
+    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "0", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000"]
     init: true
     restart: "no"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
@@ -124,7 +124,7 @@ services:
         condition: "service_healthy"
   target-1:
     image: "covtrack:latest"
-    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "1", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "60000"]
+    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "1", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000"]
     init: true
     restart: "no"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
@@ -133,7 +133,7 @@ services:
         condition: "service_healthy"
   target-2:
     image: "covtrack:latest"
-    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "2", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "60000"]
+    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "2", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000"]
     init: true
     restart: "no"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
@@ -142,7 +142,7 @@ services:
         condition: "service_healthy"
   target-3:
     image: "covtrack:latest"
-    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "3", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "60000"]
+    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "3", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000"]
     init: true
     restart: "no"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
@@ -151,7 +151,7 @@ services:
         condition: "service_healthy"
   target-4:
     image: "covtrack:latest"
-    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "4", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "60000"]
+    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "4", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000"]
     init: true
     restart: "no"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
@@ -160,7 +160,7 @@ services:
         condition: "service_healthy"
   target-5:
     image: "covtrack:latest"
-    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "5", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "60000"]
+    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "5", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000"]
     init: true
     restart: "no"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
@@ -169,7 +169,7 @@ services:
         condition: "service_healthy"
   target-6:
     image: "covtrack:latest"
-    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "6", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "60000"]
+    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "6", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000"]
     init: true
     restart: "no"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
@@ -178,7 +178,7 @@ services:
         condition: "service_healthy"
   target-7:
     image: "covtrack:latest"
-    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "7", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "60000"]
+    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "7", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000"]
     init: true
     restart: "no"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
@@ -187,7 +187,7 @@ services:
         condition: "service_healthy"
   target-8:
     image: "covtrack:latest"
-    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "8", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "60000"]
+    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "8", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000"]
     init: true
     restart: "no"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
@@ -196,7 +196,7 @@ services:
         condition: "service_healthy"
   target-9:
     image: "covtrack:latest"
-    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "9", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "60000"]
+    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "9", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000"]
     init: true
     restart: "no"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
@@ -205,7 +205,7 @@ services:
         condition: "service_healthy"
   target-10:
     image: "covtrack:latest"
-    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "10", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "60000"]
+    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "10", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000"]
     init: true
     restart: "no"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
@@ -214,7 +214,7 @@ services:
         condition: "service_healthy"
   target-11:
     image: "covtrack:latest"
-    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "11", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "60000"]
+    command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "11", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000"]
     init: true
     restart: "no"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]

@@ -1,1 +1,1 @@
-"""covtrack agent package."""
+"""The ground-robot process: a thin shell around the agent protocol."""

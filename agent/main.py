@@ -1,9 +1,9 @@
-"""The ground-robot process: a thin Zenoh shell around ``common.protocol.AgentProtocol``.
+"""The ground-robot process: a thin Zenoh shell around ``common.protocol.agent.AgentProtocol``.
 
-Callbacks only enqueue (``supervisor.bus``); this loop owns the protocol state, feeds it every
-message the link layer delivers (``supervisor.transport``) and sends what it returns.  The
+Callbacks only enqueue (``runtime.bus``); this loop owns the protocol state, feeds it every
+message the link layer delivers (``runtime.transport``) and sends what it returns.  The
 process exits on ``Stop``, when the supervisor's liveliness token vanishes after having been
-seen, or on SIGTERM / SIGINT (``supervisor.shell.serve``).
+seen, or on SIGTERM / SIGINT (``runtime.loop.serve``).
 """
 
 from __future__ import annotations
@@ -12,12 +12,12 @@ import dataclasses
 import sys
 from dataclasses import dataclass
 
-from common import messages as m
-from common.lloyd import Params
-from common.protocol import AgentProtocol, sender_ok
-from common.scenario import load
-from supervisor.shell import serve
-from supervisor.transport import Delivery, open_transport
+from covtrack.common.control.lloyd import Params
+from covtrack.common.protocol import messages as m
+from covtrack.common.protocol.agent import AgentProtocol, sender_ok
+from covtrack.common.scenario.schema import load
+from covtrack.runtime.loop import serve
+from covtrack.runtime.transport import Delivery, open_transport
 
 
 @dataclass(frozen=True, slots=True)

@@ -8,9 +8,9 @@ Prints Markdown tables (no assertions; docs/performance.md holds a real run):
    them.  Median and p95 of wall time, and the median thread CPU time (steadier on a loaded
    machine).  Targets: base scenario <= 2 ms/step, N = 1000 <= 200 ms/step.
 2. The importance strategy (base scenario, 6 agents, 12 targets): per-step time, and per cell
-   the time of ``common.density.gaussian_moments`` and its centroid error against a brute-force
-   fine grid (anti-aliased cell, log-sum-exp density), for several Gauss–Legendre node counts.
-   Target: <= 2 ms per cell at 1e-3 m.
+   the time of ``common.geometry.density.gaussian_moments`` and its centroid error against a
+   brute-force fine grid (anti-aliased cell, log-sum-exp density), for several Gauss–Legendre node
+   counts. Target: <= 2 ms per cell at 1e-3 m.
 
     .venv/bin/python benchmarks/bench_core.py [--quick]
 """
@@ -25,11 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
-from common.centralized import initial_state, simulate_step, target_positions
-from common.density import centroid, gaussian_moments
-from common.lloyd import Params, believed_position, heard_within
-from common.scenario import Scenario, from_dict, load
-from common.voronoi import limited_cell, outline
+from covtrack.common.centralized import initial_state, simulate_step, target_positions
+from covtrack.common.control.lloyd import Params, believed_position, heard_within
+from covtrack.common.geometry.density import centroid, gaussian_moments
+from covtrack.common.geometry.voronoi import limited_cell, outline
+from covtrack.common.scenario.schema import Scenario, from_dict, load
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = ROOT / "scenarios" / "base.toml"

@@ -5,7 +5,7 @@
 For the base scenario (60 steps) and N = 16 and N = 50 agents (boundaries, a 3 x 4 formation),
 each run both as real processes over Zenoh (router, supervisor, one process per agent and per
 target) and in the centralised simulator.  Every distributed case runs twice, in the default
-mode and with ``--low-latency`` (a PM QoS CPU latency request, ``supervisor.lowlatency``) when
+mode and with ``--low-latency`` (a PM QoS CPU latency request, ``runtime.lowlatency``) when
 this machine allows it; the base scenario runs ``--repeat`` times in each mode, alternating, and
 the table gives the median and the range of the run medians.  Step times exclude step 0
 (start-up).  Prints Markdown tables; numbers depend on the machine's load, so compare the
@@ -22,13 +22,13 @@ import tempfile
 import time
 from pathlib import Path
 
-from common.scenario import from_dict, load
-from supervisor import launch
-from supervisor.central import run_centralized
-from supervisor.compare import compare_runs
-from supervisor.distributed import Timeouts
-from supervisor.lowlatency import unavailable_reason
-from supervisor.rundir import read_metrics
+from covtrack.common.scenario.schema import from_dict, load
+from covtrack.runtime.lowlatency import unavailable_reason
+from covtrack.supervisor.output.compare import compare_runs
+from covtrack.supervisor.output.rundir import read_metrics
+from covtrack.supervisor.run import launch
+from covtrack.supervisor.run.central import run_centralized
+from covtrack.supervisor.run.distributed import Timeouts
 
 
 def crowd(n: int, steps: int):

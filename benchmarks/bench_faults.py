@@ -15,12 +15,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from common.scenario import load
-from supervisor.central import run_centralized
-from supervisor.compare import compare_runs
-from supervisor.distributed import Timeouts
-from supervisor.launch import run_distributed
-from supervisor.rundir import read_metrics
+from covtrack.common.scenario.schema import load
+from covtrack.supervisor.output.compare import compare_runs
+from covtrack.supervisor.output.rundir import read_metrics
+from covtrack.supervisor.run.central import run_centralized
+from covtrack.supervisor.run.distributed import Timeouts
+from covtrack.supervisor.run.launch import run_distributed
 
 DATA = ("StepPrepare", "TargetPos", "StepStart", "Rect", "AgentPos", "Ghs", "Done")
 

@@ -1,4 +1,5 @@
-"""Benchmark of GHS (common.ghs) on the in-memory asynchronous network (common.asyncnet).
+"""Benchmark of GHS (common.protocol.ghs) on the in-memory asynchronous network
+(tests.support.asyncnet).
 
 Random geometric graphs at the base setup's density (N points uniform in a square of side
 3*sqrt(N) m, comm radius r = 2 s = 6 m), every node waking spontaneously, a few seeds per N.
@@ -18,9 +19,9 @@ from collections import Counter
 
 import numpy as np
 
-from common.asyncnet import run
-from common.ghs import KINDS, GhsNode
-from common.mst import disk_graph
+from covtrack.common.geometry.mst import disk_graph
+from covtrack.common.protocol.ghs import KINDS, GhsNode
+from tests.support.asyncnet import run
 
 COMM_RADIUS_M = 6.0
 SIZES = (6, 16, 50, 100, 200)

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
-from supervisor.rerun_sink import RerunSink
+from covtrack.supervisor.output.rerun_sink import RerunSink
 
 PARAMS = {"sensing_radius_m": 3.0, "comm_radius_m": 6.0, "method": "boundaries", "area": None}
 METRICS = (

@@ -5,9 +5,9 @@
 Two client processes bounce a 60-byte payload through a router subprocess (all on 127.0.0.1),
 ``--n`` round trips per case.  Receive paths: ``callback`` (a Python callback puts the payload
 on a ``queue.Queue`` that the main thread takes, as covtrack did before) and ``channel`` (the
-main thread blocks on a Zenoh FIFO channel, as ``supervisor.bus`` does now).  Each runs with
+main thread blocks on a Zenoh FIFO channel, as ``runtime.bus`` does now).  Each runs with
 the CPUs free to halt when idle and, if this machine allows it, with a PM QoS request held
-(``supervisor.lowlatency``).  Prints the median and p90 round trip and the CPU time each
+(``runtime.lowlatency``).  Prints the median and p90 round trip and the CPU time each
 process spends per round trip.  Nothing is asserted; compare the rows of one run.
 """
 
@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def child(mode: str, role: str, endpoint: str, n: int) -> None:
     import zenoh
 
-    from supervisor.bus import client_config, open_session
+    from covtrack.runtime.bus import client_config, open_session
 
     with open_session(client_config([endpoint])) as s:
         me, other = ("a", "b") if role == "ping" else ("b", "a")
@@ -95,11 +95,11 @@ def main() -> None:
         child(args.child, args.role, args.endpoint, args.n)
         return
     sys.path.insert(0, str(ROOT))
-    from supervisor.lowlatency import cpu_latency_request, unavailable_reason
-    from supervisor.router import free_port
+    from covtrack.runtime.lowlatency import cpu_latency_request, unavailable_reason
+    from covtrack.runtime.router import free_port
 
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    router = subprocess.Popen([sys.executable, "-m", "supervisor.cli", "router", "-l", endpoint],
+    router = subprocess.Popen([sys.executable, "-m", "covtrack", "router", "-l", endpoint],
                               cwd=ROOT, stderr=subprocess.DEVNULL)
     try:
         time.sleep(0.7)

@@ -1,1 +1,2 @@
-"""covtrack common package."""
+"""The pure core: the paper's mathematics and every protocol as a state machine; no I/O, no
+clock."""

@@ -1,17 +1,18 @@
 """The centralised simulator: every agent's step computed in one process (the reference).
 
-It calls exactly the per-agent functions the agent processes call (``common.lloyd``) and Prim's
-MST (``common.mst``), which GHS must reproduce; the distributed run must equal it.  One step k
-(ARCHITECTURE.md): targets at o(k); Q(k) and the boundary agents (fictitious boundaries); beacons
-(believed positions); coverage and centroids; MST of the r-disk graph; motion limit; move.
+It calls exactly the per-agent functions the agent processes call (``common.control.lloyd``) and
+Prim's MST (``common.geometry.mst``), which GHS must reproduce; the distributed run must equal it.
+One step k (ARCHITECTURE.md): targets at o(k); Q(k) and the boundary agents (fictitious
+boundaries); beacons (believed positions); coverage and centroids; MST of the r-disk graph; motion
+limit; move.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from common import trajectories as tj
-from common.lloyd import (
+from covtrack.common.control import trajectories as tj
+from covtrack.common.control.lloyd import (
     Params,
     believed_position,
     coverage,
@@ -19,11 +20,10 @@ from common.lloyd import (
     next_position,
     region_for,
 )
-from common.mst import disk_graph, prim, tree_neighbours
-from common.scenario import Scenario
-from common.tracking import boundary_agents, bounding_rect
-
-Point = tuple[float, float]
+from covtrack.common.control.tracking import boundary_agents, bounding_rect
+from covtrack.common.geometry.mst import disk_graph, prim, tree_neighbours
+from covtrack.common.scenario.schema import Scenario
+from covtrack.common.types import Point
 
 
 @dataclass

@@ -5,7 +5,7 @@ Q(k) (the rectangle of the fictitious boundaries, or the fixed area).
 
 - ``cost_H``: H = Σ_i ∫_{V_i ∩ Q} min(|q − p_i|², s²) φ(q) dq (paper Eq. 1 with the limited
   sensing f of Sec. 3.2), V_i the full Voronoi cell; φ = 1 for boundaries/static, the importance
-  density for importance.  Computed exactly on the fan (``common.density``).
+  density for importance.  Computed exactly on the fan (``common.geometry.density``).
 - ``sum_dist_to_center`` / ``mean_dist_to_center``: Σ_i |p_i − O| (paper Eq. 14) and its mean, O
   the targets' centre.
 - ``targets_covered``: targets within s of some agent.
@@ -18,11 +18,10 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from common.density import gaussian_moments, uniform_moments
-from common.mst import components, disk_graph, prim
-from common.voronoi import fan, limited_cell
-
-Point = tuple[float, float]
+from covtrack.common.geometry.density import gaussian_moments, uniform_moments
+from covtrack.common.geometry.mst import components, disk_graph, prim
+from covtrack.common.geometry.voronoi import fan, limited_cell
+from covtrack.common.types import Point
 
 
 @dataclass(frozen=True, slots=True)

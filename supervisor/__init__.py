@@ -1,1 +1,1 @@
-"""covtrack supervisor package."""
+"""The supervisor and its tools: run control, output, studies, deployment; cli.py is the entry."""

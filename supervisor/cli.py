@@ -6,15 +6,17 @@ import argparse
 import sys
 from pathlib import Path
 
-from common.scenario import ScenarioError, load
-from supervisor import compose, sweep
-from supervisor.lowlatency import LowLatencyUnavailable
+from covtrack.common.defaults import CONNECT_TIMEOUT_MS, LOCAL_ENDPOINT
+from covtrack.common.scenario.schema import ScenarioError, load
+from covtrack.runtime.lowlatency import LowLatencyUnavailable
+from covtrack.supervisor.deploy import compose
+from covtrack.supervisor.study import sweep
 
 
 def _zenoh_flags(p) -> None:
     p.add_argument("-e", "--connect", action="append", default=None, metavar="ENDPOINT",
                    help="Zenoh router endpoint, e.g. tcp/127.0.0.1:7447 (repeatable)")
-    p.add_argument("--connect-timeout-ms", type=int, default=30_000,
+    p.add_argument("--connect-timeout-ms", type=int, default=CONNECT_TIMEOUT_MS,
                    help="keep retrying the router this long before giving up")
     p.add_argument("--lease-ms", type=int, default=1000,
                    help="Zenoh lease: a hung process is seen gone after about this long")
@@ -111,7 +113,7 @@ def _add_processes(sub) -> None:
     _zenoh_flags(p)
     p = sub.add_parser("router", help="run a Zenoh router (a Python session in router mode)")
     p.add_argument("-l", "--listen", action="append", default=None, metavar="ENDPOINT",
-                   help="endpoint to listen on (default tcp/127.0.0.1:7447)")
+                   help=f"endpoint to listen on (default {LOCAL_ENDPOINT})")
     p.add_argument("--parent", type=int, default=None, help="exit when this pid is gone")
     p.add_argument("--zenoh-config", default=None, metavar="FILE",
                    help="JSON5 Zenoh config whose TLS / authentication sections are added")
@@ -136,21 +138,21 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_run(args) -> int:
-    from supervisor.rundir import new_run_id
+    from covtrack.supervisor.output.rundir import new_run_id
 
     sc = load(args.scenario, [*args.overrides, *fault_overrides(args)])
     _warn_reduced(sc)
     run_id = args.run_id or new_run_id(sc.run.name)
     out = Path(args.out) / run_id
     if args.centralized:
-        from supervisor.central import run_centralized
+        from covtrack.supervisor.run.central import run_centralized
 
         summary = run_centralized(sc, out, rerun=args.rerun, rerun_url=args.rerun_connect,
                                   progress=not args.no_progress)
     else:
         import signal
 
-        from supervisor.launch import run_distributed
+        from covtrack.supervisor.run.launch import run_distributed
 
         def _interrupt(_sig, _frame):  # SIGTERM: stop like Ctrl-C, children shut down cleanly
             raise KeyboardInterrupt
@@ -158,7 +160,7 @@ def cmd_run(args) -> int:
         signal.signal(signal.SIGTERM, _interrupt)
 
         connect = args.connect[0] if args.connect else None
-        from supervisor.distributed import Timeouts
+        from covtrack.supervisor.run.distributed import Timeouts
 
         summary = run_distributed(sc, out, run_id, connect=connect, rerun=args.rerun,
                                   rerun_url=args.rerun_connect, progress=not args.no_progress,
@@ -169,7 +171,7 @@ def cmd_run(args) -> int:
 
 
 def _warn_reduced(sc) -> None:
-    from common.tracking import effective_sensing_radius
+    from covtrack.common.control.tracking import effective_sensing_radius
 
     s, reduced = effective_sensing_radius(sc.agents.sensing_radius_m, sc.agents.comm_radius_m)
     if reduced:
@@ -187,9 +189,9 @@ def _report(summary: dict, out: Path) -> int:
 
 
 def _client(args):
-    from supervisor.bus import client_config
+    from covtrack.runtime.bus import client_config
 
-    cfg = client_config(args.connect or ["tcp/127.0.0.1:7447"],
+    cfg = client_config(args.connect or [LOCAL_ENDPOINT],
                         timeout_ms=args.connect_timeout_ms, lease_ms=args.lease_ms)
     if args.zenoh_config:
         compose.apply_zenoh_config_file(cfg, args.zenoh_config)
@@ -207,7 +209,7 @@ def _point(text: str | None):
 
 
 def cmd_agent(args) -> int:
-    from agent.main import AgentConfig, main
+    from covtrack.agent.main import AgentConfig, main
 
     main(AgentConfig(args.run_id, args.id, args.scenario, _point(args.start), args.heading,
                      args.parent), _client(args))
@@ -215,20 +217,20 @@ def cmd_agent(args) -> int:
 
 
 def cmd_target(args) -> int:
-    from target.main import TargetConfig, main
+    from covtrack.target.main import TargetConfig, main
 
     main(TargetConfig(args.run_id, args.id, args.scenario, args.parent), _client(args))
     return 0
 
 
 def cmd_view(args) -> int:
-    from supervisor.rerun_sink import view
+    from covtrack.supervisor.output.rerun_sink import view
 
     return view(Path(args.run_dir))
 
 
 def cmd_resume(args) -> int:
-    from supervisor.resume import resume
+    from covtrack.supervisor.run.resume import resume
 
     summary = resume(Path(args.run_dir), rerun=args.rerun, progress=not args.no_progress,
                      low_latency=args.low_latency)
@@ -236,7 +238,7 @@ def cmd_resume(args) -> int:
 
 
 def cmd_supervisor(args) -> int:
-    from supervisor.lowlatency import cpu_latency_request
+    from covtrack.runtime.lowlatency import cpu_latency_request
 
     sc = load(args.scenario, args.overrides)
     with cpu_latency_request(args.low_latency) as held:
@@ -244,14 +246,14 @@ def cmd_supervisor(args) -> int:
 
 
 def _supervisor(args, sc, low_latency: bool) -> int:
-    from common.lloyd import Params
-    from supervisor.launch import supervise
-    from supervisor.recorder import Recorder
+    from covtrack.common.control.lloyd import Params
+    from covtrack.supervisor.output.recorder import Recorder
+    from covtrack.supervisor.run.launch import supervise
 
     params = Params.from_scenario(sc)
     out = Path(args.out) / args.run_id
     rec = Recorder(out, sc, params, "distributed", rerun=args.rerun)
-    connect = (args.connect or ["tcp/127.0.0.1:7447"])[0]
+    connect = (args.connect or [LOCAL_ENDPOINT])[0]
     error = None
     try:
         startup, error, _events = supervise(sc, params, rec, args.run_id, connect,
@@ -269,7 +271,7 @@ def cmd_router(args) -> int:
     import os
     import threading
 
-    from supervisor.router import DEFAULT_LISTEN, run_router
+    from covtrack.runtime.router import DEFAULT_LISTEN, run_router
 
     stop = threading.Event()
     if args.parent is not None:
@@ -284,7 +286,7 @@ def cmd_router(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from supervisor.compare import compare_runs
+    from covtrack.supervisor.output.compare import compare_runs
 
     diffs = compare_runs(Path(args.run_a), Path(args.run_b), args.tol)
     for d in diffs[:50]:

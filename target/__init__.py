@@ -1,1 +1,1 @@
-"""covtrack target package."""
+"""The aerial-robot process: a thin shell around the target protocol."""

@@ -1,6 +1,6 @@
 """The aerial-robot process: sends its position o_t(k) when the supervisor prepares step k.
 
-Its trajectory is a pure function of k and the scenario (``common.trajectories``); with the
+Its trajectory is a pure function of k and the scenario (``common.control.trajectories``); with the
 importance-function strategy every live agent gets it too.  Imports stay light (no numpy, scipy
 or networkx): zenoh, msgpack and the standard library.
 """
@@ -9,12 +9,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from common import messages as m
-from common import trajectories as tj
-from common.link import ATTEMPTS_PER_STEP
-from common.scenario import load
-from supervisor.shell import serve
-from supervisor.transport import Delivery, open_transport
+from covtrack.common.control import trajectories as tj
+from covtrack.common.protocol import messages as m
+from covtrack.common.protocol.link import ATTEMPTS_PER_STEP
+from covtrack.common.scenario.schema import load
+from covtrack.runtime.loop import serve
+from covtrack.runtime.transport import Delivery, open_transport
 
 
 @dataclass(frozen=True, slots=True)

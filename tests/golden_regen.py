@@ -16,9 +16,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from common.centralized import initial_state, simulate_step
-from common.lloyd import Params
-from common.scenario import load
+from covtrack.common.centralized import initial_state, simulate_step
+from covtrack.common.control.lloyd import Params
+from covtrack.common.scenario.schema import load
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "base.toml"

@@ -3,7 +3,7 @@
 import threading
 import time
 
-from supervisor.alarm import Alarm
+from covtrack.runtime.alarm import Alarm
 
 WAIT_S = 5.0  # generous: only liveness is checked, never speed
 

@@ -1,4 +1,4 @@
-"""Tests for common.asyncnet: FIFO links, seeded replay, causal depth, guards."""
+"""Tests for tests.support.asyncnet: FIFO links, seeded replay, causal depth, guards."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import pytest
 
-from common.asyncnet import AsyncNetwork, run
+from tests.support.asyncnet import AsyncNetwork, run
 
 
 @dataclass(frozen=True)

@@ -20,10 +20,10 @@ import msgpack
 import pytest
 import zenoh
 
-from common import messages as m
-from common import topics
-from supervisor.bus import Bus, Presence, client_config, open_session, router_config
-from supervisor.router import free_port, run_router
+from covtrack.common.protocol import messages as m
+from covtrack.common.protocol import topics
+from covtrack.runtime.bus import Bus, Presence, client_config, open_session, router_config
+from covtrack.runtime.router import free_port, run_router
 
 pytestmark = pytest.mark.integration
 
@@ -34,7 +34,7 @@ WAIT_S = 5.0
 CHILD = textwrap.dedent(
     """
     import sys
-    from supervisor.bus import Bus, client_config, open_session
+    from covtrack.runtime.bus import Bus, client_config, open_session
     endpoint, run, pid, lease_ms = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
     with open_session(client_config([endpoint], timeout_ms=5000, lease_ms=lease_ms)) as session:
         bus = Bus(session, run)  # keep it: a dropped Bus drops its token
@@ -59,7 +59,7 @@ def stop_process(proc: subprocess.Popen) -> int:
 def start_router(endpoint: str, log: Path) -> subprocess.Popen:
     with log.open("w") as err:
         return subprocess.Popen(
-            [sys.executable, "-m", "supervisor.router", "--listen", endpoint],
+            [sys.executable, "-m", "covtrack.runtime.router", "--listen", endpoint],
             cwd=ROOT,
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
@@ -335,7 +335,7 @@ def test_start_order_does_not_matter_and_router_stops_on_sigterm(tmp_path):
 
 def test_router_on_a_taken_port_exits_with_clear_error(router):
     proc = subprocess.run(
-        [sys.executable, "-m", "supervisor.router", "--listen", router],
+        [sys.executable, "-m", "covtrack.runtime.router", "--listen", router],
         cwd=ROOT, capture_output=True, text=True, timeout=20,
     )  # fmt: skip
     assert proc.returncode == 1

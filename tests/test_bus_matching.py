@@ -12,17 +12,17 @@ import sys
 
 import pytest
 
-from common import messages as m
-from common import topics
-from supervisor.bus import Bus, client_config, open_session
-from supervisor.router import free_port
+from covtrack.common.protocol import messages as m
+from covtrack.common.protocol import topics
+from covtrack.runtime.bus import Bus, client_config, open_session
+from covtrack.runtime.router import free_port
 
 pytestmark = pytest.mark.integration
 
 
 def test_a_put_right_after_a_new_subscriber_is_delivered():
     ep = f"tcp/127.0.0.1:{free_port()}"
-    router = subprocess.Popen([sys.executable, "-m", "supervisor.cli", "router", "-l", ep],
+    router = subprocess.Popen([sys.executable, "-m", "covtrack", "router", "-l", ep],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         cfg = client_config([ep], timeout_ms=10_000)

@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from common.centralized import initial_state, simulate_step, step_rect, target_positions
-from common.lloyd import Params
-from common.scenario import from_dict, load
-from common.tracking import bounding_rect
+from covtrack.common.centralized import initial_state, simulate_step, step_rect, target_positions
+from covtrack.common.control.lloyd import Params
+from covtrack.common.control.tracking import bounding_rect
+from covtrack.common.scenario.schema import from_dict, load
 
 HERE = Path(__file__).resolve().parent
 TOL = 1e-9

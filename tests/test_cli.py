@@ -6,7 +6,7 @@ import json
 import subprocess
 import sys
 
-CLI = [sys.executable, "-m", "supervisor.cli"]
+CLI = [sys.executable, "-m", "covtrack"]
 
 
 def _run(*args, cwd=None):

@@ -24,12 +24,12 @@ from pathlib import Path
 
 import pytest
 
-from common.scenario import dumps as dump_scenario
-from common.scenario import load
-from supervisor import compose
-from supervisor.central import run_centralized
-from supervisor.compare import compare_runs
-from supervisor.router import free_port
+from covtrack.common.scenario.schema import dumps as dump_scenario
+from covtrack.common.scenario.schema import load
+from covtrack.runtime.router import free_port
+from covtrack.supervisor.deploy import compose
+from covtrack.supervisor.output.compare import compare_runs
+from covtrack.supervisor.run.central import run_centralized
 
 ROOT = Path(__file__).resolve().parents[1]
 COMPOSE_FILE = ROOT / "docker-compose.yml"
@@ -161,7 +161,7 @@ def _local_argv(service: dict, paths: dict[str, Path], endpoint: str, env) -> li
             if arg == inside or arg.startswith(inside + "/"):
                 arg = str(host) + arg[len(inside):]
         argv.append(arg)
-    return [sys.executable, "-m", "supervisor.cli", *argv]
+    return [sys.executable, "-m", "covtrack", *argv]
 
 
 def _mounts(services: dict, scenario: Path, runs: Path) -> dict[str, Path]:
@@ -237,7 +237,7 @@ def _pubsub(router_file: Path | None, client_file: Path | None, proto: str = "tc
     """True if two clients with ``client_file`` exchange a sample through a router."""
     import zenoh
 
-    from supervisor.bus import client_config, open_session, router_config
+    from covtrack.runtime.bus import client_config, open_session, router_config
 
     endpoint = f"{proto}/127.0.0.1:{free_port()}"
 

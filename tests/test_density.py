@@ -1,4 +1,4 @@
-"""Tests for common.density: closed-form uniform moments and log-space Gaussian moments.
+"""Tests for common.geometry.density: closed-form uniform moments and log-space Gaussian moments.
 
 References: closed forms for disks, sectors and polygons; a brute-force fine grid (anti-aliased
 cell indicator, log-sum-exp density) for the importance-function centroid.
@@ -11,8 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from common.density import centroid, gaussian_moments, uniform_moments
-from common.voronoi import limited_cell, outline
+from covtrack.common.geometry.density import centroid, gaussian_moments, uniform_moments
+from covtrack.common.geometry.voronoi import limited_cell, outline
 
 SIGMA2 = 0.5  # the paper's e^{−|q−o|²}
 

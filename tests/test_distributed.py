@@ -1,7 +1,7 @@
 """Integration: real processes over Zenoh on loopback must equal the centralised run.
 
 Each test starts a router, one process per agent and per target and the supervisor (through
-``supervisor.launch.run_distributed``) on free 127.0.0.1 ports with multicast off, bounds every
+``supervisor.run.launch.run_distributed``) on free 127.0.0.1 ports with multicast off, bounds every
 wait, and checks that no child outlives the run.
 """
 
@@ -16,13 +16,13 @@ import time
 
 import pytest
 
-from common.scenario import from_dict, load
-from supervisor.central import run_centralized
-from supervisor.compare import compare_runs
-from supervisor.distributed import Timeouts
-from supervisor.launch import run_distributed
-from supervisor.router import free_port
-from supervisor.rundir import read_metrics, read_steps
+from covtrack.common.scenario.schema import from_dict, load
+from covtrack.runtime.router import free_port
+from covtrack.supervisor.output.compare import compare_runs
+from covtrack.supervisor.output.rundir import read_metrics, read_steps
+from covtrack.supervisor.run.central import run_centralized
+from covtrack.supervisor.run.distributed import Timeouts
+from covtrack.supervisor.run.launch import run_distributed
 
 pytestmark = pytest.mark.integration
 FAST = Timeouts(startup_s=60.0, step_s=20.0)
@@ -115,7 +115,7 @@ def test_compare_detects_a_difference(tmp_path):
 def test_two_runs_on_one_router_do_not_interfere(tmp_path):
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"
-    router = subprocess.Popen([sys.executable, "-m", "supervisor.cli", "router", "-l", ep],
+    router = subprocess.Popen([sys.executable, "-m", "covtrack", "router", "-l", ep],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         sc = _short(load("scenarios/base.toml"), 8)
@@ -147,7 +147,7 @@ def test_missing_router_gives_a_clear_error_and_no_hang(tmp_path):
     sc = "scenarios/base.toml"
     t0 = time.monotonic()
     proc = subprocess.run(
-        [sys.executable, "-m", "supervisor.cli", "agent", "--run-id", "x", "--id", "0",
+        [sys.executable, "-m", "covtrack", "agent", "--run-id", "x", "--id", "0",
          "--scenario", sc, "-e", f"tcp/127.0.0.1:{port}", "--connect-timeout-ms", "1500"],
         capture_output=True, text=True, timeout=60)
     assert time.monotonic() - t0 < 30
@@ -157,7 +157,7 @@ def test_missing_router_gives_a_clear_error_and_no_hang(tmp_path):
 
 
 def test_a_process_that_fails_to_start_aborts_the_run_clearly(tmp_path, monkeypatch):
-    import supervisor.launch as launch
+    import covtrack.supervisor.run.launch as launch
 
     real = launch.child_argv
 

@@ -20,19 +20,19 @@ from pathlib import Path
 import msgpack
 import pytest
 
-from common import messages as m
-from common import topics
-from common.link import round_of
-from common.scenario import load
-from supervisor.central import run_centralized
-from supervisor.compare import compare_runs
-from supervisor.distributed import Timeouts
-from supervisor.launch import run_distributed
-from supervisor.router import free_port
-from supervisor.rundir import read_metrics, read_steps
+from covtrack.common.protocol import messages as m
+from covtrack.common.protocol import topics
+from covtrack.common.protocol.link import round_of
+from covtrack.common.scenario.schema import load
+from covtrack.runtime.router import free_port
+from covtrack.supervisor.output.compare import compare_runs
+from covtrack.supervisor.output.rundir import read_metrics, read_steps
+from covtrack.supervisor.run.central import run_centralized
+from covtrack.supervisor.run.distributed import Timeouts
+from covtrack.supervisor.run.launch import run_distributed
 
 pytestmark = pytest.mark.integration
-CLI = [sys.executable, "-m", "supervisor.cli"]
+CLI = [sys.executable, "-m", "covtrack"]
 
 
 def _base(steps: int, *overrides: str):
@@ -141,7 +141,7 @@ def test_a_hung_agent_is_detected_within_two_seconds(tmp_path):
             os.kill(pid, signal.SIGSTOP)
             stopped.append(time.time())
 
-    import supervisor.launch as launch
+    import covtrack.supervisor.run.launch as launch
 
     real_hooks = launch.Launch.hooks
 
@@ -194,7 +194,7 @@ def test_ten_thousand_malformed_payloads_change_nothing(tmp_path):
 
     import zenoh
 
-    from supervisor.bus import client_config, open_session
+    from covtrack.runtime.bus import client_config, open_session
 
     sc = _base(40, "faults.latency_ms=2.0")  # ~4 s of steps to spray into
     port = free_port()
@@ -247,7 +247,7 @@ def test_ten_thousand_malformed_payloads_change_nothing(tmp_path):
 def test_resume_cuts_a_torn_record_and_the_extra_metrics_row(tmp_path):
     """A supervisor killed while writing: steps.jsonl ends in a torn line, metrics.csv has one
     row more than the complete records; resume makes them agree before it goes on."""
-    from supervisor.resume import truncate_to_complete
+    from covtrack.supervisor.run.resume import truncate_to_complete
 
     sc = _base(4)
     run = tmp_path / "run"

@@ -1,4 +1,5 @@
-"""Tests for common.ghs: GHS builds networkx's minimum spanning forest under seeded schedules.
+"""Tests for common.protocol.ghs: GHS builds networkx's minimum spanning forest under seeded
+schedules.
 
 A failing run prints its case and seed; `run_case(adj, seed, schedule)` replays it exactly.
 """
@@ -18,10 +19,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from common import ghs
-from common.asyncnet import Trace, run
-from common.ghs import GhsNode, Outgoing, State, decode, encode
-from common.mst import disk_graph
+from covtrack.common.geometry.mst import disk_graph
+from covtrack.common.protocol import ghs
+from covtrack.common.protocol.ghs import GhsNode, Outgoing, State, decode, encode
+from tests.support import asyncnet
+from tests.support.asyncnet import Trace, run
 
 COMM_RADIUS_M = 6.0  # base setup: r = 2 s, s = 3 m
 # (wake-up mode, link latency sigma, wake-up spread): every node wakes, a random subset wakes,
@@ -384,9 +386,9 @@ def test_property_a_seed_replays_its_run(adj, seed, schedule):
 
 # -- purity of the core -----------------------------------------------------------------------
 
-@pytest.mark.parametrize("module", ["ghs.py", "asyncnet.py"])
+@pytest.mark.parametrize("module", [ghs, asyncnet], ids=["ghs", "asyncnet"])
 def test_core_modules_do_no_io(module):
-    tree = ast.parse((Path(ghs.__file__).parent / module).read_text())
+    tree = ast.parse(Path(module.__file__).read_text())
     imported = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import)
                 for a in n.names}
     imported |= {n.module.split(".")[0] for n in ast.walk(tree)

@@ -1,5 +1,5 @@
-"""The link layer (common.link) in memory: injected faults, and ARQ delivering exactly once, in
-order, whatever is lost, duplicated or reordered — with a simulated clock, no sockets."""
+"""The link layer (common.protocol.link) in memory: injected faults, and ARQ delivering exactly
+once, in order, whatever is lost, duplicated or reordered — with a simulated clock, no sockets."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from common.link import (
+from covtrack.common.protocol.link import (
     Endpoint,
     FaultModel,
     Injector,
@@ -17,8 +17,8 @@ from common.link import (
     parse_kill,
     round_of,
 )
-from common.messages import Ack, Frame
-from common.scenario import load
+from covtrack.common.protocol.messages import Ack, Frame
+from covtrack.common.scenario.schema import load
 
 A, B = ("agent", 0), ("agent", 1)
 

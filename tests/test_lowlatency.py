@@ -7,14 +7,14 @@ from pathlib import Path
 
 import pytest
 
-from supervisor import lowlatency
-from supervisor.cli import main
-from supervisor.lowlatency import (
+from covtrack.runtime import lowlatency
+from covtrack.runtime.lowlatency import (
     LowLatencyUnavailable,
     cpu_latency_request,
     current_bound_us,
     unavailable_reason,
 )
+from covtrack.supervisor.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 

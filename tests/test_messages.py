@@ -14,8 +14,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from common import messages as m
-from common.messages import (
+from covtrack.common.protocol import messages as m
+from covtrack.common.protocol.messages import (
     INT_MAX,
     INT_MIN,
     MESSAGE_TYPES,
@@ -465,7 +465,7 @@ def test_huge_declared_lengths_rejected_without_allocating():
 # ---------------------------------------------------------------- purity
 
 
-@pytest.mark.parametrize("module", ["common/messages.py", "common/topics.py"])
+@pytest.mark.parametrize("module", ["common/protocol/messages.py", "common/protocol/topics.py"])
 def test_common_module_is_pure(module):
     tree = ast.parse((ROOT / module).read_text())
     imported = set()
@@ -480,7 +480,8 @@ def test_common_module_is_pure(module):
 
 
 def test_importing_schema_loads_no_middleware():
-    code = "import sys, common.messages, common.topics; print(sorted(sys.modules))"
+    code = ("import sys, covtrack.common.protocol.messages, covtrack.common.protocol.topics; "
+            "print(sorted(sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
                          timeout=30, check=True).stdout  # fmt: skip
     loaded = set(ast.literal_eval(out))

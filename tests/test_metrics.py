@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from common.metrics import (
+from covtrack.common.metrics import (
     REGISTRY,
     View,
     connected,

@@ -1,4 +1,5 @@
-"""Tests for common.motion: Ando's gain is feasible and maximal; links survive; the unicycle."""
+"""Tests for common.control.motion: Ando's gain is feasible and maximal; links survive; the
+unicycle."""
 
 from __future__ import annotations
 
@@ -9,7 +10,13 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from common.motion import LINK_MARGIN, Unicycle, drive_unicycle, goal_position, limit_gain
+from covtrack.common.control.motion import (
+    LINK_MARGIN,
+    Unicycle,
+    drive_unicycle,
+    goal_position,
+    limit_gain,
+)
 
 coord = st.floats(-50.0, 50.0)
 point = st.tuples(coord, coord)

@@ -1,4 +1,5 @@
-"""Tests for common.mst: Prim equals networkx's minimum spanning forest; tree links survive a step.
+"""Tests for common.geometry.mst: Prim equals networkx's minimum spanning forest; tree links
+survive a step.
 
 Weights are the tuples (distance, min id, max id); networkx gets each edge's rank in that order
 (an integer with the same order), so its MST is the unique one as well.
@@ -14,10 +15,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from common.centralized import initial_state, simulate_step
-from common.lloyd import Params
-from common.mst import components, disk_graph, edge_weight, prim, tree_neighbours
-from common.scenario import from_dict
+from covtrack.common.centralized import initial_state, simulate_step
+from covtrack.common.control.lloyd import Params
+from covtrack.common.geometry.mst import components, disk_graph, edge_weight, prim, tree_neighbours
+from covtrack.common.scenario.schema import from_dict
 
 
 def networkx_forest(adj) -> list[tuple[int, int]]:

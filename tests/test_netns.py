@@ -30,10 +30,10 @@ from pathlib import Path
 
 import pytest
 
-from common.scenario import dumps as dump_scenario
-from common.scenario import load
-from supervisor.central import run_centralized
-from supervisor.compare import compare_runs
+from covtrack.common.scenario.schema import dumps as dump_scenario
+from covtrack.common.scenario.schema import load
+from covtrack.supervisor.output.compare import compare_runs
+from covtrack.supervisor.run.central import run_centralized
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parents[1]
@@ -83,7 +83,7 @@ class Lab:
             _ip("-n", ns, "link", "set", there, "up")
 
     def spawn(self, ns: str, name: str, *args: str) -> subprocess.Popen:
-        argv = ["ip", "netns", "exec", ns, sys.executable, "-m", "supervisor.cli", *args]
+        argv = ["ip", "netns", "exec", ns, sys.executable, "-m", "covtrack", *args]
         with open(self.logs / f"{name}.log", "wb") as log:
             proc = subprocess.Popen(argv, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
                                     stdin=subprocess.DEVNULL, start_new_session=True)

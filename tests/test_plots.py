@@ -8,7 +8,7 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
-from supervisor.plots import plot_sweep, write_plots
+from covtrack.supervisor.output.plots import plot_sweep, write_plots
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 PARAMS = {

@@ -1,4 +1,4 @@
-"""The agent step protocol (common.protocol), driven in memory under random message orders.
+"""The agent step protocol (common.protocol.agent), driven in memory under random message orders.
 
 A small seeded scheduler plays the supervisor and the network: messages on one directed link stay
 FIFO (as on a Zenoh session), links interleave at random.  Every schedule must reproduce the
@@ -12,13 +12,13 @@ from collections import deque
 
 import pytest
 
-from common import messages as m
-from common import trajectories as tj
-from common.centralized import initial_state, simulate_step, step_rect, target_positions
-from common.link import round_of
-from common.lloyd import Params
-from common.protocol import AgentProtocol
-from common.scenario import from_dict, load
+from covtrack.common.centralized import initial_state, simulate_step, step_rect, target_positions
+from covtrack.common.control import trajectories as tj
+from covtrack.common.control.lloyd import Params
+from covtrack.common.protocol import messages as m
+from covtrack.common.protocol.agent import AgentProtocol
+from covtrack.common.protocol.link import round_of
+from covtrack.common.scenario.schema import from_dict, load
 
 
 class Net:

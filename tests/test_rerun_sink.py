@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from supervisor import rerun_sink
-from supervisor.rerun_sink import RerunSink
+from covtrack.supervisor.output import rerun_sink
+from covtrack.supervisor.output.rerun_sink import RerunSink
 
 PARAMS = {"sensing_radius_m": 3.0, "comm_radius_m": 6.0, "method": "boundaries", "area": None}
 WORLD = (

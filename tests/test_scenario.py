@@ -1,6 +1,6 @@
-"""Tests for common/scenario.py and common/validate.py: the shipped scenarios, round trips,
-``--set`` overrides, docs/scenarios.md against the dataclasses, and one error per bad input
-(through the real CLI for the cases a user meets first, through ``load`` for the rest)."""
+"""Tests for common/scenario/schema.py and common/scenario/validate.py: the shipped scenarios,
+round trips, ``--set`` overrides, docs/scenarios.md against the dataclasses, and one error per bad
+input (through the real CLI for the cases a user meets first, through ``load`` for the rest)."""
 
 import dataclasses
 import math
@@ -12,8 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from common import trajectories as tj
-from common.scenario import (
+from covtrack.common.control import trajectories as tj
+from covtrack.common.control.tracking import METHODS
+from covtrack.common.scenario.schema import (
     TABLES,
     TARGET_TABLES,
     ScenarioError,
@@ -23,7 +24,6 @@ from common.scenario import (
     load,
     to_dict,
 )
-from common.tracking import METHODS
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
@@ -301,7 +301,7 @@ def _cli(tmp_path, text=None, *, path=None):
     if path is None:
         path = tmp_path / "s.toml"
         path.write_text(text)
-    cmd = [sys.executable, "-m", "supervisor.cli", "run", str(path), "--centralized",
+    cmd = [sys.executable, "-m", "covtrack", "run", str(path), "--centralized",
            "--out", str(tmp_path / "runs"), "--rerun", "off", "--no-progress"]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=60)
     return proc.returncode, proc.stderr, str(path)

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import pytest
 
-from common.scenario import load
-from supervisor.central import run_centralized
-from supervisor.compare import compare_runs
-from supervisor.distributed import Timeouts
-from supervisor.launch import run_distributed
-from supervisor.router import free_port
+from covtrack.common.scenario.schema import load
+from covtrack.runtime.router import free_port
+from covtrack.supervisor.output.compare import compare_runs
+from covtrack.supervisor.run.central import run_centralized
+from covtrack.supervisor.run.distributed import Timeouts
+from covtrack.supervisor.run.launch import run_distributed
 
 pytestmark = [pytest.mark.slow, pytest.mark.integration]
 

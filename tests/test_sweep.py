@@ -1,4 +1,4 @@
-"""Tests for supervisor/sweep.py: a tiny real sweep (its run directories, figure, CSV and
+"""Tests for supervisor/study/sweep.py: a tiny real sweep (its run directories, figure, CSV and
 limit JSON against the runs' metrics.csv), the settle/cover/limit definitions, bad sweep files,
 and the five sweep files of scenarios/sweeps/ expanding to the paper's cases."""
 
@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from common.scenario import ScenarioError, load
-from supervisor import sweep
-from supervisor.rundir import read_metrics
+from covtrack.common.scenario.schema import ScenarioError, load
+from covtrack.supervisor.output.rundir import read_metrics
+from covtrack.supervisor.study import sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEPS = ROOT / "scenarios" / "sweeps"

@@ -7,7 +7,7 @@ import zenoh
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from common import topics
+from covtrack.common.protocol import topics
 
 
 def specific_keys(run: str) -> dict[str, str]:
@@ -130,7 +130,7 @@ def test_bad_wake_token_rejected(token):
         topics.wake("r", token)
 
 
-@pytest.mark.parametrize("kind", topics.KINDS)
+@pytest.mark.parametrize("kind", topics.PROCESS_KINDS)
 @pytest.mark.parametrize("pid", [0, 7, 123456])
 def test_parse_alive_inverts_alive(kind, pid):
     assert topics.parse_alive(topics.alive("run-9", kind, pid)) == (kind, pid)

@@ -1,4 +1,4 @@
-"""Tests for common.tracking: Q(k), boundary agents, and why non-boundary agents can skip Q.
+"""Tests for common.control.tracking: Q(k), boundary agents, and why non-boundary agents can skip Q.
 
 Claim (ARCHITECTURE.md step 1): an agent whose sensing disk lies inside Q(k) gets the same
 neighbours, mass and centroid with or without Q — so only boundary agents need ``Rect(k)``.
@@ -13,14 +13,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from common.density import centroid, gaussian_moments, uniform_moments
-from common.tracking import (
+from covtrack.common.control.tracking import (
     boundary_agents,
     bounding_rect,
     disk_inside,
     effective_sensing_radius,
 )
-from common.voronoi import limited_cell
+from covtrack.common.geometry.density import centroid, gaussian_moments, uniform_moments
+from covtrack.common.geometry.voronoi import limited_cell
 
 
 def _cell_summary(p, s, known, rect):

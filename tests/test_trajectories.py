@@ -1,4 +1,4 @@
-"""Tests for common/trajectories.py: formations' geometry and the motions' closed forms."""
+"""Tests for common/control/trajectories.py: formations' geometry and the motions' closed forms."""
 
 import ast
 import dataclasses
@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from common.trajectories import (
+from covtrack.common.control.trajectories import (
     Formation,
     Motion,
     along_polyline,
@@ -364,6 +364,7 @@ def test_module_imports_only_the_standard_library():
 
 
 def test_importing_the_module_loads_no_numpy():
-    code = "import sys, common.trajectories; print(sorted({'numpy', 'scipy'} & set(sys.modules)))"
+    code = ("import sys, covtrack.common.control.trajectories; "
+            "print(sorted({'numpy', 'scipy'} & set(sys.modules)))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]", "common/__init__.py or trajectories.py pulls in numpy/scipy"

@@ -1,4 +1,5 @@
-"""Tests for common.voronoi: Cao's criterion equals scipy's Voronoi, and the cells are exact.
+"""Tests for common.geometry.voronoi: Cao's criterion equals scipy's Voronoi, and the cells are
+exact.
 
 Reference for the neighbours: ``scipy.spatial.Voronoi`` (Qhull) of the points plus far-away dummy
 points (so every ridge between real points is finite), each ridge segment clipped to
@@ -19,8 +20,15 @@ from scipy.spatial import Voronoi
 from shapely.geometry import Point as SPoint
 from shapely.geometry import Polygon, box
 
-from common.density import centroid, uniform_moments
-from common.voronoi import EDGE_AREA, LENGTH_TOL, clip, limited_cell, outline, polygon_area
+from covtrack.common.geometry.density import centroid, uniform_moments
+from covtrack.common.geometry.voronoi import (
+    EDGE_AREA,
+    LENGTH_TOL,
+    clip,
+    limited_cell,
+    outline,
+    polygon_area,
+)
 
 AMBIGUOUS = (1e-10, 1e-7)  # reference ridge lengths [m] too close to LENGTH_TOL to call
 # A bisector within this relative distance of tangency to B(p_i, s) has an ill-conditioned

@@ -1,0 +1,1 @@
+"""One agent's control: the Lloyd pipeline, the motion limit, Q(k) and the targets' trajectories."""

@@ -1,0 +1,1 @@
+"""Geometry of one agent's coverage region: Voronoi cells with Cao's criterion, centroids, MST."""

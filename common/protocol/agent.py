@@ -1,0 +1,214 @@
+"""The step protocol of an agent, as a pure state machine (ARCHITECTURE.md, "One step k").
+
+``AgentProtocol.handle(round, msg) -> list[Send]`` — no I/O, no clocks; the agent process only
+delivers messages from the link layer and sends what comes out.  One step k for agent i, in the
+round the supervisor started it with (``common.protocol.link.round_of(k, attempt)``):
+
+1. ``StepStart(k)``: send the beacon ``AgentPos(k)`` (believed position) to every live agent.
+2. Wait for the beacons of every other live agent, for ``Rect(k)`` if i is a boundary agent
+   (fictitious boundaries), for every live target's ``TargetPos(k)`` (importance functions).
+3. Radio model: only beacons from within r are used (the others are counted and dropped).
+   Cao's criterion, W_i and C_i (``common.control.lloyd.coverage``).
+4. GHS (``common.protocol.ghs``) with the r-neighbours, edge weight (distance, min id, max id); GHS
+   messages that arrive before the node can start are held and delivered at start.
+5. When GHS halts: the Ando limit with the tree neighbours, move, send ``Done(k)``.
+
+Messages of a later round are held until that round starts; messages of an earlier round (or of
+the current one once Done is sent) are counted as stale and dropped.  A ``StepStart`` of a new
+round for the same step (the supervisor redoes a step after a crash) rewinds the agent to where
+it stood when the step began.
+"""
+
+from __future__ import annotations
+
+from collections import Counter, defaultdict
+from dataclasses import dataclass
+
+from covtrack.common.control.lloyd import (
+    Coverage,
+    Params,
+    believed_position,
+    coverage,
+    heard_within,
+    next_position,
+    region_for,
+)
+from covtrack.common.geometry.mst import edge_weight
+from covtrack.common.protocol import ghs
+from covtrack.common.protocol import messages as m
+from covtrack.common.types import SUPERVISOR, Addr, Point
+
+
+@dataclass(frozen=True, slots=True)
+class Send:
+    dst: Addr
+    msg: m.Message
+
+
+def sender_ok(src: Addr, msg: m.Message) -> bool:
+    """Does the link the message came over match who the message says sent it?"""
+    if isinstance(msg, m.StepStart | m.Rect | m.Stop):
+        return src == SUPERVISOR
+    if isinstance(msg, m.TargetPos):
+        return src == ("target", msg.target_id)
+    if isinstance(msg, m.AgentPos):
+        return src == ("agent", msg.agent_id)
+    if isinstance(msg, m.Ghs):
+        return src == ("agent", msg.src)
+    return False
+
+
+class AgentProtocol:
+    """Agent i's side of the step protocol."""
+
+    def __init__(self, agent_id: int, position: Point, params: Params, heading: float = 0.0):
+        self.id = agent_id
+        self.pos, self.heading = position, heading
+        self.params = params
+        self.round = -1
+        self.step = -1
+        self.finished = False  # Done sent for the current round
+        self.counters: Counter[str] = Counter()
+        self._future: dict[int, list[m.Message]] = defaultdict(list)
+        self._reset()
+
+    def _reset(self) -> None:
+        self.start: m.StepStart | None = None
+        self.belief: Point = self.pos
+        self.beacons: dict[int, Point] = {}
+        self.targets: dict[int, Point] = {}
+        self.rect: tuple[float, float, float, float] | None = None
+        self.cov: Coverage | None = None
+        self.node: ghs.GhsNode | None = None
+        self.heard: dict[int, Point] = {}
+        self.ghs_held: list[m.Ghs] = []
+
+    def status(self) -> str:
+        """One line describing what the current step waits for (for logs)."""
+        if self.start is None:
+            return "waiting for StepStart"
+        missing = sorted(set(self.start.live) - {self.id} - self.beacons.keys())
+        ghs_state = "none" if self.node is None else ("halted" if self.node.halted else "running")
+        return (f"round {self.round}: beacons missing {missing}, rect "
+                f"{'ok' if self.rect else 'none'}, targets {len(self.targets)}, ghs {ghs_state}")
+
+    # -- dispatch ---------------------------------------------------------------------------
+    def handle(self, rnd: int, msg: m.Message) -> list[Send]:
+        if rnd > self.round:
+            if isinstance(msg, m.StepStart):
+                return self._on_start(rnd, msg)
+            self._future[rnd].append(msg)
+            self.counters["held_future"] += 1
+            return []
+        if rnd < self.round or self.finished or isinstance(msg, m.StepStart):
+            self.counters["stale"] += 1
+            return []
+        return self._on_current(msg)
+
+    def _on_current(self, msg: m.Message) -> list[Send]:
+        if msg.step != self.step:
+            self.counters["wrong_step"] += 1
+            return []
+        if isinstance(msg, m.AgentPos):
+            if msg.agent_id != self.id and msg.agent_id in self.start.live:
+                self.beacons[msg.agent_id] = msg.pos
+        elif isinstance(msg, m.TargetPos):
+            self.targets[msg.target_id] = msg.pos
+        elif isinstance(msg, m.Rect):
+            self.rect = msg.rect
+        elif isinstance(msg, m.Ghs):
+            return self._on_ghs(msg)
+        else:
+            self.counters["unexpected"] += 1
+            return []
+        return self._progress()
+
+    def _on_start(self, rnd: int, msg: m.StepStart) -> list[Send]:
+        if msg.step == self.step:  # the step is redone: rewind to where it began
+            self.pos, self.heading = self._at_start
+            self.counters["redone"] += 1
+        self._at_start = (self.pos, self.heading)
+        self._reset()
+        self.round, self.step, self.start, self.finished = rnd, msg.step, msg, False
+        for old in [r for r in self._future if r < rnd]:
+            del self._future[old]
+        self.belief = believed_position(self.pos, self.params, msg.step, self.id)
+        beacon = m.AgentPos(msg.step, self.id, self.belief)
+        out = [Send(("agent", j), beacon) for j in msg.live if j != self.id]
+        for held in self._future.pop(rnd, []):
+            out += self.handle(rnd, held)
+        return out + self._progress()
+
+    # -- the step ---------------------------------------------------------------------------
+    def _ready(self) -> bool:
+        others = set(self.start.live) - {self.id}
+        if not others <= self.beacons.keys():
+            return False
+        if self.params.method == "boundaries" and self.id in self.start.boundary:
+            if self.rect is None:
+                return False
+        if self.params.method == "importance":
+            return set(self.start.targets) <= self.targets.keys()
+        return True
+
+    def _progress(self) -> list[Send]:
+        if self.node is None:
+            return self._compute() if self._ready() else []
+        if self.node.halted and not self.finished:
+            return self._finish()
+        return []
+
+    def _compute(self) -> list[Send]:
+        p, r = self.belief, self.params.comm_radius
+        heard = heard_within(p, self.beacons.items(), r)
+        self.counters["beyond_radio"] += len(self.beacons) - len(heard)
+        self.heard = dict(heard)
+        rect = self.rect if self.id in self.start.boundary else None
+        targets = [self.targets[t] for t in sorted(self.targets)]
+        self.cov = coverage(p, heard, region_for(self.params.method, self.params.area, rect),
+                            targets, self.params)
+        links = {j: edge_weight(self.id, p, j, q) for j, q in heard}
+        self.node = ghs.GhsNode(self.id, self.step, links)
+        out = self._wrap(self.node.start())
+        held, self.ghs_held = self.ghs_held, []
+        for g in held:
+            out += self._deliver(g)
+        return out + self._progress()
+
+    def _on_ghs(self, msg: m.Ghs) -> list[Send]:
+        if msg.dst != self.id:
+            self.counters["misrouted"] += 1
+            return []
+        if self.node is None:
+            self.ghs_held.append(msg)
+            return []
+        return self._deliver(msg) + self._progress()
+
+    def _deliver(self, msg: m.Ghs) -> list[Send]:
+        if msg.src not in self.heard:
+            self.counters["beyond_radio"] += 1
+            return []
+        try:
+            body = ghs.decode(list(msg.body))
+        except ValueError:
+            self.counters["rejected_ghs"] += 1
+            return []
+        return self._wrap(self.node.handle(msg.src, body))
+
+    def _wrap(self, outs: list[ghs.Outgoing]) -> list[Send]:
+        return [Send(("agent", o.dst), m.Ghs(self.step, self.id, o.dst, tuple(ghs.encode(o.msg))))
+                for o in outs]
+
+    def _finish(self) -> list[Send]:
+        tree = self.node.tree_neighbours
+        partners = [self.heard[j] for j in tree]
+        goal, reached, heading = next_position(self.pos, self.belief, self.cov.centroid, partners,
+                                               self.heading, self.params)
+        uni = self.params.unicycle is not None
+        done = m.Done(
+            self.step, self.id, self.pos, reached, self.cov.centroid, tuple(self.cov.outline()),
+            self.cov.voronoi, tuple(tree), self.id in self.start.boundary, dict(self.counters),
+            heading if uni else None, goal if uni else None,
+        )
+        self.pos, self.heading, self.finished = reached, heading, True
+        return [Send(SUPERVISOR, done)]

@@ -1,0 +1,102 @@
+"""Key expressions of covtrack: the only module where a Zenoh key is written.
+
+Every key lives under ``covtrack/<run_id>/`` so that two runs sharing one router never see each
+other's traffic (a run id is a single key chunk without wildcards, so ``covtrack/a/**`` and
+``covtrack/b/**`` are disjoint). Layout::
+
+    covtrack/<run>/inbox/<kind>/<pid>     every message      link-layer frames and acks to one
+                                                             process (common.protocol.link)
+    covtrack/<run>/wake/<token>           (never sent)       a Bus's private key for waking its
+                                                             own loop, session-local only
+    covtrack/<run>/alive/<kind>/<pid>     liveliness token   every process
+
+Every protocol message (StepPrepare, TargetPos, StepStart, Rect, AgentPos, Ghs, Done, Stop)
+travels inside a frame on one directed link, so that faults and reliability are per link: there
+are no broadcast keys.
+
+A process is named by its kind and an integer id ``pid`` >= 0 (``common.types``). Pure
+functions, no I/O (docs/architecture.md, "Processes and Zenoh").
+"""
+
+import re
+
+from covtrack.common.types import PROCESS_KINDS
+
+ROOT = "covtrack"
+
+_RUN_ID = re.compile(r"[A-Za-z0-9_-]+")
+_PID = re.compile(r"0|[1-9][0-9]*")
+
+
+def check_run_id(run: str) -> str:
+    """Return ``run`` if it is a valid run id (``[A-Za-z0-9_-]+``), else raise ValueError."""
+    if not isinstance(run, str) or _RUN_ID.fullmatch(run) is None:
+        raise ValueError(f"invalid run id {run!r}: expected one or more of [A-Za-z0-9_-]")
+    return run
+
+
+def _kind(kind: str) -> str:
+    if kind not in PROCESS_KINDS:
+        raise ValueError(f"invalid process kind {kind!r}: expected one of {PROCESS_KINDS}")
+    return kind
+
+
+def _id(value: int, what: str) -> str:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ValueError(f"invalid {what} {value!r}: expected an int >= 0")
+    return str(value)
+
+
+def _key(run: str, *chunks: str) -> str:
+    return "/".join((ROOT, check_run_id(run), *chunks))
+
+
+def run_all(run: str) -> str:
+    """Every key of one run (for recorders and debugging)."""
+    return _key(run, "**")
+
+
+
+
+
+
+
+
+
+def inbox(run: str, kind: str, pid: int) -> str:
+    """Unicast inbox of one process (Rect, GHS messages, acks...)."""
+    return _key(run, "inbox", _kind(kind), _id(pid, "process id"))
+
+
+
+
+def wake(run: str, token: str) -> str:
+    """A Bus's private key for waking its own loop (``token``: its session's id)."""
+    if not isinstance(token, str) or not re.fullmatch(r"[A-Za-z0-9]+", token):
+        raise ValueError(f"wake token: expected letters and digits, got {token!r}")
+    return _key(run, "wake", token)
+
+
+def alive(run: str, kind: str, pid: int) -> str:
+    """Liveliness token of one process."""
+    return _key(run, "alive", _kind(kind), _id(pid, "process id"))
+
+
+def alive_all(run: str) -> str:
+    """Every liveliness token of the run."""
+    return _key(run, "alive", "*", "*")
+
+
+def parse_alive(key: str) -> tuple[str, int]:
+    """``(kind, pid)`` of a key made by :func:`alive`; ValueError for any other key."""
+    chunks = key.split("/") if isinstance(key, str) else []
+    if (
+        len(chunks) != 5
+        or chunks[0] != ROOT
+        or _RUN_ID.fullmatch(chunks[1]) is None
+        or chunks[2] != "alive"
+        or chunks[3] not in PROCESS_KINDS
+        or _PID.fullmatch(chunks[4]) is None
+    ):
+        raise ValueError(f"not a covtrack liveliness key: {key!r}")
+    return chunks[3], int(chunks[4])

@@ -1,0 +1,1 @@
+"""The TOML scenario format and the one validator used by scenario and sweep files."""

@@ -1,0 +1,13 @@
+"""covtrack: distributed multi-robot simultaneous deployment and tracking over Eclipse Zenoh.
+
+The installed package maps the repository's folders: ``covtrack.common`` (pure core),
+``covtrack.runtime`` (Zenoh glue), ``covtrack.agent``, ``covtrack.target`` (robot processes) and
+``covtrack.supervisor`` (run control, output, studies, deployment, the CLI).
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("covtrack")
+except PackageNotFoundError:  # a source tree that was never installed
+    __version__ = "0+unknown"

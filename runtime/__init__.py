@@ -1,0 +1,1 @@
+"""Zenoh glue of every process: session/config, bus, transport, alarm, loop, router, low latency."""

@@ -1,0 +1,335 @@
+"""Zenoh glue shared by every process shell (agent, target, supervisor).
+
+Sessions. Every simulation process is a Zenoh *client* connected to one router: in Zenoh 1.10
+two peers that only connect to a router are not routed to each other. Multicast and gossip
+scouting are off and endpoints are explicit; ``connect/timeout_ms`` makes a client retry until
+the router is up, so start order does not matter, and fail with a clear error after it.
+
+Bus. Publish / subscribe of ``common.protocol.messages`` over the keys of
+``common.protocol.topics``. Publishers are RELIABLE and BLOCK, declared once per key. The process's
+single loop takes every item with :meth:`Bus.get`. Liveliness tokens announce processes;
+:meth:`Bus.watch_alive` turns their appearance and disappearance into :class:`Presence` items.
+
+Receive path. The first subscription (a process's inbox) is a Zenoh FIFO channel that the loop
+itself blocks on: a frame goes from Zenoh's network thread straight to the loop, with no Python
+thread in between (a Python callback costs a thread hand-off and GIL contention per message:
+``docs/performance.md``). Every other subscription, and liveliness, is a callback that only
+decodes and appends to a local deque, then *wakes* the loop with a session-local put on the
+channel's key of a random token that never leaves the process (anything else arriving there,
+an empty payload included, is decoded and rejected if invalid). A timeout is such a wake too,
+sent by a small alarm thread when the loop is still blocked at its deadline.
+
+Readiness rule: declare every subscription first, then :meth:`Bus.declare_alive`. A process that
+sees the token (``Presence(..., alive=True)``) can publish to it without loss.
+
+Imports stay light (zenoh, msgpack): the target process uses this module.
+"""
+
+import json
+import os
+import threading
+import time
+from collections import Counter, deque
+from dataclasses import dataclass
+
+import zenoh
+
+from covtrack.common.defaults import CONNECT_TIMEOUT_MS
+from covtrack.common.protocol import messages, topics
+from covtrack.common.protocol.messages import DecodeError, Message
+from covtrack.runtime.alarm import Alarm
+
+MATCH_WAIT_S = 2.0  # longest a put waits for the session to learn of a matching subscriber
+# Zenoh's default retry (1 s, doubling up to 4 s) leaves a client started before its router
+# idle for seconds after the router came up; a connect attempt on loopback costs nothing.
+RETRY = {"period_init_ms": 50, "period_max_ms": 500, "period_increase_factor": 1.5}
+CHANNEL_CAPACITY = 4096  # frames queued for the loop; a full channel back-pressures Zenoh
+
+
+@dataclass(frozen=True, slots=True)
+class Presence:
+    """A process's liveliness token appeared (``alive``) or vanished. Local, never on the wire."""
+
+    kind: str
+    pid: int
+    alive: bool
+
+
+def _endpoints(endpoints: list[str], what: str) -> str:
+    if (
+        isinstance(endpoints, str)
+        or not endpoints
+        or not all(isinstance(e, str) and e for e in endpoints)
+    ):
+        raise ValueError(
+            f"{what}: expected a non-empty list of endpoints such as ['tcp/127.0.0.1:7447'], "
+            f"got {endpoints!r}"
+        )
+    return json.dumps(list(endpoints))
+
+
+def _base_config(mode: str) -> zenoh.Config:
+    config = zenoh.Config()
+    config.insert_json5("mode", json.dumps(mode))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("scouting/gossip/enabled", "false")
+    return config
+
+
+def client_config(
+    connect: list[str],
+    *,
+    timeout_ms: int = CONNECT_TIMEOUT_MS,
+    lease_ms: int | None = None,
+) -> zenoh.Config:
+    """Client-mode config connected to ``connect`` (the router), retrying for ``timeout_ms``.
+
+    ``lease_ms`` (Zenoh's ``transport/link/tx/lease``, 10 s by default) bounds how long a hung,
+    not crashed, process stays alive for the others; a killed one is seen at once.
+    """
+    if isinstance(timeout_ms, bool) or not isinstance(timeout_ms, int) or timeout_ms <= 0:
+        raise ValueError(f"timeout_ms: expected an int > 0, got {timeout_ms!r}")
+    config = _base_config("client")
+    config.insert_json5("connect/endpoints", _endpoints(connect, "connect"))
+    config.insert_json5("connect/timeout_ms", json.dumps(timeout_ms))
+    config.insert_json5("connect/retry", json.dumps(RETRY))
+    if lease_ms is not None:
+        if isinstance(lease_ms, bool) or not isinstance(lease_ms, int) or lease_ms <= 0:
+            raise ValueError(f"lease_ms: expected an int > 0, got {lease_ms!r}")
+        config.insert_json5("transport/link/tx/lease", json.dumps(lease_ms))
+    return config
+
+
+def router_config(listen: list[str], lease_ms: int = 1000) -> zenoh.Config:
+    """Router-mode config listening on ``listen`` (e.g. ``['tcp/127.0.0.1:7447']``).
+
+    ``lease_ms``: clients cut off from the router notice it after about this long (Zenoh's
+    default is 10 s).
+    """
+    config = _base_config("router")
+    config.insert_json5("listen/endpoints", _endpoints(listen, "listen"))
+    config.insert_json5("scouting/delay", "0")  # else open() idles 500 ms with nothing to scout
+    config.insert_json5("transport/link/tx/lease", json.dumps(lease_ms))
+    return config
+
+
+def open_session(config: zenoh.Config) -> zenoh.Session:
+    """``zenoh.open(config)``, with ConnectionError naming the endpoints if it fails.
+
+    Use it as ``with open_session(config) as session:`` (a session must be closed).
+    """
+    try:
+        return zenoh.open(config)
+    except zenoh.ZError as exc:
+        mode = json.loads(config.get_json("mode"))
+        where = config.get_json("connect/endpoints" if mode == "client" else "listen/endpoints")
+        hint = " (is the router running? python -m runtime.router -l ...)"
+        raise ConnectionError(
+            f"cannot open a Zenoh {mode} session on {where}"
+            f"{hint if mode == 'client' else ''}: {exc}"
+        ) from exc
+
+
+class Bus:
+    """Messages of run ``run_id`` over one open session; owned by the process's single loop.
+
+    ``n_agents`` / ``n_targets``, when given, make decoding reject unknown ids. Call
+    ``publish`` from the owning loop only. Keep the Bus referenced while the process runs:
+    its subscribers and tokens are undeclared when it is garbage-collected (or closed).
+    """
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        run_id: str,
+        *,
+        n_agents: int | None = None,
+        n_targets: int | None = None,
+    ) -> None:
+        self.session = session
+        self.run_id = topics.check_run_id(run_id)
+        self.last_reject: str | None = None
+        self._scope = zenoh.KeyExpr(topics.run_all(run_id))
+        self._limits = {"n_agents": n_agents, "n_targets": n_targets}
+        self._lock = threading.Lock()
+        self._counts: Counter[str] = Counter()
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._entities: list = []  # subscribers and tokens, kept alive until close()
+        self._channel = None  # the handler the loop blocks on (first subscription)
+        self._channel_key: str | None = None
+        self._local: deque[tuple[str, Message | Presence]] = deque()  # from callbacks
+        self._alarm: Alarm | None = None
+        self._wake_pub: zenoh.Publisher | None = None
+        self._wake_lock = threading.Lock()
+        self._wake_token = os.urandom(16)
+
+    def __enter__(self) -> "Bus":
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+    def _in_scope(self, key_expr: str) -> str:
+        try:
+            inside = self._scope.includes(zenoh.KeyExpr(key_expr))
+        except zenoh.ZError as exc:
+            raise ValueError(f"invalid key expression {key_expr!r}: {exc}") from None
+        if not inside:
+            raise ValueError(f"key {key_expr!r} is outside run {self.run_id!r}")
+        return key_expr
+
+    def _count(self, name: str) -> None:
+        with self._lock:
+            self._counts[name] += 1
+
+    def publish(self, key: str, msg: Message) -> None:
+        """Encode ``msg`` and put it on ``key`` (reliable, blocking).
+
+        A client's session drops a put while it knows no subscriber matching the key, and it
+        learns of subscribers from the router asynchronously: a subscriber the router already
+        has (its process's liveliness token was seen) can still be unknown here for a moment,
+        most often for the first message to a new process.  So a put waits (up to
+        ``MATCH_WAIT_S``) until the publisher matches; if nobody subscribes by then, the message
+        goes out anyway and ``unmatched`` is counted.
+        """
+        payload = messages.encode(msg)
+        publisher = self._publishers.get(key)
+        if publisher is None:
+            publisher = self.session.declare_publisher(
+                self._in_scope(key),
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                reliability=zenoh.Reliability.RELIABLE,
+                express=False,
+            )
+            self._publishers[key] = publisher
+        if not publisher.matching_status.matching and not self._await_match(publisher):
+            self._count("unmatched")
+        publisher.put(payload)
+        self._count(f"sent.{msg.KIND}")
+
+    @staticmethod
+    def _await_match(publisher: zenoh.Publisher) -> bool:
+        deadline = time.monotonic() + MATCH_WAIT_S
+        pause = 0.0005
+        while time.monotonic() < deadline:
+            time.sleep(pause)
+            if publisher.matching_status.matching:
+                return True
+            pause = min(2 * pause, 0.02)
+        return False
+
+    def subscribe(self, key_expr: str) -> None:
+        """Deliver every valid message on ``key_expr`` to :meth:`get`; count the others.
+
+        The first subscription becomes the loop's channel; later ones are callbacks.
+        """
+        key_expr = self._in_scope(key_expr)
+        if self._channel is None:
+            self._open_channel(key_expr)
+        else:
+            self._entities.append(self.session.declare_subscriber(key_expr, self._on_sample))
+
+    def _open_channel(self, key_expr: str) -> None:
+        channel = zenoh.handlers.FifoChannel(CHANNEL_CAPACITY)
+        sub = self.session.declare_subscriber(key_expr, channel)
+        self._entities.append(sub)
+        self._channel, self._channel_key = sub.handler, key_expr
+        # its own publisher: callbacks put on it while the loop may be inside a session call
+        self._wake_pub = self.session.declare_publisher(
+            key_expr, allowed_destination=zenoh.Locality.SESSION_LOCAL)
+        self._alarm = Alarm(self._wake)
+
+    def _ensure_channel(self) -> None:
+        if self._channel is None:  # nothing subscribed yet: a private key only this Bus uses
+            self._open_channel(topics.wake(self.run_id, str(self.session.zid())))
+
+    def _wake(self) -> None:
+        """Make the loop's blocking receive return (the put never leaves this session)."""
+        with self._wake_lock:  # pyo3 objects: no undeclare() during a put() on another thread
+            if self._wake_pub is not None:  # else closed: nobody is waiting
+                self._wake_pub.put(self._wake_token)
+
+    def _decode(self, key: str, payload: bytes) -> Message | None:
+        try:
+            msg = messages.decode(payload, **self._limits)
+        except DecodeError as exc:
+            self.last_reject = f"{key}: {exc}"
+            self._count("rejected")
+            return None
+        self._count(f"recv.{msg.KIND}")
+        return msg
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:  # Zenoh's thread: decode and enqueue
+        key = str(sample.key_expr)
+        msg = self._decode(key, sample.payload.to_bytes())
+        if msg is not None:
+            self._local.append((key, msg))
+            self._wake()
+
+    def declare_alive(self, kind: str, pid: int) -> None:
+        """Announce this process as ``(kind, pid)`` until the session closes or dies."""
+        token = self.session.liveliness().declare_token(topics.alive(self.run_id, kind, pid))
+        self._entities.append(token)
+
+    def watch_alive(self) -> None:
+        """Queue a Presence for every token of the run: those already there, then each change."""
+        self._ensure_channel()
+        self._entities.append(
+            self.session.liveliness().declare_subscriber(
+                topics.alive_all(self.run_id), self._on_alive, history=True
+            )
+        )
+
+    def _on_alive(self, sample: zenoh.Sample) -> None:  # Zenoh's thread: parse and enqueue
+        key = str(sample.key_expr)
+        try:
+            kind, pid = topics.parse_alive(key)
+        except ValueError as exc:
+            self.last_reject = str(exc)
+            self._count("rejected")
+            return
+        self._local.append((key, Presence(kind, pid, sample.kind == zenoh.SampleKind.PUT)))
+        self._wake()
+
+    def get(self, timeout: float) -> tuple[str, Message | Presence] | None:
+        """The next ``(key, message or Presence)``, or None after ``timeout`` seconds."""
+        self._ensure_channel()
+        deadline = time.monotonic() + timeout
+        while True:
+            if self._local:
+                return self._local.popleft()
+            sample = self._channel.try_recv()
+            if sample is None:
+                if time.monotonic() >= deadline:
+                    return None
+                self._alarm.arm(deadline)
+                sample = self._channel.recv()  # blocks without the GIL
+                self._alarm.disarm()
+            payload = sample.payload.to_bytes()
+            if payload == self._wake_token:  # look at the local items and the clock again
+                continue
+            msg = self._decode(self._channel_key, payload)
+            if msg is not None:
+                return (str(sample.key_expr), msg)
+
+    def counters(self) -> dict[str, int]:
+        """Snapshot: ``sent.<Kind>``, ``recv.<Kind>`` and ``rejected``."""
+        with self._lock:
+            return dict(sorted(self._counts.items()))
+
+    def close(self) -> None:
+        """Undeclare publishers, subscribers and tokens (closing the session does it too)."""
+        if self._alarm is not None:
+            self._alarm.stop()
+        for entity in [*self._entities, *self._publishers.values()]:
+            entity.undeclare()
+        # last, once no callback can be halfway through a wake (if one hangs, the session's
+        # close undeclares the publisher)
+        if self._wake_lock.acquire(timeout=1.0):
+            pub, self._wake_pub = self._wake_pub, None
+            if pub is not None:
+                pub.undeclare()
+            self._wake_lock.release()
+        self._entities.clear()
+        self._publishers.clear()
+

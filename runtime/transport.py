@@ -1,0 +1,137 @@
+"""The link layer on Zenoh: every process sends and receives through one ``Transport``.
+
+A message to a process is ``encode``d into a ``Frame`` of ``common.protocol.link.Endpoint``
+(sequence number, acks, retransmission) and published to that process's inbox key; every frame
+arriving in this process's inbox first goes through the ``Injector`` (seeded loss, latency,
+duplication, reordering of the directed link it came over), then through the endpoint, which
+delivers payloads in FIFO order exactly once.  Payloads are decoded and validated on delivery; a
+bad one is dropped and counted (``rejected.payload``), never fatal.
+
+``get`` returns ``Delivery`` items (round, sender, message) or ``Presence`` changes, and keeps
+the link layer's timers (retransmissions, delayed acks, delayed frames) running while it waits.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter, deque
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+from covtrack.common.protocol import messages, topics
+from covtrack.common.protocol.link import Addr, Endpoint, FaultModel, Injector, model_from_spec
+from covtrack.common.protocol.messages import PROTOCOL_TYPES
+from covtrack.runtime.bus import Bus, Presence, open_session
+
+
+@dataclass(frozen=True, slots=True)
+class Delivery:
+    round: int
+    src: Addr
+    msg: messages.Message
+
+
+class Transport:
+    def __init__(self, bus: Bus, me: Addr, model: FaultModel | None = None, *,
+                 n_agents: int | None = None, n_targets: int | None = None, clock=time.monotonic):
+        self.bus, self.me, self.clock = bus, me, clock
+        self.model = model or FaultModel()
+        # a fault somewhere: delayed frames, acks and retransmissions, so timers to run
+        self.timers = not self.model.none
+        # a round trip of the slowest link, plus the receiver's ack delay and some slack
+        ack_delay = 0.005
+        rto = 2.0 * self.model.max_delay_s() + 2 * ack_delay + 0.01
+        self.endpoint = Endpoint(me, rto_s=rto, max_rto_s=max(0.5, 8 * rto),
+                                 ack_delay_s=ack_delay, arq=self.timers)
+        self.injector = Injector(me, self.model)
+        self.limits = {"n_agents": n_agents, "n_targets": n_targets}
+        self.counters: Counter[str] = Counter()
+        self._ready: deque[Delivery | Presence] = deque()
+        bus.subscribe(topics.inbox(bus.run_id, me[0], me[1]))
+
+    def send(self, rnd: int, dst: Addr, msg: messages.Message) -> None:
+        fr = self.endpoint.send(rnd, dst, messages.encode(msg), self.clock())
+        self.counters[f"sent.{msg.KIND}"] += 1
+        self._publish(fr)
+
+    def _publish(self, fr) -> None:
+        self.bus.publish(topics.inbox(self.bus.run_id, fr.dst_kind, fr.dst), fr)
+
+    def advance(self, rnd: int) -> None:
+        self.endpoint.advance(rnd)
+
+    def _service(self, now: float) -> None:
+        for fr in self.injector.due(now):
+            for rnd, src, payload in self.endpoint.receive(fr, now):
+                self._deliver(rnd, src, payload)
+        for fr in self.endpoint.poll(now):
+            self._publish(fr)
+
+    def _deliver(self, rnd: int, src: Addr, payload: bytes) -> None:
+        try:
+            msg = messages.decode(payload, **self.limits)
+        except messages.DecodeError:
+            self.counters["rejected.payload"] += 1
+            return
+        if not isinstance(msg, PROTOCOL_TYPES):
+            self.counters["rejected.payload"] += 1
+            return
+        self.counters[f"recv.{msg.KIND}"] += 1
+        self._ready.append(Delivery(rnd, src, msg))
+
+    def _wait_s(self, now: float, deadline: float) -> float:
+        times = [deadline]
+        for t in (self.injector.next_time(), self.endpoint.next_time()):
+            if t is not None:
+                times.append(t)
+        return max(0.0, min(times) - now)
+
+    def get(self, timeout: float) -> Delivery | Presence | None:
+        """The next delivered message or presence change, or None after ``timeout`` s."""
+        deadline = self.clock() + timeout
+        timers = self.timers
+        while True:
+            now = self.clock()
+            if timers:
+                self._service(now)
+            if self._ready:
+                return self._ready.popleft()
+            if now >= deadline:
+                return None
+            wait = self._wait_s(now, deadline) if timers else deadline - now
+            item = self.bus.get(timeout=wait)
+            if item is None:
+                continue
+            msg = item[1]
+            if isinstance(msg, Presence):
+                return msg
+            if not isinstance(msg, messages.Frame | messages.Ack):
+                self.counters["rejected.kind"] += 1
+            elif timers:
+                self.injector.arrive(msg, self.clock())
+            else:
+                for rnd, src, payload in self.endpoint.receive(msg, self.clock()):
+                    self._deliver(rnd, src, payload)
+
+    def all_counters(self) -> dict[str, int]:
+        out = Counter(self.counters)
+        out.update(self.endpoint.counters)
+        out.update(self.injector.counters)
+        out["rejected"] = self.bus.counters().get("rejected", 0)
+        return dict(out)
+
+
+@contextmanager
+def open_transport(zenoh_config, run_id: str, me: Addr, sc) -> Iterator[Transport]:
+    """The session, bus and transport of process ``me`` of a run of scenario ``sc``.
+
+    Readiness rule (``runtime.bus``): the inbox is subscribed before the liveliness token is
+    declared, so whoever sees the token can send to this process.
+    """
+    limits = {"n_agents": sc.n_agents, "n_targets": sc.n_targets}
+    with open_session(zenoh_config) as session, Bus(session, run_id, **limits) as bus:
+        tr = Transport(bus, me, model_from_spec(sc.faults), **limits)
+        bus.watch_alive()
+        bus.declare_alive(*me)
+        yield tr

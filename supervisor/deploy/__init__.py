@@ -1,0 +1,1 @@
+"""Deployment: the docker compose generator."""

@@ -1,0 +1,263 @@
+"""``covtrack compose SCENARIO``: write the docker-compose file of a scenario.
+
+One service per process of a distributed run (ARCHITECTURE.md, "Processes and Zenoh"): a Zenoh
+router (the project's own image running ``covtrack router``, so router and clients share the
+pinned Zenoh 1.10.2), the supervisor, and one service per agent and per target with explicit
+ids, so N agents need no hand editing.  Every client connects to ``tcp/router:7447`` (or
+``$COVTRACK_ROUTER``, a router on another host) and keeps retrying for ``CONNECT_TIMEOUT_MS``,
+so start order does not matter; the router has a healthcheck the clients wait for.  The
+scenario file is mounted read-only, ``./runs`` is bind-mounted for the run directory, and the
+run id comes from ``$COVTRACK_RUN_ID`` (default ``--run-id``).
+
+The YAML is written by :func:`dumps`, a small emitter for this fixed structure (nested mappings
+whose leaves are JSON scalars or JSON arrays, both valid YAML), and read back by :func:`loads`,
+which accepts exactly that subset.  No YAML library is needed.
+
+:func:`apply_zenoh_config_file` copies the TLS and authentication sections of a Zenoh JSON5
+config file onto a covtrack session config (docs/deployment.md, "TLS and user/password
+authentication").
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import sys
+from pathlib import Path
+
+from covtrack.common.defaults import CONNECT_TIMEOUT_MS
+from covtrack.common.defaults import ZENOH_PORT as PORT
+from covtrack.common.protocol.topics import check_run_id
+from covtrack.common.scenario.schema import load
+
+IMAGE = "covtrack:latest"
+RUN_ID = "compose"
+CONNECT = f"tcp/${{COVTRACK_ROUTER:-router}}:{PORT}"  # another host: COVTRACK_ROUTER=10.0.0.5
+LISTEN = f"tcp/0.0.0.0:{PORT}"
+SCENARIO_DIR = "/covtrack/scenarios"  # where the scenario is mounted, read-only
+RUNS_DIR = "/covtrack/runs"  # where ./runs is mounted
+COMPOSE_VERSION = "3.8"  # accepted by Debian's docker-compose 1.29 and by compose v2
+HEALTHCHECK = ("import socket; "
+               f"socket.create_connection(('127.0.0.1', {PORT}), 1).close()")
+
+# The sections of a Zenoh config file that covtrack takes over (docs/deployment.md). Mode,
+# endpoints and scouting stay covtrack's: they come from its own flags.
+ZENOH_FILE_KEYS = (
+    "transport/link/tls",
+    "transport/auth/usrpwd",
+    "transport/auth/pubkey",
+    "transport/link/tx/lease",
+    "transport/link/tx/keep_alive",
+)
+
+
+# -- the compose document ---------------------------------------------------------------------
+def _source(path: Path, base: Path) -> str:
+    rel = Path(os.path.relpath(path.resolve(), base.resolve())).as_posix()
+    return rel if rel.startswith("../") else f"./{rel}"
+
+
+def _client(command: list[str], image: str, volumes: list[str], depends: dict) -> dict:
+    return {"image": image, "command": command, "init": True, "restart": "no",
+            "volumes": volumes, "depends_on": depends}
+
+
+def build(scenario: str | Path, *, base: str | Path = ".", image: str = IMAGE,
+          run_id: str = RUN_ID) -> dict:
+    """The compose document (a dict) of the scenario file ``scenario``.
+
+    ``base`` is the folder the compose file will live in: host paths are relative to it.
+    Raises ScenarioError if the scenario is invalid, ValueError for a bad run id.
+    """
+    scenario = Path(scenario)
+    sc = load(scenario)
+    check_run_id(run_id)
+    run = f"${{COVTRACK_RUN_ID:-{run_id}}}"
+    inside = f"{SCENARIO_DIR}/{scenario.name}"
+    mount = f"{_source(scenario, Path(base))}:{inside}:ro"
+    wait_router = {"router": {"condition": "service_healthy"}}
+    services: dict[str, dict] = {
+        "router": {
+            "image": image, "build": ".", "command": ["router", "-l", LISTEN], "init": True,
+            "ports": [f"{PORT}:{PORT}"],
+            "healthcheck": {"test": ["CMD", "python", "-c", HEALTHCHECK], "interval": "2s",
+                            "timeout": "2s", "retries": 30},
+        },
+    }
+    robots = [("agent", i) for i in range(sc.n_agents)]
+    robots += [("target", t) for t in range(sc.n_targets)]
+    sup = ["supervisor", inside, "--run-id", run, "--out", RUNS_DIR, "-e", CONNECT,
+           "--connect-timeout-ms", str(CONNECT_TIMEOUT_MS), "--no-progress"]
+    depends = {**wait_router, **{f"{k}-{i}": {"condition": "service_started"}
+                                 for k, i in robots}}
+    services["supervisor"] = {
+        **_client(sup, image, [mount, f"./runs:{RUNS_DIR}"], depends),
+        "user": "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}",
+    }
+    for kind, i in robots:
+        argv = [kind, "--run-id", run, "--id", str(i), "--scenario", inside, "-e", CONNECT,
+                "--connect-timeout-ms", str(CONNECT_TIMEOUT_MS)]
+        services[f"{kind}-{i}"] = _client(argv, image, [mount], wait_router)
+    return {"version": COMPOSE_VERSION, "services": services}
+
+
+def header(scenario: str | Path, out: str) -> str:
+    return (f"# Generated by `covtrack compose {Path(scenario).as_posix()} -o {out}`: do not "
+            "edit, regenerate.\n"
+            "# Usage (docs/deployment.md): mkdir -p runs && docker compose build && "
+            "COVTRACK_RUN_ID=run1 docker compose run --rm supervisor; docker compose down\n")
+
+
+# -- a YAML writer and reader for this structure ----------------------------------------------
+_PLAIN_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_.-]*\Z")
+
+
+def _leaf(value) -> str:
+    if isinstance(value, list) and all(isinstance(v, str | int) for v in value):
+        return json.dumps(value, ensure_ascii=False)
+    if isinstance(value, bool | int | str):
+        return json.dumps(value, ensure_ascii=False)  # strings always quoted: "no", "7447:7447"
+    raise TypeError(f"cannot write {value!r}: expected str, int, bool or a list of them")
+
+
+def _emit(node: dict, depth: int, lines: list[str]) -> None:
+    for key, value in node.items():
+        name = key if _PLAIN_KEY.match(key) else json.dumps(key)
+        pad = "  " * depth
+        if isinstance(value, dict) and value:
+            lines.append(f"{pad}{name}:")
+            _emit(value, depth + 1, lines)
+        else:
+            lines.append(f"{pad}{name}: {'{}' if value == {} else _leaf(value)}")
+
+
+def dumps(doc: dict, comment: str = "") -> str:
+    """YAML for nested dicts whose leaves are str, int, bool or lists of str / int."""
+    lines: list[str] = []
+    _emit(doc, 0, lines)
+    return comment + "\n".join(lines) + "\n"
+
+
+def _key(body: str, where: str) -> tuple[str, str]:
+    if body.startswith('"'):
+        key, end = json.JSONDecoder().raw_decode(body)
+        rest = body[end:]
+    else:
+        key, sep, rest = body.partition(":")
+        rest = sep + rest
+    if not rest.startswith(":") or not key:
+        raise ValueError(f"{where}: expected 'key: value' or 'key:'")
+    return key, rest[1:].strip()
+
+
+def loads(text: str) -> dict:
+    """Read what :func:`dumps` writes (full-line comments allowed); ValueError otherwise."""
+    root: dict = {}
+    stack: list[tuple[int, dict]] = [(-1, root)]
+    for n, line in enumerate(text.splitlines(), 1):
+        body = line.strip()
+        if not body or body.startswith("#"):
+            continue
+        where = f"line {n}"
+        indent = len(line) - len(line.lstrip(" "))
+        while stack[-1][0] >= indent:
+            stack.pop()
+        key, rest = _key(body, where)
+        parent = stack[-1][1]
+        if rest:
+            try:
+                parent[key] = {} if rest == "{}" else json.loads(rest)
+            except json.JSONDecodeError as exc:
+                raise ValueError(f"{where}: {key}: not a JSON value: {rest!r} ({exc})") from None
+        else:
+            parent[key] = {}
+            stack.append((indent, parent[key]))
+    return root
+
+
+# -- Zenoh config files -----------------------------------------------------------------------
+def apply_zenoh_config_file(config, path: str | Path, keys: tuple[str, ...] = ZENOH_FILE_KEYS):
+    """Copy ``keys`` (TLS, user/password, lease) of the JSON5 Zenoh config ``path`` onto
+    ``config`` (a ``zenoh.Config`` from ``runtime.bus``); returns ``config``.
+
+    Only the keys the file changes from Zenoh's defaults are copied. Raises ValueError if the
+    file cannot be read or is not a valid Zenoh config.
+    """
+    import zenoh
+
+    try:
+        loaded = zenoh.Config.from_file(str(path))
+    except zenoh.ZError as exc:
+        raise ValueError(f"{path}: not a readable Zenoh config file: {exc}") from None
+    default = zenoh.Config()
+    for key in keys:
+        value = loaded.get_json(key)
+        if value != default.get_json(key):
+            config.insert_json5(key, value)
+    return config
+
+
+# -- the command ------------------------------------------------------------------------------
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Add ``compose`` to the ``covtrack`` subcommands."""
+    p = subparsers.add_parser("compose", help="write the docker-compose file of a scenario")
+    p.add_argument("scenario", help="scenario TOML file, e.g. scenarios/base.toml")
+    p.add_argument("-o", "--output", default="docker-compose.yml",
+                   help="file to write, '-' for stdout (default docker-compose.yml)")
+    p.add_argument("--run-id", default=RUN_ID,
+                   help=f"run id when $COVTRACK_RUN_ID is unset (default {RUN_ID})")
+    p.add_argument("--image", default=IMAGE, help=f"image of every service (default {IMAGE})")
+    p.add_argument("--check", action="store_true",
+                   help="write nothing; exit 1 if the output file differs from the generated")
+    return p
+
+
+def render(args) -> str:
+    base = Path(".") if args.output == "-" else Path(args.output).parent
+    doc = build(args.scenario, base=base, image=args.image, run_id=args.run_id)
+    return dumps(doc, header(args.scenario, args.output))
+
+
+def cmd_compose(args) -> int:
+    """Write (or ``--check``) the compose file; 0 on success, 1 if out of date, 2 on errors."""
+    try:
+        text = render(args)
+    except ValueError as exc:  # ScenarioError is one
+        print(f"covtrack: error: {exc}", file=sys.stderr)
+        return 2
+    if args.check:
+        try:
+            current = Path(args.output).read_text(encoding="utf-8")
+        except OSError:
+            current = None
+        if current != text:
+            print(f"covtrack: error: {args.output} is out of date: run covtrack compose "
+                  f"{args.scenario} -o {args.output}", file=sys.stderr)
+            return 1
+        print(f"{args.output} is up to date")
+        return 0
+    if args.output == "-":
+        sys.stdout.write(text)
+        return 0
+    try:
+        Path(args.output).write_text(text, encoding="utf-8")
+    except OSError as exc:
+        print(f"covtrack: error: cannot write {args.output}: {exc.strerror or exc}",
+              file=sys.stderr)
+        return 2
+    print(f"wrote {args.output}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m covtrack.supervisor.deploy.compose SCENARIO [-o FILE]``: ``covtrack compose``."""
+    parser = argparse.ArgumentParser(prog="covtrack")
+    add_parser(parser.add_subparsers(dest="command", required=True))
+    argv = sys.argv[1:] if argv is None else argv
+    return cmd_compose(parser.parse_args(["compose", *argv]))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Output: the run directory, the recorder, the Rerun sink, plots, compare, progress."""

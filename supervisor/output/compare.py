@@ -1,0 +1,55 @@
+"""Compare two run directories step by step: ``covtrack compare RUN_A RUN_B``.
+
+Equal means: the same steps; at every step the same agents and targets, positions, goals and
+centroids within ``tol`` (1e-9 m by default), and identical MST edges, Voronoi and tree
+neighbour sets and boundary flags.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from covtrack.supervisor.output.rundir import read_steps
+
+VECTORS = ("pos", "goal", "centroid")
+SETS = ("voronoi", "mst", "boundary")
+
+
+def _close(a, b, tol: float) -> bool:
+    return len(a) == len(b) and all(math.isclose(x, y, rel_tol=0, abs_tol=tol)
+                                    for x, y in zip(a, b, strict=True))
+
+
+def compare_records(a: dict, b: dict, tol: float) -> list[str]:
+    k = a["step"]
+    diffs = []
+    if a["mst_edges"] != b["mst_edges"]:
+        diffs.append(f"step {k}: MST edges differ: {a['mst_edges']} vs {b['mst_edges']}")
+    ta = {t["id"]: t["pos"] for t in a["targets"]}
+    tb = {t["id"]: t["pos"] for t in b["targets"]}
+    if ta.keys() != tb.keys() or any(not _close(ta[i], tb[i], tol) for i in ta):
+        diffs.append(f"step {k}: target positions differ")
+    aa = {x["id"]: x for x in a["agents"]}
+    bb = {x["id"]: x for x in b["agents"]}
+    if aa.keys() != bb.keys():
+        return [*diffs, f"step {k}: agent ids differ: {sorted(aa)} vs {sorted(bb)}"]
+    for i in sorted(aa):
+        for key in VECTORS:
+            if not _close(aa[i][key], bb[i][key], tol):
+                diffs.append(f"step {k}: agent {i} {key} {aa[i][key]} vs {bb[i][key]}")
+        for key in SETS:
+            if aa[i][key] != bb[i][key]:
+                diffs.append(f"step {k}: agent {i} {key} {aa[i][key]} vs {bb[i][key]}")
+    return diffs
+
+
+def compare_runs(run_a: Path, run_b: Path, tol: float = 1e-9) -> list[str]:
+    """Differences between two run directories (empty list: equal)."""
+    sa, sb = read_steps(Path(run_a)), read_steps(Path(run_b))
+    diffs = []
+    if len(sa) != len(sb):
+        diffs.append(f"number of steps differs: {len(sa)} vs {len(sb)}")
+    for a, b in zip(sa, sb, strict=False):
+        diffs.extend(compare_records(a, b, tol))
+    return diffs

@@ -1,0 +1,1 @@
+"""Run control: launching processes, the barrier's Zenoh shell, the centralised runner, resume."""

@@ -1,0 +1,34 @@
+"""The centralised simulator runner: ``covtrack run SCENARIO --centralized``."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from covtrack.common.centralized import initial_state, simulate_step
+from covtrack.common.control.lloyd import Params
+from covtrack.common.scenario.schema import Scenario
+from covtrack.supervisor.output.progress import Progress
+from covtrack.supervisor.output.recorder import Recorder
+
+
+def run_centralized(sc: Scenario, out: Path, *, rerun: str = "file", progress: bool = True,
+                    rerun_url: str | None = None) -> dict:
+    """Run every step in this process; write the run directory ``out``; return the summary."""
+    params = Params.from_scenario(sc)
+    rec = Recorder(out, sc, params, "centralized", rerun=rerun, rerun_url=rerun_url)
+    bar = Progress(sc.run.steps, "steps", enabled=progress)
+    state = initial_state(sc)
+    outcome = "completed"
+    try:
+        for _ in range(sc.run.steps):
+            t0 = time.perf_counter()
+            record, state = simulate_step(sc, params, state)
+            rec.step(record, {}, t0)
+            bar.update()
+    except KeyboardInterrupt:
+        outcome = "interrupted"
+        raise
+    finally:
+        summary = rec.finish(outcome)
+    return summary

@@ -1,0 +1,260 @@
+"""``covtrack run SCENARIO``: start a router, one process per agent and per target, supervise.
+
+Processes are started with ``subprocess`` (never fork: a forked child cannot open a Zenoh
+session).  Every child is a Zenoh client of one router; the router is a Python session started
+here unless ``--connect`` names one.  Children's output goes to ``RUN_DIR/logs/``.  Whatever
+happens — success, a failure, Ctrl-C — every child is terminated (SIGTERM, then SIGKILL) before
+this returns; and children exit by themselves if this process dies (they watch its pid and the
+supervisor's liveliness token), so no orphan process is left.
+
+Fault injection of processes (``[faults]``): ``kill = ["agent:3@step:10"]`` SIGKILLs a process
+during that step; ``chaos_kill_prob`` kills a random agent during a step, drawn from
+``faults.seed``.  The supervisor's crash policy then respawns it or drops it.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from covtrack.common.control.lloyd import Params
+from covtrack.common.defaults import CONNECT_TIMEOUT_MS
+from covtrack.common.protocol.link import parse_kill
+from covtrack.common.scenario.schema import Scenario
+from covtrack.runtime.bus import client_config
+from covtrack.runtime.lowlatency import cpu_latency_request
+from covtrack.runtime.router import free_port
+from covtrack.runtime.transport import open_transport
+from covtrack.supervisor.output.progress import Progress
+from covtrack.supervisor.output.recorder import Recorder
+from covtrack.supervisor.run.distributed import Hooks, RunAborted, Supervisor, Timeouts
+
+PY = [sys.executable, "-m", "covtrack"]
+
+
+@dataclass
+class Child:
+    name: str
+    proc: subprocess.Popen
+    log: Path
+
+
+@dataclass
+class Fleet:
+    """The child processes of one run."""
+
+    logs: Path
+    children: dict[str, Child] = field(default_factory=dict)
+    retired: list[Child] = field(default_factory=list)
+
+    def spawn(self, name: str, argv: list[str]) -> Child:
+        log = self.logs / f"{name}.log"
+        with open(log, "ab") as out:
+            proc = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT,
+                                    stdin=subprocess.DEVNULL, start_new_session=True)
+        old = self.children.get(name)
+        if old is not None:
+            self.retired.append(old)
+        child = self.children[name] = Child(name, proc, log)
+        return child
+
+    def check(self) -> None:
+        """Raise RunAborted if a child exited on its own (naming it and its log)."""
+        for c in self.children.values():
+            code = c.proc.poll()
+            if code is not None and code != -signal.SIGKILL:
+                tail = _tail(c.log)
+                raise RunAborted(f"{c.name} exited with status {code} (log {c.log}): {tail}")
+
+    def kill(self, name: str, sig: int = signal.SIGKILL) -> None:
+        c = self.children.get(name)
+        if c is not None and c.proc.poll() is None:
+            _signal(c.proc, sig)
+            if sig == signal.SIGKILL:
+                c.proc.wait()
+
+    def shutdown(self, grace_s: float = 5.0) -> None:
+        everyone = [*self.children.values(), *self.retired]
+        for c in everyone:
+            if c.proc.poll() is None:
+                _signal(c.proc, signal.SIGTERM)
+        deadline = time.monotonic() + grace_s
+        for c in everyone:
+            try:
+                c.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                _signal(c.proc, signal.SIGKILL)
+                c.proc.wait()
+
+
+def _signal(proc: subprocess.Popen, sig: int) -> None:
+    try:
+        os.killpg(proc.pid, sig)
+    except ProcessLookupError:
+        pass
+
+
+def _tail(path: Path, lines: int = 3) -> str:
+    try:
+        text = path.read_text(errors="replace").strip().splitlines()
+    except OSError:
+        return ""
+    return " | ".join(text[-lines:])
+
+
+def child_argv(kind: str, run_id: str, pid: int, scenario: Path, connect: str,
+               lease_ms: int = 1000, zenoh_config_file: str | None = None) -> list[str]:
+    argv = [*PY, kind, "--run-id", run_id, "--id", str(pid), "--scenario", str(scenario),
+            "--connect", connect, "--lease-ms", str(lease_ms), "--parent", str(os.getpid())]
+    return argv + ([f"--zenoh-config={zenoh_config_file}"] if zenoh_config_file else [])
+
+
+@dataclass
+class Launch:
+    """Everything needed to (re)start the processes of one run."""
+
+    sc: Scenario
+    run_id: str
+    scenario: Path
+    connect: str
+    fleet: Fleet
+    zenoh_config_file: str | None = None
+
+    def spawn(self, kind: str, pid: int, start=None, heading: float = 0.0) -> None:
+        argv = child_argv(kind, self.run_id, pid, self.scenario, self.connect,
+                          self.sc.faults.lease_ms, self.zenoh_config_file)
+        if start is not None:
+            argv += [f"--start={start[0]!r},{start[1]!r}", f"--heading={heading!r}"]
+        self.fleet.spawn(f"{kind}-{pid}", argv)
+
+    def respawn(self, who, start, heading) -> None:
+        self.fleet.kill(f"{who[0]}-{who[1]}")  # a hung process is still there
+        self.spawn(who[0], who[1], start, heading)
+
+    def hooks(self) -> Hooks:
+        kills: dict[int, list] = {}
+        for item in self.sc.faults.kill:
+            who, step = parse_kill(item)
+            kills.setdefault(step, []).append(who)
+        rng = random.Random(f"chaos/{self.sc.faults.seed}")
+        done: set[int] = set()
+
+        def during_step(k: int) -> None:
+            if k in done:
+                return  # a redone step is not killed again
+            done.add(k)
+            victims = list(kills.get(k, []))
+            if rng.random() < self.sc.faults.chaos_kill_prob:
+                victims.append(("agent", rng.randrange(self.sc.n_agents)))
+            for who in victims:
+                self.fleet.kill(f"{who[0]}-{who[1]}")
+
+        return Hooks(watchdog=self.fleet.check, respawn=self.respawn, during_step=during_step)
+
+
+def run_distributed(sc: Scenario, out: Path, run_id: str, *, connect: str | None = None,
+                    rerun: str = "file", rerun_url: str | None = None, progress: bool = True,
+                    timeouts: Timeouts | None = None, resume_from=None,
+                    zenoh_config_file: str | None = None, low_latency: bool | str = False) -> dict:
+    """Run ``sc`` as real processes; write the run directory ``out``; return the summary.
+
+    ``resume_from`` = (first step, positions, headings, old records, old rows) continues a run.
+    ``low_latency``: hold a PM QoS CPU latency request for the run (``runtime.lowlatency``):
+    True (LowLatencyUnavailable before anything is written if it cannot be made), False, or
+    ``"auto"`` (if it can be made). ``summary["low_latency"]`` says whether it was held.
+    """
+    with cpu_latency_request(low_latency) as held:
+        return _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeouts,
+                                resume_from, zenoh_config_file, held)
+
+
+def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeouts,
+                     resume_from, zenoh_config_file, low_latency) -> dict:
+    params = Params.from_scenario(sc)
+    rec = Recorder(out, sc, params, "distributed", rerun=rerun, rerun_url=rerun_url,
+                   resume=resume_from is not None)
+    fleet = Fleet(out / "logs")
+    fleet.logs.mkdir(exist_ok=True)
+    first, positions, headings = (resume_from or (0, None, None))[:3]
+    outcome, error, startup, events = "completed", None, None, None
+    t0 = time.perf_counter()
+    try:
+        if connect is None:
+            connect = f"tcp/127.0.0.1:{free_port()}"
+            extra_args = [f"--zenoh-config={zenoh_config_file}"] if zenoh_config_file else []
+            fleet.spawn("router", [*PY, "router", "--listen", connect,
+                                   "--parent", str(os.getpid()), *extra_args])
+        launch = Launch(sc, run_id, out / "scenario.toml", connect, fleet, zenoh_config_file)
+        for i in range(sc.n_agents) if positions is None else sorted(positions):
+            launch.spawn("agent", i, None if positions is None else positions[i],
+                         0.0 if headings is None else headings.get(i, 0.0))
+        for t in range(sc.n_targets):
+            launch.spawn("target", t)
+        startup, error, events = supervise(
+            sc, params, rec, run_id, connect, launch.hooks(), timeouts, progress, t0,
+            first_step=first, positions=positions, headings=headings,
+            zenoh_config_file=zenoh_config_file)
+        if error is not None:
+            outcome = "failed"
+    except KeyboardInterrupt:
+        outcome, error = "interrupted", "interrupted by the user"
+    finally:
+        fleet.shutdown()
+        extra = {"run_id": run_id, "error": error, "startup_s": startup,
+                 "processes": len(fleet.children) + len(fleet.retired),
+                 "total_wall_s": time.perf_counter() - t0, "low_latency": low_latency,
+                 "faults": _fault_summary(sc, events)}
+        summary = rec.finish(outcome, extra)
+    return summary
+
+
+def _fault_summary(sc: Scenario, events) -> dict:
+    f = sc.faults
+    out = {"loss": f.loss, "latency_ms": f.latency_ms, "jitter_ms": f.jitter_ms,
+           "duplicate": f.duplicate, "reorder": f.reorder, "seed": f.seed, "policy": f.policy,
+           "kill": list(f.kill), "chaos_kill_prob": f.chaos_kill_prob,
+           "per_node": len(f.nodes), "per_link": len(f.links)}
+    if events is not None:
+        out |= {"lost": events.lost, "dropped": events.dropped,
+                "redone_steps": events.redone_steps}
+    return out
+
+
+def supervise(sc, params, rec, run_id, connect, hooks=None, timeouts=None, progress=True,
+              t0=None, *, first_step: int = 0, positions=None, headings=None,
+              connect_timeout_ms: int = CONNECT_TIMEOUT_MS, zenoh_config_file: str | None = None):
+    """Open the supervisor's session and run the steps; returns (startup s, error, events).
+
+    ``covtrack supervisor`` (docker compose, several hosts) calls this too, without a fleet.
+    """
+    t0 = time.perf_counter() if t0 is None else t0
+    cfg = client_config([connect], timeout_ms=connect_timeout_ms, lease_ms=sc.faults.lease_ms)
+    if zenoh_config_file is not None:
+        from covtrack.supervisor.deploy.compose import apply_zenoh_config_file
+
+        apply_zenoh_config_file(cfg, zenoh_config_file)
+    with open_transport(cfg, run_id, ("supervisor", 0), sc) as tr:
+        sup = Supervisor(tr, sc, params, rec, timeouts=timeouts, hooks=hooks,
+                         positions=positions, headings=headings)
+        bar = Progress(sc.run.steps - first_step, "steps", enabled=progress)
+        step = first_step
+        try:
+            sup.wait_ready()
+            startup = time.perf_counter() - t0
+            for step in range(first_step, sc.run.steps):
+                sup.step(step)
+                bar.update()
+            sup.stop("completed", step)
+            return startup, None, sup.events
+        except RunAborted as exc:
+            sup.stop(f"aborted: {exc}", step)
+            return time.perf_counter() - t0, str(exc), sup.events
+        except KeyboardInterrupt:
+            sup.stop("interrupted", step)
+            raise

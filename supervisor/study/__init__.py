@@ -1,0 +1,1 @@
+"""Studies: parametric sweeps and the sweep-file format."""
