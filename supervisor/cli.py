@@ -224,7 +224,7 @@ def cmd_target(args) -> int:
 
 
 def cmd_view(args) -> int:
-    from covtrack.supervisor.output.rerun_sink import view
+    from covtrack.supervisor.output.viewer import view
 
     return view(Path(args.run_dir))
 

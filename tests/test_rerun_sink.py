@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from covtrack.supervisor.output import rerun_sink
+from covtrack.supervisor.output import viewer
 from covtrack.supervisor.output.rerun_sink import RerunSink
 
 PARAMS = {"sensing_radius_m": 3.0, "comm_radius_m": 6.0, "method": "boundaries", "area": None}
@@ -202,10 +202,10 @@ def test_bad_arguments_are_refused():
 
 
 def test_view_without_display_explains_and_fails(tmp_path, capsys):
-    assert rerun_sink.view(tmp_path, env={}) == 2
+    assert viewer.view(tmp_path, env={}) == 2
     assert "no Rerun recording" in capsys.readouterr().err
     write_run(tmp_path / "recording.rrd", synthetic_run(n_steps=1))
-    assert rerun_sink.view(tmp_path, env={}) == 1
+    assert viewer.view(tmp_path, env={}) == 1
     err = capsys.readouterr().err
     assert "no display" in err and "rerun recording.rrd" in err
 
@@ -213,7 +213,7 @@ def test_view_without_display_explains_and_fails(tmp_path, capsys):
 def test_view_with_display_launches_the_viewer(tmp_path, monkeypatch):
     write_run(tmp_path / "recording.rrd", synthetic_run(n_steps=1))
     launched = []
-    monkeypatch.setattr(rerun_sink.subprocess, "Popen", lambda cmd, **kw: launched.append(cmd))
-    assert rerun_sink.view(tmp_path, env={"DISPLAY": ":0"}) == 0
+    monkeypatch.setattr(viewer.subprocess, "Popen", lambda cmd, **kw: launched.append(cmd))
+    assert viewer.view(tmp_path, env={"DISPLAY": ":0"}) == 0
     assert launched[0][-1] == str(tmp_path / "recording.rrd")
     assert "rerun" in " ".join(launched[0][:-1])

@@ -47,112 +47,33 @@ default, so reachable from the network; its URL in `.url`), `spawn` (start a loc
 from __future__ import annotations
 
 import math
-import os
-import re
-import shutil
-import subprocess
-import sys
 from collections.abc import Mapping
-from functools import lru_cache
-from itertools import chain
 from pathlib import Path
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-MODES = ("file", "serve", "spawn", "connect", "off")
-KEY_METRICS = (
-    "cost_H",
-    "sum_dist_to_center",
-    "mean_dist_to_center",
-    "targets_covered",
-    "mst_length",
-    "min_agent_spacing",
+from covtrack.supervisor.output.rerun_layout import (
+    BLUE,
+    DARK_GREEN,
+    GRAY,
+    GREEN,
+    LIGHT_BLUE,
+    ORANGE,
+    RED,
+    TREE_GRAY,
+    as_float,
+    closed_cells,
+    file_batcher,
+    make_blueprint,
+    metric_path,
+    ring_colors,
+    trail_colors,
+    xy,
 )
-TRAIL_PATHS = ("world/trails", "world/target_trails")
 
-
-def file_batcher() -> rr.ChunkBatcherConfig:
-    """File mode batches up to 2 s of steps per chunk: files 4-7x smaller than one chunk per
-    step (benchmarks/bench_rerun.py). steps.jsonl, not the recording, is what must survive a
-    crash; close() flushes."""
-    return rr.ChunkBatcherConfig(flush_tick=2.0, flush_num_bytes=8 << 20)
-
-
-RED, GRAY, BLUE, ORANGE = (220, 30, 30), (110, 110, 110), (30, 80, 220), (240, 140, 0)
-LIGHT_BLUE, TREE_GRAY = (120, 160, 255), (150, 150, 150)
-GREEN, DARK_GREEN = (0, 170, 0), (0, 110, 0)
-TAB10 = "1f77b4 ff7f0e 2ca02c d62728 9467bd 8c564b e377c2 7f7f7f bcbd22 17becf"
-PALETTE = tuple(tuple(int(h[k : k + 2], 16) for k in (0, 2, 4)) for h in TAB10.split())
-"""matplotlib's tab10, so the trails match plots/trajectories.png."""
-
-
-def _xy(items: list[dict], key: str) -> np.ndarray:
-    return np.asarray([it[key] for it in items], dtype=np.float64).reshape(-1, 2)
-
-
-def _closed_cells(agents: list[dict]) -> np.ndarray:
-    """Cells as one (n, m, 2) array of closed strips, padded by repeating the first vertex.
-
-    Equal-length strips take Rerun's numpy fast path, and one `np.fromiter` over every
-    coordinate is ~6x faster than an array per cell (0.18 vs 1.06 ms, 16 cells of 64 vertices)."""
-    cells = [c for c in (a.get("cell") or [] for a in agents) if len(c) >= 3]
-    if not cells:
-        return np.zeros((0, 2, 2))
-    lens = np.fromiter(map(len, cells), dtype=np.intp, count=len(cells))
-    flat = np.fromiter(chain.from_iterable(chain.from_iterable(cells)), dtype=np.float64)
-    starts = np.cumsum(lens) - lens
-    j = np.arange(lens.max() + 1)
-    return flat.reshape(-1, 2)[starts[:, None] + np.where(j < lens[:, None], j, 0)]
-
-
-@lru_cache(maxsize=64)
-def _trail_colors(slots: tuple[int, ...]) -> rr.LineStrips2D:
-    """Per-segment trail colours (agent slot n gets PALETTE[n]), converted once per layout."""
-    return rr.LineStrips2D.from_fields(colors=[PALETTE[n % len(PALETTE)] for n in slots])
-
-
-@lru_cache(maxsize=16)
-def _ring_colors(n_targets: int) -> rr.Ellipses2D:
-    """Importance rings σ, 2σ, 3σ: darker inside, as the paper's gray levels."""
-    shades = [(g, g, g) for g in np.repeat([90, 140, 190], n_targets)]
-    return rr.Ellipses2D.from_fields(colors=shades, line_radii=[rr.Radius.ui_points(1.0)])
-
-
-def _as_float(value: object) -> float | None:
-    """A finite float from a metric value (number, bool, numeric string), else None."""
-    if isinstance(value, bool):
-        return float(value)
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        return None
-    return x if math.isfinite(x) else None
-
-
-def _metric_path(name: str) -> str:
-    return "metrics/" + re.sub(r"[^A-Za-z0-9_.-]", "_", name)
-
-
-def make_blueprint() -> rrb.Blueprint:
-    """The 2D world view beside one plot per key metric and one for the others."""
-    history = rrb.VisibleTimeRanges(
-        timeline="step",
-        start=rrb.TimeRangeBoundary.infinite(),
-        end=rrb.TimeRangeBoundary.cursor_relative(),
-    )
-    world = rrb.Spatial2DView(
-        origin="/world", name="world", overrides={f"/{p}": history for p in TRAIL_PATHS}
-    )
-    plots = [rrb.TimeSeriesView(origin=f"/metrics/{m}", name=m) for m in KEY_METRICS]
-    others = rrb.TimeSeriesView(
-        origin="/metrics",
-        contents=["+ $origin/**"] + [f"- /metrics/{m}" for m in KEY_METRICS],
-        name="other metrics",
-    )
-    layout = rrb.Horizontal(world, rrb.Grid(*plots, others), column_shares=[3, 2])
-    return rrb.Blueprint(layout, collapse_panels=True)
+MODES = ("file", "serve", "spawn", "connect", "off")
 
 
 class RerunSink:
@@ -248,16 +169,16 @@ class RerunSink:
 
     def _log_agents(self, agents: list[dict]) -> None:
         log, ids = self._rec.log, tuple(a["id"] for a in agents)
-        pos = _xy(agents, "pos")
+        pos = xy(agents, "pos")
         if ids != self._agent_ids:
             log("world/agents", rr.Points2D.from_fields(labels=[f"a{i}" for i in ids]), static=True)
             self._agent_ids = ids
         log("world/agents", rr.Points2D.from_fields(positions=pos))
-        log("world/centroids", rr.Points2D.from_fields(positions=_xy(agents, "centroid")))
-        log("world/goals", rr.Points2D.from_fields(positions=_xy(agents, "goal")))
+        log("world/centroids", rr.Points2D.from_fields(positions=xy(agents, "centroid")))
+        log("world/goals", rr.Points2D.from_fields(positions=xy(agents, "goal")))
         half = np.full_like(pos, self._s)
         log("world/disks", rr.Ellipses2D.from_fields(centers=pos, half_sizes=half))
-        log("world/cells", rr.LineStrips2D.from_fields(strips=_closed_cells(agents)))
+        log("world/cells", rr.LineStrips2D.from_fields(strips=closed_cells(agents)))
         self._log_trail("agents", ids, pos, "world/trails")
 
     def _log_trail(self, kind: str, ids: tuple, pos: np.ndarray, path: str) -> None:
@@ -275,7 +196,7 @@ class RerunSink:
         if not slots:
             return
         strips = rr.LineStrips2D.from_fields(strips=np.stack([start, end], axis=1))
-        extra = [_trail_colors(slots)] if kind == "agents" else []
+        extra = [trail_colors(slots)] if kind == "agents" else []
         self._rec.log(path, strips, *extra)
 
     def _log_tree(self, agents: list[dict], edges: list) -> None:
@@ -286,7 +207,7 @@ class RerunSink:
 
     def _log_targets(self, targets: list[dict]) -> None:
         log, ids = self._rec.log, tuple(t["id"] for t in targets)
-        pos = _xy(targets, "pos")
+        pos = xy(targets, "pos")
         if ids != self._target_ids:
             log(
                 "world/targets", rr.Points2D.from_fields(labels=[f"t{i}" for i in ids]), static=True
@@ -299,7 +220,7 @@ class RerunSink:
             rings = rr.Ellipses2D.from_fields(
                 centers=np.tile(pos, (3, 1)), half_sizes=np.column_stack([k, k])
             )
-            log("world/importance", rings, _ring_colors(len(pos)))
+            log("world/importance", rings, ring_colors(len(pos)))
 
     def _log_rect(self, rect: list | None) -> None:
         if rect is None:
@@ -320,10 +241,10 @@ class RerunSink:
 
     def _log_metrics(self, metrics: Mapping[str, object]) -> None:
         for name, value in metrics.items():
-            x = _as_float(value)
+            x = as_float(value)
             if x is None or name == "step":
                 continue
-            path = _metric_path(name)
+            path = metric_path(name)
             if path not in self._series:
                 self._rec.log(path, rr.SeriesLines(names=[name]), static=True)
                 self._series.add(path)
@@ -342,32 +263,3 @@ class RerunSink:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def _rerun_command() -> list[str]:
-    exe = Path(sys.executable).with_name("rerun")
-    if exe.is_file():
-        return [str(exe)]
-    found = shutil.which("rerun")
-    return [found] if found else [sys.executable, "-m", "rerun"]
-
-
-def view(run_dir: str | Path, *, env: Mapping[str, str] | None = None) -> int:
-    """Open RUN_DIR/recording.rrd in the Rerun viewer; 0 if launched, non-zero otherwise."""
-    rrd = Path(run_dir) / "recording.rrd"
-    if not rrd.is_file():
-        print(f"covtrack: no Rerun recording at {rrd}", file=sys.stderr)
-        return 2
-    env = os.environ if env is None else env
-    if not (env.get("DISPLAY") or env.get("WAYLAND_DISPLAY")):
-        print(
-            "covtrack: no display here (DISPLAY and WAYLAND_DISPLAY are unset).\n"
-            f"Copy {rrd} to a machine with a display and open it with:\n"
-            f"    rerun {rrd.name}\n"
-            "(`pip install rerun-sdk==0.41.0` provides `rerun`), or serve it to a browser from\n"
-            f"here with `rerun --serve-web {rrd}` and forward ports 9090 (web) and 9876 (gRPC).",
-            file=sys.stderr,
-        )
-        return 1
-    subprocess.Popen([*_rerun_command(), str(rrd)], start_new_session=True)
-    return 0
