@@ -11,3 +11,15 @@ try:
     __version__ = version("covtrack")
 except PackageNotFoundError:  # a source tree that was never installed
     __version__ = "0+unknown"
+
+_API = ("simulate", "open_run", "Run")
+
+
+def __getattr__(name: str):
+    """``covtrack.simulate`` and friends, imported on first use: a robot process that imports
+    ``covtrack.agent`` does not pay for the API's imports."""
+    if name in _API:
+        from covtrack import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'covtrack' has no attribute {name!r}")

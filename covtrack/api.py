@@ -1,0 +1,160 @@
+"""The Python API: run a scenario and read a run directory from a script or a notebook.
+
+    import covtrack
+    run = covtrack.simulate("scenarios/base.toml", overrides={"run.steps": 20})
+    run.metrics["cost_H"]          # one value per step (numpy array)
+    run.positions("agents")        # (steps, agents, 2) array, NaN where an agent was absent
+    run.to_pandas()                # {"metrics": DataFrame, "positions": DataFrame} (needs pandas)
+    again = covtrack.open_run(run.path)
+
+``simulate`` goes through the same runner functions as ``covtrack run`` (``execute`` below is
+what the CLI calls too), so an API run and a CLI run of one scenario write the same run
+directory.  ``mode`` is ``"centralized"`` (one process, the reference) or ``"distributed"`` (one
+process per robot over Zenoh).  pandas is optional: only ``to_pandas`` needs it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from covtrack.common.scenario.schema import Scenario, ScenarioError, load
+
+MODES = ("centralized", "distributed")
+
+
+def _override_items(overrides: Mapping[str, object] | Iterable[str] | None,
+                    faults: Mapping[str, object] | None) -> list[str]:
+    """``{"run.steps": 20}`` / ``["run.steps=20"]`` and ``{"loss": 0.2}`` as ``--set`` items."""
+    items: list[str] = []
+    if isinstance(overrides, Mapping):
+        items += [f"{k}={json.dumps(v)}" for k, v in overrides.items()]
+    elif overrides is not None:
+        items += list(overrides)
+    items += [f"faults.{k}={json.dumps(v)}" for k, v in (faults or {}).items()]
+    return items
+
+
+def load_scenario(scenario: str | Path | Scenario, overrides=None, faults=None) -> Scenario:
+    """A Scenario from a path (with ``--set``-style overrides) or as given."""
+    items = _override_items(overrides, faults)
+    if isinstance(scenario, Scenario):
+        if items:
+            raise ScenarioError("overrides need a scenario file, not a Scenario object")
+        return scenario
+    return load(scenario, items)
+
+
+def execute(sc: Scenario, out: Path, *, mode: str = "centralized", run_id: str | None = None,
+            rerun: str = "off", rerun_url: str | None = None, progress: bool = False,
+            **distributed) -> dict:
+    """Run ``sc`` into the run directory ``out``; return its summary (the CLI's path too)."""
+    if mode not in MODES:
+        raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
+    if mode == "centralized":
+        from covtrack.supervisor.run.central import run_centralized
+
+        return run_centralized(sc, out, rerun=rerun, rerun_url=rerun_url, progress=progress)
+    from covtrack.supervisor.run.launch import run_distributed
+
+    return run_distributed(sc, out, run_id or out.name, rerun=rerun, rerun_url=rerun_url,
+                           progress=progress, **distributed)
+
+
+def simulate(scenario: str | Path | Scenario, overrides=None, *, mode: str = "centralized",
+             faults: Mapping[str, object] | None = None, out: str | Path = "runs",
+             run_id: str | None = None, rerun: str = "off", progress: bool = False,
+             **distributed) -> Run:
+    """Run a scenario and return the ``Run`` it wrote under ``out/<run_id>``.
+
+    ``overrides``: ``{"agents.count": 8}`` or ``["agents.count=8"]`` (the CLI's ``--set``);
+    ``faults``: ``{"loss": 0.2, "seed": 1}`` (the ``[faults]`` keys); ``distributed``: the
+    keyword arguments of ``run_distributed`` (``connect``, ``timeouts``, ``low_latency`` ...).
+    """
+    from covtrack.supervisor.output.rundir import new_run_id
+
+    sc = load_scenario(scenario, overrides, faults)
+    path = Path(out) / (run_id or new_run_id(sc.run.name))
+    execute(sc, path, mode=mode, run_id=path.name, rerun=rerun, progress=progress,
+            **distributed)
+    return open_run(path)
+
+
+def open_run(path: str | Path) -> Run:
+    """The run directory ``path`` as a ``Run`` (ScenarioError naming the file if it is not one)."""
+    from covtrack.supervisor.output.rundir import read_metrics, read_steps
+
+    path = Path(path)
+    try:
+        summary = json.loads((path / "summary.json").read_text(encoding="utf-8"))
+        steps, rows = read_steps(path), read_metrics(path)
+    except FileNotFoundError as exc:
+        raise ScenarioError(f"{exc.filename}: no such file (not a run directory?)") from None
+    except json.JSONDecodeError as exc:
+        raise ScenarioError(f"{path / 'summary.json'}: not JSON ({exc})") from None
+    return Run(path, summary, steps, rows)
+
+
+@dataclass(frozen=True)
+class Run:
+    """A completed (or stopped) run: its summary, step records and metrics rows."""
+
+    path: Path
+    summary: dict = field(repr=False)
+    steps: list[dict] = field(repr=False)
+    rows: list[dict] = field(repr=False)
+
+    @property
+    def outcome(self) -> str:
+        return self.summary["outcome"]
+
+    @property
+    def metrics(self) -> dict:
+        """Each metrics.csv column as a numpy array, one value per step."""
+        import numpy as np
+
+        cols = self.rows[0].keys() if self.rows else ()
+        return {c: np.asarray([r[c] for r in self.rows], dtype=float) for c in cols}
+
+    def positions(self, kind: str = "agents"):
+        """``(steps, n, 2)`` positions of ``kind`` ("agents" or "targets") by id; NaN if absent."""
+        import numpy as np
+
+        if kind not in ("agents", "targets"):
+            raise ValueError(f"kind: expected 'agents' or 'targets', got {kind!r}")
+        ids = sorted({it["id"] for rec in self.steps for it in rec[kind]})
+        col = {i: n for n, i in enumerate(ids)}
+        out = np.full((len(self.steps), len(ids), 2), math.nan)
+        for k, rec in enumerate(self.steps):
+            for it in rec[kind]:
+                out[k, col[it["id"]]] = it["pos"]
+        return out
+
+    def records(self) -> list[dict]:
+        """One flat row per (step, agent or target): the long positions table."""
+        return [row for rec in self.steps for row in _flat(rec)]
+
+    def to_pandas(self) -> dict:
+        """``{"metrics": DataFrame, "positions": DataFrame}``; needs pandas."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("Run.to_pandas needs pandas: pip install pandas") from None
+        return {"metrics": pd.DataFrame(self.rows), "positions": pd.DataFrame(self.records())}
+
+
+def _flat(rec: dict) -> Iterable[dict]:
+    for a in rec["agents"]:
+        (x, y), (cx, cy), (gx, gy) = a["pos"], a["centroid"], a["goal"]
+        yield {"step": rec["step"], "kind": "agent", "id": a["id"], "x": x, "y": y,
+               "centroid_x": cx, "centroid_y": cy, "goal_x": gx, "goal_y": gy,
+               "boundary": bool(a["boundary"]), "n_voronoi": len(a["voronoi"]),
+               "n_mst": len(a["mst"])}
+    for t in rec["targets"]:
+        (x, y) = t["pos"]
+        yield {"step": rec["step"], "kind": "target", "id": t["id"], "x": x, "y": y,
+               "centroid_x": None, "centroid_y": None, "goal_x": None, "goal_y": None,
+               "boundary": None, "n_voronoi": None, "n_mst": None}

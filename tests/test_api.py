@@ -1,0 +1,82 @@
+"""The Python API (covtrack.simulate, open_run, Run): the CLI's run, arrays and tables."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import covtrack
+from covtrack.api import load_scenario
+from covtrack.common.scenario.schema import ScenarioError
+from covtrack.supervisor.output.compare import compare_runs
+
+ROOT = Path(__file__).resolve().parents[1]
+BASE = ROOT / "scenarios" / "base.toml"
+
+
+@pytest.fixture(scope="module")
+def api_run(tmp_path_factory) -> covtrack.Run:
+    out = tmp_path_factory.mktemp("api")
+    return covtrack.simulate(BASE, {"run.steps": 6}, out=out, run_id="api")
+
+
+def test_api_run_equals_the_cli_run(api_run, tmp_path):
+    cmd = [sys.executable, "-m", "covtrack", "run", str(BASE), "--centralized", "--rerun", "off",
+           "--no-progress", "--set", "run.steps=6", "--out", str(tmp_path), "--run-id", "cli"]
+    subprocess.run(cmd, check=True, capture_output=True, timeout=120)
+    assert compare_runs(api_run.path, tmp_path / "cli", tol=0.0) == []
+    cli = json.loads((tmp_path / "cli" / "summary.json").read_text())
+    assert cli["params"] == api_run.summary["params"]
+
+
+def test_run_exposes_metrics_and_positions_as_arrays(api_run):
+    assert api_run.outcome == "completed"
+    assert api_run.metrics["step"].tolist() == [0, 1, 2, 3, 4, 5]
+    pos = api_run.positions("agents")
+    assert pos.shape == (6, 6, 2)
+    first = api_run.steps[0]["agents"]
+    np.testing.assert_array_equal(pos[0], [a["pos"] for a in sorted(first, key=lambda a: a["id"])])
+    assert api_run.positions("targets").shape == (6, 12, 2)
+    with pytest.raises(ValueError, match="kind"):
+        api_run.positions("robots")
+
+
+def test_records_are_one_flat_row_per_robot_and_step(api_run):
+    rows = api_run.records()
+    assert len(rows) == 6 * (6 + 12)
+    agent = next(r for r in rows if r["kind"] == "agent" and r["step"] == 2 and r["id"] == 3)
+    rec = api_run.steps[2]["agents"][3]
+    assert (agent["x"], agent["y"]) == tuple(rec["pos"])
+    assert (agent["goal_x"], agent["goal_y"]) == tuple(rec["goal"])
+    assert agent["boundary"] is rec["boundary"]
+    target = next(r for r in rows if r["kind"] == "target")
+    assert target["centroid_x"] is None and not math.isnan(target["x"])
+
+
+def test_open_run_reads_back_the_same_run(api_run):
+    again = covtrack.open_run(api_run.path)
+    assert again.steps == api_run.steps and again.summary == api_run.summary
+
+
+def test_open_run_of_a_non_run_directory_names_the_file(tmp_path):
+    with pytest.raises(ScenarioError, match=r"summary\.json: no such file"):
+        covtrack.open_run(tmp_path)
+
+
+def test_faults_and_overrides_reach_the_scenario(tmp_path):
+    sc = load_scenario(BASE, ["run.steps=7"], {"loss": 0.25, "seed": 3})
+    assert sc.run.steps == 7 and sc.faults.loss == 0.25 and sc.faults.seed == 3
+    with pytest.raises(ValueError, match="mode"):
+        covtrack.simulate(BASE, mode="quantum", out=tmp_path)
+
+
+def test_importing_covtrack_does_not_import_the_api():
+    code = "import sys, covtrack.agent.main; print('covtrack.api' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
