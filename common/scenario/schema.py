@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from covtrack.common.control import trajectories as tj
+from covtrack.common.defaults import LEASE_MS
 from covtrack.common.types import Point
 
 
@@ -99,7 +100,7 @@ class FaultSpec:
     policy: str = "respawn"  # "respawn" | "drop": what the supervisor does with a lost process
     kill: tuple[str, ...] = ()  # e.g. "agent:3@step:10": SIGKILL it during that step
     chaos_kill_prob: float = 0.0  # per step: probability one random agent is killed (seeded)
-    lease_ms: int = 1000  # [ms] Zenoh lease: a hung process is seen gone after about this
+    lease_ms: int = LEASE_MS  # [ms] Zenoh lease: a hung process is seen gone after about this
     max_attempts: int = 5  # attempts at one step before the run is aborted
 
 
