@@ -1,1 +1,2 @@
-"""Zenoh glue of every process: session/config, bus, transport, alarm, loop, router, low latency."""
+"""Zenoh glue of every process: session (configs), bus, transport, alarm, loop, lifetime (signals,
+parent watch), router, low latency."""

@@ -1,9 +1,6 @@
 """Zenoh glue shared by every process shell (agent, target, supervisor).
 
-Sessions. Every simulation process is a Zenoh *client* connected to one router: in Zenoh 1.10
-two peers that only connect to a router are not routed to each other. Multicast and gossip
-scouting are off and endpoints are explicit; ``connect/timeout_ms`` makes a client retry until
-the router is up, so start order does not matter, and fail with a clear error after it.
+Sessions and their configs are ``runtime.session``'s; a Bus works over one open session.
 
 Bus. Publish / subscribe of ``common.protocol.messages`` over the keys of
 ``common.protocol.topics``. Publishers are RELIABLE and BLOCK, declared once per key. The process's
@@ -25,7 +22,6 @@ sees the token (``Presence(..., alive=True)``) can publish to it without loss.
 Imports stay light (zenoh, msgpack): the target process uses this module.
 """
 
-import json
 import os
 import threading
 import time
@@ -34,15 +30,16 @@ from dataclasses import dataclass
 
 import zenoh
 
-from covtrack.common.defaults import CONNECT_TIMEOUT_MS
 from covtrack.common.protocol import messages, topics
 from covtrack.common.protocol.messages import DecodeError, Message
 from covtrack.runtime.alarm import Alarm
 
+# re-exported for importers that predate runtime.session (supervisor.run.launch, benchmarks)
+from covtrack.runtime.session import client_config as client_config
+from covtrack.runtime.session import open_session as open_session
+from covtrack.runtime.session import router_config as router_config
+
 MATCH_WAIT_S = 2.0  # longest a put waits for the session to learn of a matching subscriber
-# Zenoh's default retry (1 s, doubling up to 4 s) leaves a client started before its router
-# idle for seconds after the router came up; a connect attempt on loopback costs nothing.
-RETRY = {"period_init_ms": 50, "period_max_ms": 500, "period_increase_factor": 1.5}
 CHANNEL_CAPACITY = 4096  # frames queued for the loop; a full channel back-pressures Zenoh
 
 
@@ -53,81 +50,6 @@ class Presence:
     kind: str
     pid: int
     alive: bool
-
-
-def _endpoints(endpoints: list[str], what: str) -> str:
-    if (
-        isinstance(endpoints, str)
-        or not endpoints
-        or not all(isinstance(e, str) and e for e in endpoints)
-    ):
-        raise ValueError(
-            f"{what}: expected a non-empty list of endpoints such as ['tcp/127.0.0.1:7447'], "
-            f"got {endpoints!r}"
-        )
-    return json.dumps(list(endpoints))
-
-
-def _base_config(mode: str) -> zenoh.Config:
-    config = zenoh.Config()
-    config.insert_json5("mode", json.dumps(mode))
-    config.insert_json5("scouting/multicast/enabled", "false")
-    config.insert_json5("scouting/gossip/enabled", "false")
-    return config
-
-
-def client_config(
-    connect: list[str],
-    *,
-    timeout_ms: int = CONNECT_TIMEOUT_MS,
-    lease_ms: int | None = None,
-) -> zenoh.Config:
-    """Client-mode config connected to ``connect`` (the router), retrying for ``timeout_ms``.
-
-    ``lease_ms`` (Zenoh's ``transport/link/tx/lease``, 10 s by default) bounds how long a hung,
-    not crashed, process stays alive for the others; a killed one is seen at once.
-    """
-    if isinstance(timeout_ms, bool) or not isinstance(timeout_ms, int) or timeout_ms <= 0:
-        raise ValueError(f"timeout_ms: expected an int > 0, got {timeout_ms!r}")
-    config = _base_config("client")
-    config.insert_json5("connect/endpoints", _endpoints(connect, "connect"))
-    config.insert_json5("connect/timeout_ms", json.dumps(timeout_ms))
-    config.insert_json5("connect/retry", json.dumps(RETRY))
-    if lease_ms is not None:
-        if isinstance(lease_ms, bool) or not isinstance(lease_ms, int) or lease_ms <= 0:
-            raise ValueError(f"lease_ms: expected an int > 0, got {lease_ms!r}")
-        config.insert_json5("transport/link/tx/lease", json.dumps(lease_ms))
-    return config
-
-
-def router_config(listen: list[str], lease_ms: int = 1000) -> zenoh.Config:
-    """Router-mode config listening on ``listen`` (e.g. ``['tcp/127.0.0.1:7447']``).
-
-    ``lease_ms``: clients cut off from the router notice it after about this long (Zenoh's
-    default is 10 s).
-    """
-    config = _base_config("router")
-    config.insert_json5("listen/endpoints", _endpoints(listen, "listen"))
-    config.insert_json5("scouting/delay", "0")  # else open() idles 500 ms with nothing to scout
-    config.insert_json5("transport/link/tx/lease", json.dumps(lease_ms))
-    return config
-
-
-def open_session(config: zenoh.Config) -> zenoh.Session:
-    """``zenoh.open(config)``, with ConnectionError naming the endpoints if it fails.
-
-    Use it as ``with open_session(config) as session:`` (a session must be closed).
-    """
-    try:
-        return zenoh.open(config)
-    except zenoh.ZError as exc:
-        mode = json.loads(config.get_json("mode"))
-        where = config.get_json("connect/endpoints" if mode == "client" else "listen/endpoints")
-        hint = " (is the router running? python -m runtime.router -l ...)"
-        raise ConnectionError(
-            f"cannot open a Zenoh {mode} session on {where}"
-            f"{hint if mode == 'client' else ''}: {exc}"
-        ) from exc
 
 
 class Bus:

@@ -9,34 +9,33 @@ outlives its supervisor), ``"orphaned"`` (the parent process that started it die
 
 from __future__ import annotations
 
-import os
-import signal
 from collections.abc import Callable
 
 from covtrack.common.protocol import messages as m
+from covtrack.common.types import SUPERVISOR
 from covtrack.runtime.bus import Presence
+from covtrack.runtime.lifetime import parent_gone, record_stop_signals
 from covtrack.runtime.transport import Delivery, Transport
-
-
-def _signal_flag() -> list[int]:
-    flag: list[int] = []
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda s, _f: flag.append(s))
-    return flag
 
 
 def serve(tr: Transport, handle: Callable[[Delivery], None], poll_s: float = 0.2,
           parent: int | None = None) -> str:
-    stop = _signal_flag()
+    """Hand every delivery to ``handle`` until a stop; return why (see the module docstring).
+
+    ``parent``: the pid of the process that started this one, checked every ``poll_s``.  The
+    signal handlers stay installed after the return: a late SIGTERM must not cut the process's
+    shutdown (closing its session) short.
+    """
+    stop, _restore = record_stop_signals()
     seen_supervisor = False
     while not stop:
-        if parent is not None and os.getppid() != parent:
+        if parent_gone(parent):
             return "orphaned"
         item = tr.get(timeout=poll_s)
         if item is None:
             continue
         if isinstance(item, Presence):
-            if item.kind == "supervisor":
+            if item.kind == SUPERVISOR[0]:
                 seen_supervisor |= item.alive
                 if not item.alive and seen_supervisor:
                     return "supervisor-gone"

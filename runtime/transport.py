@@ -22,7 +22,8 @@ from dataclasses import dataclass
 from covtrack.common.protocol import messages, topics
 from covtrack.common.protocol.link import Addr, Endpoint, FaultModel, Injector, model_from_spec
 from covtrack.common.protocol.messages import PROTOCOL_TYPES
-from covtrack.runtime.bus import Bus, Presence, open_session
+from covtrack.runtime.bus import Bus, Presence
+from covtrack.runtime.session import open_session
 
 
 @dataclass(frozen=True, slots=True)

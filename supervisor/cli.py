@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from covtrack.common.defaults import CONNECT_TIMEOUT_MS, LOCAL_ENDPOINT
+from covtrack.common.defaults import CONNECT_TIMEOUT_MS, LEASE_MS, LOCAL_ENDPOINT
 from covtrack.common.scenario.schema import ScenarioError, load
 from covtrack.runtime.lowlatency import LowLatencyUnavailable
 from covtrack.supervisor.deploy import compose
@@ -15,10 +15,10 @@ from covtrack.supervisor.study import sweep
 
 def _zenoh_flags(p) -> None:
     p.add_argument("-e", "--connect", action="append", default=None, metavar="ENDPOINT",
-                   help="Zenoh router endpoint, e.g. tcp/127.0.0.1:7447 (repeatable)")
+                   help=f"Zenoh router endpoint, e.g. {LOCAL_ENDPOINT} (repeatable)")
     p.add_argument("--connect-timeout-ms", type=int, default=CONNECT_TIMEOUT_MS,
                    help="keep retrying the router this long before giving up")
-    p.add_argument("--lease-ms", type=int, default=1000,
+    p.add_argument("--lease-ms", type=int, default=LEASE_MS,
                    help="Zenoh lease: a hung process is seen gone after about this long")
     p.add_argument("--zenoh-config", default=None, metavar="FILE",
                    help="JSON5 Zenoh config whose TLS / authentication sections are added")
@@ -150,14 +150,10 @@ def cmd_run(args) -> int:
         summary = run_centralized(sc, out, rerun=args.rerun, rerun_url=args.rerun_connect,
                                   progress=not args.no_progress)
     else:
-        import signal
-
+        from covtrack.runtime.lifetime import sigterm_as_interrupt
         from covtrack.supervisor.run.launch import run_distributed
 
-        def _interrupt(_sig, _frame):  # SIGTERM: stop like Ctrl-C, children shut down cleanly
-            raise KeyboardInterrupt
-
-        signal.signal(signal.SIGTERM, _interrupt)
+        sigterm_as_interrupt()  # stop like Ctrl-C: the children shut down cleanly
 
         connect = args.connect[0] if args.connect else None
         from covtrack.supervisor.run.distributed import Timeouts
@@ -189,13 +185,11 @@ def _report(summary: dict, out: Path) -> int:
 
 
 def _client(args):
-    from covtrack.runtime.bus import client_config
+    from covtrack.runtime.session import apply_zenoh_config_file, client_config
 
     cfg = client_config(args.connect or [LOCAL_ENDPOINT],
                         timeout_ms=args.connect_timeout_ms, lease_ms=args.lease_ms)
-    if args.zenoh_config:
-        compose.apply_zenoh_config_file(cfg, args.zenoh_config)
-    return cfg
+    return apply_zenoh_config_file(cfg, args.zenoh_config)
 
 
 def _point(text: str | None):
@@ -268,20 +262,13 @@ def _supervisor(args, sc, low_latency: bool) -> int:
 
 
 def cmd_router(args) -> int:
-    import os
-    import threading
+    import logging
 
-    from covtrack.runtime.router import DEFAULT_LISTEN, run_router
+    from covtrack.runtime.router import run_router
 
-    stop = threading.Event()
-    if args.parent is not None:
-        def watch() -> None:
-            while not stop.wait(0.2):
-                if os.getppid() != args.parent:
-                    stop.set()
-
-        threading.Thread(target=watch, daemon=True).start()
-    run_router(args.listen or [DEFAULT_LISTEN], stop, args.zenoh_config)
+    logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(name)s: %(message)s")
+    run_router(args.listen or [LOCAL_ENDPOINT], zenoh_config_file=args.zenoh_config,
+               parent=args.parent)
     return 0
 
 

@@ -20,10 +20,17 @@ import msgpack
 import pytest
 import zenoh
 
+from covtrack.common.defaults import LEASE_MS
 from covtrack.common.protocol import messages as m
 from covtrack.common.protocol import topics
-from covtrack.runtime.bus import Bus, Presence, client_config, open_session, router_config
+from covtrack.runtime.bus import Bus, Presence
 from covtrack.runtime.router import free_port, run_router
+from covtrack.runtime.session import (
+    apply_zenoh_config_file,
+    client_config,
+    open_session,
+    router_config,
+)
 
 pytestmark = pytest.mark.integration
 
@@ -34,7 +41,8 @@ WAIT_S = 5.0
 CHILD = textwrap.dedent(
     """
     import sys
-    from covtrack.runtime.bus import Bus, client_config, open_session
+    from covtrack.runtime.bus import Bus
+    from covtrack.runtime.session import client_config, open_session
     endpoint, run, pid, lease_ms = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
     with open_session(client_config([endpoint], timeout_ms=5000, lease_ms=lease_ms)) as session:
         bus = Bus(session, run)  # keep it: a dropped Bus drops its token
@@ -59,7 +67,7 @@ def stop_process(proc: subprocess.Popen) -> int:
 def start_router(endpoint: str, log: Path) -> subprocess.Popen:
     with log.open("w") as err:
         return subprocess.Popen(
-            [sys.executable, "-m", "covtrack.runtime.router", "--listen", endpoint],
+            [sys.executable, "-m", "covtrack", "router", "-l", endpoint],
             cwd=ROOT,
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
@@ -335,10 +343,10 @@ def test_start_order_does_not_matter_and_router_stops_on_sigterm(tmp_path):
 
 def test_router_on_a_taken_port_exits_with_clear_error(router):
     proc = subprocess.run(
-        [sys.executable, "-m", "covtrack.runtime.router", "--listen", router],
+        [sys.executable, "-m", "covtrack", "router", "-l", router],
         cwd=ROOT, capture_output=True, text=True, timeout=20,
     )  # fmt: skip
-    assert proc.returncode == 1
+    assert proc.returncode == 2  # the CLI's status for a ConnectionError
     assert "cannot open a Zenoh router session" in proc.stderr
     assert "Address already in use" in proc.stderr
 
@@ -356,6 +364,19 @@ def test_router_in_process_stops_on_event():
     assert not thread.is_alive()
 
 
+def test_router_exits_when_its_parent_is_gone():
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    not_its_parent = os.getppid()  # the router's parent is this process
+    proc = subprocess.run(
+        [sys.executable, "-m", "covtrack", "router", "-l", endpoint,
+         "--parent", str(not_its_parent)],
+        cwd=ROOT, capture_output=True, text=True, timeout=20,
+    )  # fmt: skip
+    assert proc.returncode == 0
+    assert f"listening on {endpoint}" in proc.stderr
+    assert "stopping (parent gone)" in proc.stderr
+
+
 def test_configs():
     client = client_config(["tcp/127.0.0.1:1"], timeout_ms=250, lease_ms=1000)
     assert json.loads(client.get_json("mode")) == "client"
@@ -365,6 +386,9 @@ def test_configs():
     router_cfg = router_config(["tcp/127.0.0.1:2"])
     assert json.loads(router_cfg.get_json("mode")) == "router"
     assert json.loads(router_cfg.get_json("listen/endpoints")) == ["tcp/127.0.0.1:2"]
+    assert json.loads(router_cfg.get_json("transport/link/tx/lease")) == LEASE_MS == 1000
+    assert json.loads(client_config(["tcp/127.0.0.1:1"]).get_json("connect/timeout_ms")) == 30_000
+    assert apply_zenoh_config_file(client, None) is client  # no file: unchanged
     for cfg in (client, router_cfg):
         assert json.loads(cfg.get_json("scouting/multicast/enabled")) is False
         assert json.loads(cfg.get_json("scouting/gossip/enabled")) is False

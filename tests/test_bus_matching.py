@@ -14,8 +14,9 @@ import pytest
 
 from covtrack.common.protocol import messages as m
 from covtrack.common.protocol import topics
-from covtrack.runtime.bus import Bus, client_config, open_session
+from covtrack.runtime.bus import Bus
 from covtrack.runtime.router import free_port
+from covtrack.runtime.session import client_config, open_session
 
 pytestmark = pytest.mark.integration
 
@@ -25,7 +26,7 @@ def test_a_put_right_after_a_new_subscriber_is_delivered():
     router = subprocess.Popen([sys.executable, "-m", "covtrack", "router", "-l", ep],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        cfg = client_config([ep], timeout_ms=10_000)
+        cfg = client_config([ep])
         with open_session(cfg) as a, open_session(cfg) as b:
             sender, receiver = Bus(a, "match"), Bus(b, "match")
             lost = []

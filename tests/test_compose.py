@@ -27,6 +27,12 @@ import pytest
 from covtrack.common.scenario.schema import dumps as dump_scenario
 from covtrack.common.scenario.schema import load
 from covtrack.runtime.router import free_port
+from covtrack.runtime.session import (
+    apply_zenoh_config_file,
+    client_config,
+    open_session,
+    router_config,
+)
 from covtrack.supervisor.deploy import compose
 from covtrack.supervisor.output.compare import compare_runs
 from covtrack.supervisor.run.central import run_centralized
@@ -237,12 +243,10 @@ def _pubsub(router_file: Path | None, client_file: Path | None, proto: str = "tc
     """True if two clients with ``client_file`` exchange a sample through a router."""
     import zenoh
 
-    from covtrack.runtime.bus import client_config, open_session, router_config
-
     endpoint = f"{proto}/127.0.0.1:{free_port()}"
 
     def with_file(cfg, path):
-        return cfg if path is None else compose.apply_zenoh_config_file(cfg, path)
+        return apply_zenoh_config_file(cfg, path)
 
     with open_session(with_file(router_config([endpoint]), router_file)):
         try:
@@ -283,7 +287,7 @@ def test_zenoh_config_file_user_password(tmp_path):
     assert not _pubsub(router, bad)
     assert not _pubsub(router, None)
     with pytest.raises(ValueError, match="not a readable Zenoh config"):
-        compose.apply_zenoh_config_file(None, _write(tmp_path / "x.json5", "{mode: 3"))
+        apply_zenoh_config_file(None, _write(tmp_path / "x.json5", "{mode: 3"))
 
 
 def _openssl(*args: str, cwd: Path) -> None:

@@ -1,21 +1,18 @@
 """``covtrack compose SCENARIO``: write the docker-compose file of a scenario.
 
-One service per process of a distributed run (ARCHITECTURE.md, "Processes and Zenoh"): a Zenoh
-router (the project's own image running ``covtrack router``, so router and clients share the
-pinned Zenoh 1.10.2), the supervisor, and one service per agent and per target with explicit
-ids, so N agents need no hand editing.  Every client connects to ``tcp/router:7447`` (or
-``$COVTRACK_ROUTER``, a router on another host) and keeps retrying for ``CONNECT_TIMEOUT_MS``,
-so start order does not matter; the router has a healthcheck the clients wait for.  The
-scenario file is mounted read-only, ``./runs`` is bind-mounted for the run directory, and the
-run id comes from ``$COVTRACK_RUN_ID`` (default ``--run-id``).
+One service per process of a distributed run (docs/deployment.md): a Zenoh router (the project's
+own image running ``covtrack router``, so router and clients share the pinned Zenoh 1.10.2), the
+supervisor, and one service per agent and per target with explicit ids, so N agents need no
+hand editing.  Every client connects to ``tcp/router:7447`` (or ``$COVTRACK_ROUTER``, a router
+on another host) and keeps retrying for ``CONNECT_TIMEOUT_MS``, so start order does not matter;
+the router has a healthcheck the clients wait for.  The scenario file is mounted read-only,
+``./runs`` is bind-mounted for the run directory, and the run id comes from ``$COVTRACK_RUN_ID``
+(default ``--run-id``).
 
 The YAML is written by :func:`dumps`, a small emitter for this fixed structure (nested mappings
 whose leaves are JSON scalars or JSON arrays, both valid YAML), and read back by :func:`loads`,
-which accepts exactly that subset.  No YAML library is needed.
-
-:func:`apply_zenoh_config_file` copies the TLS and authentication sections of a Zenoh JSON5
-config file onto a covtrack session config (docs/deployment.md, "TLS and user/password
-authentication").
+which accepts exactly that subset.  No YAML library is needed.  (Zenoh config files for
+``--zenoh-config`` are read by ``runtime.session``.)
 """
 
 from __future__ import annotations
@@ -41,16 +38,6 @@ RUNS_DIR = "/covtrack/runs"  # where ./runs is mounted
 COMPOSE_VERSION = "3.8"  # accepted by Debian's docker-compose 1.29 and by compose v2
 HEALTHCHECK = ("import socket; "
                f"socket.create_connection(('127.0.0.1', {PORT}), 1).close()")
-
-# The sections of a Zenoh config file that covtrack takes over (docs/deployment.md). Mode,
-# endpoints and scouting stay covtrack's: they come from its own flags.
-ZENOH_FILE_KEYS = (
-    "transport/link/tls",
-    "transport/auth/usrpwd",
-    "transport/auth/pubkey",
-    "transport/link/tx/lease",
-    "transport/link/tx/keep_alive",
-)
 
 
 # -- the compose document ---------------------------------------------------------------------
@@ -177,28 +164,6 @@ def loads(text: str) -> dict:
     return root
 
 
-# -- Zenoh config files -----------------------------------------------------------------------
-def apply_zenoh_config_file(config, path: str | Path, keys: tuple[str, ...] = ZENOH_FILE_KEYS):
-    """Copy ``keys`` (TLS, user/password, lease) of the JSON5 Zenoh config ``path`` onto
-    ``config`` (a ``zenoh.Config`` from ``runtime.bus``); returns ``config``.
-
-    Only the keys the file changes from Zenoh's defaults are copied. Raises ValueError if the
-    file cannot be read or is not a valid Zenoh config.
-    """
-    import zenoh
-
-    try:
-        loaded = zenoh.Config.from_file(str(path))
-    except zenoh.ZError as exc:
-        raise ValueError(f"{path}: not a readable Zenoh config file: {exc}") from None
-    default = zenoh.Config()
-    for key in keys:
-        value = loaded.get_json(key)
-        if value != default.get_json(key):
-            config.insert_json5(key, value)
-    return config
-
-
 # -- the command ------------------------------------------------------------------------------
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Add ``compose`` to the ``covtrack`` subcommands."""
@@ -257,6 +222,16 @@ def main(argv: list[str] | None = None) -> int:
     add_parser(parser.add_subparsers(dest="command", required=True))
     argv = sys.argv[1:] if argv is None else argv
     return cmd_compose(parser.parse_args(["compose", *argv]))
+
+
+def __getattr__(name: str):
+    """``apply_zenoh_config_file``'s old home (``supervisor.run.launch`` imports it from here);
+    it lives in ``runtime.session``, imported only when asked so ``compose`` needs no Zenoh."""
+    if name == "apply_zenoh_config_file":
+        from covtrack.runtime.session import apply_zenoh_config_file
+
+        return apply_zenoh_config_file
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 if __name__ == "__main__":
