@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def child(mode: str, role: str, endpoint: str, n: int) -> None:
     import zenoh
 
-    from covtrack.runtime.bus import client_config, open_session
+    from covtrack.runtime.session import client_config, open_session
 
     with open_session(client_config([endpoint])) as s:
         me, other = ("a", "b") if role == "ping" else ("b", "a")
