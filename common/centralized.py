@@ -2,7 +2,7 @@
 
 It calls exactly the per-agent functions the agent processes call (``common.control.lloyd``) and
 Prim's MST (``common.geometry.mst``), which GHS must reproduce; the distributed run must equal it.
-One step k (ARCHITECTURE.md): targets at o(k); Q(k) and the boundary agents (fictitious
+One step k (docs/architecture.md): targets at o(k); Q(k) and the boundary agents (fictitious
 boundaries); beacons (believed positions); coverage and centroids; MST of the r-disk graph; motion
 limit; move.
 """

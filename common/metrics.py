@@ -6,7 +6,7 @@ Q(k) (the rectangle of the fictitious boundaries, or the fixed area).
 - ``cost_H``: H = Σ_i ∫_{V_i ∩ Q} min(|q − p_i|², s²) φ(q) dq (paper Eq. 1 with the limited
   sensing f of Sec. 3.2), V_i the full Voronoi cell; φ = 1 for boundaries/static, the importance
   density for importance.  Computed exactly on the fan (``common.geometry.density``).
-- ``sum_dist_to_center`` / ``mean_dist_to_center``: Σ_i |p_i − O| (paper Eq. 14) and its mean, O
+- ``sum_dist_to_center`` / ``mean_dist_to_center``: Σ_i |p_i − O| (paper Eq. 13) and its mean, O
   the targets' centre.
 - ``targets_covered``: targets within s of some agent.
 - ``connected`` (1/0), ``mst_length``, ``min_agent_spacing``.

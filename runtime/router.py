@@ -1,7 +1,7 @@
 """Zenoh router as a plain Python session (no zenohd binary needed).
 
 Every covtrack process is a Zenoh client of this router (see ``runtime.bus``). Run it with
-``python -m runtime.router --listen tcp/127.0.0.1:7447``; it logs one line on stderr once it
+``covtrack router --listen tcp/127.0.0.1:7447``; it logs one line on stderr once it
 listens and stops on SIGTERM / SIGINT (or, in-process, when ``stop_event`` is set).
 """
 
@@ -77,7 +77,7 @@ def run_router(listen: list[str], stop_event: threading.Event | None = None,
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m runtime.router [-l ENDPOINT]...``; returns the exit status."""
+    """``python -m covtrack.runtime.router [-l ENDPOINT]...``; returns the exit status."""
     parser = argparse.ArgumentParser(
         prog="python -m runtime.router",
         description="Zenoh router for covtrack runs (a Python session in router mode).",

@@ -7,7 +7,7 @@ Topology (made per test, names unique per run, nothing added to the host's names
 
 There is no route between SUP and ROB and no forwarding: every message goes through the router,
 as with a router host and robot hosts on a lab network. Processes are started with
-``ip netns exec NS python -m supervisor.cli ...`` exactly as on separate hosts (``-e
+``ip netns exec NS python -m covtrack ...`` exactly as on separate hosts (``-e
 tcp/ROUTER:7447``). Every process is killed by its pid and every namespace deleted (which
 deletes its veth ends) in the fixture's ``finally``, also when a test fails.
 Needs root and ``ip netns``; skipped with the reason otherwise.

@@ -1,4 +1,4 @@
-"""common/ is pure: no zenoh, rerun, wall-clock or printing (ARCHITECTURE.md)."""
+"""common/ is pure: no zenoh, rerun, wall-clock or printing (docs/architecture.md)."""
 
 import ast
 from pathlib import Path

@@ -30,7 +30,7 @@ SCENARIOS = ROOT / "scenarios"
 DOC = ROOT / "docs" / "scenarios.md"
 BASE = SCENARIOS / "base.toml"
 REQUIRED = ("base", "importance", "fixed_targets", "expansion", "triangle", "separating",
-            "crossing", "experiment")  # ARCHITECTURE.md, "Scenarios"
+            "crossing", "experiment")  # docs/scenarios.md, "The scenarios in `scenarios/`"
 ALL = sorted(SCENARIOS.glob("*.toml"))
 
 

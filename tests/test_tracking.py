@@ -1,6 +1,6 @@
 """Tests for common.control.tracking: Q(k), boundary agents, and why non-boundary agents can skip Q.
 
-Claim (ARCHITECTURE.md step 1): an agent whose sensing disk lies inside Q(k) gets the same
+Claim (docs/architecture.md, "One step k", 3): an agent whose disk lies inside Q(k) gets the same
 neighbours, mass and centroid with or without Q — so only boundary agents need ``Rect(k)``.
 """
 

@@ -1,6 +1,6 @@
 """Motion: connectivity-preserving gain (Ando et al. 1999) and the agents' kinematics.
 
-Control law (paper Eq. 13): p_i(k+1) = p_i(k) + K (C_i − p_i(k)).  For every tree link (i, j),
+Control law (paper Eq. 11): p_i(k+1) = p_i(k) + K (C_i − p_i(k)).  For every tree link (i, j),
 p_i(k+1) must stay within ``link_radius`` of m_ij = (p_i(k) + p_j(k)) / 2.  With link_radius = r/2
 both ends stay in one disk of diameter r, so |p_i(k+1) − p_j(k+1)| <= r and the tree survives the
 step.  (The paper's text says radius r; r/2 is what makes the guarantee hold — see docs.)  K is the

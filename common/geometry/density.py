@@ -1,6 +1,6 @@
 """Mass, centroid and moments of a coverage region W_i for the two density functions.
 
-Constant density (fictitious boundaries, static coverage): closed form, paper Eq. 10–11
+Constant density (fictitious boundaries, static coverage): closed form, paper Eqs. 9–10
 (Cortés et al. 2004), extended from polygons to the exact disk-bounded region: W_i is a fan
 of triangles (0, a, b) and circular sectors around p_i (``common.geometry.voronoi.fan``), each with
 a closed-form area, first moment and polar moment.

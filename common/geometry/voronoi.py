@@ -271,7 +271,7 @@ def outline(cell: Cell, arc_step_rad: float = 2.0 * math.pi / 64) -> list[Point]
 
 
 def polygon_area(poly: tuple[Point, ...] | list[Point]) -> float:
-    """Shoelace area of a CCW polygon (paper Eq. 11)."""
+    """Shoelace area of a CCW polygon (paper Eq. 10)."""
     m = len(poly)
     acc = 0.0
     for k in range(m):

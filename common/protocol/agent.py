@@ -1,4 +1,4 @@
-"""The step protocol of an agent, as a pure state machine (ARCHITECTURE.md, "One step k").
+"""The step protocol of an agent, as a pure state machine (docs/architecture.md, "One step k").
 
 ``AgentProtocol.handle(round, msg) -> list[Send]`` — no I/O, no clocks; the agent process only
 delivers messages from the link layer and sends what comes out.  One step k for agent i, in the

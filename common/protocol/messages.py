@@ -8,7 +8,7 @@ Wire format (msgpack): ``[SCHEMA_VERSION, KIND, field_1, ..., field_n]`` with th
 declaration order, tuples as arrays, ``counters`` as a map and None as nil. ``decode`` accepts only
 that envelope, the exact schema version, known kinds, the field types below, finite floats,
 bounded sizes and, when ``n_agents`` / ``n_targets`` are given, known ids; anything else raises
-``DecodeError`` (a ValueError) and nothing else. See ARCHITECTURE.md, "Processes and Zenoh".
+``DecodeError`` (a ValueError) and nothing else. See docs/architecture.md, "The link layer".
 """
 
 from dataclasses import dataclass, field, fields

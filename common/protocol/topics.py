@@ -15,7 +15,7 @@ travels inside a frame on one directed link, so that faults and reliability are 
 are no broadcast keys.
 
 A process is named by its kind and an integer id ``pid`` >= 0 (``common.types``). Pure
-functions, no I/O (docs/architecture.md, "Processes and Zenoh").
+functions, no I/O (docs/architecture.md, "The link layer").
 """
 
 import re

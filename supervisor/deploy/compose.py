@@ -1,6 +1,6 @@
 """``covtrack compose SCENARIO``: write the docker-compose file of a scenario.
 
-One service per process of a distributed run (ARCHITECTURE.md, "Processes and Zenoh"): a Zenoh
+One service per process of a distributed run (docs/architecture.md, "Processes"): a Zenoh
 router (the project's own image running ``covtrack router``, so router and clients share the
 pinned Zenoh 1.10.2), the supervisor, and one service per agent and per target with explicit
 ids, so N agents need no hand editing.  Every client connects to ``tcp/router:7447`` (or

@@ -1,6 +1,6 @@
 """Rerun sink: logs each completed step of a run to a Rerun recording.
 
-The supervisor hands every step record (the `steps.jsonl` object of ARCHITECTURE.md) and its
+The supervisor hands every step record (the `steps.jsonl` object of docs/outputs.md) and its
 metrics row to `RerunSink.log_step`. Everything is logged on the sequence timeline `step`.
 Colours, radii and labels are logged once as static data; only geometry changes per step.
 

@@ -1,4 +1,4 @@
-"""The run directory, the output contract other tools read (ARCHITECTURE.md, "Run directory").
+"""The run directory, the output contract other tools read (docs/outputs.md documents it).
 
 ``runs/<run_id>/``: ``scenario.toml`` (every default filled in), ``steps.jsonl`` (one record per
 completed step, appended and flushed), ``metrics.csv`` (one row per step), ``summary.json``,

@@ -1,6 +1,6 @@
 """The supervisor of a distributed run: presence, the step barrier, the boundary service, crashes.
 
-For each step k (ARCHITECTURE.md, "One step k"), in round ``round_of(k, attempt)``:
+For each step k (docs/architecture.md, "One step k"), in round ``round_of(k, attempt)``:
 ``StepPrepare(k)`` to every live target → every ``TargetPos(k)`` → Q(k) and the boundary agents
 (the supervisor plays the aerial team that sees the whole formation) → ``StepStart(k)`` to every
 live agent and ``Rect(k)`` to the boundary agents only → every ``Done(k)`` → the step is written
