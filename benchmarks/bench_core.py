@@ -12,7 +12,7 @@ Prints Markdown tables (no assertions; docs/performance.md holds a real run):
    brute-force fine grid (anti-aliased cell, log-sum-exp density), for several Gauss–Legendre node
    counts. Target: <= 2 ms per cell at 1e-3 m.
 
-    .venv/bin/python benchmarks/bench_core.py [--quick]
+    .venv/bin/python -m benchmarks.bench_core [--quick]
 """
 
 from __future__ import annotations

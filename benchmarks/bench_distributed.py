@@ -1,6 +1,6 @@
 """Distributed vs centralised step time, start-up, messages per step and RSS per process.
 
-    .venv/bin/python benchmarks/bench_distributed.py [--quick]
+    .venv/bin/python -m benchmarks.bench_distributed [--quick]
 
 For the base scenario (60 steps) and N = 16 and N = 50 agents (boundaries, a 3 x 4 formation),
 each run both as real processes over Zenoh (router, supervisor, one process per agent and per

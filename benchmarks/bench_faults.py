@@ -1,6 +1,6 @@
 """Step time and messages per step under link faults, on the base scenario.
 
-    .venv/bin/python benchmarks/bench_faults.py [--steps 6]
+    .venv/bin/python -m benchmarks.bench_faults [--steps 6]
 
 Loss 0, 5, 10, 20, 40 % x latency 0, 5, 20 ms (jitter 0) on every directed link; each run
 is checked against the centralised run.  Messages per step count every data frame sent by

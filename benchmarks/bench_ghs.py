@@ -7,7 +7,7 @@ Prints one Markdown table: mean messages by type, total against the GHS bound 5 
 the longest causal chain of messages, and wall time per run (best of 3 repeats of the same
 seeded run, building the nodes included). No assertions.
 
-    .venv/bin/python benchmarks/bench_ghs.py [--seeds 5]
+    .venv/bin/python -m benchmarks.bench_ghs [--seeds 5]
 """
 
 from __future__ import annotations

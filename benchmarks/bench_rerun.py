@@ -8,7 +8,7 @@ close() cost, and the file size per 100 steps, both with the sink's batching and
 per step (the worst case: a slow run whose steps are further apart than the batcher's flush
 interval).
 
-    .venv/bin/python benchmarks/bench_rerun.py [--steps 300]
+    .venv/bin/python -m benchmarks.bench_rerun [--steps 300]
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """What one message hop costs: Zenoh ping-pong through a router, by receive path and CPU idle mode.
 
-    .venv/bin/python benchmarks/bench_wakeup.py [--n 2000]
+    .venv/bin/python -m benchmarks.bench_wakeup [--n 2000]
 
 Two client processes bounce a 60-byte payload through a router subprocess (all on 127.0.0.1),
 ``--n`` round trips per case.  Receive paths: ``callback`` (a Python callback puts the payload
