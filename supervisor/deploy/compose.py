@@ -1,13 +1,13 @@
 """``covtrack compose SCENARIO``: write the docker-compose file of a scenario.
 
-One service per process of a distributed run (docs/deployment.md): a Zenoh router (the project's
-own image running ``covtrack router``, so router and clients share the pinned Zenoh 1.10.2), the
-supervisor, and one service per agent and per target with explicit ids, so N agents need no
-hand editing.  Every client connects to ``tcp/router:7447`` (or ``$COVTRACK_ROUTER``, a router
-on another host) and keeps retrying for ``CONNECT_TIMEOUT_MS``, so start order does not matter;
-the router has a healthcheck the clients wait for.  The scenario file is mounted read-only,
-``./runs`` is bind-mounted for the run directory, and the run id comes from ``$COVTRACK_RUN_ID``
-(default ``--run-id``).
+One service per process of a distributed run (docs/architecture.md, "Processes"): a Zenoh
+router (the project's own image running ``covtrack router``, so router and clients share the
+pinned Zenoh 1.10.2), the supervisor, and one service per agent and per target with explicit
+ids, so N agents need no hand editing.  Every client connects to ``tcp/router:7447`` (or
+``$COVTRACK_ROUTER``, a router on another host) and keeps retrying for ``CONNECT_TIMEOUT_MS``,
+so start order does not matter; the router has a healthcheck the clients wait for.  The
+scenario file is mounted read-only, ``./runs`` is bind-mounted for the run directory, and the
+run id comes from ``$COVTRACK_RUN_ID`` (default ``--run-id``).
 
 The YAML is written by :func:`dumps`, a small emitter for this fixed structure (nested mappings
 whose leaves are JSON scalars or JSON arrays, both valid YAML), and read back by :func:`loads`,
