@@ -3,10 +3,13 @@ once, in order, whatever is lost, duplicated or reordered — with a simulated c
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from covtrack.common.protocol.faults import FAULT_FIELDS
 from covtrack.common.protocol.link import (
     Endpoint,
     FaultModel,
@@ -18,7 +21,13 @@ from covtrack.common.protocol.link import (
     round_of,
 )
 from covtrack.common.protocol.messages import Ack, Frame
-from covtrack.common.scenario.schema import load
+from covtrack.common.scenario.schema import (
+    FaultOverride,
+    FaultSpec,
+    LinkFaultSpec,
+    NodeFaults,
+    load,
+)
 
 A, B = ("agent", 0), ("agent", 1)
 
@@ -119,6 +128,21 @@ def test_fault_model_precedence_link_over_node_over_default():
     assert m.for_link(("agent", 1), ("agent", 3)) == LinkFaults(0.3, 4.0, 0.0, 0.0, 0.0)
     assert m.for_link(("agent", 3), ("agent", 1)).loss == 0.5
     assert m.for_link(("agent", 3), ("agent", 1)).latency_ms == 0.0  # link table wins whole
+
+
+def test_every_fault_dataclass_has_the_fault_fields_in_order():
+    names = ["loss", "latency_ms", "jitter_ms", "duplicate", "reorder"]
+    assert [f.name for f in FAULT_FIELDS] == names
+    assert [f.name for f in dataclasses.fields(LinkFaults)] == names
+    assert [f.name for f in dataclasses.fields(FaultSpec)][:5] == names
+    assert [f.name for f in dataclasses.fields(FaultOverride)] == names
+    assert [f.name for f in dataclasses.fields(NodeFaults)] == [*names, "node"]
+    assert [f.name for f in dataclasses.fields(LinkFaultSpec)] == [*names, "src", "dst"]
+    assert LinkFaults() == LinkFaults(0.0, 0.0, 0.0, 0.0, 0.0) and LinkFaults().none
+    assert not LinkFaults(reorder=0.1).none and not FaultModel(LinkFaults(jitter_ms=1.0)).none
+    assert NodeFaults(node="agent:1").loss is None and FaultSpec().latency_ms == 0.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        LinkFaults().loss = 0.5
 
 
 def test_the_same_seed_draws_the_same_faults():

@@ -14,6 +14,7 @@ import pytest
 
 from covtrack.common.control import trajectories as tj
 from covtrack.common.control.tracking import METHODS
+from covtrack.common.protocol.faults import FAULT_FIELDS
 from covtrack.common.scenario.schema import (
     TABLES,
     TARGET_TABLES,
@@ -282,6 +283,15 @@ def test_doc_allowed_words_equal_the_code(where, words):
     assert re.findall(r'`"([a-z_]+)"`', allowed) == list(words)
 
 
+def test_doc_units_and_ranges_of_the_fault_fields_equal_the_fault_fields():
+    rows = _doc_tables()["faults"]
+    assert [f.range_text() for f in FAULT_FIELDS] == [
+        "[0, 0.95]", "[0, 10000] ms", "[0, 10000] ms", "[0, 1]", "[0, 1]"]
+    for f in FAULT_FIELDS:
+        _default, unit, allowed, _meaning = rows[f.name]
+        assert (unit, allowed) == (f.unit or "—", f"[0, {f.high:g}]"), f.name
+
+
 # ------------------------------------------------------------------ bad input through the CLI
 
 BASE_TEXT = """\
@@ -469,11 +479,24 @@ def test_link_radius_half_r_is_allowed(tmp_path):
     ("run.steps=0", ["run.steps", ">= 1", "0"]),
     ("run.seed=-1", ["run.seed", ">= 0", "-1"]),
     ('run.name="a b"', ["run.name", "'a b'"]),
-    ("zzz=1", ["zzz", "unknown table or key", "1"]),
+    ("zzz=1", ["zzz: unknown key (value 1)", "keys are run, agents, tracking, faults, targets"]),
     ("agents=3", ["agents", "expected a table", "3"]),
 ])
 def test_bad_values(tmp_path, item, says):
     _raises(tmp_path, BASE_TEXT, says, [item])
+
+
+@pytest.mark.parametrize("fld", FAULT_FIELDS, ids=[f.name for f in FAULT_FIELDS])
+def test_fault_ranges_are_those_of_the_fault_fields(tmp_path, fld):
+    sc, _ = _load(tmp_path, BASE_TEXT, [f"faults.{fld.name}={fld.high}"])
+    assert getattr(sc.faults, fld.name) == fld.high
+    over = fld.high * 1.5
+    _raises(tmp_path, BASE_TEXT, [f"faults.{fld.name}: must be in {fld.range_text()}",
+                                  f"got {over}"], [f"faults.{fld.name}={over}"])
+    node = f'faults.nodes=[{{node = "agent:1", {fld.name} = -1.0}}]'
+    _raises(tmp_path, BASE_TEXT, [f"faults.nodes[0].{fld.name}: must be in", "got -1.0"], [node])
+    link = f'faults.links=[{{src = "agent:1", dst = "agent:2", {fld.name} = "x"}}]'
+    _raises(tmp_path, BASE_TEXT, f"faults.links[0].{fld.name}: expected a number, got 'x'", [link])
 
 
 def test_ints_are_accepted_where_numbers_are_expected(tmp_path):

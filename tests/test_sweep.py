@@ -218,7 +218,14 @@ BAD = [
      "limit.window_steps"),
     (_sweep_text(limit="start = 0.5\nstop = 0.2\nstep = 0.1\nwindow_steps = 5"), "limit.stop"),
     (_sweep_text(limit="start = 0.2\nstop = 0.5\nwindow_steps = 5"), "limit.step"),
-    (_sweep_text(extra="x = 1"), "extra: unknown key"),
+    (_sweep_text(extra="x = 1"), "extra: unknown key (value {'x': 1}); the keys are sweep, vary, "
+                                 "limit"),
+    (_sweep_text(sweep=None), "sweep.name: required key is missing"),
+    (_sweep_text(vary='key = "agents.sensing_radius_m"\nvalues = [true]'),
+     "vary.values[0]: expected an integer, a number or a string, got True"),
+    (_sweep_text(vary=GOOD["vary"] + "\nlinked = [3]"), "vary.linked[0]: expected a table, got 3"),
+    (_sweep_text(limit="start = 0.2\nstop = nan\nstep = 0.1\nwindow_steps = 5"),
+     "limit.stop: must be a finite number, got nan"),
     ("[sweep\nname = 1", "not valid TOML"),
 ]
 

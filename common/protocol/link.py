@@ -3,7 +3,8 @@
 Every message between two processes travels as a ``Frame`` on one *directed link* (src → dst)
 of one *round* (one attempt at one step, numbered by the supervisor: ``round_of(step, attempt)``).
 
-``Injector`` — faults, applied where a frame arrives, per directed link and from a seed:
+``Injector`` — faults (``common.protocol.faults``: the fault fields, ``LinkFaults``,
+``FaultModel``), applied where a frame arrives, per directed link and from a seed:
 loss probability, latency (fixed + uniform jitter), duplication, reordering (a reordered frame
 is held back by an extra delay so that later frames overtake it).  Acks cross the same faulty
 links.  Each link draws from its own ``random.Random`` seeded by (seed, src, dst).
@@ -28,8 +29,18 @@ import random
 from collections import Counter
 from dataclasses import dataclass, field
 
+from covtrack.common.protocol.faults import (  # re-exported: the link layer's interface
+    FaultModel,
+    LinkFaults,
+    model_from_spec,
+    parse_addr,
+    parse_kill,
+)
 from covtrack.common.protocol.messages import Ack, Frame
-from covtrack.common.types import PROCESS_KINDS, Addr
+from covtrack.common.types import Addr
+
+__all__ = ["ATTEMPTS_PER_STEP", "Addr", "Endpoint", "FaultModel", "Injector", "LinkFaults",
+           "addr_of", "model_from_spec", "parse_addr", "parse_kill", "round_of", "step_of"]
 
 ATTEMPTS_PER_STEP = 1000
 MAX_SACK = 32
@@ -42,46 +53,6 @@ def round_of(step: int, attempt: int) -> int:
 
 def step_of(rnd: int) -> int:
     return rnd // ATTEMPTS_PER_STEP
-
-
-@dataclass(frozen=True, slots=True)
-class LinkFaults:
-    loss: float = 0.0
-    latency_ms: float = 0.0
-    jitter_ms: float = 0.0
-    duplicate: float = 0.0
-    reorder: float = 0.0
-
-    @property
-    def none(self) -> bool:
-        return not (self.loss or self.latency_ms or self.jitter_ms or self.duplicate
-                    or self.reorder)
-
-
-@dataclass(frozen=True, slots=True)
-class FaultModel:
-    """Faults of every directed link: per link, else per process (either end), else default."""
-
-    default: LinkFaults = LinkFaults()
-    per_node: dict[Addr, LinkFaults] = field(default_factory=dict)
-    per_link: dict[tuple[Addr, Addr], LinkFaults] = field(default_factory=dict)
-    seed: int = 0
-
-    def for_link(self, src: Addr, dst: Addr) -> LinkFaults:
-        if (src, dst) in self.per_link:
-            return self.per_link[(src, dst)]
-        return self.per_node.get(src) or self.per_node.get(dst) or self.default
-
-    @property
-    def none(self) -> bool:
-        return (self.default.none and all(f.none for f in self.per_node.values())
-                and all(f.none for f in self.per_link.values()))
-
-    def max_delay_s(self) -> float:
-        """The longest one-way delay of a frame that is not held back for reordering."""
-        worst = max([self.default, *self.per_node.values(), *self.per_link.values()],
-                    key=lambda f: f.latency_ms + f.jitter_ms)
-        return (worst.latency_ms + worst.jitter_ms) / 1e3
 
 
 def addr_of(kind: str, pid: int) -> Addr:
@@ -254,36 +225,3 @@ class Endpoint:
 
     def pending(self) -> int:
         return sum(len(st.unacked) for st in self._streams.values())
-
-
-_FIELDS = ("loss", "latency_ms", "jitter_ms", "duplicate", "reorder")
-
-
-def parse_addr(text: str) -> Addr:
-    """``"agent:3"`` -> ("agent", 3); ValueError naming the text otherwise."""
-    kind, sep, pid = text.partition(":")
-    if not sep or kind not in PROCESS_KINDS or not pid.isdigit():
-        raise ValueError(f"expected kind:id with kind one of {PROCESS_KINDS}, got {text!r}")
-    return (kind, int(pid))
-
-
-def parse_kill(text: str) -> tuple[Addr, int]:
-    """``"agent:3@step:10"`` -> (("agent", 3), 10)."""
-    who, sep, when = text.partition("@")
-    label, sep2, step = when.partition(":")
-    if not sep or label != "step" or not sep2 or not step.isdigit():
-        raise ValueError(f"expected kind:id@step:k, e.g. agent:3@step:10, got {text!r}")
-    return parse_addr(who), int(step)
-
-
-def _merged(base: LinkFaults, override) -> LinkFaults:
-    values = {f: getattr(override, f) for f in _FIELDS if getattr(override, f) is not None}
-    return LinkFaults(**{f: getattr(base, f) for f in _FIELDS} | values)
-
-
-def model_from_spec(spec) -> FaultModel:
-    """The FaultModel of a scenario's ``[faults]`` table (``common.scenario.schema.FaultSpec``)."""
-    default = LinkFaults(*(getattr(spec, f) for f in _FIELDS))
-    nodes = {parse_addr(n.node): _merged(default, n) for n in spec.nodes}
-    links = {(parse_addr(x.src), parse_addr(x.dst)): _merged(default, x) for x in spec.links}
-    return FaultModel(default, nodes, links, spec.seed)

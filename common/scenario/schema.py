@@ -1,9 +1,11 @@
 """Scenario format: one TOML file loaded with ``tomllib`` into frozen dataclasses.
 
 Every key carries its unit in its name (``_m``, ``_m_per_step``, ``_s``) or is unit-free.  Unknown
-keys, wrong types, non-finite numbers and out-of-range values are rejected with a
-``ScenarioError`` whose message names the file, the key and the value.  ``docs/scenarios.md``
-documents every key; a test checks that the documentation and these dataclasses agree.
+keys, wrong types and non-finite numbers are rejected by ``common.scenario.tables.Reader`` (the
+one TOML validator, shared with sweep files), out-of-range values by
+``common.scenario.validate``: a ``ScenarioError`` whose message names the file, key and value.
+``docs/scenarios.md`` documents every key; a test checks that the documentation and these
+dataclasses agree.
 """
 
 from __future__ import annotations
@@ -11,17 +13,19 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
-import types
-import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from covtrack.common.control import trajectories as tj
+from covtrack.common.protocol.faults import fault_dataclass
+from covtrack.common.scenario.tables import (  # ScenarioError is also imported from here
+    Reader,
+    ScenarioError,
+    dump_toml,
+    plain,
+    read_toml,
+)
 from covtrack.common.types import Point
-
-
-class ScenarioError(ValueError):
-    """A scenario that cannot be run; the message is one line naming file, key and value."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,15 +66,11 @@ class TargetSpec:
     motion: tj.Motion = field(default_factory=lambda: tj.Motion(kind="static"))
 
 
-@dataclass(frozen=True, slots=True, kw_only=True)
-class FaultOverride:
-    """Faults of some links; a key left out takes the value of the ``[faults]`` table."""
-
-    loss: float | None = None
-    latency_ms: float | None = None
-    jitter_ms: float | None = None
-    duplicate: float | None = None
-    reorder: float | None = None
+_FaultFields = fault_dataclass(
+    "_FaultFields", __name__, doc="The fault fields of ``FAULT_FIELDS``, 0.0 meaning none.")
+FaultOverride = fault_dataclass(
+    "FaultOverride", __name__, default=None, kw_only=True,
+    doc="Faults of some links; a key left out takes the value of the ``[faults]`` table.")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -85,14 +85,13 @@ class LinkFaultSpec(FaultOverride):
 
 
 @dataclass(frozen=True, slots=True)
-class FaultSpec:
-    """Fault injection (``common.protocol.link``) and the crash policy; every link by default."""
+class FaultSpec(_FaultFields):
+    """Fault injection and the crash policy; every link by default.
 
-    loss: float = 0.0  # probability a frame is lost
-    latency_ms: float = 0.0  # [ms] fixed delay of every frame
-    jitter_ms: float = 0.0  # [ms] extra uniform delay in [0, jitter_ms]
-    duplicate: float = 0.0  # probability a frame arrives twice
-    reorder: float = 0.0  # probability a frame is held back so later ones overtake it
+    The first fields are those of ``common.protocol.faults.FAULT_FIELDS`` (loss, latency_ms,
+    jitter_ms, duplicate, reorder: their units, ranges and meanings are defined there).
+    """
+
     seed: int = 0
     nodes: tuple[NodeFaults, ...] = ()
     links: tuple[LinkFaultSpec, ...] = ()
@@ -127,19 +126,20 @@ REQUIRED_CHOICES = {"targets.formation.kind": tj.FORMATION_KINDS,
                     "targets.motion.kind": tj.MOTION_KINDS}
 
 
+@dataclass(frozen=True, slots=True)
+class _File:
+    """The top level of a scenario file: a missing table takes its defaults (``Reader.build``)."""
+
+    run: RunSpec
+    agents: AgentSpec
+    tracking: TrackingSpec
+    faults: FaultSpec
+    targets: TargetSpec | None = None
+
+
 def load(path: str | Path, overrides: list[str] | None = None) -> Scenario:
     """Read, override (``key.path=value``), validate and build a scenario."""
-    path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: file not found") from None
-    except OSError as exc:  # a directory, no permission, ...
-        raise ScenarioError(f"{path}: cannot read the file: {exc.strerror or exc}") from None
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(f"{path}: not UTF-8 text (byte {exc.start})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {_one_line(exc)}") from None
+    raw = read_toml(path)
     for item in overrides or []:
         apply_override(raw, item, str(path))
     return from_dict(raw, str(path))
@@ -167,102 +167,14 @@ def apply_override(raw: dict, item: str, src: str) -> None:
 
 
 def from_dict(raw: dict, src: str = "<memory>") -> Scenario:
-    unknown = sorted(set(raw) - {*TABLES, "targets"})
-    if unknown:
-        raise ScenarioError(
-            f"{src}: {unknown[0]}: unknown table or key (value {raw[unknown[0]]!r}); "
-            f"the tables are {', '.join([*TABLES, 'targets'])}"
-        )
-    parts = {name: _build(cls, raw.get(name, {}), name, src) for name, cls in TABLES.items()}
-    targets = None
-    if "targets" in raw:
-        t = _table(raw["targets"], "targets", src)
-        bad = sorted(set(t) - set(TARGET_TABLES))
-        if bad:
-            raise ScenarioError(
-                f"{src}: targets.{bad[0]}: unknown key (value {t[bad[0]]!r}); "
-                f"[targets] holds the tables {', '.join(TARGET_TABLES)}"
-            )
-        sub = {n: _build(c, t.get(n, {}), f"targets.{n}", src) for n, c in TARGET_TABLES.items()}
-        targets = TargetSpec(sub["formation"], sub["motion"])
-    agents = _layout(parts["agents"], src)
-    sc = Scenario(parts["run"], agents, parts["tracking"], targets, src, parts["faults"])
+    """Check and convert the TOML data ``raw`` (``common.scenario.tables``), lay out the agents
+    and run the semantic checks (``common.scenario.validate``)."""
+    f = Reader(src, REQUIRED_CHOICES).build(_File, raw)
+    sc = Scenario(f.run, _layout(f.agents, src), f.tracking, f.targets, src, f.faults)
     from covtrack.common.scenario.validate import validate
 
     validate(sc)
     return sc
-
-
-def _one_line(exc: Exception) -> str:
-    return " ".join(str(exc).split())
-
-
-def _table(value, key: str, src: str) -> dict:
-    if not isinstance(value, dict):
-        raise ScenarioError(f"{src}: {key}: expected a table, got {value!r}")
-    return value
-
-
-def _build(cls, table, prefix: str, src: str):
-    table = _table(table, prefix, src)
-    hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}
-    for key in table:
-        if key not in names:
-            raise ScenarioError(f"{src}: {prefix}.{key}: unknown key (value {table[key]!r})")
-    for f in dataclasses.fields(cls):
-        no_default = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
-        if no_default and f.name not in table:
-            choices = REQUIRED_CHOICES.get(f"{prefix}.{f.name}")
-            hint = f" (one of {', '.join(choices)})" if choices else ""
-            raise ScenarioError(f"{src}: {prefix}.{f.name}: required key is missing{hint}")
-    kwargs = {k: _coerce(table[k], hints[k], f"{prefix}.{k}", src) for k in table}
-    return cls(**kwargs)
-
-
-def _coerce(value, hint, key: str, src: str):  # noqa: C901 - one branch per TOML type
-    """Check ``value`` against the dataclass type ``hint`` and convert lists to tuples."""
-    origin, args = typing.get_origin(hint), typing.get_args(hint)
-    if origin in (typing.Union, types.UnionType):
-        if value is None and type(None) in args:
-            return None
-        inner = [a for a in args if a is not type(None)]
-        return _coerce(value, inner[0], key, src)
-    if hint is bool:
-        if isinstance(value, bool):
-            return value
-    elif hint is int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-    elif hint is float:
-        if isinstance(value, int | float) and not isinstance(value, bool):
-            if not math.isfinite(value):
-                raise ScenarioError(f"{src}: {key}: must be a finite number, got {value!r}")
-            return float(value)
-    elif hint is str:
-        if isinstance(value, str):
-            return value
-    elif origin is tuple:
-        if isinstance(value, list | tuple):
-            if len(args) == 2 and args[1] is Ellipsis:
-                return tuple(_coerce(v, args[0], f"{key}[{n}]", src) for n, v in enumerate(value))
-            if len(value) == len(args):
-                return tuple(_coerce(v, a, f"{key}[{n}]", src) for n, (v, a) in
-                             enumerate(zip(value, args, strict=True)))
-            raise ScenarioError(f"{src}: {key}: expected {len(args)} values, got {value!r}")
-    elif dataclasses.is_dataclass(hint):
-        return _build(hint, value, key, src)
-    else:  # pragma: no cover - a dataclass field of a type this loader does not know
-        raise TypeError(f"unsupported field type {hint} for {key}")
-    raise ScenarioError(f"{src}: {key}: expected {_type_name(hint)}, got {value!r}")
-
-
-def _type_name(hint) -> str:
-    if typing.get_origin(hint) is tuple:
-        return "a list"
-    return {bool: "true/false", int: "an integer", float: "a number", str: "a string"}.get(
-        hint, str(hint)
-    )
 
 
 def _layout(a: AgentSpec, src: str) -> AgentSpec:
@@ -292,50 +204,13 @@ def to_dict(sc: Scenario) -> dict:
     """The scenario with every default filled in (what ``scenario.toml`` records), as plain TOML
     data (tables, lists, scalars; None for 'not set'): ``from_dict(to_dict(sc), sc.source) == sc``.
     """
-    out = {name: _plain(dataclasses.asdict(getattr(sc, name))) for name in TABLES}
+    out = {name: plain(dataclasses.asdict(getattr(sc, name))) for name in TABLES}
     if sc.targets is not None:
-        out["targets"] = {n: _plain(dataclasses.asdict(getattr(sc.targets, n)))
+        out["targets"] = {n: plain(dataclasses.asdict(getattr(sc.targets, n)))
                           for n in TARGET_TABLES}
     return out
 
 
-def _plain(v):
-    if isinstance(v, dict):
-        return {k: _plain(x) for k, x in v.items()}
-    if isinstance(v, list | tuple):
-        return [_plain(x) for x in v]
-    return v
-
-
 def dumps(sc: Scenario) -> str:
     """TOML text of ``to_dict(sc)`` (None values are left out: they mean 'not set')."""
-    lines = [f"# covtrack scenario, every default filled in (from {sc.source})"]
-    _dump_tables(to_dict(sc), [], lines)
-    return "\n".join(lines) + "\n"
-
-
-def _dump_tables(d: dict, path: list[str], lines: list[str]) -> None:
-    scalars = {k: v for k, v in d.items() if not isinstance(v, dict)}
-    if path:
-        lines.append(f"\n[{'.'.join(path)}]")
-    for k, v in scalars.items():
-        if v is not None:
-            lines.append(f"{k} = {_toml_value(v)}")
-    for k, v in d.items():
-        if isinstance(v, dict):
-            _dump_tables(v, [*path, k], lines)
-
-
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int | float):
-        return repr(v)
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        items = (f"{k} = {_toml_value(x)}" for k, x in v.items() if x is not None)
-        return "{" + ", ".join(items) + "}"
-    raise TypeError(f"cannot write {v!r} as TOML")
+    return dump_toml(to_dict(sc), f"covtrack scenario, every default filled in (from {sc.source})")

@@ -8,7 +8,7 @@ from __future__ import annotations
 from covtrack.common.control import trajectories as tj
 from covtrack.common.control.tracking import METHODS
 from covtrack.common.geometry.mst import components, disk_graph
-from covtrack.common.protocol.link import parse_addr, parse_kill
+from covtrack.common.protocol.faults import FAULT_FIELDS, parse_addr, parse_kill
 from covtrack.common.scenario.schema import Scenario, ScenarioError
 
 _POSITIVE = ("sensing_radius_m", "comm_radius_m", "goal_tolerance_m", "max_speed_m_per_s",
@@ -30,26 +30,23 @@ def validate(sc: Scenario) -> None:
     _check_connected(sc, src)
 
 
-def _check_probabilities(obj, prefix: str, src: str) -> None:
-    for key in ("loss", "duplicate", "reorder"):
-        v = getattr(obj, key)
-        top = 0.95 if key == "loss" else 1.0
-        if v is not None and not 0.0 <= v <= top:
-            raise ScenarioError(f"{src}: {prefix}{key}: must be in [0, {top}], got {v}")
-    for key in ("latency_ms", "jitter_ms"):
-        v = getattr(obj, key)
-        if v is not None and not 0.0 <= v <= 10_000.0:
-            raise ScenarioError(f"{src}: {prefix}{key}: must be in [0, 10000] ms, got {v}")
+def _check_fault_fields(obj, prefix: str, src: str) -> None:
+    """The ranges of ``FAULT_FIELDS`` (None: an override that leaves the key out)."""
+    for fld in FAULT_FIELDS:
+        v = getattr(obj, fld.name)
+        if v is not None and not fld.allows(v):
+            raise ScenarioError(f"{src}: {prefix}{fld.name}: must be in {fld.range_text()}, "
+                                f"got {v}")
 
 
 def _check_faults(sc: Scenario, src: str) -> None:
     f = sc.faults
-    _check_probabilities(f, "faults.", src)
+    _check_fault_fields(f, "faults.", src)
     for n, node in enumerate(f.nodes):
-        _check_probabilities(node, f"faults.nodes[{n}].", src)
+        _check_fault_fields(node, f"faults.nodes[{n}].", src)
         _parse(parse_addr, node.node, f"faults.nodes[{n}].node", src)
     for n, link in enumerate(f.links):
-        _check_probabilities(link, f"faults.links[{n}].", src)
+        _check_fault_fields(link, f"faults.links[{n}].", src)
         _parse(parse_addr, link.src, f"faults.links[{n}].src", src)
         _parse(parse_addr, link.dst, f"faults.links[{n}].dst", src)
     for n, item in enumerate(f.kill):

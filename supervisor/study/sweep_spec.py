@@ -3,7 +3,9 @@
 A sweep file names a base scenario, one scenario key to vary with its values (plus keys linked to
 it, e.g. ``r = 2 s``), the steps and the metric to plot; ``expand`` turns it into one ``Case``
 (a scenario with ``--set``-style overrides) per value, and ``limit_cases`` into the finer grid
-of the optional ``[limit]`` table.  Errors are ``ScenarioError`` lines naming file, key, value.
+of the optional ``[limit]`` table.  The file's tables are dataclasses (``SweepFile``) checked and
+converted by the scenario files' validator, ``common.scenario.tables.Reader``; the checks across
+keys follow here.  Errors are ``ScenarioError`` lines naming file, key, value.
 The format is documented in ``docs/reproduction.md``.
 """
 
@@ -12,17 +14,12 @@ from __future__ import annotations
 import json
 import math
 import re
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 from covtrack.common.scenario.schema import Scenario, ScenarioError, apply_override, load
+from covtrack.common.scenario.tables import Reader, read_toml
 
-TABLE_KEYS = {"sweep": {"name", "base", "steps", "metric", "extra_metrics", "title", "ylabel",
-                        "legend", "set"},
-              "vary": {"key", "values", "linked"}, "limit": {"start", "stop", "step",
-                                                               "window_steps", "name"}}
-LINKED_KEYS = {"key", "scale", "offset"}
 METRICS = ("cost_H", "sum_dist_to_center", "mean_dist_to_center", "targets_covered",
            "mst_length", "min_agent_spacing")
 _KEY = re.compile(r"([A-Za-z0-9_]+(?:\.[A-Za-z0-9_]+)*)(?:\[(\d+)\])?")
@@ -42,6 +39,37 @@ class Limit:
     step: float
     window_steps: int  # all targets covered at every one of the run's last window_steps steps
     name: str = "max_trackable_value"
+
+
+@dataclass(frozen=True, slots=True)
+class SweepTable:
+    """The ``[sweep]`` table as written (``Sweep`` is the checked, resolved result)."""
+
+    name: str
+    base: str  # the base scenario, relative to the sweep file
+    metric: str
+    steps: int | None = None  # None: the base scenario's run.steps
+    extra_metrics: tuple[str, ...] = ()
+    title: str | None = None  # None: the name
+    ylabel: str | None = None  # None: the metric
+    legend: str = "{value}"
+    set: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class VaryTable:
+    key: str
+    values: tuple[int | float | str, ...]
+    linked: tuple[Linked, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class SweepFile:
+    """A sweep file's tables, checked and converted by ``common.scenario.tables.Reader``."""
+
+    sweep: SweepTable
+    vary: VaryTable
+    limit: Limit | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,35 +100,8 @@ class Case:
     scenario: Scenario
 
 
-def _check(v, kind: str) -> bool:
-    number = isinstance(v, int | float) and not isinstance(v, bool)
-    return {"str": isinstance(v, str), "int": isinstance(v, int) and not isinstance(v, bool),
-            "number": number and math.isfinite(v),
-            "strings": isinstance(v, list) and all(isinstance(x, str) for x in v),
-            "list": isinstance(v, list), "table": isinstance(v, dict)}[kind]
-
-
-_KIND_NAMES = {"str": "a string", "int": "an integer", "number": "a finite number",
-               "strings": "a list of strings", "list": "a list", "table": "a table"}
-
-
-def _get(table: dict, key: str, kind: str, src: str, where: str, default=...):
-    name = f"{where}.{key}" if where else key
-    if key not in table:
-        if default is ...:
-            raise ScenarioError(f"{src}: {name}: required key is missing")
-        return default
-    if not _check(table[key], kind):
-        raise ScenarioError(f"{src}: {name}: expected {_KIND_NAMES[kind]}, got {table[key]!r}")
-    return table[key]
-
-
-def _known(table: dict, allowed: set, src: str, where: str) -> None:
-    for key in table:
-        if key not in allowed:
-            name = f"{where}.{key}" if where else key
-            raise ScenarioError(f"{src}: {name}: unknown key (value {table[key]!r}); "
-                                f"the keys are {', '.join(sorted(allowed))}")
+def _numbers(values: tuple) -> bool:
+    return all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
 
 
 def load_sweep(path: str | Path, steps: int | None = None, sets: tuple[str, ...] = ()) -> Sweep:
@@ -108,40 +109,26 @@ def load_sweep(path: str | Path, steps: int | None = None, sets: tuple[str, ...]
     (``--set``) are applied to every case after the file's ``sweep.set`` and named in the title."""
     path = Path(path)
     src = str(path)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ScenarioError(f"{src}: cannot read the file: {exc.strerror or exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{src}: not valid TOML: {' '.join(str(exc).split())}") from None
-    _known(raw, set(TABLE_KEYS), src, "")
-    tables = {}
-    for name in TABLE_KEYS:
-        tables[name] = _get(raw, name, "table", src, "", {} if name == "limit" else ...)
-        _known(tables[name], TABLE_KEYS[name], src, name)
-    sw, vary = tables["sweep"], tables["vary"]
-    name = _get(sw, "name", "str", src, "sweep")
-    if not re.fullmatch(r"[A-Za-z0-9_-]+", name):
-        raise ScenarioError(f"{src}: sweep.name: letters, digits, - and _ only, got {name!r}")
-    base = (path.parent / _get(sw, "base", "str", src, "sweep")).resolve()
+    f = Reader(src).build(SweepFile, read_toml(path))
+    sw = f.sweep
+    if not re.fullmatch(r"[A-Za-z0-9_-]+", sw.name):
+        raise ScenarioError(f"{src}: sweep.name: letters, digits, - and _ only, got {sw.name!r}")
+    base = (path.parent / sw.base).resolve()
     if not base.is_file():
         raise ScenarioError(f"{src}: sweep.base: no such scenario file {str(base)!r}")
-    n_steps = steps if steps is not None else _get(sw, "steps", "int", src, "sweep",
-                                                   load(base).run.steps)
+    n_steps = steps if steps is not None else sw.steps
+    if n_steps is None:
+        n_steps = load(base).run.steps
     if n_steps < 1:
         raise ScenarioError(f"{src}: sweep.steps: must be >= 1, got {n_steps}")
-    metrics = [_metric(_get(sw, "metric", "str", src, "sweep"), src, "sweep.metric")]
-    metrics += [_metric(m, src, "sweep.extra_metrics")
-                for m in _get(sw, "extra_metrics", "strings", src, "sweep", [])]
-    key, values = _vary(vary, src)
-    title = _get(sw, "title", "str", src, "sweep", name)
-    out = Sweep(name, base, key, values, _linked(vary, values, src),
-                (*_get(sw, "set", "strings", src, "sweep", []), *sets), n_steps, metrics[0],
-                tuple(metrics[1:]), title + ("\n--set " + ", ".join(sets) if sets else ""),
-                _get(sw, "ylabel", "str", src, "sweep", metrics[0]),
-                _get(sw, "legend", "str", src, "sweep", "{value}"),
-                _limit(tables["limit"], values, n_steps, src) if tables["limit"] else None, src)
-    _label(out, values[0])
+    metric = _metric(sw.metric, src, "sweep.metric")
+    extra = tuple(_metric(m, src, "sweep.extra_metrics") for m in sw.extra_metrics)
+    _check_vary(f.vary, src)
+    limit = None if f.limit is None else _check_limit(f.limit, f.vary.values, n_steps, src)
+    title = (sw.title or sw.name) + ("\n--set " + ", ".join(sets) if sets else "")
+    out = Sweep(sw.name, base, f.vary.key, f.vary.values, f.vary.linked, (*sw.set, *sets),
+                n_steps, metric, extra, title, sw.ylabel or metric, sw.legend, limit, src)
+    _label(out, out.values[0])
     return out
 
 
@@ -151,48 +138,31 @@ def _metric(m: str, src: str, where: str) -> str:
     return m
 
 
-def _vary(vary: dict, src: str) -> tuple[str, tuple]:
-    key = _get(vary, "key", "str", src, "vary")
+def _check_vary(vary: VaryTable, src: str) -> None:
+    key, values = vary.key, vary.values
     if not _KEY.fullmatch(key):
         raise ScenarioError(f"{src}: vary.key: expected a key like a.b or a.b[0], got {key!r}")
-    values = _get(vary, "values", "list", src, "vary")
     if not values:
         raise ScenarioError(f"{src}: vary.values: expected at least one value, got []")
-    numeric = all(_check(v, "number") for v in values)
-    if not numeric and not all(_check(v, "str") for v in values):
+    if not _numbers(values) and not all(isinstance(v, str) for v in values):
         raise ScenarioError(f"{src}: vary.values: expected all numbers or all strings, "
-                            f"got {values!r}")
+                            f"got {list(values)!r}")
     if len(set(values)) != len(values):
-        raise ScenarioError(f"{src}: vary.values: values repeat, got {values!r}")
-    if key == "agents.count" and not all(_check(v, "int") and v >= 1 for v in values):
+        raise ScenarioError(f"{src}: vary.values: values repeat, got {list(values)!r}")
+    if key == "agents.count" and not all(isinstance(v, int) and v >= 1 for v in values):
         raise ScenarioError(f"{src}: vary.values: agents.count needs integers >= 1, "
-                            f"got {values!r}")
-    return key, tuple(values)
+                            f"got {list(values)!r}")
+    for n, ln in enumerate(vary.linked):
+        if not _KEY.fullmatch(ln.key):
+            raise ScenarioError(f"{src}: vary.linked[{n}].key: expected a key like a.b, "
+                                f"got {ln.key!r}")
+    if vary.linked and not _numbers(values):
+        raise ScenarioError(f"{src}: vary.linked: needs numeric vary.values, got {list(values)!r}")
 
 
-def _linked(vary: dict, values: tuple, src: str) -> tuple[Linked, ...]:
-    out = []
-    for n, item in enumerate(_get(vary, "linked", "list", src, "vary", [])):
-        where = f"vary.linked[{n}]"
-        if not _check(item, "table"):
-            raise ScenarioError(f"{src}: {where}: expected a table, got {item!r}")
-        _known(item, LINKED_KEYS, src, where)
-        key = _get(item, "key", "str", src, where)
-        if not _KEY.fullmatch(key):
-            raise ScenarioError(f"{src}: {where}.key: expected a key like a.b, got {key!r}")
-        out.append(Linked(key, float(_get(item, "scale", "number", src, where, 1.0)),
-                          float(_get(item, "offset", "number", src, where, 0.0))))
-    if out and not all(_check(v, "number") for v in values):
-        raise ScenarioError(f"{src}: vary.linked: needs numeric vary.values, got {values!r}")
-    return tuple(out)
-
-
-def _limit(t: dict, values: tuple, steps: int, src: str) -> Limit:
-    if not all(_check(v, "number") for v in values):
-        raise ScenarioError(f"{src}: limit: needs numeric vary.values, got {values!r}")
-    lim = Limit(*(float(_get(t, k, "number", src, "limit")) for k in ("start", "stop", "step")),
-                _get(t, "window_steps", "int", src, "limit"),
-                _get(t, "name", "str", src, "limit", "max_trackable_value"))
+def _check_limit(lim: Limit, values: tuple, steps: int, src: str) -> Limit:
+    if not _numbers(values):
+        raise ScenarioError(f"{src}: limit: needs numeric vary.values, got {list(values)!r}")
     if not lim.start < lim.stop:
         raise ScenarioError(f"{src}: limit.stop: must be > limit.start = {lim.start}, "
                             f"got {lim.stop}")
@@ -272,7 +242,7 @@ def _case(sw: Sweep, raw: dict, base: Scenario, index: int, value, prefix: str =
 
 
 def _base(sw: Sweep) -> tuple[dict, Scenario]:
-    raw = tomllib.loads(sw.base.read_text(encoding="utf-8"))
+    raw = read_toml(sw.base)
     for item in sw.sets:
         apply_override(raw, item, sw.source)
     try:
