@@ -1,4 +1,5 @@
-"""Tests for common/control/trajectories.py: formations' geometry and the motions' closed forms."""
+"""Tests for common/control/trajectories.py and formations.py: formations' geometry and the
+motions' closed forms."""
 
 import ast
 import dataclasses
@@ -26,7 +27,10 @@ from covtrack.common.control.trajectories import (
     validate,
 )
 
-MODULE = Path(__file__).resolve().parents[1] / "common" / "trajectories.py"
+CONTROL = Path(__file__).resolve().parents[1] / "common" / "control"
+MODULES = {name: CONTROL / f"{name}.py" for name in ("trajectories", "formations")}
+# the only project modules they may import (both standard library only themselves)
+LIGHT = {"covtrack.common.types", "covtrack.common.control.formations"}
 
 
 def _centroid(points):
@@ -349,16 +353,20 @@ def test_u_turn_error_names_the_target():
 # ------------------------------------------------------------------ lightness
 
 
-def test_module_imports_only_the_standard_library():
-    tree = ast.parse(MODULE.read_text())
-    roots = set()
+@pytest.mark.parametrize("name", list(MODULES))
+def test_module_imports_only_the_standard_library(name):
+    tree = ast.parse(MODULES[name].read_text())
+    modules = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
-            roots |= {alias.name.split(".")[0] for alias in node.names}
+            modules |= {alias.name for alias in node.names}
         elif isinstance(node, ast.ImportFrom):
             assert node.level == 0, "no relative imports"
-            roots.add(node.module.split(".")[0])
+            modules.add(node.module)
+    ours = {m for m in modules if m.split(".")[0] == "covtrack"}
+    roots = {m.split(".")[0] for m in modules - ours}
     assert roots, "the parser found the imports"
+    assert ours <= LIGHT, ours - LIGHT
     assert roots <= set(sys.stdlib_module_names), roots - set(sys.stdlib_module_names)
     assert not roots & {"numpy", "scipy", "shapely", "zenoh", "rerun"}
 

@@ -31,26 +31,30 @@ Conventions where the paper is silent:
 """
 
 import math
-import operator
 from dataclasses import dataclass
-from typing import NoReturn
 
+from covtrack.common.control.formations import (  # re-exported: the targets' public interface
+    FORMATION_KINDS,
+    Formation,
+    check_formation,
+    check_int,
+    check_number,
+    check_pair,
+    check_points,
+    check_positive,
+    count,
+    fail,
+    formation_center,
+    initial_positions,
+)
 from covtrack.common.types import Point
 
-FORMATION_KINDS = ("grid", "triangle", "points")
+__all__ = ["FORMATION_KINDS", "MIN_TURN_RADIUS_M", "MOTION_KINDS", "Formation", "Motion",
+           "along_polyline", "count", "formation_center", "initial_positions", "position",
+           "positions", "start_positions", "validate"]
+
 MOTION_KINDS = ("static", "linear", "u_turn", "separating", "crossing", "waypoints")
 MIN_TURN_RADIUS_M = 1e-9  # u_turn: a target closer than this to the centre line has "radius 0"
-
-
-
-@dataclass(frozen=True, slots=True)
-class Formation:
-    kind: str  # "grid" | "triangle" | "points"
-    rows: int = 3  # grid: rows along y; triangle: number of rows (1, 2, ..., rows targets)
-    cols: int = 4  # grid: columns along x
-    spacing_m: float = 1.0  # grid and triangle: distance between neighbours [m]
-    center: tuple[float, float] = (0.0, 0.0)  # centroid of the initial points [m]
-    points: tuple[tuple[float, float], ...] = ()  # kind == "points": absolute positions [m]
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,64 +71,18 @@ class Motion:
     stop_after_steps: int | None = None  # position frozen from this step on
 
 
-def count(f: Formation) -> int:
-    """Number of targets M of the formation."""
-    if f.kind == "grid":
-        return f.rows * f.cols
-    if f.kind == "triangle":
-        return f.rows * (f.rows + 1) // 2
-    if f.kind == "points":
-        return len(f.points)
-    raise ValueError(f"formation.kind must be one of {FORMATION_KINDS}, got {f.kind!r}")
-
-
-def initial_positions(f: Formation) -> list[Point]:
-    """The formation's own points, in target id order 0..M-1 (see the module conventions)."""
-    _check_formation(f)
-    if f.kind == "grid":
-        return _grid(f)
-    if f.kind == "triangle":
-        return _triangle(f)
-    return [(float(x), float(y)) for x, y in f.points]
-
-
-def formation_center(f: Formation) -> Point:
-    """``center`` for grid and triangle; the mean of the points for ``points``."""
-    if f.kind != "points":
-        return (float(f.center[0]), float(f.center[1]))
-    n = len(f.points)
-    return (sum(p[0] for p in f.points) / n, sum(p[1] for p in f.points) / n)
-
-
-def _grid(f: Formation) -> list[Point]:
-    cx, cy = f.center
-    x0 = (f.cols - 1) / 2
-    y0 = (f.rows - 1) / 2
-    d = f.spacing_m
-    return [(cx + (c - x0) * d, cy + (r - y0) * d) for r in range(f.rows) for c in range(f.cols)]
-
-
-def _triangle(f: Formation) -> list[Point]:
-    # Row i (0 = apex) sits i*h below the apex; the points' mean y is 2(n-1)h/3 below the apex.
-    cx, cy = f.center
-    h = f.spacing_m * math.sqrt(3.0) / 2.0
-    top = 2.0 * (f.rows - 1) / 3.0
-    d = f.spacing_m
-    return [(cx + (j - i / 2) * d, cy + (top - i) * h) for i in range(f.rows) for j in range(i + 1)]
-
-
 def position(f: Formation, m: Motion, target_id: int, k: int) -> Point:
     """Position of target ``target_id`` at step ``k`` (k >= 0)."""
     validate(f, m)
-    i = _check_int("target_id", target_id, 0, count(f) - 1)
-    step = _effective_step(m, _check_int("k", k, 0))
+    i = check_int("target_id", target_id, 0, count(f) - 1)
+    step = _effective_step(m, check_int("k", k, 0))
     return _position(m, initial_positions(f)[i], i, formation_center(f), step)
 
 
 def positions(f: Formation, m: Motion, k: int) -> list[Point]:
     """Positions of every target at step ``k``, in id order: [position(f, m, i, k) for i]."""
     validate(f, m)
-    step = _effective_step(m, _check_int("k", k, 0))
+    step = _effective_step(m, check_int("k", k, 0))
     c = formation_center(f)
     return [_position(m, p0, i, c, step) for i, p0 in enumerate(initial_positions(f))]
 
@@ -208,69 +166,50 @@ _MOTIONS = {
 
 def validate(f: Formation, m: Motion) -> None:
     """Raise ``ValueError`` naming the offending field and its value if (f, m) is unusable."""
-    _check_formation(f)
+    check_formation(f)
     _check_motion_fields(m)
     if m.kind in _KIND_CHECKS:
-        _check_positive("motion.speed_m_per_step", m.speed_m_per_step)
+        check_positive("motion.speed_m_per_step", m.speed_m_per_step)
         _KIND_CHECKS[m.kind](f, m)
-
-
-def _fail(name: str, must: str, value: object, note: str = "") -> NoReturn:
-    raise ValueError(f"{name} must {must}, got {value!r}{note}")
-
-
-def _check_formation(f: Formation) -> None:
-    if f.kind not in FORMATION_KINDS:
-        _fail("formation.kind", f"be one of {FORMATION_KINDS}", f.kind)
-    _check_pair("formation.center", f.center)
-    if f.kind == "points":
-        _check_points("formation.points", f.points, 1)
-        return
-    if len(f.points) > 0:
-        _fail("formation.points", "be empty unless kind is 'points'", f.points)
-    _check_int("formation.rows", f.rows, 1)
-    if f.kind == "grid":
-        _check_int("formation.cols", f.cols, 1)
-    _check_positive("formation.spacing_m", f.spacing_m)
 
 
 def _check_motion_fields(m: Motion) -> None:
     if m.kind not in MOTION_KINDS:
-        _fail("motion.kind", f"be one of {MOTION_KINDS}", m.kind)
-    _check_pair("motion.velocity_m_per_step", m.velocity_m_per_step)
+        fail("motion.kind", f"be one of {MOTION_KINDS}", m.kind)
+    check_pair("motion.velocity_m_per_step", m.velocity_m_per_step)
     for name in ("speed_m_per_step", "turn_x_m", "turn_center_y_m", "half_length_m", "amplitude_m"):
-        _check_number(f"motion.{name}", getattr(m, name))
-    _check_pair("motion.direction", m.direction)
-    _check_points("motion.waypoints", m.waypoints, 0)
+        check_number(f"motion.{name}", getattr(m, name))
+    check_pair("motion.direction", m.direction)
+    check_points("motion.waypoints", m.waypoints, 0)
     if len(m.waypoints) > 0 and m.kind != "waypoints":
-        _fail("motion.waypoints", "be empty unless kind is 'waypoints'", m.waypoints)
+        fail("motion.waypoints", "be empty unless kind is 'waypoints'", m.waypoints)
     if m.stop_after_steps is not None:
-        _check_int("motion.stop_after_steps", m.stop_after_steps, 0)
+        check_int("motion.stop_after_steps", m.stop_after_steps, 0)
 
 
 def _check_u_turn(f: Formation, m: Motion) -> None:
     for i, (x0, y0) in enumerate(initial_positions(f)):
         if x0 > m.turn_x_m:
             note = f" (target {i} starts at x = {x0!r})"
-            _fail("motion.turn_x_m", "be >= every target's start x", m.turn_x_m, note)
+            fail("motion.turn_x_m", "be >= every target's start x", m.turn_x_m, note)
         if abs(y0 - m.turn_center_y_m) < MIN_TURN_RADIUS_M:
             note = f" (target {i} starts at y = {y0!r}: semicircle radius 0)"
-            _fail("motion.turn_center_y_m", "differ from every start y", m.turn_center_y_m, note)
+            fail("motion.turn_center_y_m", "differ from every start y", m.turn_center_y_m, note)
 
 
 def _check_two_targets(f: Formation, m: Motion) -> None:
     if count(f) != 2:
-        _fail("formation", f"have exactly 2 targets for motion.kind {m.kind!r}", count(f))
+        fail("formation", f"have exactly 2 targets for motion.kind {m.kind!r}", count(f))
     if m.kind == "separating" and math.hypot(*m.direction) == 0.0:
-        _fail("motion.direction", "be a non-zero vector", m.direction)
+        fail("motion.direction", "be a non-zero vector", m.direction)
     if m.kind == "crossing":
-        _check_positive("motion.half_length_m", m.half_length_m)
-        _check_positive("motion.amplitude_m", m.amplitude_m)
+        check_positive("motion.half_length_m", m.half_length_m)
+        check_positive("motion.amplitude_m", m.amplitude_m)
 
 
 def _check_waypoints(f: Formation, m: Motion) -> None:
     if len(m.waypoints) < 2:
-        _fail("motion.waypoints", "have >= 2 points", m.waypoints)
+        fail("motion.waypoints", "have >= 2 points", m.waypoints)
 
 
 _KIND_CHECKS = {
@@ -279,40 +218,3 @@ _KIND_CHECKS = {
     "crossing": _check_two_targets,
     "waypoints": _check_waypoints,
 }
-
-
-def _check_number(name: str, value: object) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        _fail(name, "be a number", value)
-    if not math.isfinite(value):
-        _fail(name, "be finite", value)
-
-
-def _check_positive(name: str, value: float) -> None:
-    _check_number(name, value)
-    if value <= 0:
-        _fail(name, "be > 0", value)
-
-
-def _check_pair(name: str, value: object) -> None:
-    if not isinstance(value, tuple | list) or len(value) != 2:
-        _fail(name, "be a pair (x, y)", value)
-    _check_number(f"{name}[0]", value[0])
-    _check_number(f"{name}[1]", value[1])
-
-
-def _check_points(name: str, value: object, least: int) -> None:
-    if not isinstance(value, tuple | list) or len(value) < least:
-        _fail(name, f"hold at least {least} (x, y) point(s)", value)
-    for j, p in enumerate(value):
-        _check_pair(f"{name}[{j}]", p)
-
-
-def _check_int(name: str, value: object, low: int, high: int | None = None) -> int:
-    try:
-        i = operator.index(value)
-    except TypeError:
-        i = None
-    if i is None or isinstance(value, bool) or i < low or (high is not None and i > high):
-        _fail(name, f"be an integer >= {low}" + ("" if high is None else f" and <= {high}"), value)
-    return i
