@@ -1,4 +1,4 @@
-"""The ``covtrack`` command line (the only place argparse is used)."""
+"""The ``covtrack`` command line: subcommands and their commands (argument groups: ``cli_args``)."""
 
 from __future__ import annotations
 
@@ -6,89 +6,15 @@ import argparse
 import sys
 from pathlib import Path
 
-from covtrack.common.defaults import CONNECT_TIMEOUT_MS, LOCAL_ENDPOINT
+from covtrack import __version__
+from covtrack.common.defaults import LOCAL_ENDPOINT
 from covtrack.common.scenario.schema import ScenarioError, load
 from covtrack.runtime.lowlatency import LowLatencyUnavailable
+from covtrack.supervisor.cli_args import add_compare, add_run, fault_overrides
+from covtrack.supervisor.cli_args import low_latency_flag as _low_latency_flag
+from covtrack.supervisor.cli_args import zenoh_flags as _zenoh_flags
 from covtrack.supervisor.deploy import compose
 from covtrack.supervisor.study import sweep
-
-
-def _zenoh_flags(p) -> None:
-    p.add_argument("-e", "--connect", action="append", default=None, metavar="ENDPOINT",
-                   help="Zenoh router endpoint, e.g. tcp/127.0.0.1:7447 (repeatable)")
-    p.add_argument("--connect-timeout-ms", type=int, default=CONNECT_TIMEOUT_MS,
-                   help="keep retrying the router this long before giving up")
-    p.add_argument("--lease-ms", type=int, default=1000,
-                   help="Zenoh lease: a hung process is seen gone after about this long")
-    p.add_argument("--zenoh-config", default=None, metavar="FILE",
-                   help="JSON5 Zenoh config whose TLS / authentication sections are added")
-
-
-FAULT_FLAGS = (("--loss", "loss", float, "probability a frame is lost (every link)"),
-               ("--latency-ms", "latency_ms", float, "fixed latency of every frame [ms]"),
-               ("--jitter-ms", "jitter_ms", float, "extra uniform latency in [0, J] [ms]"),
-               ("--duplicate", "duplicate", float, "probability a frame arrives twice"),
-               ("--reorder", "reorder", float, "probability a frame is overtaken"),
-               ("--fault-seed", "seed", int, "seed of every fault draw"),
-               ("--policy", "policy", str, "what to do with a lost process: respawn | drop"),
-               ("--chaos-kill", "chaos_kill_prob", float, "per-step probability to kill an agent"))
-
-
-def _fault_flags(p) -> None:
-    g = p.add_argument_group("faults (override the scenario's [faults] table)")
-    for flag, key, typ, text in FAULT_FLAGS:
-        g.add_argument(flag, dest=f"fault_{key}", type=typ, default=None, help=text)
-    g.add_argument("--kill", action="append", default=[], metavar="KIND:ID@step:K",
-                   help="SIGKILL a process during a step, e.g. agent:3@step:10 (repeatable)")
-
-
-def fault_overrides(args) -> list[str]:
-    """The --set items equivalent to the fault flags given on the command line."""
-    out = []
-    for _flag, key, typ, _text in FAULT_FLAGS:
-        v = getattr(args, f"fault_{key}")
-        if v is not None:
-            out.append(f"faults.{key}={v!r}" if typ is not str else f'faults.{key}="{v}"')
-    if args.kill:
-        out.append("faults.kill=[" + ", ".join(f'"{k}"' for k in args.kill) + "]")
-    return out
-
-
-def _add_run(sub) -> None:
-    p = sub.add_parser("run", help="run a scenario (distributed by default)")
-    p.add_argument("scenario", help="scenario TOML file (see scenarios/)")
-    p.add_argument("--centralized", action="store_true", help="run in one process (reference)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scenario key, e.g. --set agents.sensing_radius_m=2.5")
-    p.add_argument("--out", default="runs", help="parent folder of run directories")
-    p.add_argument("--run-id", default=None, help="run directory name (default: name-time-hex)")
-    p.add_argument("--rerun", default="file", choices=["file", "spawn", "serve", "connect", "off"],
-                   help="where the Rerun recording goes (default: recording.rrd in the run)")
-    p.add_argument("--rerun-connect", default=None, metavar="URL", help="viewer URL for connect")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--step-timeout", type=float, default=60.0, metavar="S",
-                   help="abort if a step does not complete in S seconds (fault detection)")
-    _low_latency_flag(p)
-    _zenoh_flags(p)
-    _fault_flags(p)
-
-
-def _low_latency_flag(p) -> None:
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--low-latency", dest="low_latency", action="store_const", const=True,
-                   default="auto",
-                   help="keep the CPUs out of slow idle states during the run (Linux PM QoS, "
-                        "/dev/cpu_dma_latency, usually root; costs power), or fail; default: "
-                        "do it when this machine allows it")
-    g.add_argument("--no-low-latency", dest="low_latency", action="store_const", const=False,
-                   help="never ask for it")
-
-
-def _add_compare(sub) -> None:
-    p = sub.add_parser("compare", help="compare two run directories step by step")
-    p.add_argument("run_a")
-    p.add_argument("run_b")
-    p.add_argument("--tol", type=float, default=1e-9, help="position tolerance [m]")
 
 
 def _add_processes(sub) -> None:
@@ -128,9 +54,10 @@ def _add_processes(sub) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="covtrack", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"covtrack {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    _add_run(sub)
-    _add_compare(sub)
+    add_run(sub)
+    add_compare(sub)
     _add_processes(sub)
     compose.add_parser(sub)
     sweep.add_parser(sub)

@@ -1,16 +1,64 @@
-"""The covtrack command line: the r < 2s warning, compare's exit status, the run directory."""
+"""The covtrack command line: --version, the fault flags, the r < 2s warning, compare's exit
+status, the run directory."""
 
 from __future__ import annotations
 
+import importlib.metadata
 import json
 import subprocess
 import sys
+
+import pytest
+
+from covtrack.common.protocol.faults import FAULT_FIELDS
+from covtrack.common.scenario.schema import ScenarioError, load
+from covtrack.supervisor.cli import build_parser, fault_overrides
 
 CLI = [sys.executable, "-m", "covtrack"]
 
 
 def _run(*args, cwd=None):
     return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=120, cwd=cwd)
+
+
+def test_version_prints_the_installed_version():
+    res = _run("--version")
+    assert res.returncode == 0, res.stderr
+    assert res.stdout == f"covtrack {importlib.metadata.version('covtrack')}\n"
+
+
+def test_fault_flags_are_the_fault_fields_and_become_set_items():
+    assert [f.flag for f in FAULT_FIELDS] == ["--loss", "--latency-ms", "--jitter-ms",
+                                              "--duplicate", "--reorder"]
+    args = build_parser().parse_args([
+        "run", "s.toml", "--loss", "0.25", "--latency-ms", "3", "--jitter-ms", "1.5",
+        "--duplicate", "0.1", "--reorder", "0.2", "--fault-seed", "7", "--policy", "drop",
+        "--kill", "agent:1@step:2", "--kill", "agent:2@step:3"])
+    assert fault_overrides(args) == [
+        "faults.loss=0.25", "faults.latency_ms=3.0", "faults.jitter_ms=1.5",
+        "faults.duplicate=0.1", "faults.reorder=0.2", "faults.seed=7", 'faults.policy="drop"',
+        'faults.kill=["agent:1@step:2", "agent:2@step:3"]']
+    assert fault_overrides(build_parser().parse_args(["run", "s.toml"])) == []
+    sc = load("scenarios/base.toml", fault_overrides(args))
+    assert (sc.faults.loss, sc.faults.latency_ms, sc.faults.reorder, sc.faults.seed) == (
+        0.25, 3.0, 0.2, 7)
+
+
+def test_fault_flags_keep_their_metavars_and_state_the_range(capsys):
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["run", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    for shown in ("--loss FAULT_LOSS", "--latency-ms FAULT_LATENCY_MS",
+                  "--jitter-ms FAULT_JITTER_MS", "--duplicate FAULT_DUPLICATE",
+                  "--reorder FAULT_REORDER", "lost, in [0, 0.95]", "frame, in [0, 10000] ms"):
+        assert shown in text
+
+
+def test_a_fault_flag_out_of_range_is_the_files_error():
+    args = build_parser().parse_args(["run", "s.toml", "--latency-ms", "20000"])
+    with pytest.raises(ScenarioError, match=r"faults\.latency_ms: must be in \[0, 10000\] ms, "
+                                            r"got 20000\.0"):
+        load("scenarios/base.toml", fault_overrides(args))
 
 
 def test_r_below_2s_reduces_s_and_warns_in_one_line(tmp_path):
