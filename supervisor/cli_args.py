@@ -25,7 +25,8 @@ def zenoh_flags(p) -> None:
 
 
 # (flag, [faults] key, type, help): the link faults from their one definition, then the rest
-FAULT_FLAGS = (*((f.flag, f.name, f.type, f"{f.help}, in {f.range_text()}") for f in FAULT_FIELDS),
+FAULT_FLAGS = (*((f.flag, f.name, f.type, f"{f.help}; allowed {f.range_text()}")
+                 for f in FAULT_FIELDS),
                ("--fault-seed", "seed", int, "seed of every fault draw"),
                ("--policy", "policy", str, "what to do with a lost process: respawn | drop"),
                ("--chaos-kill", "chaos_kill_prob", float, "per-step probability to kill an agent"))

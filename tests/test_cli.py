@@ -50,7 +50,8 @@ def test_fault_flags_keep_their_metavars_and_state_the_range(capsys):
     text = " ".join(capsys.readouterr().out.split())
     for shown in ("--loss FAULT_LOSS", "--latency-ms FAULT_LATENCY_MS",
                   "--jitter-ms FAULT_JITTER_MS", "--duplicate FAULT_DUPLICATE",
-                  "--reorder FAULT_REORDER", "lost, in [0, 0.95]", "frame, in [0, 10000] ms"):
+                  "--reorder FAULT_REORDER", "lost; allowed [0, 0.95]",
+                  "frame; allowed [0, 10000] ms"):
         assert shown in text
 
 
