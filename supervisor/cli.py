@@ -65,31 +65,25 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_run(args) -> int:
+    from covtrack.api import execute
     from covtrack.supervisor.output.rundir import new_run_id
 
     sc = load(args.scenario, [*args.overrides, *fault_overrides(args)])
     _warn_reduced(sc)
     run_id = args.run_id or new_run_id(sc.run.name)
     out = Path(args.out) / run_id
-    if args.centralized:
-        from covtrack.supervisor.run.central import run_centralized
-
-        summary = run_centralized(sc, out, rerun=args.rerun, rerun_url=args.rerun_connect,
-                                  progress=not args.no_progress)
-    else:
+    mode = "centralized" if args.centralized else "distributed"
+    distributed = {}
+    if mode == "distributed":
         from covtrack.runtime.lifetime import sigterm_as_interrupt
-        from covtrack.supervisor.run.launch import run_distributed
-
-        sigterm_as_interrupt()  # stop like Ctrl-C: the children shut down cleanly
-
-        connect = args.connect[0] if args.connect else None
         from covtrack.supervisor.run.distributed import Timeouts
 
-        summary = run_distributed(sc, out, run_id, connect=connect, rerun=args.rerun,
-                                  rerun_url=args.rerun_connect, progress=not args.no_progress,
-                                  timeouts=Timeouts(step_s=args.step_timeout),
-                                  zenoh_config_file=args.zenoh_config,
-                                  low_latency=args.low_latency)
+        sigterm_as_interrupt()  # stop like Ctrl-C: the children shut down cleanly
+        distributed = {"connect": args.connect[0] if args.connect else None,
+                       "timeouts": Timeouts(step_s=args.step_timeout),
+                       "zenoh_config_file": args.zenoh_config, "low_latency": args.low_latency}
+    summary = execute(sc, out, mode=mode, run_id=run_id, rerun=args.rerun,
+                      rerun_url=args.rerun_connect, progress=not args.no_progress, **distributed)
     return _report(summary, out)
 
 
