@@ -1,10 +1,10 @@
 """The centralised simulator: every agent's step computed in one process (the reference).
 
-It calls exactly the per-agent functions the agent processes call (``common.control.lloyd``) and
-Prim's MST (``common.geometry.mst``), which GHS must reproduce; the distributed run must equal it.
-One step k (ARCHITECTURE.md): targets at o(k); Q(k) and the boundary agents (fictitious
-boundaries); beacons (believed positions); coverage and centroids; MST of the r-disk graph; motion
-limit; move.
+Each agent's step is ``common.control.pipeline`` (``sense`` then ``act``), exactly the code the
+agent processes run (``common.protocol.agent``); the tree is Prim's MST (``common.geometry.mst``),
+which GHS must reproduce.  The distributed run must equal this one.  One step k: targets at o(k);
+Q(k) and the boundary agents (fictitious boundaries); beacons (believed positions); coverage and
+centroids; MST of the r-disk graph; motion limit; move.
 """
 
 from __future__ import annotations
@@ -12,14 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from covtrack.common.control import trajectories as tj
-from covtrack.common.control.lloyd import (
-    Params,
-    believed_position,
-    coverage,
-    heard_within,
-    next_position,
-    region_for,
-)
+from covtrack.common.control.lloyd import Params, believed_position
+from covtrack.common.control.pipeline import act, sense
 from covtrack.common.control.tracking import boundary_agents, bounding_rect
 from covtrack.common.geometry.mst import disk_graph, prim, tree_neighbours
 from covtrack.common.scenario.schema import Scenario
@@ -99,30 +93,24 @@ def _candidates(belief: dict[int, Point], r: float):
 
 
 def simulate_step(sc: Scenario, params: Params, st: State) -> tuple[dict, State]:
-    """Run step ``st.step``; returns its record and the state at step k+1."""
+    """Run step ``st.step``; returns its record and the state at step k+1.
+
+    Every agent runs ``pipeline.sense`` on the beacons it hears, the tree is Prim's MST of the
+    r-disk graph of the beliefs, then every agent runs ``pipeline.act``.
+    """
     k = st.step
     targets = target_positions(sc, k)
     rect, boundary = step_rect(params, st.positions, targets)
     bset = set(boundary)
     belief = {i: believed_position(p, params, k, i) for i, p in st.positions.items()}
-    covs = {}
     near = _candidates(belief, params.comm_radius)
-    for i in sorted(belief):
-        heard = heard_within(belief[i], ((j, belief[j]) for j in near(i) if j != i),
-                             params.comm_radius)
-        q = region_for(params.method, params.area, rect if i in bset else None)
-        covs[i] = coverage(belief[i], heard, q, targets, params)
+    sensed = {i: sense(belief[i], ((j, belief[j]) for j in near(i) if j != i), rect, i in bset,
+                       targets, params)
+              for i in sorted(belief)}
     tree = tree_neighbours(prim(disk_graph(belief, params.comm_radius)))
-    agents, nxt, heads = [], {}, {}
-    for i in sorted(belief):
-        partners = [belief[j] for j in tree.get(i, [])]
-        goal, reached, heads[i] = next_position(
-            st.positions[i], belief[i], covs[i].centroid, partners, st.headings.get(i, 0.0),
-            params)
-        nxt[i] = reached
-        heading = heads[i] if params.unicycle is not None else None
-        command = goal if params.unicycle is not None else None
-        agents.append(agent_record(i, st.positions[i], covs[i].centroid, reached,
-                                   covs[i].outline(), covs[i].voronoi, tree.get(i, []), i in bset,
-                                   heading, command))
-    return step_record(k, agents, targets, rect), State(k + 1, nxt, heads)
+    outs = {i: act(st.positions[i], st.headings.get(i, 0.0), sensed[i], tree.get(i, []), params)
+            for i in sorted(belief)}
+    agents = [agent_record(i, **o.report()) for i, o in outs.items()]
+    nxt = {i: o.goal for i, o in outs.items()}
+    return step_record(k, agents, targets, rect), State(k + 1, nxt,
+                                                        {i: o.heading for i, o in outs.items()})

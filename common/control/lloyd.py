@@ -1,7 +1,7 @@
-"""One agent's share of one step of Lloyd_MSTConnCtrl (paper Algorithm 2).
+"""The building blocks of one agent's step of Lloyd_MSTConnCtrl (paper Algorithm 2).
 
-The same functions run inside every agent process (distributed mode) and inside the centralised
-simulator, so both produce the same numbers:
+``common.control.pipeline`` composes them into the per-agent step that both every agent process
+(distributed mode) and the centralised simulator run, so both produce the same numbers:
 
 1. ``heard_within``: the radio model — an agent uses another agent's message only within r.
 2. ``coverage``: Cao's neighbours and W_i = V_i ∩ B(p_i, s) ∩ Q, then its centroid C_i

@@ -1,4 +1,4 @@
-"""The step protocol of an agent, as a pure state machine (ARCHITECTURE.md, "One step k").
+"""The step protocol of an agent, as a pure state machine (see docs/design.md, "Distribution").
 
 ``AgentProtocol.handle(round, msg) -> list[Send]`` — no I/O, no clocks; the agent process only
 delivers messages from the link layer and sends what comes out.  One step k for agent i, in the
@@ -8,10 +8,11 @@ round the supervisor started it with (``common.protocol.link.round_of(k, attempt
 2. Wait for the beacons of every other live agent, for ``Rect(k)`` if i is a boundary agent
    (fictitious boundaries), for every live target's ``TargetPos(k)`` (importance functions).
 3. Radio model: only beacons from within r are used (the others are counted and dropped).
-   Cao's criterion, W_i and C_i (``common.control.lloyd.coverage``).
+   Cao's criterion, W_i and C_i (``common.control.pipeline.sense``, as the centralised run).
 4. GHS (``common.protocol.ghs``) with the r-neighbours, edge weight (distance, min id, max id); GHS
    messages that arrive before the node can start are held and delivered at start.
-5. When GHS halts: the Ando limit with the tree neighbours, move, send ``Done(k)``.
+5. When GHS halts: the Ando limit with the tree neighbours, move (``pipeline.act``), send
+   ``Done(k)``.
 
 Messages of a later round are held until that round starts; messages of an earlier round (or of
 the current one once Done is sent) are counted as stale and dropped.  A ``StepStart`` of a new
@@ -24,16 +25,8 @@ from __future__ import annotations
 from collections import Counter, defaultdict
 from dataclasses import dataclass
 
-from covtrack.common.control.lloyd import (
-    Coverage,
-    Params,
-    believed_position,
-    coverage,
-    heard_within,
-    next_position,
-    region_for,
-)
-from covtrack.common.geometry.mst import edge_weight
+from covtrack.common.control.lloyd import Params, believed_position
+from covtrack.common.control.pipeline import Sensed, act, sense
 from covtrack.common.protocol import ghs
 from covtrack.common.protocol import messages as m
 from covtrack.common.types import SUPERVISOR, Addr, Point
@@ -78,9 +71,8 @@ class AgentProtocol:
         self.beacons: dict[int, Point] = {}
         self.targets: dict[int, Point] = {}
         self.rect: tuple[float, float, float, float] | None = None
-        self.cov: Coverage | None = None
+        self.sensed: Sensed | None = None
         self.node: ghs.GhsNode | None = None
-        self.heard: dict[int, Point] = {}
         self.ghs_held: list[m.Ghs] = []
 
     def status(self) -> str:
@@ -159,16 +151,11 @@ class AgentProtocol:
         return []
 
     def _compute(self) -> list[Send]:
-        p, r = self.belief, self.params.comm_radius
-        heard = heard_within(p, self.beacons.items(), r)
-        self.counters["beyond_radio"] += len(self.beacons) - len(heard)
-        self.heard = dict(heard)
-        rect = self.rect if self.id in self.start.boundary else None
         targets = [self.targets[t] for t in sorted(self.targets)]
-        self.cov = coverage(p, heard, region_for(self.params.method, self.params.area, rect),
-                            targets, self.params)
-        links = {j: edge_weight(self.id, p, j, q) for j, q in heard}
-        self.node = ghs.GhsNode(self.id, self.step, links)
+        self.sensed = sense(self.belief, self.beacons.items(), self.rect,
+                            self.id in self.start.boundary, targets, self.params)
+        self.counters["beyond_radio"] += len(self.beacons) - len(self.sensed.heard)
+        self.node = ghs.GhsNode(self.id, self.step, self.sensed.links(self.id))
         out = self._wrap(self.node.start())
         held, self.ghs_held = self.ghs_held, []
         for g in held:
@@ -185,7 +172,7 @@ class AgentProtocol:
         return self._deliver(msg) + self._progress()
 
     def _deliver(self, msg: m.Ghs) -> list[Send]:
-        if msg.src not in self.heard:
+        if msg.src not in self.sensed.heard:
             self.counters["beyond_radio"] += 1
             return []
         try:
@@ -200,15 +187,7 @@ class AgentProtocol:
                 for o in outs]
 
     def _finish(self) -> list[Send]:
-        tree = self.node.tree_neighbours
-        partners = [self.heard[j] for j in tree]
-        goal, reached, heading = next_position(self.pos, self.belief, self.cov.centroid, partners,
-                                               self.heading, self.params)
-        uni = self.params.unicycle is not None
-        done = m.Done(
-            self.step, self.id, self.pos, reached, self.cov.centroid, tuple(self.cov.outline()),
-            self.cov.voronoi, tuple(tree), self.id in self.start.boundary, dict(self.counters),
-            heading if uni else None, goal if uni else None,
-        )
-        self.pos, self.heading, self.finished = reached, heading, True
+        out = act(self.pos, self.heading, self.sensed, self.node.tree_neighbours, self.params)
+        done = m.Done(self.step, self.id, counters=dict(self.counters), **out.report())
+        self.pos, self.heading, self.finished = out.goal, out.heading, True
         return [Send(SUPERVISOR, done)]
