@@ -20,7 +20,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from covtrack.common.geometry.mst import disk_graph
-from covtrack.common.protocol import ghs
+from covtrack.common.protocol import ghs, ghs_messages
 from covtrack.common.protocol.ghs import GhsNode, Outgoing, State, decode, encode
 from tests.support import asyncnet
 from tests.support.asyncnet import Trace, run
@@ -386,7 +386,8 @@ def test_property_a_seed_replays_its_run(adj, seed, schedule):
 
 # -- purity of the core -----------------------------------------------------------------------
 
-@pytest.mark.parametrize("module", [ghs, asyncnet], ids=["ghs", "asyncnet"])
+@pytest.mark.parametrize("module", [ghs, ghs_messages, asyncnet],
+                         ids=["ghs", "ghs_messages", "asyncnet"])
 def test_core_modules_do_no_io(module):
     tree = ast.parse(Path(module.__file__).read_text())
     imported = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import)

@@ -1,0 +1,150 @@
+"""GHS message kinds and their wire encoding (Gallager, Humblet, Spira, ACM TOPLAS 1983).
+
+The messages of the paper's appendix — Connect, Initiate, Test, Accept, Reject, Report,
+ChangeRoot — plus Halt (docs/ghs.md), each tagged with the step it belongs to.  On the wire a
+message is ``[kind, step, *fields]`` of plain ints, floats, None and lists (msgpack-ready);
+``decode`` validates every field and raises ValueError naming the bad one.  Edge weights are
+(distance, min id, max id), compared lexicographically, hence unique.  The node that exchanges
+these messages is ``common.protocol.ghs.GhsNode``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from enum import IntEnum
+
+Weight = tuple[float, int, int]
+
+
+class State(IntEnum):
+    """A node's state (SN in the paper); FIND and FOUND also travel in Initiate."""
+
+    SLEEPING = 0
+    FIND = 1
+    FOUND = 2
+
+
+@dataclass(frozen=True, slots=True)
+class Connect:
+    step: int
+    level: int
+
+
+@dataclass(frozen=True, slots=True)
+class Initiate:
+    step: int
+    level: int
+    fragment: Weight
+    state: State
+
+
+@dataclass(frozen=True, slots=True)
+class Test:
+    step: int
+    level: int
+    fragment: Weight
+
+
+@dataclass(frozen=True, slots=True)
+class Accept:
+    step: int
+
+
+@dataclass(frozen=True, slots=True)
+class Reject:
+    step: int
+
+
+@dataclass(frozen=True, slots=True)
+class Report:
+    step: int
+    best: Weight | None  # None is the paper's infinity: no outgoing edge in the subtree
+
+
+@dataclass(frozen=True, slots=True)
+class ChangeRoot:
+    step: int
+
+
+@dataclass(frozen=True, slots=True)
+class Halt:
+    step: int
+
+
+Message = Connect | Initiate | Test | Accept | Reject | Report | ChangeRoot | Halt
+
+
+# -- wire format: [kind, step, *fields] of plain ints, floats, None and lists ------------------
+
+KINDS: tuple[type, ...] = (Connect, Initiate, Test, Accept, Reject, Report, ChangeRoot, Halt)
+_CODE = {cls: code for code, cls in enumerate(KINDS)}
+
+
+def _plain(value: object) -> object:
+    if value is None:
+        return None
+    if isinstance(value, tuple):
+        return [float(value[0]), int(value[1]), int(value[2])]
+    return int(value)
+
+
+def encode(msg: Message) -> list:
+    """A GHS message as a list of plain ints, floats, None and lists (for msgpack)."""
+    return [_CODE[type(msg)], *(_plain(getattr(msg, f.name)) for f in fields(msg))]
+
+
+def _is_int(v: object) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def natural(v: object, what: str) -> int:
+    """``v`` if it is a non-negative int (not a bool); else ValueError naming ``what``."""
+    if not _is_int(v) or v < 0:
+        raise ValueError(f"{what}: expected a non-negative int, got {v!r}")
+    return v
+
+
+def _weight(v: object, what: str) -> Weight:
+    if not isinstance(v, list | tuple) or len(v) != 3:
+        raise ValueError(f"{what}: expected a weight [distance, min id, max id], got {v!r}")
+    d, a, b = v
+    if isinstance(d, bool) or not isinstance(d, int | float) or not math.isfinite(d) or d < 0:
+        raise ValueError(f"{what}: distance must be a finite number >= 0, got {d!r}")
+    if natural(a, what) >= natural(b, what):
+        raise ValueError(f"{what}: weight ids must satisfy min id < max id, got {a!r}, {b!r}")
+    return (float(d), a, b)
+
+
+def check_link(i: int, j: int, w: object) -> Weight:
+    """The weight of link i-j, normalised; ValueError unless it is (d >= 0, min id, max id)."""
+    w = _weight(w, f"weight of link {i}-{j}")
+    if w[1:] != (min(i, j), max(i, j)):
+        raise ValueError(f"weight of link {i}-{j} must name ({min(i, j)}, {max(i, j)}), got {w}")
+    return w
+
+
+def _field(cls: type, name: str, v: object) -> object:
+    what = f"{cls.__name__}.{name}"
+    if name == "fragment" or (name == "best" and v is not None):
+        return _weight(v, what)
+    if name == "state":
+        if v not in (State.FIND, State.FOUND) or not _is_int(v):
+            raise ValueError(f"{what}: expected {int(State.FIND)} (Find) or "
+                             f"{int(State.FOUND)} (Found), got {v!r}")
+        return State(v)
+    return None if name == "best" else natural(v, what)
+
+
+def decode(obj: object) -> Message:
+    """Inverse of encode(); raises ValueError naming the bad field for anything malformed."""
+    if not isinstance(obj, list | tuple) or not obj:
+        raise ValueError(f"GHS message: expected a non-empty list, got {obj!r}")
+    code = obj[0]
+    if not _is_int(code) or not 0 <= code < len(KINDS):
+        raise ValueError(f"GHS message: unknown kind {code!r}")
+    cls, names = KINDS[code], [f.name for f in fields(KINDS[code])]
+    if len(obj) != 1 + len(names):
+        raise ValueError(f"{cls.__name__}: expected {1 + len(names)} items "
+                         f"[kind, {', '.join(names)}], got {len(obj)}")
+    return cls(*(_field(cls, n, v) for n, v in zip(names, obj[1:], strict=True)))
