@@ -465,7 +465,9 @@ def test_huge_declared_lengths_rejected_without_allocating():
 # ---------------------------------------------------------------- purity
 
 
-@pytest.mark.parametrize("module", ["common/protocol/messages.py", "common/protocol/topics.py"])
+@pytest.mark.parametrize("module", ["common/protocol/messages.py",
+                                    "common/protocol/message_kinds.py",
+                                    "common/protocol/topics.py"])
 def test_common_module_is_pure(module):
     tree = ast.parse((ROOT / module).read_text())
     imported = set()

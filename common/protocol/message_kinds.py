@@ -1,0 +1,244 @@
+"""The message kinds of covtrack: one frozen, slotted dataclass per message on the wire.
+
+``KIND`` is a message's tag; ``AGENT_IDS`` / ``TARGET_IDS`` name the fields holding agent and
+target ids (``messages.decode`` checks them against the team sizes).  Constructing a message
+validates and normalises its fields with the converters of ``common.protocol.fields`` (numpy
+scalars and arrays become Python ints, floats and tuples), so an invalid message cannot be built.
+The registry and the msgpack encoding are in ``common.protocol.messages``, which re-exports every
+name defined here.
+"""
+
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+from covtrack.common.protocol.fields import (
+    MAX_REASON_CHARS,
+    GhsBody,
+    Point,
+    _body,
+    _bool,
+    _counters,
+    _float,
+    _ids,
+    _int,
+    _kind,
+    _payload,
+    _point,
+    _points,
+    _seq,
+    _set,
+    _text,
+)
+
+
+@dataclass(frozen=True, slots=True)
+class StepPrepare:
+    """Supervisor -> each target: publish your position for step ``step``.
+
+    ``live``: the live agents, which receive TargetPos too (importance functions).
+    """
+
+    KIND: ClassVar[str] = "StepPrepare"
+    AGENT_IDS: ClassVar[tuple[str, ...]] = ("live",)
+    step: int
+    live: tuple[int, ...] = ()
+
+    def __post_init__(self) -> None:
+        _set(self, "step", _int(self.step, "step"))
+        _set(self, "live", _ids(self.live, "live"))
+
+
+@dataclass(frozen=True, slots=True)
+class TargetPos:
+    """Target -> all: position of target ``target_id`` at step ``step``."""
+
+    KIND: ClassVar[str] = "TargetPos"
+    TARGET_IDS: ClassVar[tuple[str, ...]] = ("target_id",)
+    step: int
+    target_id: int
+    pos: Point
+
+    def __post_init__(self) -> None:
+        _set(self, "step", _int(self.step, "step"))
+        _set(self, "target_id", _int(self.target_id, "target_id"))
+        _set(self, "pos", _point(self.pos, "pos"))
+
+
+@dataclass(frozen=True, slots=True)
+class StepStart:
+    """Supervisor -> all agents: step ``step`` begins; ``boundary`` is a subset of ``live``."""
+
+    KIND: ClassVar[str] = "StepStart"
+    AGENT_IDS: ClassVar[tuple[str, ...]] = ("boundary", "live")
+    TARGET_IDS: ClassVar[tuple[str, ...]] = ("targets",)
+    step: int
+    boundary: tuple[int, ...]
+    live: tuple[int, ...]
+    targets: tuple[int, ...] = ()  # live targets, whose TargetPos the agents wait for
+
+    def __post_init__(self) -> None:
+        _set(self, "step", _int(self.step, "step"))
+        _set(self, "boundary", _ids(self.boundary, "boundary"))
+        _set(self, "live", _ids(self.live, "live"))
+        _set(self, "targets", _ids(self.targets, "targets"))
+        if not set(self.boundary) <= set(self.live):
+            raise ValueError("boundary: agents that are not live")
+
+
+@dataclass(frozen=True, slots=True)
+class Rect:
+    """Supervisor -> one boundary agent: Q(k) as ``(xmin, xmax, ymin, ymax)``."""
+
+    KIND: ClassVar[str] = "Rect"
+    step: int
+    rect: tuple[float, float, float, float]
+
+    def __post_init__(self) -> None:
+        _set(self, "step", _int(self.step, "step"))
+        seq = _seq(self.rect, "rect", 4)
+        if len(seq) != 4:
+            raise ValueError(f"rect: expected 4 numbers, got {len(seq)}")
+        xmin, xmax, ymin, ymax = (_float(v, "rect") for v in seq)
+        if xmin > xmax or ymin > ymax:
+            raise ValueError("rect: expected xmin <= xmax and ymin <= ymax")
+        _set(self, "rect", (xmin, xmax, ymin, ymax))
+
+
+@dataclass(frozen=True, slots=True)
+class AgentPos:
+    """Agent -> all: beacon with p_i(k)."""
+
+    KIND: ClassVar[str] = "AgentPos"
+    AGENT_IDS: ClassVar[tuple[str, ...]] = ("agent_id",)
+    step: int
+    agent_id: int
+    pos: Point
+
+    def __post_init__(self) -> None:
+        _set(self, "step", _int(self.step, "step"))
+        _set(self, "agent_id", _int(self.agent_id, "agent_id"))
+        _set(self, "pos", _point(self.pos, "pos"))
+
+
+@dataclass(frozen=True, slots=True)
+class Ghs:
+    """Agent -> agent: envelope of one GHS message; ``common.protocol.ghs`` decodes ``body``."""
+
+    KIND: ClassVar[str] = "Ghs"
+    AGENT_IDS: ClassVar[tuple[str, ...]] = ("src", "dst")
+    step: int
+    src: int
+    dst: int
+    body: GhsBody
+
+    def __post_init__(self) -> None:
+        _set(self, "step", _int(self.step, "step"))
+        _set(self, "src", _int(self.src, "src"))
+        _set(self, "dst", _int(self.dst, "dst"))
+        _set(self, "body", _body(self.body, "body"))
+
+
+@dataclass(frozen=True, slots=True)
+class Done:
+    """Agent -> supervisor: end of step k for agent ``agent_id``.
+
+    ``pos`` is p_i(k), ``goal`` p_i(k+1), ``cell`` the polygon of W_i, ``voronoi`` and ``mst``
+    the Voronoi and tree neighbours. ``counters`` is a plain dict kept out of the hash: do not
+    mutate it.
+    """
+
+    KIND: ClassVar[str] = "Done"
+    AGENT_IDS: ClassVar[tuple[str, ...]] = ("agent_id", "voronoi", "mst")
+    step: int
+    agent_id: int
+    pos: Point
+    goal: Point
+    centroid: Point
+    cell: tuple[Point, ...]
+    voronoi: tuple[int, ...]
+    mst: tuple[int, ...]
+    boundary: bool
+    counters: dict[str, int] = field(hash=False)
+    heading: float | None = None
+    command: Point | None = None  # unicycle: the commanded goal (goal = position reached)
+
+    def __post_init__(self) -> None:
+        _set(self, "step", _int(self.step, "step"))
+        _set(self, "agent_id", _int(self.agent_id, "agent_id"))
+        for name in ("pos", "goal", "centroid"):
+            _set(self, name, _point(getattr(self, name), name))
+        _set(self, "cell", _points(self.cell, "cell"))
+        _set(self, "voronoi", _ids(self.voronoi, "voronoi"))
+        _set(self, "mst", _ids(self.mst, "mst"))
+        _set(self, "boundary", _bool(self.boundary, "boundary"))
+        _set(self, "counters", _counters(self.counters, "counters"))
+        if self.heading is not None:
+            _set(self, "heading", _float(self.heading, "heading"))
+        if self.command is not None:
+            _set(self, "command", _point(self.command, "command"))
+
+
+@dataclass(frozen=True, slots=True)
+class Stop:
+    """Supervisor -> all: the run ends after step ``step``."""
+
+    KIND: ClassVar[str] = "Stop"
+    step: int
+    reason: str
+
+    def __post_init__(self) -> None:
+        _set(self, "step", _int(self.step, "step"))
+        _set(self, "reason", _text(self.reason, "reason", MAX_REASON_CHARS))
+
+
+@dataclass(frozen=True, slots=True)
+class Frame:
+    """Link layer (``common.protocol.link``): one message on the directed link src -> dst of a
+    round.
+
+    ``payload`` is the ``encode``d message; it is decoded (and validated) on delivery.
+    """
+
+    KIND: ClassVar[str] = "Frame"
+    round: int
+    src_kind: str
+    src: int
+    dst_kind: str
+    dst: int
+    seq: int
+    payload: bytes
+
+    def __post_init__(self) -> None:
+        _link_fields(self)
+        _set(self, "seq", _int(self.seq, "seq"))
+        _set(self, "payload", _payload(self.payload, "payload"))
+
+
+@dataclass(frozen=True, slots=True)
+class Ack:
+    """Link layer: every seq <= ``cum`` of the stream (round, dst -> src) arrived, and ``sack``."""
+
+    KIND: ClassVar[str] = "Ack"
+    round: int
+    src_kind: str
+    src: int
+    dst_kind: str
+    dst: int
+    cum: int
+    sack: tuple[int, ...] = ()
+
+    def __post_init__(self) -> None:
+        _link_fields(self)
+        _set(self, "cum", _int(self.cum, "cum", lo=-1))
+        _set(self, "sack", _ids(self.sack, "sack"))
+
+
+def _link_fields(msg: Any) -> None:
+    _set(msg, "round", _int(msg.round, "round"))
+    for end in ("src", "dst"):
+        _set(msg, f"{end}_kind", _kind(getattr(msg, f"{end}_kind"), f"{end}_kind"))
+        _set(msg, end, _int(getattr(msg, end), end))
+
+
+Message = (StepPrepare | TargetPos | StepStart | Rect | AgentPos | Ghs | Done | Stop | Frame
+           | Ack)
