@@ -12,7 +12,11 @@ Prints Markdown tables (no assertions; docs/performance.md holds a real run):
    brute-force fine grid (anti-aliased cell, log-sum-exp density), for several Gauss–Legendre node
    counts. Target: <= 2 ms per cell at 1e-3 m.
 
-    .venv/bin/python benchmarks/bench_core.py [--quick]
+3. ``--ab``: the step with the reference cells (tests/support/voronoi_reference.py, the
+   implementation before its clipping was optimised) and with the current ones, runs interleaved
+   so both see the same machine load; ratios and limited_cell's share of the step CPU time.
+
+    .venv/bin/python -m benchmarks.bench_core [--quick] [--ab]
 """
 
 from __future__ import annotations
@@ -26,7 +30,9 @@ from pathlib import Path
 import numpy as np
 
 from covtrack.common.centralized import initial_state, simulate_step, target_positions
+from covtrack.common.control import lloyd
 from covtrack.common.control.lloyd import Params, believed_position, heard_within
+from covtrack.common.geometry import voronoi
 from covtrack.common.geometry.density import centroid, gaussian_moments
 from covtrack.common.geometry.voronoi import limited_cell, outline
 from covtrack.common.scenario.schema import Scenario, from_dict, load
@@ -174,10 +180,71 @@ def importance_tables(quick: bool) -> list[str]:
     return rows
 
 
+# --------------------------------------------------------------------------- A/B of the cells
+
+
+def _timed(fn, acc: list[float]):
+    def wrapped(*args):
+        c0 = time.thread_time()
+        out = fn(*args)
+        acc.append(time.thread_time() - c0)
+        return out
+    return wrapped
+
+
+def _ab_run(sc: Scenario, steps: int, impl) -> tuple[float, float, float]:
+    """Median wall, CPU and limited_cell-CPU [ms] per step with ``impl.limited_cell``."""
+    acc: list[float] = []
+    lloyd.limited_cell = _timed(impl.limited_cell, acc)
+    try:
+        params, state = Params.from_scenario(sc), initial_state(sc)
+        _, state = simulate_step(sc, params, state)
+        wall, cpu, cells = [], [], []
+        for _ in range(steps):
+            acc.clear()
+            t0, c0 = time.perf_counter(), time.thread_time()
+            _, state = simulate_step(sc, params, state)
+            wall.append((time.perf_counter() - t0) * 1e3)
+            cpu.append((time.thread_time() - c0) * 1e3)
+            cells.append(sum(acc) * 1e3)
+    finally:
+        lloyd.limited_cell = voronoi.limited_cell
+    return statistics.median(wall), statistics.median(cpu), statistics.median(cells)
+
+
+def ab_table(quick: bool) -> list[str]:
+    """Reference (tests/support/voronoi_reference.py) vs current cells, interleaved runs."""
+    from tests.support import voronoi_reference
+
+    rows = ["| case | agents | old ms | new ms | new/old | old CPU ms | new CPU ms | new/old CPU "
+            "| cells old CPU ms | cells new CPU ms | cells share old→new |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    cases = [("base.toml", 6, load(BASE), 20)]
+    cases += [("grid", n, grid_scenario(n, steps + 2), steps)
+              for n, steps in ((6, 20), (16, 20), (100, 5), (1000, 2))]
+    for name, n, sc, steps in cases:
+        got = {"old": [], "new": []}
+        for _ in range(3 if quick else 7):  # alternate, so both see the same machine load
+            for label, impl in (("old", voronoi_reference), ("new", voronoi)):
+                got[label].append(_ab_run(sc, max(1, steps // 4) if quick else steps, impl))
+        (ow, oc, ol), (nw, nc, nl) = (tuple(map(statistics.median, zip(*got[k], strict=True)))
+                                      for k in ("old", "new"))
+        rows.append(f"| {name} | {n} | {ow:.2f} | {nw:.2f} | {nw / ow:.2f} | {oc:.2f} | "
+                    f"{nc:.2f} | {nc / oc:.2f} | {ol:.2f} | {nl:.2f} | "
+                    f"{ol / oc:.0%}→{nl / nc:.0%} |")
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer steps and cells (a smoke run)")
+    ap.add_argument("--ab", action="store_true",
+                    help="only the A/B of limited_cell: reference implementation vs current")
     args = ap.parse_args()
+    if args.ab:
+        print("### limited_cell A/B (medians of 7 interleaved runs)\n")
+        print("\n".join(ab_table(args.quick)))
+        return
     print("### simulate_step, fictitious boundaries\n")
     print("\n".join(step_table(args.quick)))
     print("\n### Importance functions\n")

@@ -29,6 +29,7 @@ from covtrack.common.geometry.voronoi import (
     outline,
     polygon_area,
 )
+from tests.support import voronoi_reference
 
 AMBIGUOUS = (1e-10, 1e-7)  # reference ridge lengths [m] too close to LENGTH_TOL to call
 # A bisector within this relative distance of tangency to B(p_i, s) has an ill-conditioned
@@ -372,3 +373,57 @@ def test_outline_samples_the_arc_on_the_circle():
     pts = np.array(outline(cell, arc_step_rad=2 * math.pi / 100))
     assert len(pts) == 100
     assert np.allclose(np.hypot(pts[:, 0] - 2.0, pts[:, 1] - 3.0), 1.5, atol=1e-14)
+
+
+# --------------------------------------------------------------------------- optimised = reference
+
+
+def _frozen(cell) -> tuple:
+    """Everything a cell holds, as plain tuples (the two modules define their own classes)."""
+    pieces = tuple((pc.kind, pc.a, pc.b, pc.tag, pc.angle) for pc in cell.pieces)
+    return (cell.center, cell.radius, cell.polygon, cell.tags, pieces, cell.neighbours,
+            cell.candidates_used)
+
+
+def test_optimised_cells_equal_the_reference_implementation():
+    """Bit-identical to tests/support/voronoi_reference.py: cells, neighbours, areas, R's stop.
+
+    Scattered, near-collinear and lattice configurations (lattices spaced 2s: tangent
+    bisectors), with and without Q, with a safety radius, and s = ∞ (V_i ∩ Q, as ``metrics``).
+    """
+    stats: Counter = Counter()
+
+    @settings(max_examples=150, deadline=None, derandomize=True, database=None)
+    @given(configuration(), st.sampled_from([0.0, 0.05, 0.3]), st.booleans())
+    def check(cfg, safety, unbounded):
+        pts, s, rect = cfg
+        s = math.inf if unbounded and rect is not None else s
+        known = [(j, (float(x), float(y))) for j, (x, y) in enumerate(pts)]
+        for i, p in known:
+            args = (p, s, [kj for kj in known if kj[0] != i], rect, safety)
+            new, old = limited_cell(*args), voronoi_reference.limited_cell(*args)
+            assert _frozen(new) == _frozen(old)
+            assert uniform_moments(new.pieces, s) == uniform_moments(old.pieces, s)
+            stats["cells"] += 1
+            stats["neighbours"] += len(new.neighbours)
+            stats["arcs"] += any(pc.kind == "sec" for pc in new.pieces)
+            stats["unbounded"] += math.isinf(s)
+
+    check()
+    assert stats["cells"] >= 1000 and stats["neighbours"] >= 1500, stats
+    assert stats["arcs"] >= 300 and stats["unbounded"] >= 100, stats
+
+
+def test_optimised_clip_equals_the_reference_clip():
+    """The public ``clip``: a cut, a half-plane holding or removing it all, a near-vertex cut."""
+    square = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+    tags = [EDGE_AREA] * 4
+    r2 = math.sqrt(0.5)
+    for nx, ny, c in ((1.0, 0.0, 0.2), (r2, r2, 2.0), (1.0, 0.0, -3.0), (r2, r2, r2 * 2.0 - 1e-13),
+                      (0.6, 0.8, 0.0), (-1.0, 0.0, 1.0 - 1e-13)):
+        got = clip(square, tags, nx, ny, c, 7)
+        assert got == voronoi_reference.clip(square, tags, nx, ny, c, 7)
+        assert got[0] is not square
+    poly, new_tags = clip(square, tags, 1.0, 0.0, 0.2, 7)
+    assert new_tags == [EDGE_AREA, 7, EDGE_AREA, EDGE_AREA]
+    assert np.allclose(poly, [(-1.0, -1.0), (0.2, -1.0), (0.2, 1.0), (-1.0, 1.0)], atol=1e-15)

@@ -32,6 +32,7 @@ EDGE_AREA = -1
 EDGE_FREE = -2
 _EPS = 1e-12
 LENGTH_TOL = 1e-9  # a bisector edge shorter than this (m) does not make a Voronoi neighbour
+_STOP_SLACK = 1.0 + 1e-9  # R may grow by rounding (cut points ~1 ulp past a vertex), not more
 
 
 
@@ -71,61 +72,78 @@ def clip(poly: list[Point], tags: list[int], nx: float, ny: float, c: float, tag
 
     Returns the new (polygon, tags); the edge along the clipping line gets ``tag``.
     """
-    out: list[Point] = []
-    out_tags: list[int] = []
-    m = len(poly)
-    if m == 0:
-        return out, out_tags
+    if not poly:
+        return [], []
+    out, out_tags, _ = _clip(poly, tags, nx, ny, c, tag, False)
+    return (list(out), list(out_tags)) if out is poly else (out, out_tags)
+
+
+def _clip(poly, tags, nx, ny, c, tag, clean):
+    """``clip`` of a non-empty polygon: (polygon, tags, clean).
+
+    ``clean`` (in and out): the polygon is known to have no zero-length edge, so a half-plane
+    that holds it all returns the same lists (``_dedupe`` would return equal copies).
+    """
     tol = _EPS * (1.0 + abs(c))
     d = [nx * x + ny * y - c for x, y in poly]
     if max(d) <= tol:  # the half-plane holds the whole polygon (what the loop would return)
-        return _dedupe(list(poly), list(tags))
+        return (poly, tags, True) if clean else _dedupe(poly, tags)
+    out: list[Point] = []
+    out_tags: list[int] = []
+    m = len(poly)
     for k in range(m):
-        a, da, t = poly[k], d[k], tags[k]
-        kb = (k + 1) % m
-        b, db = poly[kb], d[kb]
-        a_in, b_in = da <= tol, db <= tol
-        if a_in:
+        da = d[k]
+        kb = k + 1 if k + 1 < m else 0
+        db = d[kb]
+        if da <= tol:
+            a = poly[k]
             out.append(a)
-            out_tags.append(t)
-            if not b_in:
-                out.append(_cut(a, b, da, db))
+            out_tags.append(tags[k])
+            if db > tol:
+                b, u = poly[kb], da / (da - db)
+                out.append((a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1])))
                 out_tags.append(tag)
-        elif b_in:
-            out.append(_cut(a, b, da, db))
-            out_tags.append(t)
+        elif db <= tol:
+            a, b, u = poly[k], poly[kb], da / (da - db)
+            out.append((a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1])))
+            out_tags.append(tags[k])
     return _dedupe(out, out_tags)
 
 
-def _cut(a: Point, b: Point, da: float, db: float) -> Point:
-    u = da / (da - db)
-    return (a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1]))
-
-
 def _dedupe(poly: list[Point], tags: list[int]):
-    """Drop zero-length edges (a vertex equal to its successor)."""
+    """Drop zero-length edges (a vertex equal to its successor): (polygon, tags, clean).
+
+    ``clean``: nothing was dropped, so the result has no zero-length edge.
+    """
     if len(poly) < 2:
-        return poly, tags
-    keep_p: list[Point] = []
-    keep_t: list[int] = []
-    m = len(poly)
-    for k in range(m):
-        a, b = poly[k], poly[(k + 1) % m]
-        if abs(a[0] - b[0]) <= _EPS and abs(a[1] - b[1]) <= _EPS:
-            continue
-        keep_p.append(a)
-        keep_t.append(tags[k])
+        return poly, tags, False
+    eps = _EPS
+    drop = [abs(a[0] - b[0]) <= eps and abs(a[1] - b[1]) <= eps
+            for a, b in zip(poly, poly[1:] + poly[:1], strict=True)]
+    if not any(drop):
+        return (poly, tags, True) if len(poly) >= 3 else ([], [], False)
+    keep_p = [a for a, x in zip(poly, drop, strict=True) if not x]
     if len(keep_p) < 3:
-        return [], []
-    return keep_p, keep_t
+        return [], [], False
+    return keep_p, [t for t, x in zip(tags, drop, strict=True) if not x], False
 
 
 def _reach(poly: list[Point], s: float) -> float:
     """R = largest distance from p_i (origin) to a point of poly ∩ B(0, s)."""
     if not poly:
         return 0.0
-    far = math.sqrt(max(x * x + y * y for x, y in poly))
+    far = math.sqrt(max([x * x + y * y for x, y in poly]))
     return min(s, far)
+
+
+def _start(center: Point, radius: float, rect):
+    """The polygon Cao's criterion starts from: Q, or a box just around B(p_i, s)."""
+    if rect is not None:
+        return rect_polygon(rect, center), [EDGE_AREA] * 4
+    if math.isfinite(radius):
+        h = radius * 1.000001
+        return [(-h, -h), (h, -h), (h, h), (-h, h)], [EDGE_FREE] * 4
+    raise ValueError("limited_cell: an infinite radius needs a bounding rectangle")
 
 
 def limited_cell(
@@ -140,41 +158,48 @@ def limited_cell(
     ``known``: (id, position) of other agents (any order; sorted here by distance, then id).
     ``rect``: Q = (xmin, xmax, ymin, ymax) or None (then only the disk bounds the cell).
     ``radius`` may be math.inf (full Voronoi cell inside rect; rect is then required).
+    Only candidates near the first stopping distance 2(R + r_saf) are sorted: R never grows (up
+    to rounding, which ``_STOP_SLACK`` covers; the loop still stops exactly as the full sort).
     """
-    cx, cy = center
-    if rect is not None:
-        poly, tags = rect_polygon(rect, center), [EDGE_AREA] * 4
-    elif math.isfinite(radius):
-        h = radius * 1.000001
-        poly, tags = [(-h, -h), (h, -h), (h, h), (-h, h)], [EDGE_FREE] * 4
-    else:
-        raise ValueError("limited_cell: an infinite radius needs a bounding rectangle")
-    cands = sorted(
-        (math.hypot(q[0] - cx, q[1] - cy), j, q[0] - cx, q[1] - cy) for j, q in known
-    )
-    used = 0
-    offsets: dict[int, float] = {}
-    for d, j, qx, qy in cands:
-        if d > 2.0 * (_reach(poly, radius) + safety):
+    poly, tags = _start(center, radius, rect)
+    stop = 2.0 * (_reach(poly, radius) + safety)
+    used, offsets, clean = 0, {}, False
+    for d, j, qx, qy in _candidates(center, known, stop * _STOP_SLACK):
+        if d > stop:
             break
         used += 1
         if d <= _EPS:
             continue  # a coincident agent has no bisector (scenarios reject this at load)
         # the origin stays in the cell even if r_saf > d/2 (the cell then touches p_i)
         offsets[j] = max(0.5 * d - safety, 0.0)
-        poly, tags = clip(poly, tags, qx / d, qy / d, offsets[j], j)
+        prev = poly
+        poly, tags, clean = _clip(poly, tags, qx / d, qy / d, offsets[j], j, clean)
         if not poly:
             break
+        if poly is not prev:
+            stop = 2.0 * (_reach(poly, radius) + safety)
     pieces = fan(poly, tags, radius, offsets)
     return Cell(center, radius, tuple(poly), tuple(tags), pieces, _neighbours(pieces), used)
 
 
+def _candidates(center: Point, known, stop: float) -> list[tuple[float, int, float, float]]:
+    """(distance, id, relative x, relative y) of the known agents within ``stop``, sorted."""
+    cx, cy = center
+    hyp = math.hypot
+    out = []
+    for j, q in known:
+        qx, qy = q[0] - cx, q[1] - cy
+        d = hyp(qx, qy)
+        if not d > stop:  # NaN stays, as in a full sort
+            out.append((d, j, qx, qy))
+    out.sort()
+    return out
+
+
 def _neighbours(pieces: tuple[Piece, ...]) -> tuple[int, ...]:
-    ids = set()
-    for pc in pieces:
-        if pc.kind == "tri" and pc.tag >= 0:
-            if math.hypot(pc.b[0] - pc.a[0], pc.b[1] - pc.a[1]) > LENGTH_TOL:
-                ids.add(pc.tag)
+    hyp = math.hypot
+    ids = {pc.tag for pc in pieces if pc.kind == "tri" and pc.tag >= 0
+           and hyp(pc.b[0] - pc.a[0], pc.b[1] - pc.a[1]) > LENGTH_TOL}
     return tuple(sorted(ids))
 
 
@@ -215,21 +240,20 @@ def fan(
     """
     if not poly:
         return ()
-    if not math.isfinite(s):
-        m = len(poly)
-        return tuple(Piece("tri", poly[k], poly[(k + 1) % m], tags[k]) for k in range(m))
-    tris: list[Piece] = []
     m = len(poly)
-    for k in range(m):
-        a, b = poly[k], poly[(k + 1) % m]
-        span = _chord(a, b, s, offsets.get(tags[k]) if offsets else None)
+    ends = poly[1:] + poly[:1]
+    if not math.isfinite(s):
+        return tuple(Piece("tri", poly[k], ends[k], tags[k]) for k in range(m))
+    offsets = offsets or {}
+    tris: list[Piece] = []
+    for a, b, tag in zip(poly, ends, tags, strict=True):
+        span = _chord(a, b, s, offsets.get(tag))
         if span is None:
             continue
         u0, u1 = span
         ex, ey = b[0] - a[0], b[1] - a[1]
-        pa = (a[0] + u0 * ex, a[1] + u0 * ey)
-        pb = (a[0] + u1 * ex, a[1] + u1 * ey)
-        tris.append(Piece("tri", pa, pb, tags[k]))
+        tris.append(Piece("tri", (a[0] + u0 * ex, a[1] + u0 * ey),
+                          (a[0] + u1 * ex, a[1] + u1 * ey), tag))
     if not tris:
         return (Piece("sec", (s, 0.0), (s, 0.0), EDGE_FREE, 2.0 * math.pi),)
     return _with_arcs(tris, s)
@@ -238,12 +262,11 @@ def fan(
 def _with_arcs(tris: list[Piece], s: float) -> tuple[Piece, ...]:
     """Insert the circular sectors between consecutive triangle pieces that leave the disk."""
     out: list[Piece] = []
-    n = len(tris)
-    for k in range(n):
-        cur, nxt = tris[k], tris[(k + 1) % n]
+    tol = 1e-12 * (1 + s)
+    for cur, nxt in zip(tris, tris[1:] + tris[:1], strict=True):
         out.append(cur)
         e, st = cur.b, nxt.a
-        if abs(e[0] - st[0]) <= 1e-12 * (1 + s) and abs(e[1] - st[1]) <= 1e-12 * (1 + s):
+        if abs(e[0] - st[0]) <= tol and abs(e[1] - st[1]) <= tol:
             continue
         ang = math.atan2(e[0] * st[1] - e[1] * st[0], e[0] * st[0] + e[1] * st[1])
         if ang <= 0.0:

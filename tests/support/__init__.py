@@ -1,1 +1,1 @@
-"""Test-only helpers: the seeded asynchronous scheduler."""
+"""Test-only helpers: the seeded asynchronous scheduler, the reference Voronoi cells."""
