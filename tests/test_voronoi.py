@@ -386,7 +386,7 @@ def _frozen(cell) -> tuple:
 
 
 def test_optimised_cells_equal_the_reference_implementation():
-    """Bit-identical to tests/support/voronoi_reference.py: cells, neighbours, areas, R's stop.
+    """Bit-identical to tests/support/voronoi_reference.py: cells, neighbours, areas, outlines.
 
     Scattered, near-collinear and lattice configurations (lattices spaced 2s: tangent
     bisectors), with and without Q, with a safety radius, and s = ∞ (V_i ∩ Q, as ``metrics``).
@@ -404,6 +404,7 @@ def test_optimised_cells_equal_the_reference_implementation():
             new, old = limited_cell(*args), voronoi_reference.limited_cell(*args)
             assert _frozen(new) == _frozen(old)
             assert uniform_moments(new.pieces, s) == uniform_moments(old.pieces, s)
+            assert outline(new) == voronoi_reference.outline(old)
             stats["cells"] += 1
             stats["neighbours"] += len(new.neighbours)
             stats["arcs"] += any(pc.kind == "sec" for pc in new.pieces)

@@ -25,20 +25,26 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
+from covtrack.common.geometry.clipping import EPS as _EPS
+from covtrack.common.geometry.clipping import clip, clip_clean, rect_polygon
 from covtrack.common.types import Point
+
+__all__ = ["EDGE_AREA", "EDGE_FREE", "LENGTH_TOL", "Cell", "Piece", "clip", "fan",
+           "limited_cell", "outline", "polygon_area", "rect_polygon"]
 
 EDGE_AREA = -1
 EDGE_FREE = -2
-_EPS = 1e-12
 LENGTH_TOL = 1e-9  # a bisector edge shorter than this (m) does not make a Voronoi neighbour
 _STOP_SLACK = 1.0 + 1e-9  # R may grow by rounding (cut points ~1 ulp past a vertex), not more
 
 
+class Piece(NamedTuple):
+    """One fan piece of W_i, relative to p_i: a triangle (0, a, b) or a sector of the disk.
 
-@dataclass(frozen=True, slots=True)
-class Piece:
-    """One fan piece of W_i, relative to p_i: a triangle (0, a, b) or a sector of the disk."""
+    A named tuple (immutable, like ``Cell``): a cell has several and they are built 5x faster.
+    """
 
     kind: str  # "tri" | "sec"
     a: Point  # tri: first vertex; sec: start point on the circle
@@ -58,74 +64,6 @@ class Cell:
     pieces: tuple[Piece, ...]  # fan of W_i = polygon ∩ B(0, s)
     neighbours: tuple[int, ...]  # Voronoi neighbours whose bisector bounds W_i
     candidates_used: int  # how many known agents Cao's criterion examined
-
-
-def rect_polygon(rect: tuple[float, float, float, float], origin: Point) -> list[Point]:
-    """CCW polygon of rect = (xmin, xmax, ymin, ymax), relative to origin."""
-    x0, x1, y0, y1 = rect
-    ox, oy = origin
-    return [(x0 - ox, y0 - oy), (x1 - ox, y0 - oy), (x1 - ox, y1 - oy), (x0 - ox, y1 - oy)]
-
-
-def clip(poly: list[Point], tags: list[int], nx: float, ny: float, c: float, tag: int):
-    """Clip a convex CCW polygon by the half-plane nx*x + ny*y <= c (Sutherland–Hodgman).
-
-    Returns the new (polygon, tags); the edge along the clipping line gets ``tag``.
-    """
-    if not poly:
-        return [], []
-    out, out_tags, _ = _clip(poly, tags, nx, ny, c, tag, False)
-    return (list(out), list(out_tags)) if out is poly else (out, out_tags)
-
-
-def _clip(poly, tags, nx, ny, c, tag, clean):
-    """``clip`` of a non-empty polygon: (polygon, tags, clean).
-
-    ``clean`` (in and out): the polygon is known to have no zero-length edge, so a half-plane
-    that holds it all returns the same lists (``_dedupe`` would return equal copies).
-    """
-    tol = _EPS * (1.0 + abs(c))
-    d = [nx * x + ny * y - c for x, y in poly]
-    if max(d) <= tol:  # the half-plane holds the whole polygon (what the loop would return)
-        return (poly, tags, True) if clean else _dedupe(poly, tags)
-    out: list[Point] = []
-    out_tags: list[int] = []
-    m = len(poly)
-    for k in range(m):
-        da = d[k]
-        kb = k + 1 if k + 1 < m else 0
-        db = d[kb]
-        if da <= tol:
-            a = poly[k]
-            out.append(a)
-            out_tags.append(tags[k])
-            if db > tol:
-                b, u = poly[kb], da / (da - db)
-                out.append((a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1])))
-                out_tags.append(tag)
-        elif db <= tol:
-            a, b, u = poly[k], poly[kb], da / (da - db)
-            out.append((a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1])))
-            out_tags.append(tags[k])
-    return _dedupe(out, out_tags)
-
-
-def _dedupe(poly: list[Point], tags: list[int]):
-    """Drop zero-length edges (a vertex equal to its successor): (polygon, tags, clean).
-
-    ``clean``: nothing was dropped, so the result has no zero-length edge.
-    """
-    if len(poly) < 2:
-        return poly, tags, False
-    eps = _EPS
-    drop = [abs(a[0] - b[0]) <= eps and abs(a[1] - b[1]) <= eps
-            for a, b in zip(poly, poly[1:] + poly[:1], strict=True)]
-    if not any(drop):
-        return (poly, tags, True) if len(poly) >= 3 else ([], [], False)
-    keep_p = [a for a, x in zip(poly, drop, strict=True) if not x]
-    if len(keep_p) < 3:
-        return [], [], False
-    return keep_p, [t for t, x in zip(tags, drop, strict=True) if not x], False
 
 
 def _reach(poly: list[Point], s: float) -> float:
@@ -173,7 +111,7 @@ def limited_cell(
         # the origin stays in the cell even if r_saf > d/2 (the cell then touches p_i)
         offsets[j] = max(0.5 * d - safety, 0.0)
         prev = poly
-        poly, tags, clean = _clip(poly, tags, qx / d, qy / d, offsets[j], j, clean)
+        poly, tags, clean = clip_clean(poly, tags, qx / d, qy / d, offsets[j], j, clean)
         if not poly:
             break
         if poly is not prev:
@@ -203,40 +141,18 @@ def _neighbours(pieces: tuple[Piece, ...]) -> tuple[int, ...]:
     return tuple(sorted(ids))
 
 
-def _chord(a: Point, b: Point, s: float, h: float | None = None) -> tuple[float, float] | None:
-    """Parameter interval [u0, u1] ⊂ [0, 1] of segment a→b inside the disk |x| <= s.
-
-    ``h`` is the distance from the origin to the line through a and b (the foot of the
-    perpendicular if not given); the half-width is sqrt((s − h)(s + h)) / |b − a|.  A chord near
-    tangency is ill-conditioned (length ~ sqrt(2 s (s − h))): with h from the rounded vertices a
-    tangent bisector (d = 2s exactly) got a spurious ~1e-8·s chord, so lattices spaced 2s apart
-    had spurious and one-sided Voronoi neighbours.  Bisector edges therefore pass their exact
-    offset d/2 − r_saf, the same number for both agents of a pair.
-    """
-    ex, ey = b[0] - a[0], b[1] - a[1]
-    qa = ex * ex + ey * ey
-    if qa <= _EPS * _EPS:
-        return None
-    t = -(a[0] * ex + a[1] * ey) / qa
-    if h is None:
-        h = math.hypot(a[0] + t * ex, a[1] + t * ey)
-    gap = (s - h) * (s + h)
-    if gap <= 0.0:
-        return None
-    root = math.sqrt(gap / qa)
-    u0 = max(0.0, t - root)
-    u1 = min(1.0, t + root)
-    if u1 <= u0:
-        return None
-    return u0, u1
-
-
 def fan(
     poly: list[Point], tags: list[int], s: float, offsets: dict[int, float] | None = None
 ) -> tuple[Piece, ...]:
     """Decompose poly ∩ B(0, s) into triangles (0, a, b) and sectors, counter-clockwise.
 
     ``offsets``: {tag: distance from the origin to that edge's line}, where known exactly.
+    Each edge a→b keeps its chord [u0, u1] ⊂ [0, 1] inside the disk: with h the distance from
+    the origin to its line, the half-width is sqrt((s − h)(s + h)) / |b − a| around the foot of
+    the perpendicular.  A chord near tangency is ill-conditioned (length ~ sqrt(2 s (s − h))):
+    with h from the rounded vertices a tangent bisector (d = 2s exactly) got a spurious ~1e-8·s
+    chord, so lattices spaced 2s apart had spurious and one-sided Voronoi neighbours.  Bisector
+    edges therefore use their exact offset d/2 − r_saf, the same number for both agents of a pair.
     """
     if not poly:
         return ()
@@ -244,19 +160,35 @@ def fan(
     ends = poly[1:] + poly[:1]
     if not math.isfinite(s):
         return tuple(Piece("tri", poly[k], ends[k], tags[k]) for k in range(m))
-    offsets = offsets or {}
+    get = offsets.get if offsets else _no_offset
     tris: list[Piece] = []
+    eps2, hyp, sqrt = _EPS * _EPS, math.hypot, math.sqrt
     for a, b, tag in zip(poly, ends, tags, strict=True):
-        span = _chord(a, b, s, offsets.get(tag))
-        if span is None:
+        ax, ay = a
+        ex, ey = b[0] - ax, b[1] - ay
+        qa = ex * ex + ey * ey
+        if qa <= eps2:
             continue
-        u0, u1 = span
-        ex, ey = b[0] - a[0], b[1] - a[1]
-        tris.append(Piece("tri", (a[0] + u0 * ex, a[1] + u0 * ey),
-                          (a[0] + u1 * ex, a[1] + u1 * ey), tag))
+        t = -(ax * ex + ay * ey) / qa
+        h = get(tag)
+        if h is None:
+            h = hyp(ax + t * ex, ay + t * ey)
+        gap = (s - h) * (s + h)
+        if gap <= 0.0:
+            continue
+        root = sqrt(gap / qa)
+        u0, u1 = t - root, t + root
+        u0, u1 = u0 if u0 > 0.0 else 0.0, u1 if u1 < 1.0 else 1.0  # max(0, .), min(1, .)
+        if u1 <= u0:
+            continue
+        tris.append(Piece("tri", (ax + u0 * ex, ay + u0 * ey), (ax + u1 * ex, ay + u1 * ey), tag))
     if not tris:
         return (Piece("sec", (s, 0.0), (s, 0.0), EDGE_FREE, 2.0 * math.pi),)
     return _with_arcs(tris, s)
+
+
+def _no_offset(tag: int) -> None:
+    return None
 
 
 def _with_arcs(tris: list[Piece], s: float) -> tuple[Piece, ...]:
@@ -285,11 +217,9 @@ def outline(cell: Cell, arc_step_rad: float = 2.0 * math.pi / 64) -> list[Point]
             continue
         n = max(1, math.ceil(pc.angle / arc_step_rad))
         a0 = math.atan2(pc.a[1], pc.a[0])
-        r = cell.radius
-        pts.extend(
-            (cx + r * math.cos(a0 + pc.angle * t / n), cy + r * math.sin(a0 + pc.angle * t / n))
-            for t in range(n)
-        )
+        r, angle = cell.radius, pc.angle
+        for th in [a0 + angle * t / n for t in range(n)]:
+            pts.append((cx + r * math.cos(th), cy + r * math.sin(th)))
     return pts
 
 
