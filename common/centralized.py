@@ -2,9 +2,9 @@
 
 Each agent's step is ``common.control.pipeline`` (``sense`` then ``act``), exactly the code the
 agent processes run (``common.protocol.agent``); the tree is Prim's MST (``common.geometry.mst``),
-which GHS must reproduce.  The distributed run must equal this one.  One step k (docs/architecture.md): targets at o(k);
+which GHS must reproduce.  The distributed run must equal this one.  One step k: targets at o(k);
 Q(k) and the boundary agents (fictitious boundaries); beacons (believed positions); coverage and
-centroids; MST of the r-disk graph; motion limit; move.
+centroids; MST of the r-disk graph; motion limit; move (docs/architecture.md).
 """
 
 from __future__ import annotations

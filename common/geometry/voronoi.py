@@ -25,19 +25,26 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
+from covtrack.common.geometry.clipping import EPS as _EPS
+from covtrack.common.geometry.clipping import clip, clip_clean, rect_polygon
 from covtrack.common.types import Point
+
+__all__ = ["EDGE_AREA", "EDGE_FREE", "LENGTH_TOL", "Cell", "Piece", "clip", "fan",
+           "limited_cell", "outline", "polygon_area", "rect_polygon"]
 
 EDGE_AREA = -1
 EDGE_FREE = -2
-_EPS = 1e-12
 LENGTH_TOL = 1e-9  # a bisector edge shorter than this (m) does not make a Voronoi neighbour
+_STOP_SLACK = 1.0 + 1e-9  # R may grow by rounding (cut points ~1 ulp past a vertex), not more
 
 
+class Piece(NamedTuple):
+    """One fan piece of W_i, relative to p_i: a triangle (0, a, b) or a sector of the disk.
 
-@dataclass(frozen=True, slots=True)
-class Piece:
-    """One fan piece of W_i, relative to p_i: a triangle (0, a, b) or a sector of the disk."""
+    A named tuple (immutable, like ``Cell``): a cell has several and they are built 5x faster.
+    """
 
     kind: str  # "tri" | "sec"
     a: Point  # tri: first vertex; sec: start point on the circle
@@ -59,73 +66,22 @@ class Cell:
     candidates_used: int  # how many known agents Cao's criterion examined
 
 
-def rect_polygon(rect: tuple[float, float, float, float], origin: Point) -> list[Point]:
-    """CCW polygon of rect = (xmin, xmax, ymin, ymax), relative to origin."""
-    x0, x1, y0, y1 = rect
-    ox, oy = origin
-    return [(x0 - ox, y0 - oy), (x1 - ox, y0 - oy), (x1 - ox, y1 - oy), (x0 - ox, y1 - oy)]
-
-
-def clip(poly: list[Point], tags: list[int], nx: float, ny: float, c: float, tag: int):
-    """Clip a convex CCW polygon by the half-plane nx*x + ny*y <= c (Sutherland–Hodgman).
-
-    Returns the new (polygon, tags); the edge along the clipping line gets ``tag``.
-    """
-    out: list[Point] = []
-    out_tags: list[int] = []
-    m = len(poly)
-    if m == 0:
-        return out, out_tags
-    tol = _EPS * (1.0 + abs(c))
-    d = [nx * x + ny * y - c for x, y in poly]
-    if max(d) <= tol:  # the half-plane holds the whole polygon (what the loop would return)
-        return _dedupe(list(poly), list(tags))
-    for k in range(m):
-        a, da, t = poly[k], d[k], tags[k]
-        kb = (k + 1) % m
-        b, db = poly[kb], d[kb]
-        a_in, b_in = da <= tol, db <= tol
-        if a_in:
-            out.append(a)
-            out_tags.append(t)
-            if not b_in:
-                out.append(_cut(a, b, da, db))
-                out_tags.append(tag)
-        elif b_in:
-            out.append(_cut(a, b, da, db))
-            out_tags.append(t)
-    return _dedupe(out, out_tags)
-
-
-def _cut(a: Point, b: Point, da: float, db: float) -> Point:
-    u = da / (da - db)
-    return (a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1]))
-
-
-def _dedupe(poly: list[Point], tags: list[int]):
-    """Drop zero-length edges (a vertex equal to its successor)."""
-    if len(poly) < 2:
-        return poly, tags
-    keep_p: list[Point] = []
-    keep_t: list[int] = []
-    m = len(poly)
-    for k in range(m):
-        a, b = poly[k], poly[(k + 1) % m]
-        if abs(a[0] - b[0]) <= _EPS and abs(a[1] - b[1]) <= _EPS:
-            continue
-        keep_p.append(a)
-        keep_t.append(tags[k])
-    if len(keep_p) < 3:
-        return [], []
-    return keep_p, keep_t
-
-
 def _reach(poly: list[Point], s: float) -> float:
     """R = largest distance from p_i (origin) to a point of poly ∩ B(0, s)."""
     if not poly:
         return 0.0
-    far = math.sqrt(max(x * x + y * y for x, y in poly))
+    far = math.sqrt(max([x * x + y * y for x, y in poly]))
     return min(s, far)
+
+
+def _start(center: Point, radius: float, rect):
+    """The polygon Cao's criterion starts from: Q, or a box just around B(p_i, s)."""
+    if rect is not None:
+        return rect_polygon(rect, center), [EDGE_AREA] * 4
+    if math.isfinite(radius):
+        h = radius * 1.000001
+        return [(-h, -h), (h, -h), (h, h), (-h, h)], [EDGE_FREE] * 4
+    raise ValueError("limited_cell: an infinite radius needs a bounding rectangle")
 
 
 def limited_cell(
@@ -140,70 +96,49 @@ def limited_cell(
     ``known``: (id, position) of other agents (any order; sorted here by distance, then id).
     ``rect``: Q = (xmin, xmax, ymin, ymax) or None (then only the disk bounds the cell).
     ``radius`` may be math.inf (full Voronoi cell inside rect; rect is then required).
+    Only candidates near the first stopping distance 2(R + r_saf) are sorted: R never grows (up
+    to rounding, which ``_STOP_SLACK`` covers; the loop still stops exactly as the full sort).
     """
-    cx, cy = center
-    if rect is not None:
-        poly, tags = rect_polygon(rect, center), [EDGE_AREA] * 4
-    elif math.isfinite(radius):
-        h = radius * 1.000001
-        poly, tags = [(-h, -h), (h, -h), (h, h), (-h, h)], [EDGE_FREE] * 4
-    else:
-        raise ValueError("limited_cell: an infinite radius needs a bounding rectangle")
-    cands = sorted(
-        (math.hypot(q[0] - cx, q[1] - cy), j, q[0] - cx, q[1] - cy) for j, q in known
-    )
-    used = 0
-    offsets: dict[int, float] = {}
-    for d, j, qx, qy in cands:
-        if d > 2.0 * (_reach(poly, radius) + safety):
+    poly, tags = _start(center, radius, rect)
+    stop = 2.0 * (_reach(poly, radius) + safety)
+    used, offsets, clean = 0, {}, False
+    for d, j, qx, qy in _candidates(center, known, stop * _STOP_SLACK):
+        if d > stop:
             break
         used += 1
         if d <= _EPS:
             continue  # a coincident agent has no bisector (scenarios reject this at load)
         # the origin stays in the cell even if r_saf > d/2 (the cell then touches p_i)
         offsets[j] = max(0.5 * d - safety, 0.0)
-        poly, tags = clip(poly, tags, qx / d, qy / d, offsets[j], j)
+        prev = poly
+        poly, tags, clean = clip_clean(poly, tags, qx / d, qy / d, offsets[j], j, clean)
         if not poly:
             break
+        if poly is not prev:
+            stop = 2.0 * (_reach(poly, radius) + safety)
     pieces = fan(poly, tags, radius, offsets)
     return Cell(center, radius, tuple(poly), tuple(tags), pieces, _neighbours(pieces), used)
 
 
+def _candidates(center: Point, known, stop: float) -> list[tuple[float, int, float, float]]:
+    """(distance, id, relative x, relative y) of the known agents within ``stop``, sorted."""
+    cx, cy = center
+    hyp = math.hypot
+    out = []
+    for j, q in known:
+        qx, qy = q[0] - cx, q[1] - cy
+        d = hyp(qx, qy)
+        if not d > stop:  # NaN stays, as in a full sort
+            out.append((d, j, qx, qy))
+    out.sort()
+    return out
+
+
 def _neighbours(pieces: tuple[Piece, ...]) -> tuple[int, ...]:
-    ids = set()
-    for pc in pieces:
-        if pc.kind == "tri" and pc.tag >= 0:
-            if math.hypot(pc.b[0] - pc.a[0], pc.b[1] - pc.a[1]) > LENGTH_TOL:
-                ids.add(pc.tag)
+    hyp = math.hypot
+    ids = {pc.tag for pc in pieces if pc.kind == "tri" and pc.tag >= 0
+           and hyp(pc.b[0] - pc.a[0], pc.b[1] - pc.a[1]) > LENGTH_TOL}
     return tuple(sorted(ids))
-
-
-def _chord(a: Point, b: Point, s: float, h: float | None = None) -> tuple[float, float] | None:
-    """Parameter interval [u0, u1] ⊂ [0, 1] of segment a→b inside the disk |x| <= s.
-
-    ``h`` is the distance from the origin to the line through a and b (the foot of the
-    perpendicular if not given); the half-width is sqrt((s − h)(s + h)) / |b − a|.  A chord near
-    tangency is ill-conditioned (length ~ sqrt(2 s (s − h))): with h from the rounded vertices a
-    tangent bisector (d = 2s exactly) got a spurious ~1e-8·s chord, so lattices spaced 2s apart
-    had spurious and one-sided Voronoi neighbours.  Bisector edges therefore pass their exact
-    offset d/2 − r_saf, the same number for both agents of a pair.
-    """
-    ex, ey = b[0] - a[0], b[1] - a[1]
-    qa = ex * ex + ey * ey
-    if qa <= _EPS * _EPS:
-        return None
-    t = -(a[0] * ex + a[1] * ey) / qa
-    if h is None:
-        h = math.hypot(a[0] + t * ex, a[1] + t * ey)
-    gap = (s - h) * (s + h)
-    if gap <= 0.0:
-        return None
-    root = math.sqrt(gap / qa)
-    u0 = max(0.0, t - root)
-    u1 = min(1.0, t + root)
-    if u1 <= u0:
-        return None
-    return u0, u1
 
 
 def fan(
@@ -212,38 +147,58 @@ def fan(
     """Decompose poly ∩ B(0, s) into triangles (0, a, b) and sectors, counter-clockwise.
 
     ``offsets``: {tag: distance from the origin to that edge's line}, where known exactly.
+    Each edge a→b keeps its chord [u0, u1] ⊂ [0, 1] inside the disk: with h the distance from
+    the origin to its line, the half-width is sqrt((s − h)(s + h)) / |b − a| around the foot of
+    the perpendicular.  A chord near tangency is ill-conditioned (length ~ sqrt(2 s (s − h))):
+    with h from the rounded vertices a tangent bisector (d = 2s exactly) got a spurious ~1e-8·s
+    chord, so lattices spaced 2s apart had spurious and one-sided Voronoi neighbours.  Bisector
+    edges therefore use their exact offset d/2 − r_saf, the same number for both agents of a pair.
     """
     if not poly:
         return ()
-    if not math.isfinite(s):
-        m = len(poly)
-        return tuple(Piece("tri", poly[k], poly[(k + 1) % m], tags[k]) for k in range(m))
-    tris: list[Piece] = []
     m = len(poly)
-    for k in range(m):
-        a, b = poly[k], poly[(k + 1) % m]
-        span = _chord(a, b, s, offsets.get(tags[k]) if offsets else None)
-        if span is None:
+    ends = poly[1:] + poly[:1]
+    if not math.isfinite(s):
+        return tuple(Piece("tri", poly[k], ends[k], tags[k]) for k in range(m))
+    get = offsets.get if offsets else _no_offset
+    tris: list[Piece] = []
+    eps2, hyp, sqrt = _EPS * _EPS, math.hypot, math.sqrt
+    for a, b, tag in zip(poly, ends, tags, strict=True):
+        ax, ay = a
+        ex, ey = b[0] - ax, b[1] - ay
+        qa = ex * ex + ey * ey
+        if qa <= eps2:
             continue
-        u0, u1 = span
-        ex, ey = b[0] - a[0], b[1] - a[1]
-        pa = (a[0] + u0 * ex, a[1] + u0 * ey)
-        pb = (a[0] + u1 * ex, a[1] + u1 * ey)
-        tris.append(Piece("tri", pa, pb, tags[k]))
+        t = -(ax * ex + ay * ey) / qa
+        h = get(tag)
+        if h is None:
+            h = hyp(ax + t * ex, ay + t * ey)
+        gap = (s - h) * (s + h)
+        if gap <= 0.0:
+            continue
+        root = sqrt(gap / qa)
+        u0, u1 = t - root, t + root
+        u0, u1 = u0 if u0 > 0.0 else 0.0, u1 if u1 < 1.0 else 1.0  # max(0, .), min(1, .)
+        if u1 <= u0:
+            continue
+        tris.append(Piece("tri", (ax + u0 * ex, ay + u0 * ey), (ax + u1 * ex, ay + u1 * ey), tag))
     if not tris:
         return (Piece("sec", (s, 0.0), (s, 0.0), EDGE_FREE, 2.0 * math.pi),)
     return _with_arcs(tris, s)
 
 
+def _no_offset(tag: int) -> None:
+    return None
+
+
 def _with_arcs(tris: list[Piece], s: float) -> tuple[Piece, ...]:
     """Insert the circular sectors between consecutive triangle pieces that leave the disk."""
     out: list[Piece] = []
-    n = len(tris)
-    for k in range(n):
-        cur, nxt = tris[k], tris[(k + 1) % n]
+    tol = 1e-12 * (1 + s)
+    for cur, nxt in zip(tris, tris[1:] + tris[:1], strict=True):
         out.append(cur)
         e, st = cur.b, nxt.a
-        if abs(e[0] - st[0]) <= 1e-12 * (1 + s) and abs(e[1] - st[1]) <= 1e-12 * (1 + s):
+        if abs(e[0] - st[0]) <= tol and abs(e[1] - st[1]) <= tol:
             continue
         ang = math.atan2(e[0] * st[1] - e[1] * st[0], e[0] * st[0] + e[1] * st[1])
         if ang <= 0.0:
@@ -262,11 +217,9 @@ def outline(cell: Cell, arc_step_rad: float = 2.0 * math.pi / 64) -> list[Point]
             continue
         n = max(1, math.ceil(pc.angle / arc_step_rad))
         a0 = math.atan2(pc.a[1], pc.a[0])
-        r = cell.radius
-        pts.extend(
-            (cx + r * math.cos(a0 + pc.angle * t / n), cy + r * math.sin(a0 + pc.angle * t / n))
-            for t in range(n)
-        )
+        r, angle = cell.radius, pc.angle
+        for th in [a0 + angle * t / n for t in range(n)]:
+            pts.append((cx + r * math.cos(th), cy + r * math.sin(th)))
     return pts
 
 
