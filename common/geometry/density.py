@@ -21,7 +21,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.special import log_ndtr
 
 from covtrack.common.geometry.voronoi import Cell, Piece
 
@@ -106,8 +105,12 @@ def _log_interval(x0: np.ndarray, x1: np.ndarray) -> np.ndarray:
     """log(Φ(x1) − Φ(x0)) for x1 >= x0, stable in both tails.
 
     Each element takes the form stable for its side (upper tail when x0 > 0); only that form
-    is evaluated (log_ndtr is the cost of the importance centroid).
+    is evaluated (log_ndtr is the cost of the importance centroid).  scipy.special is imported
+    here, not at the top: only the importance-function strategy needs it, and it is most of an
+    agent's import time.
     """
+    from scipy.special import log_ndtr
+
     out = np.empty(x0.shape)
     right = x0 > 0.0
     left = ~right
