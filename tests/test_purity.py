@@ -1,30 +1,170 @@
-"""common/ is pure: no zenoh, rerun, wall-clock or printing (ARCHITECTURE.md)."""
+"""Import rules of the layers, checked on what Python really loads, not on what the files say.
+
+- ``covtrack.common`` (every module, subpackages included) loads none of zenoh, rerun,
+  matplotlib, ``covtrack.runtime``, ``covtrack.supervisor``; no file of it imports a clock,
+  threads or sockets, calls a clock function or prints.
+- ``covtrack.runtime`` loads nothing of ``covtrack.supervisor``, rerun or matplotlib.
+- The robot processes (``covtrack.agent.main``, ``covtrack.target.main``) load none of rerun,
+  matplotlib, networkx, shapely, ``covtrack.supervisor``; the target loads no numpy or scipy,
+  the agent no scipy (``scipy.special`` is imported where the importance centroid needs it).
+
+Each module is imported in a fresh interpreter and ``sys.modules`` is inspected afterwards, so an
+indirect import or ``importlib.import_module("zenoh")`` counts as much as ``import zenoh``.
+"""
+
+from __future__ import annotations
 
 import ast
+import importlib
+import json
+import pkgutil
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-COMMON = Path(__file__).resolve().parents[1] / "common"
-FORBIDDEN_MODULES = {"zenoh", "rerun", "time", "datetime", "socket", "threading"}
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+COMMON = ROOT / "common"
+GUI = ("rerun", "matplotlib")
+ROBOT_FORBIDDEN = (*GUI, "networkx", "shapely", "covtrack.supervisor")
+# modules that give access to a clock, threads or the network: none in the pure core
+IMPURE_MODULES = {"zenoh", "rerun", "matplotlib", "time", "datetime", "socket", "threading",
+                  "asyncio", "sched"}
+CLOCK_FUNCTIONS = {"time", "time_ns", "monotonic", "monotonic_ns", "perf_counter",
+                   "perf_counter_ns", "process_time", "clock_gettime", "clock_gettime_ns",
+                   "now", "utcnow", "today"}
+_PROBE = ("import importlib, json, sys; importlib.import_module(sys.argv[1]); "
+          "print(json.dumps(sorted(sys.modules)))")
+
+
+def modules_of(package: str) -> list[str]:
+    """The package and every module below it (pkgutil.walk_packages, subpackages included)."""
+    pkg = importlib.import_module(package)
+    return [package, *(m.name for m in pkgutil.walk_packages(pkg.__path__, package + "."))]
+
+
+def loaded_by(module: str, cwd: Path = ROOT) -> set[str]:
+    """``sys.modules`` of a fresh interpreter (started in ``cwd``) after ``import module``."""
+    res = subprocess.run([sys.executable, "-c", _PROBE, module], capture_output=True, text=True,
+                         timeout=120, cwd=cwd)
+    assert res.returncode == 0, f"import {module} failed:\n{res.stderr[-2000:]}"
+    return set(json.loads(res.stdout))
+
+
+def forbidden_loads(modules: list[str], forbidden: tuple[str, ...]) -> dict[str, list[str]]:
+    """For each module whose import loads a forbidden package (or a submodule of one): which."""
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        loads = dict(zip(modules, pool.map(loaded_by, modules), strict=True))
+    bad = {}
+    for module, names in loads.items():
+        hits = sorted(f for f in forbidden
+                      if f in names or any(n.startswith(f + ".") for n in names))
+        if hits:
+            bad[module] = hits
+    return bad
+
+
+def test_every_module_of_common_is_found():
+    found = modules_of("covtrack.common")
+    files = sorted(COMMON.rglob("*.py"))
+    assert len(found) == len(files) >= 20
+    for sub in ("geometry.density", "control.lloyd", "protocol.ghs", "scenario.schema"):
+        assert f"covtrack.common.{sub}" in found
+
+
+def test_common_loads_no_zenoh_gui_runtime_or_supervisor():
+    bad = forbidden_loads(modules_of("covtrack.common"),
+                          ("zenoh", *GUI, "covtrack.runtime", "covtrack.supervisor"))
+    assert bad == {}
+
+
+def test_runtime_loads_no_supervisor_and_no_gui():
+    bad = forbidden_loads(modules_of("covtrack.runtime"), ("covtrack.supervisor", *GUI))
+    assert bad == {}
+
+
+def test_robot_processes_load_no_gui_graph_or_geometry_libraries():
+    bad = forbidden_loads(["covtrack.agent.main", "covtrack.target.main"], ROBOT_FORBIDDEN)
+    assert bad == {}
+
+
+def test_target_loads_no_numpy_or_scipy_and_the_agent_no_scipy():
+    assert forbidden_loads(["covtrack.target.main"], ("numpy", "scipy")) == {}
+    assert forbidden_loads(["covtrack.agent.main"], ("scipy",)) == {}
+
+
+@pytest.mark.parametrize("module, loads", [
+    ("covtrack.common.protocol.messages", "msgpack"),
+    ("covtrack.runtime.bus", "zenoh"),
+])
+def test_the_probe_sees_indirect_imports(module, loads):
+    """The guard itself: a package loaded by a module that this one imports is seen."""
+    assert forbidden_loads([module], (loads, "networkx")) == {module: [loads]}
+
+
+def test_the_probe_sees_importlib(tmp_path):
+    (tmp_path / "sneaky.py").write_text("import importlib\nimportlib.import_module('msgpack')\n")
+    assert "msgpack" in loaded_by("sneaky", cwd=tmp_path)
+    assert "msgpack" not in loaded_by("json", cwd=tmp_path)
 
 
 def _imports(tree: ast.AST):
+    """Top-level names of every import, also ``importlib.import_module("x")`` and
+    ``__import__("x")`` with a literal name."""
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             yield from (a.name.split(".")[0] for a in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module:
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
             yield node.module.split(".")[0]
+        elif (isinstance(node, ast.Call) and node.args
+              and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str)
+              and _name(node.func) in ("import_module", "__import__")):
+            yield node.args[0].value.split(".")[0]
 
 
-def test_common_imports_no_io_modules():
-    files = sorted(COMMON.glob("*.py"))
-    assert len(files) >= 10
-    for f in files:
-        bad = set(_imports(ast.parse(f.read_text()))) & FORBIDDEN_MODULES
-        assert not bad, f"{f.name} imports {bad}"
+def _name(func: ast.expr) -> str | None:
+    if isinstance(func, ast.Name):
+        return func.id
+    return func.attr if isinstance(func, ast.Attribute) else None
 
 
-def test_common_never_prints():
-    for f in sorted(COMMON.glob("*.py")):
-        for node in ast.walk(ast.parse(f.read_text())):
-            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
-                assert node.func.id != "print", f"{f.name}:{node.lineno} calls print"
+def _common_files() -> list[Path]:
+    files = sorted(COMMON.rglob("*.py"))
+    assert len(files) >= 20 and COMMON / "geometry" / "density.py" in files
+    return files
+
+
+def impurities(source: str) -> list[str]:
+    """What makes a source file impure: imports of IMPURE_MODULES, calls of a clock function
+    (``time.x()``, ``datetime.now()``, ``os.clock_gettime()``, a bare ``perf_counter()``) and
+    ``print``."""
+    tree = ast.parse(source)
+    found = [f"imports {n}" for n in _imports(tree) if n in IMPURE_MODULES]
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Call):
+            continue
+        name = _name(node.func)
+        if name == "print":
+            found.append(f"line {node.lineno}: print")
+        elif name in CLOCK_FUNCTIONS:
+            found.append(f"line {node.lineno}: calls {name}()")
+    return found
+
+
+def test_common_reads_no_clock_opens_no_socket_and_never_prints():
+    bad = {str(f.relative_to(ROOT)): impurities(f.read_text()) for f in _common_files()}
+    assert {f: why for f, why in bad.items() if why} == {}
+
+
+@pytest.mark.parametrize("source, why", [
+    ("import time", "imports time"),
+    ("from datetime import datetime", "imports datetime"),
+    ("import importlib\nimportlib.import_module('zenoh.ext')", "imports zenoh"),
+    ("def f(clock):\n    return clock.monotonic()", "line 2: calls monotonic()"),
+    ("from os import clock_gettime\nclock_gettime(1)", "line 2: calls clock_gettime()"),
+    ("print('x')", "line 1: print"),
+])
+def test_the_source_check_catches_each_kind(source, why):
+    assert why in impurities(source)
