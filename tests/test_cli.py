@@ -6,6 +6,8 @@ import json
 import subprocess
 import sys
 
+from tests.support.procs import ProcessWatch
+
 CLI = [sys.executable, "-m", "covtrack"]
 
 
@@ -55,12 +57,21 @@ def test_compare_exit_status(tmp_path):
     assert diff.returncode == 1 and "differences" in diff.stdout
 
 
+def _assert_no_orphans(procs: ProcessWatch, agents: int) -> None:
+    """The run's processes, recorded by pid (tests.support.procs): its agents were among them,
+    and none is alive any more."""
+    procs.stop()
+    assert len(procs.started_with("agent")) == agents, procs.started
+    procs.assert_none_alive(grace_s=2.0)
+
+
 def test_sigint_and_sigterm_stop_a_distributed_run_cleanly(tmp_path):
     import signal
     import time
 
     for sig in (signal.SIGINT, signal.SIGTERM):
         rid = f"stop{int(sig)}"
+        procs = ProcessWatch().start()
         p = subprocess.Popen([*CLI, "run", "scenarios/base.toml", "--set", "run.steps=2000",
                               "--out", str(tmp_path), "--run-id", rid, "--rerun", "off",
                               "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -74,5 +85,4 @@ def test_sigint_and_sigterm_stop_a_distributed_run_cleanly(tmp_path):
         assert p.returncode == 1 and "interrupted" in err
         summary = json.loads((tmp_path / rid / "summary.json").read_text())
         assert summary["outcome"] == "interrupted" and summary["steps_completed"] >= 1
-        left = subprocess.run(["pgrep", "-f", f"run-id {rid} "], capture_output=True, text=True)
-        assert left.stdout.split() == []
+        _assert_no_orphans(procs, agents=6)  # all reaped by the time the CLI exits

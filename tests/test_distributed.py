@@ -23,6 +23,7 @@ from covtrack.supervisor.output.rundir import read_metrics, read_steps
 from covtrack.supervisor.run.central import run_centralized
 from covtrack.supervisor.run.distributed import Timeouts
 from covtrack.supervisor.run.launch import run_distributed
+from tests.support.procs import ProcessWatch
 
 pytestmark = pytest.mark.integration
 FAST = Timeouts(startup_s=60.0, step_s=20.0)
@@ -42,8 +43,14 @@ def _both(sc, tmp_path, **kw):
     return dist, cent, summary
 
 
-def _assert_no_orphans(summary_dir):
-    for log in (summary_dir / "logs").glob("*.log"):
+def _assert_no_orphans(run_dir, procs: ProcessWatch, sc) -> None:
+    """The run started a router and one process per agent and per target (recorded by pid), none
+    of them is alive now, and no log holds a traceback."""
+    assert len(procs.started_with("router")) == 1, procs.started
+    assert len(procs.started_with("agent")) == sc.n_agents, procs.started
+    assert len(procs.started_with("target")) == sc.n_targets, procs.started
+    procs.assert_none_alive()
+    for log in (run_dir / "logs").glob("*.log"):
         assert "Traceback" not in log.read_text(), log.read_text()[-2000:]
 
 
@@ -60,7 +67,8 @@ def _check_radio_and_rects(run_dir, r):
 
 def test_base_scenario_distributed_equals_centralised(tmp_path):
     sc = _short(load("scenarios/base.toml"), 25)
-    dist, cent, summary = _both(sc, tmp_path)
+    with ProcessWatch() as procs:
+        dist, cent, summary = _both(sc, tmp_path)
     assert compare_runs(dist, cent) == []
     assert summary["mode"] == "distributed" and summary["low_latency"] is False
     _check_radio_and_rects(dist, sc.agents.comm_radius_m)
@@ -71,13 +79,15 @@ def test_base_scenario_distributed_equals_centralised(tmp_path):
     assert all(r["msgs_acks"] == 0 and r["msgs_retransmitted"] == 0 for r in rows)  # no faults
     assert all(r["msgs_Ghs"] > 0 for r in rows)
     assert any(r["boundary_agents"] < sc.n_agents for r in rows) or sc.n_agents <= 6
-    _assert_no_orphans(dist)
+    _assert_no_orphans(dist, procs, sc)
 
 
 def test_importance_scenario_distributed_equals_centralised(tmp_path):
     sc = _short(load("scenarios/importance.toml"), 15)
-    dist, cent, _ = _both(sc, tmp_path)
+    with ProcessWatch() as procs:
+        dist, cent, _ = _both(sc, tmp_path)
     assert compare_runs(dist, cent) == []
+    _assert_no_orphans(dist, procs, sc)
     assert all(r["rects_sent"] == 0 for r in read_metrics(dist))
 
 
@@ -170,9 +180,11 @@ def test_a_process_that_fails_to_start_aborts_the_run_clearly(tmp_path, monkeypa
     monkeypatch.setattr(launch, "child_argv", broken)
     sc = _short(load("scenarios/base.toml"), 3)
     t0 = time.monotonic()
-    summary = run_distributed(sc, tmp_path / "run", "broken" + str(free_port()), rerun="off",
-                              progress=False, timeouts=FAST)
+    with ProcessWatch() as procs:
+        summary = run_distributed(sc, tmp_path / "run", "broken" + str(free_port()),
+                                  rerun="off", progress=False, timeouts=FAST)
     assert time.monotonic() - t0 < 60
+    procs.assert_none_alive()  # an aborted run leaves nothing behind either
     assert summary["outcome"] == "failed"
     assert "agent-2 exited with status 2" in summary["error"]
     assert "missing.toml" in summary["error"]
