@@ -30,6 +30,7 @@ from covtrack.supervisor.output.rundir import read_metrics, read_steps
 from covtrack.supervisor.run.central import run_centralized
 from covtrack.supervisor.run.distributed import Timeouts
 from covtrack.supervisor.run.launch import run_distributed
+from tests.support.procs import ProcessWatch
 
 pytestmark = pytest.mark.integration
 CLI = [sys.executable, "-m", "covtrack"]
@@ -48,6 +49,15 @@ def _reference(sc, tmp_path: Path) -> Path:
 def _pids(pattern: str) -> list[int]:
     res = subprocess.run(["pgrep", "-f", pattern], capture_output=True, text=True)
     return [int(p) for p in res.stdout.split()]
+
+
+def _assert_no_orphans(run_dir: Path, procs: ProcessWatch, grace_s: float = 10.0) -> None:
+    """No process recorded by the watch (by pid, see tests.support.procs) is still running, and
+    no log of the run holds a traceback."""
+    procs.stop()
+    procs.assert_none_alive(grace_s)
+    for log in (run_dir / "logs").glob("*.log"):
+        assert "Traceback" not in log.read_text(), log.name
 
 
 def _wait(pred, timeout: float, what: str):
@@ -83,9 +93,12 @@ def test_lossy_slow_duplicating_reordering_links_give_the_same_run(tmp_path):
 
 def test_an_agent_killed_mid_run_is_respawned_and_the_run_is_unchanged(tmp_path):
     sc = _base(8, 'faults.kill=["agent:3@step:4", "target:5@step:6"]')
-    summary = run_distributed(sc, tmp_path / "dist", "kill" + str(free_port()), rerun="off",
-                              progress=False, timeouts=Timeouts(step_s=30.0))
+    with ProcessWatch() as procs:
+        summary = run_distributed(sc, tmp_path / "dist", "kill" + str(free_port()),
+                                  rerun="off", progress=False, timeouts=Timeouts(step_s=30.0))
     assert summary["outcome"] == "completed", summary["error"]
+    assert len(procs.started_with("agent", "--id 3")) == 2  # the killed one and its respawn
+    _assert_no_orphans(tmp_path / "dist", procs)
     lost = [e["process"] for e in summary["faults"]["lost"]]
     assert lost == ["agent:3", "target:5"]
     assert summary["faults"]["redone_steps"] == 2
@@ -107,6 +120,7 @@ def test_a_killed_supervisor_is_resumed_to_the_uninterrupted_run(tmp_path):
     steps = 40  # long enough that the kill lands mid-run
     cmd = [*CLI, "run", "scenarios/base.toml", "--set", f"run.steps={steps}", "--out",
            str(tmp_path), "--run-id", run_id, "--rerun", "off", "--no-progress"]
+    procs = ProcessWatch().start()
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     run_dir = tmp_path / run_id
@@ -115,15 +129,17 @@ def test_a_killed_supervisor_is_resumed_to_the_uninterrupted_run(tmp_path):
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
         # every child notices its supervisor is gone and exits by itself
-        _wait(lambda: not _pids(run_id), 15, "the orphaned children to exit")
+        assert len(procs.started_with("agent", run_id)) == 6, procs.started
+        procs.assert_none_alive(grace_s=15)
         done_before = _lines(run_dir / "steps.jsonl")
         assert 5 <= done_before < steps
         res = subprocess.run([*CLI, "resume", str(run_dir), "--rerun", "off", "--no-progress"],
                              capture_output=True, text=True, timeout=120)
         assert res.returncode == 0, res.stderr[-2000:]
+        _assert_no_orphans(run_dir, procs)  # the resumed run's children are gone too
     finally:
-        for pid in _pids(run_id):
-            os.kill(pid, signal.SIGKILL)
+        procs.stop()
+        procs.kill_survivors()
     sc = _base(steps)
     assert compare_runs(run_dir, _reference(sc, tmp_path)) == []
     assert len(read_metrics(run_dir)) == steps
@@ -200,6 +216,7 @@ def test_ten_thousand_malformed_payloads_change_nothing(tmp_path):
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"
     run_id = "spray" + str(port)
+    procs = ProcessWatch().start()
     router = subprocess.Popen([*CLI, "router", "-l", ep], stdout=subprocess.DEVNULL,
                               stderr=subprocess.DEVNULL)
     sent = [0]
@@ -240,8 +257,8 @@ def test_ten_thousand_malformed_payloads_change_nothing(tmp_path):
     rejected = sum(r["msgs_rejected"] + r["msgs_stale"] for r in rows)
     assert rejected > 1000
     assert compare_runs(tmp_path / "dist", _reference(sc, tmp_path)) == []
-    for log in (tmp_path / "dist" / "logs").glob("*.log"):
-        assert "Traceback" not in log.read_text(), log.name
+    assert len(procs.started_with("agent", run_id)) == sc.n_agents
+    _assert_no_orphans(tmp_path / "dist", procs)  # the router started here included
 
 
 def test_resume_cuts_a_torn_record_and_the_extra_metrics_row(tmp_path):
