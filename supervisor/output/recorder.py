@@ -1,8 +1,17 @@
 """What the supervisor does with every completed step, in both modes: metrics, the run directory,
-the Rerun recording, and at the end the plots and ``summary.json``."""
+the Rerun recording, and at the end the plots and ``summary.json``.
+
+The recording needs rerun-sdk and the plots matplotlib, both of the ``supervisor`` extra; a robot
+host installs only the base package.  There a run still works: without rerun-sdk the default
+(``rerun=None``: a file recording if it can be made) records nothing, without matplotlib no plots
+are drawn, and one line on stderr says so and which extra to install.  A recording asked for by
+name (``rerun="file"``, ``"serve"``, ...) without rerun-sdk is an error (``RecordingUnavailable``,
+a ``ValueError``, raised before the run directory is made).
+"""
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
@@ -10,6 +19,12 @@ from covtrack.common.control.lloyd import Params
 from covtrack.common.metrics import View, evaluate
 from covtrack.common.scenario.schema import Scenario
 from covtrack.supervisor.output.rundir import RunDir, read_metrics, read_steps, summary_params
+
+EXTRA = "covtrack[supervisor]"
+
+
+class RecordingUnavailable(ValueError):
+    """A Rerun recording was asked for by name, and rerun-sdk is not installed."""
 
 
 def metrics_for(params: Params, record: dict) -> dict[str, float]:
@@ -29,14 +44,20 @@ def metrics_for(params: Params, record: dict) -> dict[str, float]:
 
 class Recorder:
     def __init__(self, path: Path, sc: Scenario, params: Params, mode: str, *,
-                 rerun: str = "file", rerun_url: str | None = None, resume: bool = False):
+                 rerun: str | None = None, rerun_url: str | None = None, resume: bool = False):
+        """``rerun``: None (the default: a file recording if rerun-sdk is installed), "file",
+        "serve", "spawn", "connect" or "off" (``supervisor.output.rerun_sink``)."""
         self.path, self.sc, self.params, self.mode = Path(path), sc, params, mode
+        sink_class, plotter, self.missing = _outputs(rerun)
         self.run = RunDir(self.path, sc, resume=resume)
         self.params_summary = summary_params(sc, params)
         self.records: list[dict] = read_steps(self.path) if resume else []
         self.rows: list[dict] = read_metrics(self.path) if resume else []
         self.t0 = time.perf_counter()
-        self.sink = _make_sink(self.params_summary, self.path, rerun, rerun_url)
+        self.sink = (_NoSink() if sink_class is None else
+                     sink_class(self.params_summary, mode=rerun or "file",
+                                path=self.path / "recording.rrd", connect_url=rerun_url))
+        self._plotter = plotter
         for record, row in zip(self.records, self.rows, strict=False):  # a resumed run
             self.sink.log_step(record, row)
 
@@ -56,7 +77,8 @@ class Recorder:
 
     def finish(self, outcome: str, extra: dict | None = None) -> dict:
         self.sink.close()
-        plots = _write_plots(self.path, self.records, self.rows, self.params_summary)
+        plots = (self._plotter(self.path, self.records, self.rows, self.params_summary)
+                 if self._plotter is not None and self.records else [])
         last = self.rows[-1] if self.rows else {}
         summary = {
             "mode": self.mode, "outcome": outcome, "params": self.params_summary,
@@ -64,9 +86,10 @@ class Recorder:
             "wall_time_s": time.perf_counter() - self.t0,
             "final": {k: v for k, v in last.items() if k != "step"},
             "totals": _totals(self.rows), "plots": [p.name for p in plots],
-            "warnings": (["sensing radius reduced to r/2 = "
-                          f"{self.params.sensing_radius} m (r < 2s)"]
-                         if self.params.sensing_reduced else []),
+            "warnings": ((["sensing radius reduced to r/2 = "
+                           f"{self.params.sensing_radius} m (r < 2s)"]
+                          if self.params.sensing_reduced else [])
+                         + ([_missing_line(self.missing)] if self.missing else [])),
             **(extra or {}),
         }
         self.run.finish(summary)
@@ -78,15 +101,50 @@ def _totals(rows: list[dict]) -> dict:
     return {k: sum(int(r.get(k, 0)) for r in rows) for k in keys}
 
 
-def _make_sink(params: dict, path: Path, mode: str, url: str | None):
-    from covtrack.supervisor.output.rerun_sink import RerunSink
+class _NoSink:
+    """``rerun="off"`` (or no rerun-sdk): nothing is recorded, and rerun is never imported."""
 
-    return RerunSink(params, mode=mode, path=path / "recording.rrd", connect_url=url)
+    def log_step(self, record: dict, row: dict) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
 
 
-def _write_plots(path: Path, records, rows, params):
-    from covtrack.supervisor.output.plots import write_plots
+def _outputs(rerun: str | None):
+    """(the sink class or None, the plot writer or None, the missing distributions).
 
-    if not records:
-        return []
-    return write_plots(path, records, rows, params)
+    Imports rerun-sdk (unless ``rerun="off"``) and matplotlib here, before anything is written.
+    The one line about what is missing is printed here too.
+    """
+    missing, sink_class, plotter = [], None, None
+    if rerun != "off":
+        try:
+            from covtrack.supervisor.output.rerun_sink import RerunSink as sink_class
+        except ModuleNotFoundError as exc:
+            if not _is_missing(exc, "rerun"):
+                raise
+            if rerun is not None:
+                raise RecordingUnavailable(
+                    f"--rerun {rerun} needs rerun-sdk, which is not installed: "
+                    f"pip install '{EXTRA}', or --rerun off") from None
+            missing.append("rerun-sdk")
+    try:
+        from covtrack.supervisor.output.plots import write_plots as plotter
+    except ModuleNotFoundError as exc:
+        if not _is_missing(exc, "matplotlib"):
+            raise
+        missing.append("matplotlib")
+    if missing:
+        print(f"covtrack: {_missing_line(missing)}", file=sys.stderr)
+    return sink_class, plotter, missing
+
+
+def _is_missing(exc: ModuleNotFoundError, package: str) -> bool:
+    return exc.name is not None and (exc.name == package or exc.name.startswith(package + "."))
+
+
+def _missing_line(missing: list[str]) -> str:
+    what = {"rerun-sdk": "no Rerun recording", "matplotlib": "no plots"}
+    return (f"{' and '.join(missing)} not installed: {', '.join(what[m] for m in missing)} "
+            f"(pip install '{EXTRA}')")

@@ -1,0 +1,254 @@
+"""The wheel is the whole program: built from the tracked files only, installed into a fresh
+virtual environment, run from outside the repository.
+
+The wheel is built from a copy of ``git ls-files`` (a stale ``build/`` or egg-info cannot leak
+in) with ``pip wheel --no-deps --no-build-isolation`` (no network).  Each fresh environment is
+made with ``python -m venv --without-pip`` from this interpreter's base; its dependencies are
+made visible without installing them again: a ``.pth`` file points at a folder of symlinks to
+the top-level files of the chosen distributions of this environment (every one but covtrack for
+the supervisor host; eclipse-zenoh, numpy, scipy, msgpack and what they require for a robot
+host).  Nothing runs with ``PYTHONPATH`` or from the source tree.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tomllib
+import zipfile
+from importlib import metadata
+from pathlib import Path
+
+import pytest
+from packaging.requirements import Requirement
+
+ROOT = Path(__file__).resolve().parents[1]
+SITE = Path(sysconfig.get_paths()["purelib"])
+NOT_SHIPPED = ("tests", "benchmarks")
+pytestmark = pytest.mark.integration
+
+
+def _env(venv: Path) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV", "PYTHONSTARTUP")}
+    env["PATH"] = f"{venv / 'bin'}{os.pathsep}{env.get('PATH', '')}"
+    return env
+
+
+def _run(argv: list, cwd: Path, venv: Path | None = None, timeout: float = 180):
+    return subprocess.run([str(a) for a in argv], cwd=cwd, capture_output=True, text=True,
+                          timeout=timeout, env=_env(venv) if venv else None)
+
+
+def _setuptools_builds_wheels() -> bool:
+    """setuptools >= 70.1 has bdist_wheel itself; older ones need the wheel package."""
+    version = tuple(int(x) for x in re.findall(r"\d+", metadata.version("setuptools"))[:2])
+    try:
+        metadata.version("wheel")
+    except metadata.PackageNotFoundError:
+        return version >= (70, 1)
+    return True
+
+
+@pytest.fixture(scope="module")
+def work(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("install")
+
+
+@pytest.fixture(scope="module")
+def tracked(work) -> list[str]:
+    """The repository's tracked files (``git ls-files``)."""
+    res = _run(["git", "-C", ROOT, "ls-files", "-z"], cwd=work)
+    if res.returncode != 0:
+        pytest.skip("not a git checkout: " + res.stderr.strip())
+    return [n for n in res.stdout.split("\0") if n and (ROOT / n).is_file()]
+
+
+@pytest.fixture(scope="module")
+def tree(work, tracked) -> Path:
+    """A copy of the tracked files (the wheel is built there; build/ appears in it)."""
+    src = work / "src"
+    for name in tracked:
+        (src / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / name, src / name)
+    return src
+
+
+@pytest.fixture(scope="module")
+def wheel(work, tree) -> Path:
+    assert _setuptools_builds_wheels(), (
+        f"setuptools {metadata.version('setuptools')} cannot build a wheel without the wheel "
+        "package: pip install 'setuptools>=70.1'")
+    res = _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",
+                "--no-index", "-q", "-w", work / "dist", tree], cwd=work)
+    assert res.returncode == 0, res.stderr[-3000:]
+    (whl,) = (work / "dist").glob("covtrack-*.whl")
+    return whl
+
+
+def _top_level(dist: metadata.Distribution) -> set[str]:
+    """The names a distribution installs at the top of site-packages."""
+    return {Path(f).parts[0] for f in dist.files or ()} - {"..", "__pycache__"}
+
+
+def _requirements(names: list[str]) -> list[metadata.Distribution]:
+    """The distributions ``names`` and everything they require (no extras), from this env."""
+    todo, seen = list(names), {}
+    while todo:
+        dist = metadata.distribution(todo.pop())
+        key = dist.metadata["Name"].lower().replace("_", "-")
+        if key in seen:
+            continue
+        seen[key] = dist
+        for req in map(Requirement, dist.requires or ()):
+            if req.marker is None or req.marker.evaluate({"extra": ""}):
+                todo.append(req.name)
+    return list(seen.values())
+
+
+def _venv(work: Path, name: str, entries: set[str], whl: Path) -> Path:
+    """A fresh venv that sees ``entries`` of this site-packages (symlinks) and has ``whl``."""
+    venv, farm = work / name, work / f"{name}-deps"
+    _run([sys.executable, "-m", "venv", "--without-pip", venv], cwd=work).check_returncode()
+    farm.mkdir()
+    for entry in entries:
+        (farm / entry).symlink_to(SITE / entry)
+    py = venv / "bin" / "python"
+    site = _run([py, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], work)
+    (Path(site.stdout.strip()) / "covtrack_deps.pth").write_text(f"{farm}\n")
+    res = _run([sys.executable, "-m", "pip", "--python", py, "install", "--no-deps",
+                "--no-index", "-q", whl], cwd=work)
+    assert res.returncode == 0, res.stderr[-3000:]
+    return venv
+
+
+@pytest.fixture(scope="module")
+def full(work, wheel) -> Path:
+    """The supervisor host: every distribution of this environment but covtrack itself."""
+    entries = {e.name for e in SITE.iterdir()
+               if not re.match(r"(covtrack|__editable__|__pycache__)", e.name)
+               and e.suffix != ".pth"}
+    return _venv(work, "full", entries, wheel)
+
+
+@pytest.fixture(scope="module")
+def robot(work, wheel) -> Path:
+    """A robot host: the base requirements of the wheel (not the supervisor extra) only."""
+    with zipfile.ZipFile(wheel) as z:
+        meta = z.read(f"{_dist_info(z)}/METADATA").decode()
+    base = [Requirement(r).name for r in re.findall(r"^Requires-Dist: (.+)$", meta, re.M)
+            if "extra ==" not in r]
+    assert sorted(base) == ["eclipse-zenoh", "msgpack", "numpy", "scipy"]
+    entries = set().union(*map(_top_level, _requirements(base)))
+    return _venv(work, "robot", entries, wheel)
+
+
+def _dist_info(z: zipfile.ZipFile) -> str:
+    (info,) = {n.split("/")[0] for n in z.namelist() if n.split("/")[0].endswith(".dist-info")}
+    return info
+
+
+def _expected_files(tree: Path, tracked: list[str]) -> tuple[set[str], list[str]]:
+    """Every tracked .py file of every tracked folder with an ``__init__.py`` (but tests/ and
+    benchmarks/), named as installed through pyproject's package-dir; and the folders that no
+    entry of package-dir maps."""
+    conf = tomllib.loads((tree / "pyproject.toml").read_text())["tool"]["setuptools"]
+    roots = {Path(folder).parts: package for package, folder in conf["package-dir"].items()}
+    packages = {Path(n).parent.parts for n in tracked if Path(n).name == "__init__.py"}
+    files, unmapped = set(), []
+    for name in tracked:
+        rel = Path(name).parent.parts
+        if Path(name).suffix != ".py" or rel not in packages or rel[0] in NOT_SHIPPED:
+            continue
+        found = [r for r in roots if rel[:len(r)] == r]
+        if not found:
+            unmapped.append(name)
+            continue
+        root = max(found, key=len)
+        files.add("/".join([*roots[root].split("."), *rel[len(root):], Path(name).name]))
+    return files, unmapped
+
+
+def test_the_wheel_holds_covtrack_only_and_every_package(wheel, tree, tracked):
+    with zipfile.ZipFile(wheel) as z:
+        names = set(z.namelist())
+        info = _dist_info(z)
+        top = z.read(f"{info}/top_level.txt").decode().split()
+    assert top == ["covtrack"]
+    assert {n.split("/")[0] for n in names} == {"covtrack", info}
+    expected, unmapped = _expected_files(tree, tracked)
+    assert unmapped == []
+    assert len(expected) >= 50 and "covtrack/common/geometry/density.py" in expected
+    assert "covtrack/supervisor/output/recorder.py" in expected
+    assert sorted(expected - names) == []  # a package missing from pyproject's list fails here
+
+
+def test_the_installed_wheel_runs_from_outside_the_repository(full, work, tree):
+    cwd = work / "elsewhere"
+    cwd.mkdir()
+    where = _run(["python", "-c", "import covtrack, covtrack.supervisor.cli as c; "
+                  "print(covtrack.__version__, covtrack.__file__, c.__file__)"], cwd, full)
+    version, *files = where.stdout.split()
+    assert version == "0.1.0"
+    assert all(Path(f).is_relative_to(full) for f in files), files
+    assert _run(["covtrack", "--help"], cwd, full).returncode == 0
+    shutil.copy(tree / "scenarios" / "base.toml", cwd / "base.toml")
+    res = _run(["covtrack", "run", "base.toml", "--centralized", "--rerun", "off", "--out",
+                cwd / "runs", "--run-id", "w", "--no-progress"], cwd, full)
+    assert res.returncode == 0, res.stderr[-3000:]
+    steps = (cwd / "runs" / "w" / "steps.jsonl").read_text().splitlines()
+    assert [json.loads(line)["step"] for line in steps] == list(range(60))
+    assert (cwd / "runs" / "w" / "plots" / "final_layout.png").stat().st_size > 0
+
+
+def test_a_robot_host_runs_its_processes_without_the_supervisor_extra(robot, work, tree):
+    cwd = work / "robot-cwd"
+    cwd.mkdir()
+    probe = _run(["python", "-c", "import covtrack.agent.main, covtrack.target.main, "
+                  "covtrack.runtime.router, importlib.util as u; "
+                  "print([m for m in ('rerun', 'matplotlib', 'shapely', 'networkx') "
+                  "if u.find_spec(m)])"], cwd, robot)
+    assert probe.returncode == 0, probe.stderr[-3000:]
+    assert probe.stdout.strip() == "[]"
+    assert _run(["covtrack", "agent", "--help"], cwd, robot).returncode == 0
+
+
+def _lines(text: str) -> list[str]:
+    return [x for x in text.splitlines() if x.strip()]
+
+
+def test_a_robot_host_runs_without_rerun_and_plots_saying_so_in_one_line(robot, work, tree):
+    cwd = work / "robot-run"
+    cwd.mkdir()
+    shutil.copy(tree / "scenarios" / "base.toml", cwd / "base.toml")
+    args = ["covtrack", "run", "base.toml", "--centralized", "--set", "run.steps=3", "--out",
+            cwd / "runs", "--no-progress"]
+    off = _run([*args, "--run-id", "off", "--rerun", "off"], cwd, robot)
+    assert off.returncode == 0, off.stderr[-3000:]
+    assert _lines(off.stderr) == [
+        "covtrack: matplotlib not installed: no plots (pip install 'covtrack[supervisor]')"]
+    summary = json.loads((cwd / "runs" / "off" / "summary.json").read_text())
+    assert summary["outcome"] == "completed" and summary["plots"] == []
+    assert len((cwd / "runs" / "off" / "steps.jsonl").read_text().splitlines()) == 3
+    asked = _run([*args, "--run-id", "asked", "--rerun", "file"], cwd, robot)
+    assert asked.returncode == 2
+    assert _lines(asked.stderr) == [
+        "covtrack: error: --rerun file needs rerun-sdk, which is not installed: "
+        "pip install 'covtrack[supervisor]', or --rerun off"]
+    assert not (cwd / "runs" / "asked").exists()
+    default = _run(["python", "-c", "from covtrack.common.scenario.schema import load; "
+                    "from covtrack.supervisor.run.central import run_centralized as r; "
+                    "r(load('base.toml', ['run.steps=2']), __import__('pathlib').Path('d'), "
+                    "rerun=None, progress=False)"], cwd, robot)
+    assert default.returncode == 0, default.stderr[-3000:]
+    assert _lines(default.stderr) == [
+        "covtrack: rerun-sdk and matplotlib not installed: no Rerun recording, no plots "
+        "(pip install 'covtrack[supervisor]')"]
+    assert sorted(p.name for p in (cwd / "d").iterdir()) == [
+        "metrics.csv", "plots", "scenario.toml", "steps.jsonl", "summary.json"]
+    assert list((cwd / "d" / "plots").iterdir()) == []
