@@ -33,7 +33,8 @@ def _add_processes(sub) -> None:
     p.add_argument("--run-id", required=True)
     p.add_argument("--out", default="runs")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
-    p.add_argument("--rerun", default="file", choices=["file", "spawn", "serve", "connect", "off"])
+    p.add_argument("--rerun", default=None, choices=["file", "spawn", "serve", "connect", "off"],
+                   help="Rerun recording (default: recording.rrd if rerun-sdk is installed)")
     p.add_argument("--no-progress", action="store_true")
     _low_latency_flag(p)
     _zenoh_flags(p)
@@ -47,7 +48,8 @@ def _add_processes(sub) -> None:
     p.add_argument("run_dir")
     p = sub.add_parser("resume", help="continue a distributed run whose supervisor died")
     p.add_argument("run_dir")
-    p.add_argument("--rerun", default="file", choices=["file", "spawn", "serve", "connect", "off"])
+    p.add_argument("--rerun", default=None, choices=["file", "spawn", "serve", "connect", "off"],
+                   help="Rerun recording (default: recording.rrd if rerun-sdk is installed)")
     p.add_argument("--no-progress", action="store_true")
     _low_latency_flag(p)
 

@@ -60,8 +60,9 @@ def add_run(sub) -> None:
                    help="override a scenario key, e.g. --set agents.sensing_radius_m=2.5")
     p.add_argument("--out", default="runs", help="parent folder of run directories")
     p.add_argument("--run-id", default=None, help="run directory name (default: name-time-hex)")
-    p.add_argument("--rerun", default="file", choices=["file", "spawn", "serve", "connect", "off"],
-                   help="where the Rerun recording goes (default: recording.rrd in the run)")
+    p.add_argument("--rerun", default=None, choices=["file", "spawn", "serve", "connect", "off"],
+                   help="where the Rerun recording goes (default: recording.rrd in the run if "
+                        "rerun-sdk is installed, else none)")
     p.add_argument("--rerun-connect", default=None, metavar="URL", help="viewer URL for connect")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--step-timeout", type=float, default=60.0, metavar="S",

@@ -197,6 +197,7 @@ def test_the_installed_wheel_runs_from_outside_the_repository(full, work, tree):
     assert version == "0.1.0"
     assert all(Path(f).is_relative_to(full) for f in files), files
     assert _run(["covtrack", "--help"], cwd, full).returncode == 0
+    assert _run(["covtrack", "--version"], cwd, full).stdout.strip() == "covtrack 0.1.0"
     shutil.copy(tree / "scenarios" / "base.toml", cwd / "base.toml")
     res = _run(["covtrack", "run", "base.toml", "--centralized", "--rerun", "off", "--out",
                 cwd / "runs", "--run-id", "w", "--no-progress"], cwd, full)
@@ -241,10 +242,8 @@ def test_a_robot_host_runs_without_rerun_and_plots_saying_so_in_one_line(robot, 
         "covtrack: error: --rerun file needs rerun-sdk, which is not installed: "
         "pip install 'covtrack[supervisor]', or --rerun off"]
     assert not (cwd / "runs" / "asked").exists()
-    default = _run(["python", "-c", "from covtrack.common.scenario.schema import load; "
-                    "from covtrack.supervisor.run.central import run_centralized as r; "
-                    "r(load('base.toml', ['run.steps=2']), __import__('pathlib').Path('d'), "
-                    "rerun=None, progress=False)"], cwd, robot)
+    default = _run(["covtrack", "run", "base.toml", "--centralized", "--set", "run.steps=2",
+                    "--out", cwd, "--run-id", "d", "--no-progress"], cwd, robot)
     assert default.returncode == 0, default.stderr[-3000:]
     assert _lines(default.stderr) == [
         "covtrack: rerun-sdk and matplotlib not installed: no Rerun recording, no plots "

@@ -12,7 +12,7 @@ from covtrack.supervisor.output.progress import Progress
 from covtrack.supervisor.output.recorder import Recorder
 
 
-def run_centralized(sc: Scenario, out: Path, *, rerun: str = "file", progress: bool = True,
+def run_centralized(sc: Scenario, out: Path, *, rerun: str | None = None, progress: bool = True,
                     rerun_url: str | None = None) -> dict:
     """Run every step in this process; write the run directory ``out``; return the summary."""
     params = Params.from_scenario(sc)

@@ -159,7 +159,7 @@ class Launch:
 
 
 def run_distributed(sc: Scenario, out: Path, run_id: str, *, connect: str | None = None,
-                    rerun: str = "file", rerun_url: str | None = None, progress: bool = True,
+                    rerun: str | None = None, rerun_url: str | None = None, progress: bool = True,
                     timeouts: Timeouts | None = None, resume_from=None,
                     zenoh_config_file: str | None = None, low_latency: bool | str = False) -> dict:
     """Run ``sc`` as real processes; write the run directory ``out``; return the summary.

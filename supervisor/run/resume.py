@@ -32,7 +32,7 @@ def truncate_to_complete(run_dir: Path) -> list[dict]:
     return records
 
 
-def resume(run_dir: Path, *, rerun: str = "file", progress: bool = True,
+def resume(run_dir: Path, *, rerun: str | None = None, progress: bool = True,
            low_latency: bool | str = False) -> dict:
     with cpu_latency_request(low_latency) as held:  # fails before the run directory is touched
         return _resume(Path(run_dir), rerun, progress, held)
