@@ -241,7 +241,7 @@ def supervise(sc, params, rec, run_id, connect, hooks=None, timeouts=None, progr
         apply_zenoh_config_file(cfg, zenoh_config_file)
     with open_transport(cfg, run_id, ("supervisor", 0), sc) as tr:
         sup = Supervisor(tr, sc, params, rec, timeouts=timeouts, hooks=hooks,
-                         positions=positions, headings=headings)
+                         positions=positions, headings=headings, first_step=first_step)
         bar = Progress(sc.run.steps - first_step, "steps", enabled=progress)
         step = first_step
         try:

@@ -1,0 +1,46 @@
+"""The step protocol of a target (aerial robot), as a pure state machine.
+
+``TargetProtocol.handle(src, round, msg) -> list[Send]``: the supervisor's ``StepPrepare(k,
+live)`` is answered, in the same round, with ``TargetPos(k, t, o_t(k))`` to the supervisor and,
+with importance functions (paper Algorithm 3: the agents' density is centred on the targets),
+to every agent in ``live``.  The trajectory is a pure function of k and the scenario
+(``common.control.trajectories``), so a target has no state and a restarted one needs none.
+Anything else is counted and dropped.  Imports stay light (no numpy): the target process uses
+this module.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+
+from covtrack.common.control import trajectories as tj
+from covtrack.common.protocol import messages as m
+from covtrack.common.protocol.send import Send
+from covtrack.common.scenario.schema import Scenario
+from covtrack.common.types import SUPERVISOR, Addr
+
+
+class TargetProtocol:
+    """Target t's side of the step protocol."""
+
+    def __init__(self, target_id: int, formation: tj.Formation, motion: tj.Motion,
+                 to_agents: bool):
+        self.id, self.formation, self.motion = target_id, formation, motion
+        self.to_agents = to_agents
+        self.counters: Counter[str] = Counter()
+
+    @classmethod
+    def from_scenario(cls, sc: Scenario, target_id: int) -> TargetProtocol:
+        if sc.targets is None or not 0 <= target_id < sc.n_targets:
+            raise ValueError(f"no target {target_id} (it has {sc.n_targets})")
+        return cls(target_id, sc.targets.formation, sc.targets.motion,
+                   sc.tracking.method == "importance")
+
+    def handle(self, src: Addr, rnd: int, msg: m.Message) -> list[Send]:
+        if not isinstance(msg, m.StepPrepare) or src != SUPERVISOR:
+            self.counters["unexpected"] += 1
+            return []
+        pos = tj.position(self.formation, self.motion, self.id, msg.step)
+        reply = m.TargetPos(msg.step, self.id, pos)
+        out = [Send(SUPERVISOR, reply, rnd)]
+        return out + [Send(("agent", j), reply, rnd) for j in msg.live if self.to_agents]
