@@ -1,121 +1,114 @@
-"""The agent step protocol (common.protocol.agent), driven in memory under random message orders.
+"""The whole step protocol in memory: the supervisor's barrier, the agents and the targets.
 
-A small seeded scheduler plays the supervisor and the network: messages on one directed link stay
-FIFO (as on a Zenoh session), links interleave at random.  Every schedule must reproduce the
-centralised simulator exactly, which is what the Zenoh runtime relies on.
+``tests.support.system`` runs the protocol objects the processes run (``Barrier``,
+``AgentProtocol``, ``TargetProtocol``) over the seeded asynchronous network: FIFO links with
+arbitrary delays, liveliness notifications, crashes, respawns, deadlines.  Every schedule, with
+or without a crash, must reproduce the centralised simulator step by step (positions within
+1e-9, same MST and Voronoi sets), which is what the Zenoh runtime relies on.
 """
 
 from __future__ import annotations
 
-import random
-from collections import deque
-
 import pytest
 
-from covtrack.common.centralized import initial_state, simulate_step, step_rect, target_positions
-from covtrack.common.control import trajectories as tj
+from covtrack.common.centralized import target_positions
 from covtrack.common.control.lloyd import Params
 from covtrack.common.protocol import messages as m
 from covtrack.common.protocol.agent import AgentProtocol
 from covtrack.common.protocol.link import round_of
+from covtrack.common.protocol.target import TargetProtocol
 from covtrack.common.scenario.schema import from_dict, load
+from tests.support.system import Crash, System, assert_same_run, central
+
+BASE = load("scenarios/base.toml", ["run.steps=12"])
+IMPORTANCE = from_dict({
+    "run": {"steps": 8}, "agents": {"count": 7, "layout_spacing_m": 2.5},
+    "tracking": {"method": "importance", "area": [-5.0, 15.0, -5.0, 15.0]},
+    "targets": {"formation": {"kind": "grid", "rows": 2, "cols": 2, "center": [6.0, 5.0]},
+                "motion": {"kind": "linear", "velocity_m_per_step": [0.2, 0.1]}}})
+REFERENCE = {"base": central(BASE), "importance": central(IMPORTANCE)}
+SCENARIOS = {"base": BASE, "importance": IMPORTANCE}
 
 
-class Net:
-    """FIFO per (src, dst) link; the next link to deliver is drawn from a seeded RNG."""
-
-    def __init__(self, seed: int):
-        self.rng = random.Random(seed)
-        self.links: dict[tuple, deque] = {}
-
-    def send(self, src, dst, msg) -> None:
-        self.links.setdefault((src, dst), deque()).append(msg)
-
-    def pop(self):
-        live = [k for k, q in self.links.items() if q]
-        if not live:
-            return None
-        key = self.rng.choice(sorted(live, key=repr))
-        return key[1], self.links[key].popleft()
+def lost(system: System) -> list[str]:
+    return [e["process"] for e in system.sup.bar.events.lost]
 
 
-def run_step(agents: dict[int, AgentProtocol], net: Net, k: int, sc, params, positions, rnd=None):
-    rnd = round_of(k, 0) if rnd is None else rnd
-    targets = target_positions(sc, k)
-    rect, boundary = step_rect(params, positions, targets)
-    live = tuple(sorted(agents))
-    tids = tuple(range(len(targets)))
-    for i in agents:
-        net.send("sup", i, (rnd, m.StepStart(k, tuple(boundary), live, tids)))
-        for t, o in enumerate(targets):
-            net.send(("t", t), i, (rnd, m.TargetPos(k, t, o)))
-    for i in boundary:
-        net.send("sup", i, (rnd, m.Rect(k, rect)))
-    done = {}
-    while (item := net.pop()) is not None:
-        dst, (r, msg) = item
-        for s in agents[dst].handle(r, msg):
-            if s.dst[0] == "agent":
-                net.send(dst, s.dst[1], (r, s.msg))
-            else:
-                assert s.dst == ("supervisor", 0) and isinstance(s.msg, m.Done)
-                done[s.msg.agent_id] = s.msg
-    return done, targets, rect
-
-
-def fleet(sc):
-    """(params, initial positions, one AgentProtocol per agent) of a scenario."""
-    params = Params.from_scenario(sc)
-    positions = {i: tuple(p) for i, p in enumerate(sc.agents.positions)}
-    return params, positions, {i: AgentProtocol(i, p, params) for i, p in positions.items()}
-
-
-def run_protocol(sc, seed: int, steps: int):
-    params, positions, agents = fleet(sc)
-    net = Net(seed)
-    out = []
-    for k in range(steps):
-        done, _, _ = run_step(agents, net, k, sc, params, positions)
-        assert sorted(done) == sorted(agents), f"seed {seed} step {k}: missing Done"
-        positions = {i: d.goal for i, d in done.items()}
-        out.append(done)
-    return out
-
-
-def central(sc, steps: int):
-    params = Params.from_scenario(sc)
-    st = initial_state(sc)
-    recs = []
-    for _ in range(steps):
-        rec, st = simulate_step(sc, params, st)
-        recs.append(rec)
-    return recs
-
-
-def assert_same(done_steps, records):
-    for done, rec in zip(done_steps, records, strict=True):
-        for a in rec["agents"]:
-            d = done[a["id"]]
-            assert list(d.pos) == a["pos"] and list(d.goal) == a["goal"]
-            assert list(d.centroid) == a["centroid"]
-            assert list(d.voronoi) == a["voronoi"] and list(d.mst) == a["mst"]
-            assert d.boundary == a["boundary"]
-
-
-@pytest.mark.parametrize("seed", range(6))
-def test_base_scenario_any_message_order_equals_centralised(seed):
-    sc = load("scenarios/base.toml")
-    assert_same(run_protocol(sc, seed, 12), central(sc, 12))
+@pytest.mark.parametrize("sigma", [0.5, 2.0])
+@pytest.mark.parametrize("seed", range(4))
+def test_base_scenario_any_schedule_equals_centralised(seed, sigma):
+    system = System(BASE, seed, link_sigma=sigma)
+    assert_same_run(system.run(), REFERENCE["base"])
+    assert system.sup.end.error is None and lost(system) == []
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_importance_method_equals_centralised(seed):
-    raw = {"run": {"steps": 8}, "agents": {"count": 7, "layout_spacing_m": 2.5},
-           "tracking": {"method": "importance", "area": [-5.0, 15.0, -5.0, 15.0]},
-           "targets": {"formation": {"kind": "grid", "rows": 2, "cols": 2, "center": [6.0, 5.0]},
-                       "motion": {"kind": "linear", "velocity_m_per_step": [0.2, 0.1]}}}
-    sc = from_dict(raw)
-    assert_same(run_protocol(sc, seed, 8), central(sc, 8))
+def test_importance_scenario_any_schedule_equals_centralised(seed):
+    system = System(IMPORTANCE, seed)
+    assert_same_run(system.run(), REFERENCE["importance"])
+    assert system.sup.bar.events.redone_steps == 0
+
+
+CRASHES = [  # (scenario, crashes, processes reported lost, redone steps)
+    ("base", [Crash(("agent", 3), 4, 3)], ["agent:3"], 1),  # during the beacons
+    ("base", [Crash(("agent", 1), 6, 20)], ["agent:1"], 1),  # during GHS
+    ("base", [Crash(("target", 2), 5, 1)], ["target:2"], 1),  # asked for o(5) during step 4
+    ("base", [Crash(("agent", 2), 3, 2), Crash(("agent", 4), 3, 2)], ["agent:2", "agent:4"], 1),
+    ("base", [Crash(("agent", 3), 2, 3), Crash(("agent", 0), 9, 8)], ["agent:3", "agent:0"], 2),
+    ("importance", [Crash(("agent", 2), 3, 4), Crash(("target", 3), 5, 1)],
+     ["agent:2", "target:3"], 2),
+]
+
+
+@pytest.mark.parametrize("seed", [1, 7])
+@pytest.mark.parametrize("case", range(len(CRASHES)))
+def test_a_crash_mid_step_is_respawned_and_the_run_equals_centralised(case, seed):
+    name, crashes, who, redone = CRASHES[case]
+    system = System(SCENARIOS[name], seed, crashes)
+    assert_same_run(system.run(), REFERENCE[name])
+    assert sorted(lost(system)) == sorted(who)
+    assert system.sup.bar.events.redone_steps == redone
+
+
+def test_a_redone_step_rewinds_the_agents_that_had_finished_it():
+    """Agent 2 dies on its last message of step 0: agents 0, 1, 3 and 4 had sent Done(0) and
+    moved, 5 had not; the redo of step 0 rewinds all five to where step 0 began."""
+    system = System(BASE, 3, [Crash(("agent", 2), 0, 16)])
+    assert_same_run(system.run(), REFERENCE["base"])
+    agents = {i: p for (kind, i), p in system.procs.items() if kind == "agent"}
+    assert [i for i, p in agents.items() if round_of(0, 0) in p.finished] == [0, 1, 3, 4]
+    assert [i for i, p in agents.items() if p.proto.counters["redone"]] == [0, 1, 3, 4, 5]
+    assert lost(system) == ["agent:2"]
+
+
+def test_a_hung_agent_times_out_and_the_run_equals_centralised():
+    """A silent agent is never reported by liveliness: the deadline finds it (and those
+    waiting for it), they are respawned where the step began, the step is redone."""
+    system = System(BASE, 5, [Crash(("agent", 2), 7, 5, hang=True)])
+    assert_same_run(system.run(), REFERENCE["base"])
+    assert "agent:2" in lost(system) and system.sup.bar.events.redone_steps == 1
+    respawned = [a.who for a in system.sup.actions if type(a).__name__ == "Respawn"]
+    assert ("agent", 2) in respawned
+
+
+def test_drop_policy_goes_on_with_the_others():
+    sc = load("scenarios/base.toml", ["run.steps=6", 'faults.policy="drop"'])
+    system = System(sc, 2, [Crash(("agent", 5), 2, 4)])
+    records = system.run()
+    assert_same_run({k: records[k] for k in (0, 1)}, central(sc)[:2])
+    assert [len(records[k]["agents"]) for k in range(6)] == [6, 6, 5, 5, 5, 5]
+    assert system.sup.bar.events.dropped == [{"process": "agent:5", "step": 2}]
+
+
+def test_beacons_from_beyond_r_are_not_used():
+    raw = {"run": {"steps": 1}, "agents": {"positions": [[0.0, 0.0], [5.0, 0.0], [10.0, 0.0]],
+                                           "sensing_radius_m": 2.5, "comm_radius_m": 6.0}}
+    system = System(from_dict(raw), 0)
+    system.run()
+    done = system.sup.done[0]
+    assert done[0].counters["beyond_radio"] == 1  # agent 2 is 10 m away
+    assert done[1].counters["beyond_radio"] == 0
+    assert list(done[0].mst) == [1] and list(done[2].mst) == [1]
 
 
 def test_messages_of_a_later_step_are_held_and_earlier_ones_dropped():
@@ -132,50 +125,9 @@ def test_messages_of_a_later_step_are_held_and_earlier_ones_dropped():
     assert a.counters["stale"] == 1
 
 
-def test_a_redone_step_rewinds_and_ignores_the_aborted_round():
-    """Step 0 is aborted half-way (round 0) and redone (round 1): same result as once."""
-    sc = load("scenarios/base.toml")
-    params, positions, agents = fleet(sc)
-    net = Net(3)
-    targets = target_positions(sc, 0)
-    rect, boundary = step_rect(params, positions, targets)
-    for i in agents:  # round 0: only some agents hear the start; a few messages flow
-        if i % 2 == 0:
-            net.send("sup", i, (round_of(0, 0), m.StepStart(0, tuple(boundary), tuple(agents))))
-    for _ in range(7):
-        item = net.pop()
-        if item is None:
-            break
-        dst, (r, msg) = item
-        for s in agents[dst].handle(r, msg):
-            net.send(dst, s.dst[1], (r, s.msg))
-    done, _, _ = run_step(agents, net, 0, sc, params, positions, rnd=round_of(0, 1))
-    ref = central(sc, 1)[0]
-    assert_same([done], [ref])
-
-
-def test_beacons_from_beyond_r_are_not_used():
-    raw = {"run": {"steps": 1}, "agents": {"positions": [[0.0, 0.0], [5.0, 0.0], [10.0, 0.0]],
-                                           "sensing_radius_m": 2.5, "comm_radius_m": 6.0}}
-    sc = from_dict(raw)
-    done = run_protocol(sc, 0, 1)[0]
-    assert done[0].counters["beyond_radio"] == 1  # agent 2 is 10 m away
-    assert done[1].counters["beyond_radio"] == 0
-    assert list(done[0].mst) == [1] and list(done[2].mst) == [1]
-
-
 def test_trajectories_match_what_targets_publish():
     sc = load("scenarios/base.toml")
-    f, mo = sc.targets.formation, sc.targets.motion
-    assert target_positions(sc, 7) == [tj.position(f, mo, t, 7) for t in range(sc.n_targets)]
-
-
-def test_a_step_redone_after_done_rewinds_positions():
-    sc = load("scenarios/base.toml")
-    params, positions, agents = fleet(sc)
-    net = Net(5)
-    first, _, _ = run_step(agents, net, 0, sc, params, positions, rnd=round_of(0, 0))
-    assert all(a.pos == first[i].goal for i, a in agents.items())  # everyone moved
-    again, _, _ = run_step(agents, net, 0, sc, params, positions, rnd=round_of(0, 1))
-    assert all(a.counters["redone"] == 1 for a in agents.values())
-    assert_same([again], central(sc, 1))
+    sup = ("supervisor", 0)
+    got = [TargetProtocol.from_scenario(sc, t).handle(sup, 7000, m.StepPrepare(7))[0].msg.pos
+           for t in range(sc.n_targets)]
+    assert got == target_positions(sc, 7)

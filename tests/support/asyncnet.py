@@ -13,7 +13,8 @@ message sent by a node has depth 1 + the largest depth that node has received so
 `Trace.longest_chain` is the longest causal chain of messages of the run.
 
 Nodes are duck-typed: `start() -> list[out]`, `handle(src, msg) -> list[out]`, where each `out`
-has `.dst` and `.msg`.
+has `.dst` and `.msg`. `inject` delivers a notification that travels on no link (a test's own
+events: liveliness changes, timers); `src` may then name no node.
 """
 
 from __future__ import annotations
@@ -82,6 +83,13 @@ class AsyncNetwork:
         """Schedule a spontaneous wake-up of each node at a random time in [0, wake_spread]."""
         for i in sorted(node_ids):
             self._push(self._rng.uniform(0.0, self.wake_spread), i, None, None, 0)
+
+    def inject(self, delay: float, dst: Any, src: Any, msg: Any) -> None:
+        """Deliver `msg` to `dst` from `src` at now + `delay`, outside every link: no FIFO
+        order with link messages, causal depth 0."""
+        if delay < 0:
+            raise ValueError(f"negative delay {delay}")
+        self._push(self.now + delay, dst, src, msg, 0)
 
     def run(self, max_events: int = 10_000_000) -> Trace:
         """Deliver until no message is in flight; return the record of the run."""
