@@ -11,20 +11,18 @@ import pytest
 from covtrack.common.centralized import step_rect, target_positions
 from covtrack.common.control.lloyd import Params
 from covtrack.common.protocol import messages as m
-from covtrack.common.protocol.barrier import (
+from covtrack.common.protocol.actions import (
     Advance,
-    Barrier,
     Completed,
     End,
     Forget,
-    Phase,
     Respawn,
+    Send,
     Started,
-    Timeouts,
     Wait,
 )
+from covtrack.common.protocol.barrier import Barrier, Phase, Timeouts
 from covtrack.common.protocol.link import round_of
-from covtrack.common.protocol.send import Send
 from covtrack.common.protocol.target import TargetProtocol
 from covtrack.common.scenario.schema import from_dict
 

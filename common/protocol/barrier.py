@@ -3,10 +3,7 @@
 The shell (``supervisor.run.distributed``) delivers what happens and carries out what comes
 back: ``handle(src, round, msg)`` for a message, ``on_alive`` / ``on_lost`` for a liveliness
 token that appears / vanishes, ``on_timeout`` when the deadline of the last ``Wait`` passed,
-``start()`` once, ``stop()`` at the end.  Each returns a list of actions: ``Send`` (in its
-round), ``Advance`` (older link-layer streams can go), ``Forget`` (drop every stream with a
-restarted process), ``Respawn``, ``Wait`` (arm the one deadline), ``Started`` (StepStart(k) is
-out), ``Completed`` (step k's record, to be written), ``End`` (the run is over; why, if failed).
+``start()`` once, ``stop()`` at the end.  Each returns a list of ``common.protocol.actions``.
 
 One step k, attempt a, in round ``round_of(k, a)`` (phases ``Phase``):
 TARGETS — ``StepPrepare(k, live)`` to every live target (unless asked for in advance) and every
@@ -34,8 +31,18 @@ from enum import Enum
 from covtrack.common.centralized import agent_record, step_record, step_rect
 from covtrack.common.control.lloyd import Params
 from covtrack.common.protocol import messages as m
+from covtrack.common.protocol.actions import (
+    Action,
+    Advance,
+    Completed,
+    End,
+    Forget,
+    Respawn,
+    Send,
+    Started,
+    Wait,
+)
 from covtrack.common.protocol.link import round_of
-from covtrack.common.protocol.send import Send
 from covtrack.common.scenario.schema import Scenario
 from covtrack.common.types import Addr, Point
 
@@ -55,50 +62,6 @@ class Events:
     lost: list[dict] = field(default_factory=list)  # {"process": "agent:3", "time": at}
     dropped: list[dict] = field(default_factory=list)  # {"process": "agent:3", "step": k}
     redone_steps: int = 0
-
-
-@dataclass(frozen=True, slots=True)
-class Advance:
-    round: int
-
-
-@dataclass(frozen=True, slots=True)
-class Forget:
-    who: Addr
-
-
-@dataclass(frozen=True, slots=True)
-class Respawn:
-    who: Addr
-    start: Point | None  # an agent's position when the step began; None for a target
-    heading: float
-
-
-@dataclass(frozen=True, slots=True)
-class Wait:
-    seconds: float
-
-
-@dataclass(frozen=True, slots=True)
-class Started:
-    step: int
-    attempt: int
-
-
-@dataclass(frozen=True, slots=True)
-class Completed:
-    step: int
-    record: dict  # the steps.jsonl record
-    done: dict[int, m.Done]
-    boundary: tuple[int, ...]
-
-
-@dataclass(frozen=True, slots=True)
-class End:
-    error: str | None  # None: every step is done
-
-
-Action = Send | Advance | Forget | Respawn | Wait | Started | Completed | End
 
 
 class Phase(Enum):

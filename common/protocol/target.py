@@ -15,7 +15,7 @@ from collections import Counter
 
 from covtrack.common.control import trajectories as tj
 from covtrack.common.protocol import messages as m
-from covtrack.common.protocol.send import Send
+from covtrack.common.protocol.actions import Send
 from covtrack.common.scenario.schema import Scenario
 from covtrack.common.types import SUPERVISOR, Addr
 

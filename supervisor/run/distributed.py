@@ -18,20 +18,18 @@ from dataclasses import dataclass
 
 from covtrack.common.control.lloyd import Params
 from covtrack.common.protocol import messages as m
-from covtrack.common.protocol.barrier import (
+from covtrack.common.protocol.actions import (
     Action,
     Advance,
-    Barrier,
     Completed,
     End,
-    Events,
     Forget,
     Respawn,
+    Send,
     Started,
-    Timeouts,
     Wait,
 )
-from covtrack.common.protocol.send import Send
+from covtrack.common.protocol.barrier import Barrier, Events, Timeouts
 from covtrack.common.scenario.schema import Scenario
 from covtrack.common.types import Addr
 from covtrack.runtime.bus import Presence

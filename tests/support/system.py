@@ -26,9 +26,10 @@ from typing import Any
 
 from covtrack.common.centralized import initial_state, simulate_step
 from covtrack.common.control.lloyd import Params
-from covtrack.common.protocol import barrier as b
+from covtrack.common.protocol import actions as act
 from covtrack.common.protocol import messages as m
 from covtrack.common.protocol.agent import AgentProtocol, sender_ok
+from covtrack.common.protocol.barrier import Barrier
 from covtrack.common.protocol.target import TargetProtocol
 from covtrack.common.types import SUPERVISOR, Addr
 from tests.support.asyncnet import AsyncNetwork
@@ -100,12 +101,12 @@ class Process:
 class SupervisorNode:
     """The barrier and what its shell does with its actions."""
 
-    def __init__(self, system: System, bar: b.Barrier):
+    def __init__(self, system: System, bar: Barrier):
         self.system, self.bar = system, bar
         self.records: dict[int, dict] = {}
         self.done: dict[int, dict[int, m.Done]] = {}
-        self.actions: list[b.Action] = []
-        self.end: b.End | None = None
+        self.actions: list[act.Action] = []
+        self.end: act.End | None = None
         self.armed = False
 
     def start(self) -> list[Out]:
@@ -121,20 +122,20 @@ class SupervisorNode:
             return self.run(self.bar.on_timeout(now))
         return self.run(self.bar.handle(src, msg.round, msg.msg))
 
-    def run(self, actions: list[b.Action]) -> list[Out]:
+    def run(self, actions: list[act.Action]) -> list[Out]:
         out = []
         for a in actions:
             self.actions.append(a)
-            if isinstance(a, b.Send):
+            if isinstance(a, act.Send):
                 out.append(Out(a.dst, Wire(a.round, a.msg)))
-            elif isinstance(a, b.Wait):
+            elif isinstance(a, act.Wait):
                 self.armed = True
-            elif isinstance(a, b.Respawn):
+            elif isinstance(a, act.Respawn):
                 self.system.respawn(a)
-            elif isinstance(a, b.Completed):
+            elif isinstance(a, act.Completed):
                 assert a.step not in self.records, f"step {a.step} completed twice"
                 self.records[a.step], self.done[a.step] = a.record, a.done
-            elif isinstance(a, b.End):
+            elif isinstance(a, act.End):
                 self.end, self.armed = a, False
         return out
 
@@ -152,7 +153,7 @@ class System:
     def __post_init__(self) -> None:
         self.params = Params.from_scenario(self.sc)
         self.rng = random.Random(f"system/{self.seed}")
-        self.sup = SupervisorNode(self, b.Barrier(self.sc, self.params,
+        self.sup = SupervisorNode(self, Barrier(self.sc, self.params,
                                                   can_respawn=self.can_respawn))
         self.procs: dict[Addr, Process] = {}
         for i, p in enumerate(self.sc.agents.positions):
@@ -181,7 +182,7 @@ class System:
         else:
             self._notify(who, False)
 
-    def respawn(self, a: b.Respawn) -> None:
+    def respawn(self, a: act.Respawn) -> None:
         """The launcher: kill the old process if it still runs, start a fresh one."""
         proc = self.procs[a.who]
         if a.who in self.hung or not proc.dead:  # still there: killing it drops its token
