@@ -23,19 +23,13 @@ it stood when the step began.
 from __future__ import annotations
 
 from collections import Counter, defaultdict
-from dataclasses import dataclass
 
 from covtrack.common.control.lloyd import Params, believed_position
 from covtrack.common.control.pipeline import Sensed, act, sense
 from covtrack.common.protocol import ghs
 from covtrack.common.protocol import messages as m
+from covtrack.common.protocol.actions import Send
 from covtrack.common.types import SUPERVISOR, Addr, Point
-
-
-@dataclass(frozen=True, slots=True)
-class Send:
-    dst: Addr
-    msg: m.Message
 
 
 def sender_ok(src: Addr, msg: m.Message) -> bool:

@@ -5,21 +5,14 @@ back: ``handle(src, round, msg)`` for a message, ``on_alive`` / ``on_lost`` for 
 token that appears / vanishes, ``on_timeout`` when the deadline of the last ``Wait`` passed,
 ``start()`` once, ``stop()`` at the end.  Each returns a list of ``common.protocol.actions``.
 
-One step k, attempt a, in round ``round_of(k, a)`` (phases ``Phase``):
-TARGETS — ``StepPrepare(k, live)`` to every live target (unless asked for in advance) and every
-``TargetPos(k)`` awaited; Q(k) and the boundary agents (``centralized.step_rect``, the paper's
-Algorithm 4: the supervisor plays the aerial team that sees the whole formation); DONES —
-``StepStart(k)`` to every live agent, ``Rect(k)`` to the boundary agents only, ``StepPrepare(k+1)``
-asked for now (o(k+1) does not depend on step k), every ``Done(k)`` awaited; the step is
-complete and step k+1 begins at once.  Messages of another round are dropped, except those of a
-later round asked for in advance, which are kept until that round begins.
-
-Crashes: a lost process (its token vanished, or it stayed silent until the step's deadline)
-aborts the attempt; further losses within ``gather_s`` are gathered (GATHERING) and recovered
-together.  A round that carried messages of a lost process is never reused (a restarted
-process's streams start from seq 0): the step is redone at the next attempt, the next step
-starts one attempt later.  Policy ``respawn`` asks for the process back — an agent where it
-stood when the step began — and waits for it (WAITING); ``drop`` goes on without it.
+One step k, attempt a, in round ``round_of(k, a)`` (phases ``Phase``): TARGETS —
+``StepPrepare(k, live)`` to the live targets, every ``TargetPos(k)`` awaited, then Q(k) and the
+boundary agents (``centralized.step_rect``; the supervisor plays the aerial team that sees the
+whole formation); DONES — ``StepStart(k)`` to every live agent, ``Rect(k)`` to the boundary agents
+only, ``StepPrepare(k+1)`` asked for now, every ``Done(k)`` awaited.  A lost process aborts the
+attempt; losses within ``gather_s`` are recovered together (GATHERING), in a round never reused;
+``respawn`` waits for the process back (WAITING), ``drop`` goes on without it.  Message by message:
+docs/architecture.md.
 """
 
 from __future__ import annotations
