@@ -34,11 +34,6 @@ from covtrack.common.protocol import messages, topics
 from covtrack.common.protocol.messages import DecodeError, Message
 from covtrack.runtime.alarm import Alarm
 
-# re-exported for importers that predate runtime.session (supervisor.run.launch, benchmarks)
-from covtrack.runtime.session import client_config as client_config
-from covtrack.runtime.session import open_session as open_session
-from covtrack.runtime.session import router_config as router_config
-
 MATCH_WAIT_S = 2.0  # longest a put waits for the session to learn of a matching subscriber
 CHANNEL_CAPACITY = 4096  # frames queued for the loop; a full channel back-pressures Zenoh
 

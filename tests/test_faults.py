@@ -210,7 +210,7 @@ def test_ten_thousand_malformed_payloads_change_nothing(tmp_path):
 
     import zenoh
 
-    from covtrack.runtime.bus import client_config, open_session
+    from covtrack.runtime.session import client_config, open_session
 
     sc = _base(40, "faults.latency_ms=2.0")  # ~4 s of steps to spray into
     port = free_port()

@@ -224,15 +224,5 @@ def main(argv: list[str] | None = None) -> int:
     return cmd_compose(parser.parse_args(["compose", *argv]))
 
 
-def __getattr__(name: str):
-    """``apply_zenoh_config_file``'s old home (``supervisor.run.launch`` imports it from here);
-    it lives in ``runtime.session``, imported only when asked so ``compose`` needs no Zenoh."""
-    if name == "apply_zenoh_config_file":
-        from covtrack.runtime.session import apply_zenoh_config_file
-
-        return apply_zenoh_config_file
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
 if __name__ == "__main__":
     sys.exit(main())

@@ -24,12 +24,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from covtrack.common.control.lloyd import Params
-from covtrack.common.defaults import CONNECT_TIMEOUT_MS
+from covtrack.common.defaults import CONNECT_TIMEOUT_MS, LEASE_MS
+from covtrack.common.protocol.faults import FAULT_NAMES
 from covtrack.common.protocol.link import parse_kill
 from covtrack.common.scenario.schema import Scenario
-from covtrack.runtime.bus import client_config
 from covtrack.runtime.lowlatency import cpu_latency_request
 from covtrack.runtime.router import free_port
+from covtrack.runtime.session import apply_zenoh_config_file, client_config
 from covtrack.runtime.transport import open_transport
 from covtrack.supervisor.output.progress import Progress
 from covtrack.supervisor.output.recorder import Recorder
@@ -109,7 +110,7 @@ def _tail(path: Path, lines: int = 3) -> str:
 
 
 def child_argv(kind: str, run_id: str, pid: int, scenario: Path, connect: str,
-               lease_ms: int = 1000, zenoh_config_file: str | None = None) -> list[str]:
+               lease_ms: int = LEASE_MS, zenoh_config_file: str | None = None) -> list[str]:
     argv = [*PY, kind, "--run-id", run_id, "--id", str(pid), "--scenario", str(scenario),
             "--connect", connect, "--lease-ms", str(lease_ms), "--parent", str(os.getpid())]
     return argv + ([f"--zenoh-config={zenoh_config_file}"] if zenoh_config_file else [])
@@ -216,8 +217,7 @@ def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeo
 
 def _fault_summary(sc: Scenario, events) -> dict:
     f = sc.faults
-    out = {"loss": f.loss, "latency_ms": f.latency_ms, "jitter_ms": f.jitter_ms,
-           "duplicate": f.duplicate, "reorder": f.reorder, "seed": f.seed, "policy": f.policy,
+    out = {**{name: getattr(f, name) for name in FAULT_NAMES}, "seed": f.seed, "policy": f.policy,
            "kill": list(f.kill), "chaos_kill_prob": f.chaos_kill_prob,
            "per_node": len(f.nodes), "per_link": len(f.links)}
     if events is not None:
@@ -235,10 +235,7 @@ def supervise(sc, params, rec, run_id, connect, hooks=None, timeouts=None, progr
     """
     t0 = time.perf_counter() if t0 is None else t0
     cfg = client_config([connect], timeout_ms=connect_timeout_ms, lease_ms=sc.faults.lease_ms)
-    if zenoh_config_file is not None:
-        from covtrack.supervisor.deploy.compose import apply_zenoh_config_file
-
-        apply_zenoh_config_file(cfg, zenoh_config_file)
+    apply_zenoh_config_file(cfg, zenoh_config_file)
     with open_transport(cfg, run_id, ("supervisor", 0), sc) as tr:
         sup = Supervisor(tr, sc, params, rec, timeouts=timeouts, hooks=hooks,
                          positions=positions, headings=headings, first_step=first_step)
