@@ -15,6 +15,7 @@ import pytest
 
 from covtrack.common.metrics import REGISTRY
 from covtrack.supervisor.output.rundir import COLUMNS
+from tests.support.doctables import doc_tables
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "outputs.md"
@@ -25,20 +26,7 @@ BY_COLUMN = ("final", "totals")
 
 def _doc_tables() -> dict[str, dict[str, list[str]]]:
     """{file: {key: [other cells]}} from the tables under each '## `file`' heading."""
-    tables: dict[str, dict[str, list[str]]] = {}
-    current = None
-    for line in DOC.read_text().splitlines():
-        head = re.fullmatch(r"##\s+`([^`]+)`\s*", line)
-        if head:
-            current = tables.setdefault(head.group(1), {})
-        elif line.startswith("#"):
-            current = None
-        elif current is not None and line.startswith("| `"):
-            cells = [c.strip() for c in line.strip().strip("|").split("|")]
-            key = cells[0].strip("`")
-            assert key not in current, f"{key} documented twice"
-            current[key] = cells[1:]
-    return tables
+    return doc_tables(DOC, r"##\s+`([^`]+)`\s*")
 
 
 def _keys(obj, prefix: str = "", skip: tuple[str, ...] = ()) -> set[str]:

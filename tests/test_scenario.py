@@ -25,6 +25,7 @@ from covtrack.common.scenario.schema import (
     load,
     to_dict,
 )
+from tests.support.doctables import doc_tables
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
@@ -218,20 +219,7 @@ ENUMS = {("agents", "kinematics"): ("integrator", "unicycle"),
 
 def _doc_tables() -> dict[str, dict[str, list[str]]]:
     """{table: {key: [default, unit, allowed, meaning]}} from the '### `[table]`' sections."""
-    tables: dict[str, dict[str, list[str]]] = {}
-    current = None
-    for line in DOC.read_text().splitlines():
-        head = re.fullmatch(r"###\s+`\[([a-z_.]+)\]`\s*", line)
-        if head:
-            current = tables.setdefault(head.group(1), {})
-        elif line.startswith("#"):
-            current = None
-        elif current is not None and line.startswith("| `"):
-            cells = [c.strip() for c in line.strip().strip("|").split("|")]
-            key = cells[0].strip("`")
-            assert key not in current, f"{key} documented twice"
-            current[key] = cells[1:]
-    return tables
+    return doc_tables(DOC, r"###\s+`\[([a-z_.]+)\]`\s*")
 
 
 def _doc_default(cell: str):
