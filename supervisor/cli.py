@@ -14,6 +14,7 @@ from covtrack.supervisor.cli_args import add_compare, add_run, fault_overrides
 from covtrack.supervisor.cli_args import low_latency_flag as _low_latency_flag
 from covtrack.supervisor.cli_args import zenoh_flags as _zenoh_flags
 from covtrack.supervisor.deploy import compose
+from covtrack.supervisor.output import figures_cli
 from covtrack.supervisor.study import sweep
 
 
@@ -63,6 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_processes(sub)
     compose.add_parser(sub)
     sweep.add_parser(sub)
+    figures_cli.add_parser(sub)
     return parser
 
 
@@ -210,7 +212,7 @@ def cmd_compare(args) -> int:
 COMMANDS = {"run": cmd_run, "compare": cmd_compare, "agent": cmd_agent, "target": cmd_target,
             "supervisor": cmd_supervisor, "router": cmd_router, "resume": cmd_resume,
             "view": cmd_view, "compose": compose.cmd_compose,
-            "sweep": sweep.cmd_sweep}
+            "sweep": sweep.cmd_sweep, "plot": figures_cli.cmd_plot}
 
 
 def main(argv: list[str] | None = None) -> int:

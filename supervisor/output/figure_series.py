@@ -1,0 +1,107 @@
+"""Figures of values against the step: a run's metrics panels and a sweep's curves.
+
+- ``plot_metrics``: one panel per metric of ``PLOT_METRICS`` present in the rows, its quantity
+  and unit as the y-label (``common.metrics``: H = Σ_i ∫_{V_i∩Q} min(|q−p_i|², s²) φ(q) dq is a
+  squared distance integrated over an area, m²·m² = m⁴ with φ unit-free (φ = 1, or the importance
+  function Σ_j exp(−|q−o_j|²/(2σ²))); distances in m; counts unit-free with integer ticks); the
+  targets-covered panel spans 0 to the number of targets, with that number drawn dashed.
+- ``plot_sweep``: one curve per parameter value (the parametric studies, Tardós et al. 2018,
+  Figs. 9-14).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
+
+from covtrack.supervisor.output.figure_style import TARGET_GRAY, WIDTH_IN, paper_style, save
+
+PLOT_METRICS = {
+    "cost_H": "cost H [m⁴]",
+    "sum_dist_to_center": "sum of distances to O [m]",
+    "mean_dist_to_center": "mean distance to O [m]",
+    "targets_covered": "targets covered",
+    "mst_length": "MST length [m]",
+    "min_agent_spacing": "min agent spacing [m]",
+}
+COUNT_METRICS = frozenset({"targets_covered"})
+
+
+def _series(rows: list[dict], name: str) -> tuple[np.ndarray, np.ndarray]:
+    """(steps, values) of one metric; rows may hold numbers or strings (from metrics.csv)."""
+    xs, ys = [], []
+    for n, row in enumerate(rows):
+        try:
+            y = float(row[name])
+        except (KeyError, TypeError, ValueError):
+            continue
+        if math.isfinite(y):
+            xs.append(float(row.get("step", n)))
+            ys.append(y)
+    return np.asarray(xs), np.asarray(ys)
+
+
+def _panel(ax, m: str, x: np.ndarray, y: np.ndarray, n_targets: int | None) -> None:
+    ax.plot(x, y, "-", color="C0", lw=1.3)
+    ax.set_ylabel(PLOT_METRICS[m])
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    if m in COUNT_METRICS:
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    if m == "targets_covered" and n_targets:
+        ax.axhline(n_targets, color=TARGET_GRAY, ls="--", lw=0.8)
+        ax.set_ylim(-0.05 * n_targets, 1.08 * n_targets)
+    ax.grid(alpha=0.3)
+
+
+def metrics_figure(rows: list[dict], params: dict | None = None,
+                   title: str | None = None) -> Figure:
+    """The metrics panels (2 columns), the step on x of the bottom panel of each column."""
+    series = {m: _series(rows, m) for m in PLOT_METRICS}
+    present = [m for m, (x, _) in series.items() if len(x)]
+    ncols = 2 if len(present) > 1 else 1
+    nrows = max(1, math.ceil(len(present) / ncols))
+    fig = Figure(figsize=(WIDTH_IN, 0.4 + 1.8 * nrows), layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False)
+    n_targets = (params or {}).get("n_targets")
+    for n, m in enumerate(present):
+        _panel(axes.flat[n], m, *series[m], n_targets)
+    for col in range(ncols):
+        used = [axes[row, col] for row in range(nrows) if row * ncols + col < len(present)]
+        if used:
+            used[-1].set_xlabel("step")
+    for ax in axes.flat[len(present):]:
+        ax.set_axis_off()
+    if not present:
+        axes.flat[0].text(0.5, 0.5, "no metrics recorded", ha="center", va="center")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def plot_metrics(out_png: Path, rows: list[dict], params: dict | None = None, *,
+                 title: str | None = None, formats=("png",)) -> list[Path]:
+    """``metrics_figure`` written as ``out_png`` (and the extra formats beside it)."""
+    with paper_style():
+        return save(metrics_figure(rows, params, title), out_png, formats)
+
+
+def plot_sweep(out_png: str | Path, series: dict[str, list[float]], ylabel: str, title: str,
+               *, formats=("png",)) -> Path:
+    """One curve per parameter value (key = legend label), the step on x; the PNG's path."""
+    with paper_style():
+        fig = Figure(figsize=(WIDTH_IN * 0.75, 3.2), layout="constrained")
+        ax = fig.add_subplot()
+        for n, (label, ys) in enumerate(series.items()):
+            ax.plot(np.arange(len(ys)), ys, "-", color=f"C{n % 10}", lw=1.3, label=str(label))
+        ax.set_xlabel("step")
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.set_ylabel(ylabel)
+        ax.set_title(title)
+        ax.grid(alpha=0.3)
+        if series:
+            ax.legend()
+        return save(fig, out_png, formats)[0]

@@ -1,0 +1,132 @@
+"""What every figure of ``plots.py`` shares: the paper style, formats, limits, legends, coverage.
+
+- Style: 7 in wide (a two-column page), 8-9 pt text, PNG at 300 dpi, PDF / SVG as vectors with
+  TrueType fonts (``pdf.fonttype = 42``), applied with ``paper_style()`` (a scoped rc_context).
+- Formats: PNG is always written (other tools read ``plots/*.png``); ``pdf`` and ``svg`` are
+  written beside it, same stem.
+- Limits: the data's bounding box plus ``MARGIN`` of its larger side on every side, equal aspect
+  (the axes box, not the limits, adapts: ``adjustable="box"``).
+- Coverage: target j is covered when within s of some agent, decided by
+  ``covtrack.common.metrics.targets_covered`` on a one-target view, so the marks agree with the
+  ``targets_covered`` column of metrics.csv by construction.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from contextlib import contextmanager
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
+
+from covtrack.common.metrics import View, targets_covered
+
+FORMATS = ("png", "pdf", "svg")
+DPI = 300
+WIDTH_IN = 7.0
+MARGIN = 0.04
+PAPER_RC = {
+    "font.size": 9,
+    "axes.titlesize": 9,
+    "axes.labelsize": 9,
+    "xtick.labelsize": 8,
+    "ytick.labelsize": 8,
+    "legend.fontsize": 8,
+    "legend.frameon": False,
+    "pdf.fonttype": 42,
+    "svg.fonttype": "none",
+    "savefig.dpi": DPI,
+}
+AGENT_RED, TARGET_GRAY, TREE_GRAY = "#d71e1e", "#6e6e6e", "#969696"
+CELL_BLUE, DISK_BLUE, RECT_GREEN = "#1e50dc", "#5a8cff", "#00aa00"
+UNCOVERED_ORANGE = "#ff8c00"
+UNCOVERED_GID = "uncovered_targets"
+
+
+def parse_formats(formats: str | Iterable[str] | None) -> tuple[str, ...]:
+    """``"png,pdf"`` / ``["svg"]`` -> ``("png", "pdf")`` / ``("png", "svg")``: PNG always first.
+
+    An unknown format is a ValueError naming it and the known ones.
+    """
+    if formats is None:
+        items: list[str] = []
+    elif isinstance(formats, str):
+        items = [f.strip().lower() for f in formats.split(",") if f.strip()]
+    else:
+        items = [str(f).strip().lower() for f in formats]
+    bad = [f for f in items if f not in FORMATS]
+    if bad:
+        raise ValueError(f"--format: unknown format {bad[0]!r} (expected some of "
+                         f"{', '.join(FORMATS)}, comma-separated)")
+    return tuple(f for f in FORMATS if f == "png" or f in items)
+
+
+@contextmanager
+def paper_style():
+    """The rcParams of ``PAPER_RC`` for the figures built and saved inside the block."""
+    with matplotlib.rc_context(PAPER_RC):
+        yield
+
+
+def save(fig: Figure, out_png: str | Path, formats: Iterable[str] = ("png",)) -> list[Path]:
+    """Write ``fig`` as ``out_png`` and, per extra format, beside it; the paths, PNG first."""
+    out = Path(out_png)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    written = []
+    for fmt in parse_formats(formats):
+        path = out.with_suffix(f".{fmt}")
+        fig.savefig(path, format=fmt, dpi=DPI, bbox_inches="tight", pad_inches=0.03)
+        written.append(path)
+    return written
+
+
+def tight_limits(points: np.ndarray, margin: float = MARGIN) -> tuple[float, float, float, float]:
+    """(xmin, xmax, ymin, ymax): the points' bounding box grown by ``margin`` × its larger side."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    (xmin, ymin), (xmax, ymax) = pts.min(axis=0), pts.max(axis=0)
+    pad = margin * max(xmax - xmin, ymax - ymin, 1e-3)
+    return xmin - pad, xmax + pad, ymin - pad, ymax + pad
+
+
+def box_corners(box) -> np.ndarray:
+    """The two corners of an (xmin, xmax, ymin, ymax) box as points (none for None)."""
+    if box is None:
+        return np.empty((0, 2))
+    return np.asarray([[box[0], box[2]], [box[1], box[3]]], dtype=np.float64)
+
+
+def map_figure(lims: tuple[float, float, float, float], legend_rows: int) -> tuple[Figure, bool]:
+    """A figure for an equal-aspect x-y map of ``lims``; True if the legend goes below it.
+
+    Wide views (height < 0.6 width) put the legend below in columns, the others on the right;
+    the height follows the view's aspect (2.4 to 7.5 in) so little of the page is left blank.
+    """
+    dx, dy = lims[1] - lims[0], lims[3] - lims[2]
+    below = dy < 0.6 * dx
+    axes_w = WIDTH_IN - (0.7 if below else 2.2)
+    extra = 1.0 + (0.18 * (legend_rows // 4 + 1) if below else 0.0)
+    height = float(np.clip(axes_w * dy / max(dx, 1e-9) + extra, 2.4, 7.5))
+    return Figure(figsize=(WIDTH_IN, height), layout="constrained"), below
+
+
+def add_legend(fig: Figure, handles: list, below: bool) -> None:
+    """The legend outside the axes: below in up to 4 columns, or on the right in one."""
+    if below:
+        fig.legend(handles=handles, loc="outside lower center", ncol=min(4, len(handles)))
+    else:
+        fig.legend(handles=handles, loc="outside right upper")
+
+
+def covered_mask(record: dict, params: dict) -> list[bool]:
+    """Per target of ``record``: within s of some agent (``common.metrics.targets_covered``)."""
+    pos = {a["id"]: tuple(a["pos"]) for a in record["agents"]}
+    s = float(params["sensing_radius_m"])
+    r = float(params.get("comm_radius_m", 2 * s))
+    method = str(params.get("method", "boundaries"))
+    sigma2 = float(params.get("density_sigma2", 0.5))
+    return [
+        targets_covered(View(pos, [tuple(t["pos"])], None, s, r, method, sigma2)) == 1.0
+        for t in record["targets"]
+    ]
