@@ -3,12 +3,30 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
 
 import matplotlib.image as mpimg
 import numpy as np
 import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.ticker import MaxNLocator
 
-from covtrack.supervisor.output.plots import plot_sweep, write_plots
+from covtrack.common.metrics import View, targets_covered
+from covtrack.common.scenario import schema as scn
+from covtrack.supervisor.output.figure_series import metrics_figure
+from covtrack.supervisor.output.figure_style import MARGIN, UNCOVERED_GID, parse_formats
+from covtrack.supervisor.output.figure_titles import headline, run_title
+from covtrack.supervisor.output.plots import (
+    layout_figure,
+    plot_layout,
+    plot_sweep,
+    trajectories_figure,
+    trajectory_points,
+    write_plots,
+)
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 PARAMS = {
@@ -132,3 +150,171 @@ def test_plot_sweep(tmp_path):
     )
     assert out == tmp_path / "sweep" / "velocity.png"
     assert_real_png(out)
+
+
+# --- paper-ready figures: titles, uncovered targets, units, integer ticks, limits, formats ---
+
+REPO = Path(__file__).resolve().parents[1]
+BASE = REPO / "scenarios" / "base.toml"
+BASE_PARAMS = dict(PARAMS, n_agents=6, n_targets=12, sensing_reduced=False,
+                   sensing_radius_requested_m=3.0)
+
+
+def run_dir_from(tmp_path, overrides: list[str]) -> Path:
+    """A directory holding only the scenario.toml a run of base.toml with ``overrides`` writes."""
+    (tmp_path / "scenario.toml").write_text(scn.dumps(scn.load(BASE, overrides)))
+    return tmp_path
+
+
+def test_title_names_the_scenario_its_parameters_and_the_changed_keys(tmp_path):
+    run = run_dir_from(tmp_path, ["run.steps=5", "agents.sensing_radius_m=2.5"])
+    params = dict(BASE_PARAMS, sensing_radius_m=2.5)
+    title = run_title(run, params)
+    assert title.splitlines() == [
+        "base: boundaries, N = 6 agents, 12 targets, s = 2.5 m, r = 6 m",
+        "changed from base.toml: agents.sensing_radius_m = 2.5, run.steps = 5",
+    ]
+    fig = layout_figure(synthetic_run(n_steps=2)[-1], params, title)
+    assert fig.axes[0].get_title() == title + "\nfinal layout, step 1"
+    traj = trajectories_figure(synthetic_run(n_steps=3), params, title)
+    assert traj.axes[0].get_title() == title + "\ntrajectories, steps 0-2"
+    assert metrics_figure(metric_rows(3), params, title).get_suptitle() == title
+
+
+def test_title_without_changes_unknown_base_or_reduced_s(tmp_path):
+    assert run_title(run_dir_from(tmp_path, []), BASE_PARAMS).splitlines()[1] == "as in base.toml"
+    (tmp_path / "scenario.toml").write_text(scn.dumps(scn.from_dict(tomllib.loads(
+        BASE.read_text()))))  # source "<memory>": no base file to compare with
+    assert run_title(tmp_path, BASE_PARAMS) == (
+        "base: boundaries, N = 6 agents, 12 targets, s = 3 m, r = 6 m")
+    reduced = dict(BASE_PARAMS, sensing_radius_m=2.5, comm_radius_m=5.0, sensing_reduced=True)
+    assert headline("x", reduced) == (
+        "x: boundaries, N = 6 agents, 12 targets, s = 2.5 m (r/2; 3 m asked), r = 5 m")
+
+
+def three_targets_record(far: bool) -> dict:
+    """Two agents 1 m apart; targets at 0.5 m and 2.9 m from agent 0 and at (20, 0) or (4, 0)."""
+    agents = [{"id": i, "pos": [float(i), 0.0], "centroid": [float(i), 0.1], "cell": [],
+               "goal": [float(i), 0.0]} for i in (0, 1)]
+    targets = [{"id": 0, "pos": [0.5, 0.0]}, {"id": 1, "pos": [0.0, 2.9]},
+               {"id": 2, "pos": [20.0 if far else 4.0, 0.0]}]
+    return {"step": 7, "agents": agents, "targets": targets, "rect": None, "mst_edges": [[0, 1]]}
+
+
+def uncovered_lines(fig) -> list:
+    return [ln for ln in fig.axes[0].lines if ln.get_gid() == UNCOVERED_GID]
+
+
+@pytest.mark.parametrize("maker", ["layout", "trajectories"])
+def test_uncovered_targets_are_marked_exactly_when_some_target_is_uncovered(maker):
+    def figure(rec):
+        if maker == "layout":
+            return layout_figure(rec, PARAMS)
+        return trajectories_figure([dict(rec, step=6), rec], PARAMS)
+
+    far, near = three_targets_record(True), three_targets_record(False)
+    view = View({0: (0.0, 0.0), 1: (1.0, 0.0)}, [tuple(t["pos"]) for t in far["targets"]],
+                None, 3.0, 6.0, "boundaries", 0.5)
+    assert targets_covered(view) == 2.0  # the metric agrees: one of three is uncovered
+    (marker,) = uncovered_lines(figure(far))
+    assert marker.get_xydata().tolist() == [[20.0, 0.0]]
+    labels = [t.get_text() for t in figure(far).legends[0].get_texts()]
+    assert "uncovered targets (1 of 3)" in labels
+    assert uncovered_lines(figure(near)) == []  # (4, 0) is 3 m from agent 1: covered (<= s)
+    assert not any("uncovered" in t.get_text() for t in figure(near).legends[0].get_texts())
+
+
+def test_metric_panels_have_y_labels_with_units_and_integer_count_ticks():
+    rows = [dict(r, targets_covered=min(3, k)) for k, r in enumerate(metric_rows(12))]
+    fig = metrics_figure(rows, dict(PARAMS, n_targets=3))
+    FigureCanvasAgg(fig).draw()
+    axes = {ax.get_ylabel(): ax for ax in fig.axes if ax.axison}
+    assert set(axes) == {"cost H [m⁴]", "sum of distances to O [m]", "mean distance to O [m]",
+                         "targets covered", "MST length [m]", "min agent spacing [m]"}
+    assert all(ax.get_title() == "" for ax in fig.axes)
+    count = axes["targets covered"]
+    assert isinstance(count.yaxis.get_major_locator(), MaxNLocator)
+    lo, hi = count.get_ylim()
+    ticks = [t for t in count.get_yticks() if lo <= t <= hi]
+    assert ticks == [0.0, 1.0, 2.0, 3.0]
+    assert [ax.get_xlabel() for ax in fig.axes].count("step") == 2  # bottom of each column
+
+
+def test_trajectory_limits_are_the_data_extent_plus_a_small_margin():
+    """A 30 m x 5 m band (the base run's shape) gets a y-range of 5 m + 2 x 4 % of 30 m."""
+    records = []
+    for k in range(40):
+        agents = [{"id": i, "pos": [-9.0 + 0.75 * k, -2.5 + 2.5 * i]} for i in range(3)]
+        targets = [{"id": j, "pos": [0.3 * k + 2.0 * j, 2.0]} for j in range(3)]
+        records.append({"step": k, "agents": agents, "targets": targets})
+    fig = trajectories_figure(records, PARAMS)
+    FigureCanvasAgg(fig).draw()  # equal aspect must shrink the box, not widen the limits
+    ax = fig.axes[0]
+    pts = trajectory_points(records, PARAMS)
+    (xmin, ymin), (xmax, ymax) = pts.min(axis=0), pts.max(axis=0)
+    pad = MARGIN * max(xmax - xmin, ymax - ymin)
+    assert ax.get_xlim() == pytest.approx((xmin - pad, xmax + pad))
+    assert ax.get_ylim() == pytest.approx((ymin - pad, ymax + pad))
+    assert ax.get_ylim() == pytest.approx((-2.5 - 1.17, 2.5 + 1.17))
+    assert ax.get_aspect() == 1.0
+
+
+def test_formats_write_png_pdf_and_svg_beside_each_other(tmp_path):
+    records = synthetic_run(n_steps=4)
+    paths = write_plots(tmp_path, records, metric_rows(4), PARAMS, formats=("svg", "pdf"))
+    stems = ("final_layout", "trajectories", "metrics")
+    assert paths == [tmp_path / "plots" / f"{s}.{f}" for s in stems for f in ("png", "pdf", "svg")]
+    for p in paths:
+        head = p.read_bytes()[:400]
+        assert {"png": head[:8] == PNG_MAGIC, "pdf": head[:5] == b"%PDF-",
+                "svg": b"<svg" in head}[p.suffix[1:]], p
+    assert parse_formats("pdf, SVG") == ("png", "pdf", "svg")
+    with pytest.raises(ValueError, match="unknown format 'jpg'"):
+        parse_formats("png,jpg")
+
+
+def test_png_is_300_dpi(tmp_path):
+    from PIL import Image
+
+    (path,) = plot_layout(tmp_path / "x.png", synthetic_run(n_steps=1)[0], PARAMS)
+    assert Image.open(path).info["dpi"] == pytest.approx((300, 300), abs=0.1)
+
+
+def test_covtrack_plot_remakes_a_real_runs_figures(tmp_path):
+    res = subprocess.run([sys.executable, "-m", "covtrack", "run", str(BASE), "--centralized",
+                          "--rerun", "off", "--no-progress", "--set", "run.steps=5", "--out",
+                          str(tmp_path), "--run-id", "r"], capture_output=True, text=True,
+                         timeout=240, cwd=REPO)
+    assert res.returncode == 0, res.stderr
+    plots = tmp_path / "r" / "plots"
+    assert sorted(p.name for p in plots.iterdir()) == [
+        "final_layout.png", "metrics.png", "trajectories.png"]
+    for p in plots.iterdir():
+        p.unlink()
+    res = subprocess.run([sys.executable, "-m", "covtrack", "plot", str(tmp_path / "r"),
+                          "--format", "png,pdf,svg"], capture_output=True, text=True,
+                         timeout=240, cwd=REPO)
+    assert res.returncode == 0, res.stderr
+    written = [Path(line) for line in res.stdout.split()]
+    assert len(written) == 9 and sorted(written) == sorted(plots.iterdir())
+    for name in ("final_layout", "trajectories", "metrics"):
+        assert_real_png(plots / f"{name}.png")
+        svg = (plots / f"{name}.svg").read_text()
+        assert "base: boundaries, N = 6 agents, 12 targets, s = 3 m, r = 6 m" in svg
+        assert "changed from base.toml: run.steps = 5" in svg
+    assert "uncovered targets (9 of 12)" in (plots / "final_layout.svg").read_text()
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["nowhere"], "nowhere: not a run directory (no such directory)"),
+    (["."], ".: not a run directory (no steps.jsonl)"),
+    ([".", "--format", "png,gif"], "--format: unknown format 'gif'"),
+])
+def test_covtrack_plot_bad_input_is_one_line_and_exit_2(tmp_path, monkeypatch, capsys, args,
+                                                        message):
+    from covtrack.supervisor.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["plot", *args]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("covtrack: error: ") and message in err

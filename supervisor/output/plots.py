@@ -52,7 +52,8 @@ from covtrack.supervisor.output.figure_style import (
 from covtrack.supervisor.output.figure_titles import run_title
 
 __all__ = ["COUNT_METRICS", "PLOT_METRICS", "layout_figure", "plot_layout", "plot_metrics",
-           "plot_sweep", "plot_trajectories", "trajectories_figure", "write_plots"]
+           "plot_sweep", "plot_trajectories", "trajectories_figure", "trajectory_points",
+           "write_plots"]
 UNCOVERED_STYLE = {"marker": "X", "ls": "", "color": UNCOVERED_ORANGE, "mec": "k", "mew": 0.4,
                    "ms": 7, "gid": UNCOVERED_GID}
 
