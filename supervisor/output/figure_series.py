@@ -18,7 +18,13 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from covtrack.supervisor.output.figure_style import TARGET_GRAY, WIDTH_IN, paper_style, save
+from covtrack.supervisor.output.figure_style import (
+    TARGET_GRAY,
+    WIDTH_IN,
+    paper_style,
+    save,
+    sweep_colors,
+)
 
 PLOT_METRICS = {
     "cost_H": "cost H [m⁴]",
@@ -90,13 +96,18 @@ def plot_metrics(out_png: Path, rows: list[dict], params: dict | None = None, *,
 
 
 def plot_sweep(out_png: str | Path, series: dict[str, list[float]], ylabel: str, title: str,
-               *, formats=("png",)) -> Path:
-    """One curve per parameter value (key = legend label), the step on x; the PNG's path."""
+               *, values: list | None = None, formats=("png",)) -> Path:
+    """One curve per parameter value (key = legend label), the step on x; the PNG's path.
+
+    ``values``: the swept values, one per series in order; numbers get a sequential colormap
+    (``figure_style.sweep_colors``), else (or without them) tab10 colours.
+    """
+    colors = sweep_colors(list(values) if values is not None else list(series))
     with paper_style():
         fig = Figure(figsize=(WIDTH_IN * 0.75, 3.2), layout="constrained")
         ax = fig.add_subplot()
-        for n, (label, ys) in enumerate(series.items()):
-            ax.plot(np.arange(len(ys)), ys, "-", color=f"C{n % 10}", lw=1.3, label=str(label))
+        for (label, ys), color in zip(series.items(), colors, strict=True):
+            ax.plot(np.arange(len(ys)), ys, "-", color=color, lw=1.3, label=str(label))
         ax.set_xlabel("step")
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_ylabel(ylabel)

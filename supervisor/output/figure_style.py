@@ -130,3 +130,15 @@ def covered_mask(record: dict, params: dict) -> list[bool]:
         targets_covered(View(pos, [tuple(t["pos"])], None, s, r, method, sigma2)) == 1.0
         for t in record["targets"]
     ]
+
+
+def sweep_colors(values: list) -> list:
+    """One colour per sweep case: ordered (numeric) values get a sequential colormap (viridis,
+    dark = smallest, by rank so uneven spacing stays readable); other values tab10 colours."""
+    numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
+    if not numeric or len(values) < 2:
+        return [f"C{n % 10}" for n in range(len(values))]
+    cmap = matplotlib.colormaps["viridis"]
+    rank = {v: n for n, v in enumerate(sorted(set(values)))}
+    top = max(1, len(rank) - 1)
+    return [cmap(0.05 + 0.8 * rank[v] / top) for v in values]

@@ -51,7 +51,8 @@ from covtrack.supervisor.output.figure_style import (
 )
 from covtrack.supervisor.output.figure_titles import run_title
 
-__all__ = ["COUNT_METRICS", "PLOT_METRICS", "layout_figure", "plot_layout", "plot_metrics",
+__all__ = ["COUNT_METRICS", "PLOT_METRICS", "draw_layout", "finish_map", "layout_figure",
+           "layout_points", "legend_handles", "plot_layout", "plot_metrics",
            "plot_sweep", "plot_trajectories", "trajectories_figure", "trajectory_points",
            "write_plots"]
 UNCOVERED_STYLE = {"marker": "X", "ls": "", "color": UNCOVERED_ORANGE, "mec": "k", "mew": 0.4,
@@ -62,7 +63,7 @@ def _xy(items: list[dict], key: str = "pos") -> np.ndarray:
     return np.asarray([it[key] for it in items], dtype=np.float64).reshape(-1, 2)
 
 
-def _layout_points(record: dict, params: dict) -> np.ndarray:
+def layout_points(record: dict, params: dict) -> np.ndarray:
     """What the layout must show: every agent's disk, every target, Q(k) and the area."""
     s = float(params["sensing_radius_m"])
     pos = _xy(record["agents"])
@@ -133,7 +134,7 @@ def _uncovered_handle(n: int, total: int) -> Line2D:
     return Line2D([], [], label=f"uncovered targets ({n} of {total})", **style)
 
 
-def _legend_handles(record: dict, params: dict, uncovered: int) -> list[Line2D]:
+def legend_handles(record: dict, params: dict, uncovered: int) -> list[Line2D]:
     s = float(params["sensing_radius_m"])
     handles = [
         Line2D([], [], marker="o", ls="", color=AGENT_RED, mec="k", label="agents"),
@@ -154,7 +155,7 @@ def _legend_handles(record: dict, params: dict, uncovered: int) -> list[Line2D]:
     return handles
 
 
-def _finish_map(ax, lims: tuple, title: str) -> None:
+def finish_map(ax, lims: tuple, title: str) -> None:
     ax.set_xlim(lims[0], lims[1])
     ax.set_ylim(lims[2], lims[3])
     ax.set_aspect("equal", adjustable="box")
@@ -163,18 +164,23 @@ def _finish_map(ax, lims: tuple, title: str) -> None:
     ax.set_title(title)
 
 
-def layout_figure(record: dict, params: dict, title: str | None = None) -> Figure:
-    """One step drawn as in the paper's figures; equal axes, tight limits."""
-    lims = tight_limits(_layout_points(record, params))
-    fig, below = map_figure(lims, legend_rows=9)
-    ax = fig.add_subplot()
+def draw_layout(ax, record: dict, params: dict, lims: tuple) -> int:
+    """Everything of one step on ``ax`` (φ, cells, disks, tree, Q(k), targets); # uncovered."""
     _draw_importance(ax, record, params, lims)
     _draw_agents(ax, record, float(params["sensing_radius_m"]))
     _draw_frame(ax, record, params)
-    uncovered = _draw_targets(ax, record, params)
+    return _draw_targets(ax, record, params)
+
+
+def layout_figure(record: dict, params: dict, title: str | None = None) -> Figure:
+    """One step drawn as in the paper's figures; equal axes, tight limits."""
+    lims = tight_limits(layout_points(record, params))
+    fig, below = map_figure(lims, legend_rows=9)
+    ax = fig.add_subplot()
+    uncovered = draw_layout(ax, record, params, lims)
     head = f"{title}\n" if title else ""
-    _finish_map(ax, lims, f"{head}final layout, step {record['step']}")
-    add_legend(fig, _legend_handles(record, params, uncovered), below)
+    finish_map(ax, lims, f"{head}final layout, step {record['step']}")
+    add_legend(fig, legend_handles(record, params, uncovered), below)
     return fig
 
 
@@ -247,7 +253,7 @@ def trajectories_figure(records: list[dict], params: dict, title: str | None = N
                 Line2D([], [], marker="o", color="k", ls="", label="end")]
     _draw_box(ax, params.get("area"), "--")
     head = f"{title}\n" if title else ""
-    _finish_map(ax, lims, f"{head}trajectories, steps {records[0]['step']}-{records[-1]['step']}")
+    finish_map(ax, lims, f"{head}trajectories, steps {records[0]['step']}-{records[-1]['step']}")
     add_legend(fig, handles, below)
     return fig
 

@@ -1,0 +1,59 @@
+"""A sweep's figures: final layouts side by side, sequential colours for ordered values."""
+
+from __future__ import annotations
+
+import json
+
+import matplotlib
+import pytest
+
+from covtrack.supervisor.output.figure_style import UNCOVERED_GID, sweep_colors
+from covtrack.supervisor.output.sweep_figures import plot_sweep_layouts, sweep_layouts_figure
+
+PARAMS = {"sensing_radius_m": 3.0, "comm_radius_m": 6.0, "method": "boundaries", "area": None,
+          "density_sigma2": 0.5, "n_agents": 2, "n_targets": 2}
+
+
+def case_dir(tmp_path, name: str, target_x: float):
+    """A run directory of two steps: agents at (0, 0), (1, 0); targets at (0, 1), (x, 0)."""
+    run = tmp_path / name
+    run.mkdir()
+    lines = []
+    for k in range(2):
+        agents = [{"id": i, "pos": [float(i), 0.0], "centroid": [float(i), 0.0], "cell": [],
+                   "goal": [float(i), 0.0]} for i in (0, 1)]
+        targets = [{"id": 0, "pos": [0.0, 1.0]}, {"id": 1, "pos": [target_x, 0.0]}]
+        lines.append(json.dumps({"step": k, "agents": agents, "targets": targets,
+                                 "rect": [-1.0, target_x, -1.0, 1.0], "mst_edges": [[0, 1]]}))
+    (run / "steps.jsonl").write_text("\n".join(lines) + "\n")
+    (run / "summary.json").write_text(json.dumps({"params": PARAMS}))
+    return run
+
+
+def test_one_panel_per_case_with_shared_limits_and_coverage_titles(tmp_path):
+    cases = [("near", case_dir(tmp_path, "a", 3.5)), ("far", case_dir(tmp_path, "b", 12.0)),
+             ("farther", case_dir(tmp_path, "c", 14.0))]
+    fig = sweep_layouts_figure(cases, "targets' x")
+    panels = [ax for ax in fig.axes if ax.axison]
+    assert [ax.get_title() for ax in panels] == [
+        "near: 2 of 2 covered", "far: 1 of 2 covered", "farther: 1 of 2 covered"]
+    assert len({ax.get_xlim() for ax in panels}) == 1 and len({ax.get_ylim() for ax in panels}) == 1
+    marked = [[ln for ln in ax.lines if ln.get_gid() == UNCOVERED_GID] for ax in panels]
+    assert [len(m) for m in marked] == [0, 1, 1]
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "uncovered targets" in labels and "sensing disks" in labels
+    assert fig.get_suptitle() == "targets' x"
+    out = plot_sweep_layouts(tmp_path / "out" / "layouts.png", cases, formats=("pdf",))
+    assert [p.name for p in out] == ["layouts.png", "layouts.pdf"]
+
+
+def test_sweep_layouts_need_a_case(tmp_path):
+    with pytest.raises(ValueError, match="no sweep case"):
+        sweep_layouts_figure([])
+
+
+def test_ordered_values_get_a_sequential_colormap_by_rank():
+    viridis = matplotlib.colormaps["viridis"]
+    assert sweep_colors([4, 16, 8]) == [viridis(0.05), viridis(0.85), viridis(0.45)]
+    assert sweep_colors(["boundaries", "importance"]) == ["C0", "C1"]
+    assert sweep_colors([2.5]) == ["C0"]
