@@ -273,11 +273,11 @@ def test_formats_write_png_pdf_and_svg_beside_each_other(tmp_path):
         parse_formats("png,jpg")
 
 
-def test_png_is_300_dpi(tmp_path):
+def test_png_is_200_dpi(tmp_path):
     from PIL import Image
 
     (path,) = plot_layout(tmp_path / "x.png", synthetic_run(n_steps=1)[0], PARAMS)
-    assert Image.open(path).info["dpi"] == pytest.approx((300, 300), abs=0.1)
+    assert Image.open(path).info["dpi"] == pytest.approx((200, 200), abs=0.1)
 
 
 def test_covtrack_plot_remakes_a_real_runs_figures(tmp_path):

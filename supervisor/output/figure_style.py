@@ -1,6 +1,6 @@
 """What every figure of ``plots.py`` shares: the paper style, formats, limits, legends, coverage.
 
-- Style: 7 in wide (a two-column page), 8-9 pt text, PNG at 300 dpi, PDF / SVG as vectors with
+- Style: 7 in wide (a two-column page), 8-9 pt text, PNG at 200 dpi, PDF / SVG as vectors with
   TrueType fonts (``pdf.fonttype = 42``), applied with ``paper_style()`` (a scoped rc_context).
 - Formats: PNG is always written (other tools read ``plots/*.png``); ``pdf`` and ``svg`` are
   written beside it, same stem.
@@ -24,7 +24,7 @@ from matplotlib.figure import Figure
 from covtrack.common.metrics import View, targets_covered
 
 FORMATS = ("png", "pdf", "svg")
-DPI = 300
+DPI = 200  # [dots per inch] PNG: 1400 px wide, sharp on screen and in print; PDF and SVG are vectors
 WIDTH_IN = 7.0
 MARGIN = 0.04
 PAPER_RC = {

@@ -1,6 +1,6 @@
 """Paper-style figures of a run, drawn with matplotlib's Agg canvas (no display needed).
 
-`write_plots` draws, into RUN_DIR/plots/ (PNG at 300 dpi, plus PDF / SVG beside it on request;
+`write_plots` draws, into RUN_DIR/plots/ (PNG at 200 dpi, plus PDF / SVG beside it on request;
 style, limits and formats in ``figure_style``), each titled with the scenario and its parameters
 (``figure_titles.run_title``):
 - `final_layout.png`: the last step as in the paper's figures (Tardós et al. 2018, Figs. 5-14):
