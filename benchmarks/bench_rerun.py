@@ -1,10 +1,11 @@
 """Cost of Rerun logging per step: `RerunSink.log_step` wall time and recording size.
 
 Synthetic steps shaped like the base scenario (agents on a moving lattice, 64-vertex cells,
-12 targets, a full MST chain, ~14 metrics). Prints, for 6 and 16 agents, the median and p95 of
-log_step in ms (target: <= 2 ms/step with 16 agents), the median CPU time of the calling thread
+12 targets, a full MST chain, ~14 metrics), logged to one entity per agent and per target
+(`world/agents/<i>`, `world/targets/<t>`, see supervisor/output/rerun_sink.py). Prints, for 6
+and 16 agents, the median and p95 of log_step in ms, the median CPU time of the calling thread
 (steadier than wall time on a loaded machine; Rerun's batcher thread is not in it), the one-off
-close() cost, and the file size per 100 steps, both with the sink's batching and with one chunk
+close() cost, and the file size per 1000 steps, both with the sink's batching and with one chunk
 per step (the worst case: a slow run whose steps are further apart than the batcher's flush
 interval).
 
@@ -94,7 +95,7 @@ def measure(n_agents: int, steps: int, out: Path, batched: bool) -> dict:
         "median": float(np.median(ms)),
         "p95": float(np.percentile(ms, 95)),
         "close": close_ms,
-        "kb_per_100": out.stat().st_size / 1024 * 100 / steps,
+        "mb_per_1000": out.stat().st_size / 2**20 * 1000 / steps,
     }
 
 
@@ -105,7 +106,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         print(
             f"{'agents':>6} {'batching':>14} {'median ms':>10} {'p95 ms':>8} "
-            f"{'cpu ms':>7} {'close ms':>9} {'KB/100 steps':>13}"
+            f"{'cpu ms':>7} {'close ms':>9} {'MB/1000 steps':>13}"
         )
         for n in (6, 16):
             for batched in (True, False):
@@ -113,7 +114,7 @@ def main() -> None:
                 label = "sink default" if batched else "chunk per step"
                 print(
                     f"{n:>6} {label:>14} {r['median']:>10.3f} {r['p95']:>8.3f} "
-                    f"{r['cpu']:>7.3f} {r['close']:>9.1f} {r['kb_per_100']:>13.1f}"
+                    f"{r['cpu']:>7.3f} {r['close']:>9.1f} {r['mb_per_1000']:>13.2f}"
                 )
 
 

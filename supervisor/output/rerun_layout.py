@@ -1,6 +1,23 @@
-"""What the Rerun recording looks like: colours, the blueprint, and array helpers of the sink.
+"""What the Rerun recording looks like: colours, metric groups, the blueprint, array helpers.
 
-The entity paths and the views are described in ``supervisor.output.rerun_sink``.
+The entity paths are described in ``supervisor.output.rerun_sink``; this module holds what the
+viewer is told about them (the default blueprint) and the pure helpers of the sink.
+
+The blueprint (``make_blueprint``):
+
+- the time panel is pinned to the sequence timeline ``step`` (``rrb.TimePanel(timeline=...)``),
+  collapsed, playing 10 steps/s; without it the viewer may open on ``log_time`` and show nothing;
+- a 2D view ``world`` with origin ``/`` and contents ``/world/**``: the origin is the root so
+  that the static ``Transform3D(scale=[1, -1, 1])`` logged on ``world`` (``Y_UP``) is applied.
+  Rerun's 2D camera always maps +y to screen-down (rerun-io/rerun#1387, view coordinates are
+  ignored in 2D); flipping y between ``/`` and ``/world`` shows the scene y-up as in ``plots/``.
+  The logged data stay the true world coordinates (selection panel, dataframes); labels are
+  drawn upright (they are placed at the transformed point, not mirrored); the cursor readout of
+  the view is in the root frame, i.e. with y negated. The trail entities get a visible time
+  range from −∞ to the cursor, so their per-step segments add up to the whole path;
+- under it a text-log view of ``/events``;
+- beside them one time-series view per metric group (``METRIC_GROUPS``), so that no plot mixes
+  series whose scales differ by orders of magnitude (cost vs metres vs counts vs messages).
 """
 
 from __future__ import annotations
@@ -8,22 +25,36 @@ from __future__ import annotations
 import math
 import re
 from functools import lru_cache
-from itertools import chain
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
-KEY_METRICS = (
-    "cost_H",
-    "sum_dist_to_center",
-    "mean_dist_to_center",
-    "targets_covered",
-    "mst_length",
-    "min_agent_spacing",
-)
 TRAIL_PATHS = ("world/trails", "world/target_trails")
+Y_UP = rr.Transform3D(scale=[1.0, -1.0, 1.0])
+"""Logged statically on ``world``: mirrors y so that Rerun's y-down 2D view shows +y up."""
 
+METRIC_GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "cost": ("cost H (Eq. 13)", ("cost_H",)),
+    "distances": (
+        "distances (m)",
+        ("sum_dist_to_center", "mean_dist_to_center", "mst_length", "min_agent_spacing"),
+    ),
+    "counts": ("counts", ("targets_covered", "boundary_agents", "connected")),
+    "messages": ("messages per step", ()),  # msgs_<kind> of the protocol, rects_*
+    "transport": (
+        "transport per step",
+        ("msgs_acks", "msgs_retransmitted", "msgs_lost", "msgs_stale", "msgs_rejected"),
+    ),
+    "timing": ("step wall time (ms)", ("step_wall_ms",)),
+    "other": ("other metrics", ()),
+}
+"""group -> (plot title, columns). Columns not listed go by prefix: ``msgs_``/``rects_`` to
+``messages``, a ``_ms`` suffix to ``timing``, everything else to ``other``."""
+
+_GROUP_OF = {col: g for g, (_, cols) in METRIC_GROUPS.items() for col in cols}
+EVENT_LEVELS = ("TRACE", "DEBUG", "INFO", "WARN", "ERROR", "CRITICAL")
 
 
 def file_batcher() -> rr.ChunkBatcherConfig:
@@ -36,6 +67,8 @@ def file_batcher() -> rr.ChunkBatcherConfig:
 RED, GRAY, BLUE, ORANGE = (220, 30, 30), (110, 110, 110), (30, 80, 220), (240, 140, 0)
 LIGHT_BLUE, TREE_GRAY = (120, 160, 255), (150, 150, 150)
 GREEN, DARK_GREEN = (0, 170, 0), (0, 110, 0)
+RING_GRAYS = ((90, 90, 90), (140, 140, 140), (190, 190, 190))
+"""Importance rings σ, 2σ, 3σ: darker inside, as the paper's gray levels."""
 TAB10 = "1f77b4 ff7f0e 2ca02c d62728 9467bd 8c564b e377c2 7f7f7f bcbd22 17becf"
 PALETTE = tuple(tuple(int(h[k : k + 2], 16) for k in (0, 2, 4)) for h in TAB10.split())
 """matplotlib's tab10, so the trails match plots/trajectories.png."""
@@ -45,32 +78,57 @@ def xy(items: list[dict], key: str) -> np.ndarray:
     return np.asarray([it[key] for it in items], dtype=np.float64).reshape(-1, 2)
 
 
-def closed_cells(agents: list[dict]) -> np.ndarray:
-    """Cells as one (n, m, 2) array of closed strips, padded by repeating the first vertex.
+_VEC2 = rr.components.Position2DBatch._ARROW_DATATYPE  # also HalfSize2D's
+_STRIP = rr.components.LineStrip2DBatch._ARROW_DATATYPE
+POSITIONS = rr.Points2D.descriptor_positions()
+STRIPS = rr.LineStrips2D.descriptor_strips()
+CENTERS = rr.Ellipses2D.descriptor_centers()
+HALF_SIZES = rr.Ellipses2D.descriptor_half_sizes()
+SCALARS = rr.Scalars.descriptor_scalars()
 
-    Equal-length strips take Rerun's numpy fast path, and one `np.fromiter` over every
-    coordinate is ~6x faster than an array per cell (0.18 vs 1.06 ms, 16 cells of 64 vertices)."""
-    cells = [c for c in (a.get("cell") or [] for a in agents) if len(c) >= 3]
-    if not cells:
-        return np.zeros((0, 2, 2))
-    lens = np.fromiter(map(len, cells), dtype=np.intp, count=len(cells))
-    flat = np.fromiter(chain.from_iterable(chain.from_iterable(cells)), dtype=np.float64)
-    starts = np.cumsum(lens) - lens
-    j = np.arange(lens.max() + 1)
-    return flat.reshape(-1, 2)[starts[:, None] + np.where(j < lens[:, None], j, 0)]
+
+class _Arrow:
+    """A ready Arrow array, for DescribedComponentBatch (needs only ``as_arrow_array``)."""
+
+    __slots__ = ("array",)
+
+    def __init__(self, array: pa.Array) -> None:
+        self.array = array
+
+    def as_arrow_array(self) -> pa.Array:
+        return self.array
+
+
+def vec2s(descriptor: rr.ComponentDescriptor, points: object) -> rr.DescribedComponentBatch:
+    """Vec2D components (positions, centers, half sizes) built straight as Arrow arrays: per
+    entity and step this is ~2x cheaper than ``Points2D.from_fields`` (benchmarks/bench_rerun)."""
+    flat = np.asarray(points, dtype=np.float32).reshape(-1)
+    return rr.DescribedComponentBatch(
+        _Arrow(pa.FixedSizeListArray.from_arrays(flat, type=_VEC2)), descriptor
+    )
+
+
+def scalar(x: float) -> rr.DescribedComponentBatch:
+    """One ``Scalars`` value as a ready Arrow array (as ``vec2s``)."""
+    return rr.DescribedComponentBatch(_Arrow(pa.array([x], type=pa.float64())), SCALARS)
+
+
+def cell_strip(cell: list | None) -> rr.DescribedComponentBatch:
+    """Coverage region W_i as one closed line strip; no strip if it has < 3 vertices."""
+    ring = np.asarray(cell if cell and len(cell) >= 3 else [], dtype=np.float32).reshape(-1, 2)
+    if len(ring):
+        ring = np.concatenate([ring, ring[:1]])
+    ends = np.asarray([0, len(ring)] if len(ring) else [0], dtype=np.int32)
+    points = pa.FixedSizeListArray.from_arrays(ring.reshape(-1), type=_VEC2)
+    return rr.DescribedComponentBatch(
+        _Arrow(pa.ListArray.from_arrays(pa.array(ends), points, type=_STRIP)), STRIPS
+    )
 
 
 @lru_cache(maxsize=64)
 def trail_colors(slots: tuple[int, ...]) -> rr.LineStrips2D:
     """Per-segment trail colours (agent slot n gets PALETTE[n]), converted once per layout."""
     return rr.LineStrips2D.from_fields(colors=[PALETTE[n % len(PALETTE)] for n in slots])
-
-
-@lru_cache(maxsize=16)
-def ring_colors(n_targets: int) -> rr.Ellipses2D:
-    """Importance rings σ, 2σ, 3σ: darker inside, as the paper's gray levels."""
-    shades = [(g, g, g) for g in np.repeat([90, 140, 190], n_targets)]
-    return rr.Ellipses2D.from_fields(colors=shades, line_radii=[rr.Radius.ui_points(1.0)])
 
 
 def as_float(value: object) -> float | None:
@@ -84,25 +142,57 @@ def as_float(value: object) -> float | None:
     return x if math.isfinite(x) else None
 
 
+def metric_group(name: str) -> str:
+    if name in _GROUP_OF:
+        return _GROUP_OF[name]
+    if name.startswith(("msgs_", "rects_")):
+        return "messages"
+    return "timing" if name.endswith("_ms") else "other"
+
+
 def metric_path(name: str) -> str:
-    return "metrics/" + re.sub(r"[^A-Za-z0-9_.-]", "_", name)
+    """``metrics/<group>/<column>`` (characters outside [A-Za-z0-9_.-] become ``_``)."""
+    return f"metrics/{metric_group(name)}/" + re.sub(r"[^A-Za-z0-9_.-]", "_", name)
+
+
+def event_level(level: str) -> str:
+    """A Rerun text-log level from ``level`` (case-insensitive; ``WARNING`` means ``WARN``)."""
+    norm = str(level).upper()
+    norm = "WARN" if norm == "WARNING" else norm
+    if norm not in EVENT_LEVELS:
+        raise ValueError(f"event level {level!r} is not one of {EVENT_LEVELS} (or WARNING)")
+    return norm
+
+
+def run_warnings(params: dict) -> list[str]:
+    """The warnings of a run known from its ``params`` block (as in summary.json)."""
+    if not params.get("sensing_reduced"):
+        return []
+    return [f"sensing radius reduced to r/2 = {params['sensing_radius_m']} m (r < 2s)"]
 
 
 def make_blueprint() -> rrb.Blueprint:
-    """The 2D world view beside one plot per key metric and one for the others."""
+    """World view (y up) over the event log, beside one plot per metric group; time = step."""
     history = rrb.VisibleTimeRanges(
         timeline="step",
         start=rrb.TimeRangeBoundary.infinite(),
         end=rrb.TimeRangeBoundary.cursor_relative(),
     )
     world = rrb.Spatial2DView(
-        origin="/world", name="world", overrides={f"/{p}": history for p in TRAIL_PATHS}
+        origin="/",
+        contents=["+ /world/**"],
+        name="world (y up)",
+        overrides={f"/{p}": history for p in TRAIL_PATHS},
     )
-    plots = [rrb.TimeSeriesView(origin=f"/metrics/{m}", name=m) for m in KEY_METRICS]
-    others = rrb.TimeSeriesView(
-        origin="/metrics",
-        contents=["+ $origin/**"] + [f"- /metrics/{m}" for m in KEY_METRICS],
-        name="other metrics",
+    events = rrb.TextLogView(origin="/events", name="events")
+    plots = [
+        rrb.TimeSeriesView(origin=f"/metrics/{group}", name=title)
+        for group, (title, _) in METRIC_GROUPS.items()
+    ]
+    layout = rrb.Horizontal(
+        rrb.Vertical(world, events, row_shares=[5, 1]),
+        rrb.Grid(*plots),
+        column_shares=[3, 2],
     )
-    layout = rrb.Horizontal(world, rrb.Grid(*plots, others), column_shares=[3, 2])
-    return rrb.Blueprint(layout, collapse_panels=True)
+    time = rrb.TimePanel(timeline="step", state="collapsed", fps=10.0)
+    return rrb.Blueprint(layout, time, collapse_panels=True)

@@ -1,42 +1,49 @@
-"""Rerun sink: logs each completed step of a run to a Rerun recording.
+"""Rerun sink: logs each completed step of a run, and the run's events, to a Rerun recording.
 
 The supervisor hands every step record (the `steps.jsonl` object of docs/outputs.md) and its
-metrics row to `RerunSink.log_step`. Everything is logged on the sequence timeline `step`.
-Colours, radii and labels are logged once as static data; only geometry changes per step.
+metrics row to `RerunSink.log_step`, and events (warnings, faults) to `RerunSink.log_event`.
+Everything is logged on the sequence timeline `step`. Colours, radii and labels are logged once
+per entity as static data; only geometry changes per step.
 
-Entity paths (all 2D, world coordinates in metres):
+Entity paths (all 2D, world coordinates in metres; `<i>` an agent id, `<t>` a target id):
 
-| path                  | archetype    | what                                                     |
-| --------------------- | ------------ | -------------------------------------------------------- |
-| `world/agents`        | Points2D     | agents p_i(k), red, labelled `a<id>` (static labels,     |
-|                       |              | re-logged if the set of agents changes; static data has  |
-|                       |              | no history, so scrubbing back then shows the new labels) |
-| `world/targets`       | Points2D     | targets o_j(k), gray, labelled `t<id>`                   |
-| `world/cells`         | LineStrips2D | coverage regions W_i, closed polygons, blue              |
-| `world/disks`         | Ellipses2D   | sensing disks B(p_i, s), light blue                      |
-| `world/tree`          | LineStrips2D | MST links (`mst_edges`), gray                            |
-| `world/rect`          | Boxes2D      | fictitious rectangle Q(k), green (emptied when null)     |
-| `world/area`          | Boxes2D      | the fixed area `params["area"]`, static, dark green      |
-| `world/importance`    | Ellipses2D   | σ, 2σ, 3σ rings of each target's importance function     |
-|                       |              | (method `importance` only)                               |
-| `world/centroids`     | Points2D     | centroids C_i, blue                                      |
-| `world/goals`         | Points2D     | goals p_i(k+1), orange                                   |
-| `world/trails`        | LineStrips2D | one segment p_i(k-1) → p_i(k) per agent present at both  |
-|                       |              | steps, coloured per agent (matplotlib's tab10)           |
-| `world/target_trails` | LineStrips2D | the same for targets                                     |
-| `metrics/<name>`      | Scalars      | every finite numeric value of the metrics row (bools as  |
-|                       |              | 0/1, numeric strings parsed; the `step` key skipped)     |
+| path                       | archetype             | what                                      |
+| -------------------------- | --------------------- | ----------------------------------------- |
+| `world`                    | Transform3D (static)  | scale (1, −1, 1): y up in the 2D view     |
+|                            |                       | (see `rerun_layout`)                      |
+| `world/agents/<i>`         | Points2D              | agent position p_i(k), red, label `a<i>`  |
+|                            | LineStrips2D          | its coverage region W_i, closed, blue     |
+|                            | Ellipses2D            | its sensing disk B(p_i, s), light blue    |
+| `world/agents/<i>/lloyd`   | Points2D              | [centroid C_i, goal p_i(k+1)], blue and   |
+|                            |                       | orange                                    |
+| `world/targets/<t>`        | Points2D              | target position o_t(k), gray, label `t<t>`|
+|                            |                       | (hidden in the view, shown on hover)      |
+|                            | Ellipses2D            | σ, 2σ, 3σ rings of its importance         |
+|                            |                       | function (method `importance` only)       |
+| `world/tree`               | LineStrips2D          | MST links (`mst_edges`), gray             |
+| `world/rect`               | Boxes2D               | fictitious rectangle Q(k), green (emptied |
+|                            |                       | when null)                                |
+| `world/area`               | Boxes2D (static)      | the fixed `params["area"]`, dark green    |
+| `world/trails`             | LineStrips2D          | one segment p_i(k−1) → p_i(k) per agent   |
+|                            |                       | present at both steps, tab10 per agent    |
+| `world/target_trails`      | LineStrips2D          | the same for targets, gray                |
+| `metrics/<group>/<column>` | Scalars               | every finite numeric value of the metrics |
+|                            |                       | row (bools as 0/1, numeric strings parsed,|
+|                            |                       | `step` skipped); groups `METRIC_GROUPS`   |
+| `events/<kind>`            | TextLog               | `log_event`; `events/run` holds the run's |
+|                            |                       | warnings (sensing radius reduced), step 0 |
 
-Trails: each step logs only its newest segments; the default blueprint gives `world/trails` and
-`world/target_trails` a visible time range from −∞ to the time cursor, so the viewer draws the
-whole path so far (Rerun's documented way to draw trails) while the file grows linearly.
+One entity per agent and per target, so each can be selected, hidden and inspected on its own;
+the three archetypes of an agent share its entity (one `log` call per agent and step). An agent
+or target absent from a step's record is emptied at that step (empty batches, not `rr.Clear`,
+which keeps the static style), so the viewer does not keep drawing it at its last position.
 
-The blueprint puts the 2D world view beside a grid of time-series plots: one per key metric
-(`KEY_METRICS`) and one "other metrics" plot for the rest (message counters, wall time, ...).
-
-Rerun's 2D view draws +y downward (rerun-io/rerun#1387), so the scene appears mirrored
-top-to-bottom relative to the matplotlib figures in `plots/`; hovered coordinates are the true
-ones.
+Two aggregates stay, on purpose: `world/tree` (the MST is a property of the team, not of one
+agent) and the trails: the blueprint gives `world/trails` and `world/target_trails` a visible
+time range from −∞ to the time cursor, so the viewer draws the whole path so far (Rerun's
+documented way to draw trails) while the file grows linearly. Visible time ranges are set per
+entity path in the blueprint, which is written before the first step, so the trail paths must be
+known in advance; one aggregate also costs one `log` call per step instead of one per agent.
 
 Modes: `file` (default; a file sink at `path`), `serve` (a gRPC server on 0.0.0.0:9876, Rerun's
 default, so reachable from the network; its URL in `.url`), `spawn` (start a local viewer),
@@ -56,28 +63,37 @@ import rerun.blueprint as rrb
 
 from covtrack.supervisor.output.rerun_layout import (
     BLUE,
+    CENTERS,
     DARK_GREEN,
     GRAY,
     GREEN,
+    HALF_SIZES,
     LIGHT_BLUE,
     ORANGE,
+    POSITIONS,
     RED,
+    RING_GRAYS,
     TREE_GRAY,
+    Y_UP,
     as_float,
-    closed_cells,
+    cell_strip,
+    event_level,
     file_batcher,
     make_blueprint,
     metric_path,
-    ring_colors,
+    run_warnings,
+    scalar,
     trail_colors,
+    vec2s,
     xy,
 )
 
 MODES = ("file", "serve", "spawn", "connect", "off")
+_NONE = np.zeros((0, 2))
 
 
 class RerunSink:
-    """Logs step records and metrics rows to one Rerun recording (see the module docstring)."""
+    """Logs step records, metrics rows and events to one Rerun recording (module docstring)."""
 
     def __init__(
         self,
@@ -98,11 +114,11 @@ class RerunSink:
         self.path = Path(path) if mode == "file" else None
         self.url: str | None = connect_url if mode == "connect" else None
         self._s = float(params["sensing_radius_m"])
-        self._method = params.get("method")
+        self._importance = params.get("method") == "importance"
         self._sigma = math.sqrt(float(params.get("density_sigma2", 0.5)))
         self._area = params.get("area")
-        self._agent_ids: tuple | None = None
-        self._target_ids: tuple | None = None
+        self._shown: dict[str, set] = {"agents": set(), "targets": set()}  # drawn last step
+        self._styled: dict[str, set] = {"agents": set(), "targets": set()}
         self._prev: dict[str, tuple] = {}  # kind -> (ids, positions) of the previous step
         self._series: set[str] = set()
         self._rect_shown = False
@@ -116,6 +132,8 @@ class RerunSink:
         )
         self._open(make_blueprint())
         self._log_static()
+        for text in run_warnings(params):
+            self.log_event(0, "WARN", text, kind="run")
 
     def _open(self, bp: rrb.Blueprint) -> None:
         rec = self._rec
@@ -130,20 +148,13 @@ class RerunSink:
             rec.connect_grpc(self.url, default_blueprint=bp)
 
     def _log_static(self) -> None:
-        """Styles and the fixed area, once: per step only geometry is logged."""
-        s, thin, thick = self._s, rr.Radius.ui_points(1.0), rr.Radius.ui_points(2.0)
+        """The y-up transform, the aggregates' styles and the fixed area, once."""
+        thin, thick = rr.Radius.ui_points(1.0), rr.Radius.ui_points(2.0)
         styles = {
-            "world/agents": rr.Points2D.from_fields(colors=[RED], radii=[0.06 * s]),
-            "world/targets": rr.Points2D.from_fields(
-                colors=[GRAY], radii=[0.04 * s], show_labels=False
-            ),
-            "world/centroids": rr.Points2D.from_fields(colors=[BLUE], radii=[0.025 * s]),
-            "world/goals": rr.Points2D.from_fields(colors=[ORANGE], radii=[0.02 * s]),
-            "world/cells": rr.LineStrips2D.from_fields(colors=[BLUE], radii=[thick]),
+            "world": Y_UP,
             "world/tree": rr.LineStrips2D.from_fields(colors=[TREE_GRAY], radii=[thick]),
             "world/trails": rr.LineStrips2D.from_fields(radii=[thick]),
             "world/target_trails": rr.LineStrips2D.from_fields(colors=[GRAY], radii=[thin]),
-            "world/disks": rr.Ellipses2D.from_fields(colors=[LIGHT_BLUE], line_radii=[thin]),
             "world/rect": rr.Boxes2D.from_fields(colors=[GREEN], radii=[thick]),
         }
         if self._area is not None:
@@ -153,6 +164,28 @@ class RerunSink:
             )
         for path, arch in styles.items():
             self._rec.log(path, arch, static=True)
+
+    def _style(self, kind: str, i: object) -> None:
+        """Static colours, radii and the label of agent or target `i`, the first time it shows."""
+        s, thin, thick = self._s, rr.Radius.ui_points(1.0), rr.Radius.ui_points(2.0)
+        log, path = self._rec.log, f"world/{kind}/{i}"
+        if kind == "agents":
+            log(
+                path,
+                rr.Points2D.from_fields(labels=[f"a{i}"], colors=[RED], radii=[0.06 * s]),
+                rr.LineStrips2D.from_fields(colors=[BLUE], radii=[thick]),
+                rr.Ellipses2D.from_fields(colors=[LIGHT_BLUE], line_radii=[thin]),
+                static=True,
+            )
+            lloyd = rr.Points2D.from_fields(colors=[BLUE, ORANGE], radii=[0.025 * s, 0.02 * s])
+            log(f"{path}/lloyd", lloyd, static=True)
+        else:
+            point = rr.Points2D.from_fields(
+                labels=[f"t{i}"], colors=[GRAY], radii=[0.04 * s], show_labels=False
+            )
+            rings = rr.Ellipses2D.from_fields(colors=list(RING_GRAYS), line_radii=[thin])
+            log(path, point, *([rings] if self._importance else []), static=True)
+        self._styled[kind].add(i)
 
     def log_step(self, record: dict, metrics: Mapping[str, object]) -> None:
         """Log one step record (steps.jsonl schema) and its metrics row at time `step`."""
@@ -167,19 +200,48 @@ class RerunSink:
         self._log_rect(record.get("rect"))
         self._log_metrics(metrics)
 
+    def log_event(self, step: int, level: str, text: str, *, kind: str = "supervisor") -> None:
+        """Log one text event at time `step` on the `step` timeline, entity `events/<kind>`.
+
+        Contract: `step` is the step the event belongs to (an int >= 0; for a fault during a
+        step, that step's number, logged or not); `level` one of TRACE, DEBUG, INFO, WARN,
+        ERROR, CRITICAL (any case; WARNING means WARN), else ValueError; `text` one line for a
+        person, e.g. "agent:3 lost, respawned (attempt 2)"; `kind` a path segment naming the
+        source ([A-Za-z0-9_-], e.g. "faults"; "run" is the sink's own warnings). The event is a
+        `rr.TextLog(text, level=level)`; several events may share a step, and steps may come
+        in any order. A no-op in mode `off` and after `close()`. The `step` time is set on the
+        calling thread only (Rerun's time context is per thread); `log_step` sets its own, so
+        events and steps may interleave freely from one thread.
+        """
+        if self._rec is None:
+            return
+        if int(step) < 0 or not kind.replace("_", "").replace("-", "").isalnum():
+            raise ValueError(f"log_event: bad step {step!r} or kind {kind!r}")
+        self._rec.set_time("step", sequence=int(step))
+        self._rec.log(f"events/{kind}", rr.TextLog(str(text), level=event_level(level)))
+
     def _log_agents(self, agents: list[dict]) -> None:
-        log, ids = self._rec.log, tuple(a["id"] for a in agents)
+        log, ids, s = self._rec.log, tuple(a["id"] for a in agents), self._s
         pos = xy(agents, "pos")
-        if ids != self._agent_ids:
-            log("world/agents", rr.Points2D.from_fields(labels=[f"a{i}" for i in ids]), static=True)
-            self._agent_ids = ids
-        log("world/agents", rr.Points2D.from_fields(positions=pos))
-        log("world/centroids", rr.Points2D.from_fields(positions=xy(agents, "centroid")))
-        log("world/goals", rr.Points2D.from_fields(positions=xy(agents, "goal")))
-        half = np.full_like(pos, self._s)
-        log("world/disks", rr.Ellipses2D.from_fields(centers=pos, half_sizes=half))
-        log("world/cells", rr.LineStrips2D.from_fields(strips=closed_cells(agents)))
+        for a, p in zip(agents, pos, strict=True):
+            if a["id"] not in self._styled["agents"]:
+                self._style("agents", a["id"])
+            p_i = vec2s(POSITIONS, p)
+            disk = [vec2s(CENTERS, p), vec2s(HALF_SIZES, (s, s))]
+            log(f"world/agents/{a['id']}", [p_i, cell_strip(a.get("cell")), *disk])
+            lloyd = vec2s(POSITIONS, [a["centroid"], a["goal"]])
+            log(f"world/agents/{a['id']}/lloyd", [lloyd])
+        for gone in self._left("agents", ids):
+            empty = [vec2s(d, _NONE) for d in (POSITIONS, CENTERS, HALF_SIZES)]
+            log(f"world/agents/{gone}", [*empty, cell_strip(None)])
+            log(f"world/agents/{gone}/lloyd", [vec2s(POSITIONS, _NONE)])
         self._log_trail("agents", ids, pos, "world/trails")
+
+    def _left(self, kind: str, ids: tuple) -> list:
+        """Ids drawn at the previous step and absent now (to be emptied), sorted."""
+        gone = sorted(self._shown[kind] - set(ids), key=str)
+        self._shown[kind] = set(ids)
+        return gone
 
     def _log_trail(self, kind: str, ids: tuple, pos: np.ndarray, path: str) -> None:
         """Segments from the previous step's positions to these, for ids present in both."""
@@ -208,25 +270,21 @@ class RerunSink:
     def _log_targets(self, targets: list[dict]) -> None:
         log, ids = self._rec.log, tuple(t["id"] for t in targets)
         pos = xy(targets, "pos")
-        if ids != self._target_ids:
-            log(
-                "world/targets", rr.Points2D.from_fields(labels=[f"t{i}" for i in ids]), static=True
-            )
-            self._target_ids = ids
-        log("world/targets", rr.Points2D.from_fields(positions=pos))
+        rings = np.array([[1.0, 1.0], [2.0, 2.0], [3.0, 3.0]]) * self._sigma
+        for t, p in zip(targets, pos, strict=True):
+            if t["id"] not in self._styled["targets"]:
+                self._style("targets", t["id"])
+            extra = [vec2s(CENTERS, np.tile(p, (3, 1))), vec2s(HALF_SIZES, rings)]
+            log(f"world/targets/{t['id']}", [vec2s(POSITIONS, p), *extra[: 2 * self._importance]])
+        for gone in self._left("targets", ids):
+            empty = [vec2s(d, _NONE) for d in (POSITIONS, CENTERS, HALF_SIZES)]
+            log(f"world/targets/{gone}", empty[: 1 + 2 * self._importance])
         self._log_trail("targets", ids, pos, "world/target_trails")
-        if self._method == "importance" and len(pos):
-            k = np.repeat([1.0, 2.0, 3.0], len(pos)) * self._sigma
-            rings = rr.Ellipses2D.from_fields(
-                centers=np.tile(pos, (3, 1)), half_sizes=np.column_stack([k, k])
-            )
-            log("world/importance", rings, ring_colors(len(pos)))
 
     def _log_rect(self, rect: list | None) -> None:
         if rect is None:
             if self._rect_shown:
-                none = np.zeros((0, 2))  # an empty batch, not rr.Clear: keeps the static style
-                self._rec.log("world/rect", rr.Boxes2D.from_fields(centers=none, half_sizes=none))
+                self._rec.log("world/rect", rr.Boxes2D.from_fields(centers=_NONE, half_sizes=_NONE))
                 self._rect_shown = False
             return
         xmin, xmax, ymin, ymax = (float(v) for v in rect)
@@ -248,7 +306,7 @@ class RerunSink:
             if path not in self._series:
                 self._rec.log(path, rr.SeriesLines(names=[name]), static=True)
                 self._series.add(path)
-            self._rec.log(path, rr.Scalars(x))
+            self._rec.log(path, [scalar(x)])
 
     def close(self) -> None:
         """Flush everything and disconnect the sink (the file is complete afterwards)."""
