@@ -1,4 +1,7 @@
-"""RerunSink writes the documented entity paths on the `step` timeline; view() without display."""
+"""RerunSink writes the documented entities, events and blueprint; view() without display.
+
+Everything is read back from the .rrd with `rerun.chunk.RrdReader` after `close()`; the default
+blueprint is the file's separate blueprint store (`RrdReader.blueprints()`)."""
 
 from __future__ import annotations
 
@@ -10,21 +13,11 @@ import pytest
 from rerun.chunk import RrdReader
 
 from covtrack.supervisor.output import viewer
+from covtrack.supervisor.output.rerun_layout import METRIC_GROUPS, metric_path
 from covtrack.supervisor.output.rerun_sink import RerunSink
 
 PARAMS = {"sensing_radius_m": 3.0, "comm_radius_m": 6.0, "method": "boundaries", "area": None}
-WORLD = (
-    "agents",
-    "targets",
-    "cells",
-    "disks",
-    "tree",
-    "rect",
-    "centroids",
-    "goals",
-    "trails",
-    "target_trails",
-)
+AGGREGATES = ("tree", "rect", "trails", "target_trails")
 
 
 def synthetic_run(n_steps: int = 5, n_agents: int = 4, n_targets: int = 3) -> list[dict]:
@@ -79,6 +72,30 @@ def write_run(path: Path, records: list[dict], params: dict = PARAMS, **kw) -> N
             sink.log_step(rec, metrics_row(rec["step"]))
 
 
+def columns(path: Path, entity: str, *, static: bool = False) -> dict[str, list]:
+    """Every column of one entity's chunks (static or temporal), concatenated in step order."""
+    out: dict[str, list] = {}
+    chunks = RrdReader(path).stream().filter(content=entity, is_static=static).to_chunks()
+    for chunk in sorted(chunks, key=lambda c: 0 if static else c.to_record_batch()["step"][0]):
+        batch = chunk.to_record_batch()
+        for name in batch.schema.names:
+            if ":" in name or name == "step":
+                out.setdefault(name, []).extend(batch.column(name).to_pylist())
+    return out
+
+
+def blueprint_rows(path: Path) -> dict[str, dict[str, list]]:
+    """entity path -> {column: values} of the recording's (default) blueprint store."""
+    reader = RrdReader(path)
+    (store,) = reader.blueprints()
+    rows: dict[str, dict[str, list]] = {}
+    for chunk in reader.stream(store=store).to_chunks():
+        batch = chunk.to_record_batch()
+        cols = {n: batch.column(n).to_pylist() for n in batch.schema.names if ":" in n}
+        rows.setdefault(chunk.entity_path, {}).update(cols)
+    return rows
+
+
 def temporal_steps(path: Path) -> dict[str, set[int]]:
     """entity path -> the set of `step` values it was logged at (temporal chunks only)."""
     steps: dict[str, set[int]] = {}
@@ -89,93 +106,183 @@ def temporal_steps(path: Path) -> dict[str, set[int]]:
     return steps
 
 
-def test_file_mode_logs_every_entity_at_every_step(tmp_path):
+def test_one_entity_per_agent_and_target_at_every_step(tmp_path):
     path = tmp_path / "recording.rrd"
     write_run(path, synthetic_run())
     steps = temporal_steps(path)
-    for name in WORLD:
+    for i in range(4):
+        assert steps[f"/world/agents/{i}"] == set(range(5)), i
+        assert steps[f"/world/agents/{i}/lloyd"] == set(range(5)), i
+    for j in range(3):
+        assert steps[f"/world/targets/{j}"] == set(range(5)), j
+    for name in AGGREGATES:
         expected = set(range(1, 5)) if "trails" in name else set(range(5))
         assert steps[f"/world/{name}"] == expected, name
-    for name in ("cost_H", "targets_covered", "connected", "msgs_ghs_test"):
+    world = {p for p in steps if p.startswith("/world/")}
+    assert len(world) == 4 * 2 + 3 + len(AGGREGATES)
+    for name in ("cost/cost_H", "counts/targets_covered", "counts/connected"):
         assert steps[f"/metrics/{name}"] == set(range(5)), name
-    assert "/metrics/note" not in steps and "/metrics/nan_metric" not in steps
-    assert "/metrics/step" not in steps
-    assert set().union(*steps.values()) == set(range(5))
+    assert steps["/metrics/messages/msgs_ghs_test"] == set(range(5))
+    metrics = {p for p in steps if p.startswith("/metrics/")}
+    assert len(metrics) == 4  # not the string, the NaN, nor `step`
 
 
-def test_logged_values_round_trip(tmp_path):
+def test_agent_entity_holds_position_cell_disk_and_lloyd(tmp_path):
     path = tmp_path / "recording.rrd"
     records = synthetic_run()
     write_run(path, records)
-    chunks = RrdReader(path).stream().filter(content="/world/agents", is_static=False)
-    batch = chunks.to_chunks()[0].to_record_batch()
-    positions = batch.column("Points2D:positions").to_pylist()
-    expected = [[a["pos"] for a in rec["agents"]] for rec in records]
-    np.testing.assert_allclose(np.asarray(positions), np.asarray(expected), rtol=1e-6)
-    cost = RrdReader(path).stream().filter(content="/metrics/cost_H", is_static=False)
-    values = cost.to_chunks()[0].to_record_batch().column("Scalars:scalars").to_pylist()
-    assert [v[0] for v in values] == [10.0, 9.0, 8.0, 7.0, 6.0]
+    a2 = columns(path, "/world/agents/2")
+    assert a2["step"] == [0, 1, 2, 3, 4]
+    expected = [[rec["agents"][2]["pos"]] for rec in records]
+    np.testing.assert_allclose(a2["Points2D:positions"], expected, rtol=1e-6)
+    np.testing.assert_allclose(a2["Ellipses2D:centers"], expected, rtol=1e-6)
+    assert a2["Ellipses2D:half_sizes"] == [[[3.0, 3.0]]] * 5
+    (strip,) = a2["LineStrips2D:strips"][4]
+    cell = records[4]["agents"][2]["cell"]
+    np.testing.assert_allclose(strip, [*cell, cell[0]], rtol=1e-6)  # closed: 4 + 1 vertices
+    lloyd = columns(path, "/world/agents/2/lloyd")["Points2D:positions"][3]
+    agent = records[3]["agents"][2]
+    np.testing.assert_allclose(lloyd, [agent["centroid"], agent["goal"]], rtol=1e-6)
+    t1 = columns(path, "/world/targets/1")["Points2D:positions"]
+    np.testing.assert_allclose(t1, [[[0.3 * k + 1, 0.5]] for k in range(5)], rtol=1e-6)
+    cost = columns(path, "/metrics/cost/cost_H")["Scalars:scalars"]
+    assert cost == [[10.0], [9.0], [8.0], [7.0], [6.0]]
 
 
-def test_static_labels_area_and_trail_blueprint(tmp_path):
+def test_static_styles_labels_area_and_y_up(tmp_path):
     path = tmp_path / "recording.rrd"
     params = dict(PARAMS, method="static", area=[-5.0, 5.0, -5.0, 5.0])
     records = synthetic_run(n_steps=3)
     for rec in records:
         rec["rect"] = None
     write_run(path, records, params)
-    static = {c.entity_path: c for c in RrdReader(path).stream().filter(is_static=True).to_chunks()}
-    assert "/world/area" in static
-    labels = [
-        c.to_record_batch()
-        for c in RrdReader(path)
-        .stream()
-        .filter(content="/world/agents", is_static=True)
-        .to_chunks()
-    ]
-    found = [b.column(n).to_pylist() for b in labels for n in b.schema.names if "labels" in n]
-    assert found == [[["a0", "a1", "a2", "a3"]]]
+    assert columns(path, "/world/agents/3", static=True)["Points2D:labels"] == [["a3"]]
+    assert columns(path, "/world/targets/0", static=True)["Points2D:labels"] == [["t0"]]
+    lloyd = columns(path, "/world/agents/3/lloyd", static=True)
+    assert lloyd["Points2D:colors"] == [[0x1E50DCFF, 0xF08C00FF]]  # blue centroid, orange goal
+    assert columns(path, "/world", static=True)["Transform3D:scale"] == [[[1.0, -1.0, 1.0]]]
+    area = columns(path, "/world/area", static=True)
+    assert area["Boxes2D:centers"] == [[[0.0, 0.0]]]
+    assert area["Boxes2D:half_sizes"] == [[[5.0, 5.0]]]
     assert "/world/rect" not in temporal_steps(path)
-    reader = RrdReader(path)
-    blueprint = reader.stream(store=reader.blueprints()[0]).to_chunks()
-    overrides = {
-        c.entity_path.split("/overrides")[-1] for c in blueprint if "/overrides/" in c.entity_path
+
+
+def test_blueprint_pins_step_flips_y_and_groups_metrics(tmp_path):
+    path = tmp_path / "recording.rrd"
+    write_run(path, synthetic_run(n_steps=2))
+    rows = blueprint_rows(path)
+    assert rows["/time_panel"]["TimePanelBlueprint:timeline"] == [["step"]]
+    views = {
+        r["ViewBlueprint:display_name"][0][0]: (
+            r["ViewBlueprint:class_identifier"][0][0],
+            r["ViewBlueprint:space_origin"][0][0],
+            rows[f"{p}/ViewContents"]["ViewContents:query"][0],
+        )
+        for p, r in rows.items()
+        if "ViewBlueprint:display_name" in r
     }
+    assert views.pop("world (y up)") == ("2D", "/", ["+ /world/**"])
+    assert views.pop("events") == ("TextLog", "/events", ["$origin/**"])
+    expected = {
+        title: ("TimeSeries", f"/metrics/{g}", ["$origin/**"])
+        for g, (title, _) in METRIC_GROUPS.items()
+    }
+    assert views == expected and len(expected) == 7
+    overrides = {p.split("/overrides")[-1] for p in rows if "/overrides/" in p}
     assert overrides == {"/world/trails/visualizers", "/world/target_trails/visualizers"}
+    (ranges,) = rows[next(p for p in rows if p.endswith("/world/trails/visualizers"))][
+        "VisibleTimeRanges:ranges"
+    ]
+    assert ranges == [{"timeline": "step", "range": {"start": None, "end": 0}}]
+
+
+def test_metric_groups_keep_scales_apart():
+    assert metric_path("cost_H") == "metrics/cost/cost_H"
+    for name in ("sum_dist_to_center", "mean_dist_to_center", "mst_length", "min_agent_spacing"):
+        assert metric_path(name) == f"metrics/distances/{name}"
+    for name in ("targets_covered", "boundary_agents", "connected"):
+        assert metric_path(name) == f"metrics/counts/{name}"
+    assert metric_path("msgs_beacon") == "metrics/messages/msgs_beacon"
+    assert metric_path("rects_sent") == "metrics/messages/rects_sent"
+    assert metric_path("msgs_lost") == "metrics/transport/msgs_lost"
+    assert metric_path("step_wall_ms") == "metrics/timing/step_wall_ms"
+    assert metric_path("odd name") == "metrics/other/odd_name"
+
+
+def test_events_on_the_step_timeline(tmp_path):
+    path = tmp_path / "recording.rrd"
+    params = dict(PARAMS, sensing_reduced=True, sensing_radius_m=2.5)
+    with RerunSink(params, path=path) as sink:
+        for rec in synthetic_run(n_steps=3):
+            sink.log_step(rec, metrics_row(rec["step"]))
+        sink.log_event(1, "warning", "agent:3 lost", kind="faults")
+        sink.log_event(1, "INFO", "agent:3 respawned (attempt 1)", kind="faults")
+        sink.log_event(2, "error", "run aborted")
+        with pytest.raises(ValueError, match="level"):
+            sink.log_event(2, "loud", "nope")
+        with pytest.raises(ValueError, match="kind"):
+            sink.log_event(2, "INFO", "nope", kind="a/b")
+    sink.log_event(3, "INFO", "after close: dropped")
+    run = columns(path, "/events/run")
+    assert run["step"] == [0]
+    assert run["TextLog:text"] == [["sensing radius reduced to r/2 = 2.5 m (r < 2s)"]]
+    assert run["TextLog:level"] == [["WARN"]]
+    faults = columns(path, "/events/faults")
+    assert faults["step"] == [1, 1]
+    assert faults["TextLog:text"] == [["agent:3 lost"], ["agent:3 respawned (attempt 1)"]]
+    assert faults["TextLog:level"] == [["WARN"], ["INFO"]]
+    supervisor = columns(path, "/events/supervisor")
+    assert (supervisor["step"], supervisor["TextLog:level"]) == ([2], [["ERROR"]])
+    assert temporal_steps(path)["/world/agents/0"] == {0, 1, 2}  # events did not move time
+
+
+def test_no_warning_event_without_reduced_radius(tmp_path):
+    path = tmp_path / "recording.rrd"
+    write_run(path, synthetic_run(n_steps=1), dict(PARAMS, sensing_reduced=False))
+    assert not [p for p in temporal_steps(path) if p.startswith("/events")]
 
 
 def test_importance_rings_and_rect_cleared(tmp_path):
     path = tmp_path / "recording.rrd"
     records = synthetic_run(n_steps=4)
     records[2]["rect"] = records[3]["rect"] = None
-    write_run(path, records, dict(PARAMS, method="importance"))
-    rings = RrdReader(path).stream().filter(content="/world/importance").to_chunks()
-    batch = rings[0].to_record_batch()
-    assert batch.column("step").to_pylist() == [0, 1, 2, 3]
-    assert [len(c) for c in batch.column("Ellipses2D:centers").to_pylist()] == [9] * 4
-    rect = RrdReader(path).stream().filter(content="/world/rect", is_static=False).to_chunks()
+    write_run(path, records, dict(PARAMS, method="importance", density_sigma2=0.25))
+    t0 = columns(path, "/world/targets/0")
+    assert t0["step"] == [0, 1, 2, 3]
+    assert [len(c) for c in t0["Ellipses2D:centers"]] == [3] * 4
+    assert t0["Ellipses2D:half_sizes"][0] == [[0.5, 0.5], [1.0, 1.0], [1.5, 1.5]]
+    static = columns(path, "/world/targets/0", static=True)
+    assert static["Ellipses2D:colors"] == [[0x5A5A5AFF, 0x8C8C8CFF, 0xBEBEBEFF]]
     rows = {}
-    for chunk in rect:
-        b = chunk.to_record_batch()
-        sizes = b.column("Boxes2D:half_sizes").to_pylist()
-        rows.update(zip(b.column("step").to_pylist(), (len(h) for h in sizes), strict=True))
+    rect = columns(path, "/world/rect")
+    rows.update(zip(rect["step"], (len(h) for h in rect["Boxes2D:half_sizes"]), strict=True))
     assert rows == {0: 1, 1: 1, 2: 0}  # emptied once, when Q(k) turned null
 
 
-def test_trails_follow_agents_that_leave_and_return(tmp_path):
+def test_agents_that_leave_are_emptied_and_trails_follow(tmp_path):
     path = tmp_path / "recording.rrd"
     records = synthetic_run(n_steps=5)
     records[2]["agents"] = [a for a in records[2]["agents"] if a["id"] != 1]
     records[2]["mst_edges"] = [[0, 2], [2, 3]]
+    records[2]["targets"] = records[2]["targets"][:2]
     write_run(path, records)
-    counts = {}
-    for chunk in RrdReader(path).stream().filter(content="/world/trails", is_static=False):
-        b = chunk.to_record_batch()
-        strips = b.column("LineStrips2D:strips").to_pylist()
-        colors = b.column("LineStrips2D:colors").to_pylist()
-        for step, st, co in zip(b.column("step").to_pylist(), strips, colors, strict=True):
-            assert len(co) == len(st) and all(len(seg) == 2 for seg in st)
-            counts[step] = len(st)
+    a1 = columns(path, "/world/agents/1")
+    assert a1["step"] == [0, 1, 2, 3, 4]
+    assert [len(p) for p in a1["Points2D:positions"]] == [1, 1, 0, 1, 1]
+    assert [len(s) for s in a1["LineStrips2D:strips"]] == [1, 1, 0, 1, 1]
+    assert [len(p) for p in columns(path, "/world/agents/1/lloyd")["Points2D:positions"]] == [
+        2,
+        2,
+        0,
+        2,
+        2,
+    ]
+    t2 = columns(path, "/world/targets/2")["Points2D:positions"]
+    assert [len(p) for p in t2] == [1, 1, 0, 1, 1]
+    trails = columns(path, "/world/trails")
+    for st, co in zip(trails["LineStrips2D:strips"], trails["LineStrips2D:colors"], strict=True):
+        assert len(co) == len(st) and all(len(seg) == 2 for seg in st)
+    counts = dict(zip(trails["step"], map(len, trails["LineStrips2D:strips"]), strict=True))
     assert counts == {1: 4, 2: 3, 3: 3, 4: 4}  # agent 1 gone at step 2, back from step 3
 
 
