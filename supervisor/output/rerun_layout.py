@@ -99,13 +99,13 @@ class _Arrow:
         return self.array
 
 
-def vec2s(descriptor: rr.ComponentDescriptor, points: object) -> rr.DescribedComponentBatch:
-    """Vec2D components (positions, centers, half sizes) built straight as Arrow arrays: per
-    entity and step this is ~2x cheaper than ``Points2D.from_fields`` (benchmarks/bench_rerun)."""
+def vec2s(points: object, *descriptors: rr.ComponentDescriptor) -> list:
+    """Vec2D components (positions, centers, half sizes) built straight as one Arrow array and
+    shared by every descriptor given: per entity and step ~2x cheaper than
+    ``Points2D.from_fields`` (benchmarks/bench_rerun.py)."""
     flat = np.asarray(points, dtype=np.float32).reshape(-1)
-    return rr.DescribedComponentBatch(
-        _Arrow(pa.FixedSizeListArray.from_arrays(flat, type=_VEC2)), descriptor
-    )
+    array = _Arrow(pa.FixedSizeListArray.from_arrays(flat, type=_VEC2))
+    return [rr.DescribedComponentBatch(array, d) for d in descriptors]
 
 
 def scalar(x: float) -> rr.DescribedComponentBatch:
@@ -129,6 +129,27 @@ def cell_strip(cell: list | None) -> rr.DescribedComponentBatch:
 def trail_colors(slots: tuple[int, ...]) -> rr.LineStrips2D:
     """Per-segment trail colours (agent slot n gets PALETTE[n]), converted once per layout."""
     return rr.LineStrips2D.from_fields(colors=[PALETTE[n % len(PALETTE)] for n in slots])
+
+
+def agent_style(i: object, s: float) -> tuple[list, list]:
+    """Static styles of ``world/agents/<i>`` and of its ``lloyd`` child (s = sensing radius)."""
+    thin, thick = rr.Radius.ui_points(1.0), rr.Radius.ui_points(2.0)
+    return [
+        rr.Points2D.from_fields(labels=[f"a{i}"], colors=[RED], radii=[0.06 * s]),
+        rr.LineStrips2D.from_fields(colors=[BLUE], radii=[thick]),
+        rr.Ellipses2D.from_fields(colors=[LIGHT_BLUE], line_radii=[thin]),
+    ], [rr.Points2D.from_fields(colors=[BLUE, ORANGE], radii=[0.025 * s, 0.02 * s])]
+
+
+def target_style(t: object, s: float, importance: bool) -> list:
+    """Static styles of ``world/targets/<t>`` (label hidden in the view, shown on hover)."""
+    point = rr.Points2D.from_fields(
+        labels=[f"t{t}"], colors=[GRAY], radii=[0.04 * s], show_labels=False
+    )
+    rings = rr.Ellipses2D.from_fields(
+        colors=list(RING_GRAYS), line_radii=[rr.Radius.ui_points(1.0)]
+    )
+    return [point, rings] if importance else [point]
 
 
 def as_float(value: object) -> float | None:

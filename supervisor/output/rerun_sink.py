@@ -62,19 +62,15 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from covtrack.supervisor.output.rerun_layout import (
-    BLUE,
     CENTERS,
     DARK_GREEN,
     GRAY,
     GREEN,
     HALF_SIZES,
-    LIGHT_BLUE,
-    ORANGE,
     POSITIONS,
-    RED,
-    RING_GRAYS,
     TREE_GRAY,
     Y_UP,
+    agent_style,
     as_float,
     cell_strip,
     event_level,
@@ -83,6 +79,7 @@ from covtrack.supervisor.output.rerun_layout import (
     metric_path,
     run_warnings,
     scalar,
+    target_style,
     trail_colors,
     vec2s,
     xy,
@@ -117,6 +114,8 @@ class RerunSink:
         self._importance = params.get("method") == "importance"
         self._sigma = math.sqrt(float(params.get("density_sigma2", 0.5)))
         self._area = params.get("area")
+        (self._half,) = vec2s((self._s, self._s), HALF_SIZES)  # every sensing disk's half size
+        (self._rings,) = vec2s(np.array([1.0, 2.0, 3.0]).repeat(2) * self._sigma, HALF_SIZES)
         self._shown: dict[str, set] = {"agents": set(), "targets": set()}  # drawn last step
         self._styled: dict[str, set] = {"agents": set(), "targets": set()}
         self._prev: dict[str, tuple] = {}  # kind -> (ids, positions) of the previous step
@@ -167,24 +166,13 @@ class RerunSink:
 
     def _style(self, kind: str, i: object) -> None:
         """Static colours, radii and the label of agent or target `i`, the first time it shows."""
-        s, thin, thick = self._s, rr.Radius.ui_points(1.0), rr.Radius.ui_points(2.0)
-        log, path = self._rec.log, f"world/{kind}/{i}"
         if kind == "agents":
-            log(
-                path,
-                rr.Points2D.from_fields(labels=[f"a{i}"], colors=[RED], radii=[0.06 * s]),
-                rr.LineStrips2D.from_fields(colors=[BLUE], radii=[thick]),
-                rr.Ellipses2D.from_fields(colors=[LIGHT_BLUE], line_radii=[thin]),
-                static=True,
-            )
-            lloyd = rr.Points2D.from_fields(colors=[BLUE, ORANGE], radii=[0.025 * s, 0.02 * s])
-            log(f"{path}/lloyd", lloyd, static=True)
+            agent, lloyd = agent_style(i, self._s)
+            self._rec.log(f"world/agents/{i}", *agent, static=True)
+            self._rec.log(f"world/agents/{i}/lloyd", *lloyd, static=True)
         else:
-            point = rr.Points2D.from_fields(
-                labels=[f"t{i}"], colors=[GRAY], radii=[0.04 * s], show_labels=False
-            )
-            rings = rr.Ellipses2D.from_fields(colors=list(RING_GRAYS), line_radii=[thin])
-            log(path, point, *([rings] if self._importance else []), static=True)
+            style = target_style(i, self._s, self._importance)
+            self._rec.log(f"world/targets/{i}", *style, static=True)
         self._styled[kind].add(i)
 
     def log_step(self, record: dict, metrics: Mapping[str, object]) -> None:
@@ -221,20 +209,20 @@ class RerunSink:
         self._rec.log(f"events/{kind}", rr.TextLog(str(text), level=event_level(level)))
 
     def _log_agents(self, agents: list[dict]) -> None:
-        log, ids, s = self._rec.log, tuple(a["id"] for a in agents), self._s
+        log, ids = self._rec.log, tuple(a["id"] for a in agents)
         pos = xy(agents, "pos")
         for a, p in zip(agents, pos, strict=True):
             if a["id"] not in self._styled["agents"]:
                 self._style("agents", a["id"])
-            p_i = vec2s(POSITIONS, p)
-            disk = [vec2s(CENTERS, p), vec2s(HALF_SIZES, (s, s))]
-            log(f"world/agents/{a['id']}", [p_i, cell_strip(a.get("cell")), *disk])
-            lloyd = vec2s(POSITIONS, [a["centroid"], a["goal"]])
-            log(f"world/agents/{a['id']}/lloyd", [lloyd])
+            here = [*vec2s(p, POSITIONS, CENTERS), self._half, cell_strip(a.get("cell"))]
+            log(f"world/agents/{a['id']}", here)
+            log(f"world/agents/{a['id']}/lloyd", vec2s([a["centroid"], a["goal"]], POSITIONS))
         for gone in self._left("agents", ids):
-            empty = [vec2s(d, _NONE) for d in (POSITIONS, CENTERS, HALF_SIZES)]
-            log(f"world/agents/{gone}", [*empty, cell_strip(None)])
-            log(f"world/agents/{gone}/lloyd", [vec2s(POSITIONS, _NONE)])
+            log(
+                f"world/agents/{gone}",
+                [*vec2s(_NONE, POSITIONS, CENTERS, HALF_SIZES), cell_strip(None)],
+            )
+            log(f"world/agents/{gone}/lloyd", vec2s(_NONE, POSITIONS))
         self._log_trail("agents", ids, pos, "world/trails")
 
     def _left(self, kind: str, ids: tuple) -> list:
@@ -270,15 +258,14 @@ class RerunSink:
     def _log_targets(self, targets: list[dict]) -> None:
         log, ids = self._rec.log, tuple(t["id"] for t in targets)
         pos = xy(targets, "pos")
-        rings = np.array([[1.0, 1.0], [2.0, 2.0], [3.0, 3.0]]) * self._sigma
         for t, p in zip(targets, pos, strict=True):
             if t["id"] not in self._styled["targets"]:
                 self._style("targets", t["id"])
-            extra = [vec2s(CENTERS, np.tile(p, (3, 1))), vec2s(HALF_SIZES, rings)]
-            log(f"world/targets/{t['id']}", [vec2s(POSITIONS, p), *extra[: 2 * self._importance]])
+            rings = [*vec2s(np.tile(p, (3, 1)), CENTERS), self._rings] if self._importance else []
+            log(f"world/targets/{t['id']}", [*vec2s(p, POSITIONS), *rings])
         for gone in self._left("targets", ids):
-            empty = [vec2s(d, _NONE) for d in (POSITIONS, CENTERS, HALF_SIZES)]
-            log(f"world/targets/{gone}", empty[: 1 + 2 * self._importance])
+            empty = (POSITIONS, CENTERS, HALF_SIZES) if self._importance else (POSITIONS,)
+            log(f"world/targets/{gone}", vec2s(_NONE, *empty))
         self._log_trail("targets", ids, pos, "world/target_trails")
 
     def _log_rect(self, rect: list | None) -> None:
