@@ -7,14 +7,16 @@ The blueprint (``make_blueprint``):
 
 - the time panel is pinned to the sequence timeline ``step`` (``rrb.TimePanel(timeline=...)``),
   collapsed, playing 10 steps/s; without it the viewer may open on ``log_time`` and show nothing;
-- a 2D view ``world`` with origin ``/`` and contents ``/world/**``: the origin is the root so
+- a 2D view ``world (y up)`` with origin ``/`` and contents ``/world/**``: the origin is the root so
   that the static ``Transform3D(scale=[1, -1, 1])`` logged on ``world`` (``Y_UP``) is applied.
   Rerun's 2D camera always maps +y to screen-down (rerun-io/rerun#1387, view coordinates are
   ignored in 2D); flipping y between ``/`` and ``/world`` shows the scene y-up as in ``plots/``.
   The logged data stay the true world coordinates (selection panel, dataframes); labels are
   drawn upright (they are placed at the transformed point, not mirrored); the cursor readout of
-  the view is in the root frame, i.e. with y negated. The trail entities get a visible time
-  range from −∞ to the cursor, so their per-step segments add up to the whole path;
+  the view is in the root frame, i.e. with y negated. Points, lines, ellipses and boxes are
+  drawn without face culling, so the mirror hides nothing (only meshes are culled). The trail
+  entities get a visible time range from −∞ to the cursor, so their per-step segments add up to
+  the whole path;
 - under it a text-log view of ``/events``;
 - beside them one time-series view per metric group (``METRIC_GROUPS``), so that no plot mixes
   series whose scales differ by orders of magnitude (cost vs metres vs counts vs messages).

@@ -34,7 +34,8 @@ Entity paths (all 2D, world coordinates in metres; `<i>` an agent id, `<t>` a ta
 |                            |                       | warnings (sensing radius reduced), step 0 |
 
 One entity per agent and per target, so each can be selected, hidden and inspected on its own;
-the three archetypes of an agent share its entity (one `log` call per agent and step). An agent
+the three archetypes of an agent share its entity, so an agent costs two `log` calls per step
+(itself and `lloyd`), built as Arrow arrays directly (`rerun_layout.vec2s`). An agent
 or target absent from a step's record is emptied at that step (empty batches, not `rr.Clear`,
 which keeps the static style), so the viewer does not keep drawing it at its last position.
 
@@ -112,10 +113,10 @@ class RerunSink:
         self.url: str | None = connect_url if mode == "connect" else None
         self._s = float(params["sensing_radius_m"])
         self._importance = params.get("method") == "importance"
-        self._sigma = math.sqrt(float(params.get("density_sigma2", 0.5)))
         self._area = params.get("area")
         (self._half,) = vec2s((self._s, self._s), HALF_SIZES)  # every sensing disk's half size
-        (self._rings,) = vec2s(np.array([1.0, 2.0, 3.0]).repeat(2) * self._sigma, HALF_SIZES)
+        sigma = math.sqrt(float(params.get("density_sigma2", 0.5)))  # σ, 2σ, 3σ rings
+        (self._rings,) = vec2s(np.repeat([1.0, 2.0, 3.0], 2) * sigma, HALF_SIZES)
         self._shown: dict[str, set] = {"agents": set(), "targets": set()}  # drawn last step
         self._styled: dict[str, set] = {"agents": set(), "targets": set()}
         self._prev: dict[str, tuple] = {}  # kind -> (ids, positions) of the previous step
@@ -130,9 +131,7 @@ class RerunSink:
             app_id, recording_id=recording_id, batcher_config=batcher_config
         )
         self._open(make_blueprint())
-        self._log_static()
-        for text in run_warnings(params):
-            self.log_event(0, "WARN", text, kind="run")
+        self._log_static(run_warnings(params))
 
     def _open(self, bp: rrb.Blueprint) -> None:
         rec = self._rec
@@ -146,8 +145,9 @@ class RerunSink:
         else:
             rec.connect_grpc(self.url, default_blueprint=bp)
 
-    def _log_static(self) -> None:
-        """The y-up transform, the aggregates' styles and the fixed area, once."""
+    def _log_static(self, warnings: list[str]) -> None:
+        """The y-up transform, the aggregates' styles, the fixed area and the run's warnings
+        (`events/run`, at step 0), once."""
         thin, thick = rr.Radius.ui_points(1.0), rr.Radius.ui_points(2.0)
         styles = {
             "world": Y_UP,
@@ -163,6 +163,8 @@ class RerunSink:
             )
         for path, arch in styles.items():
             self._rec.log(path, arch, static=True)
+        for text in warnings:
+            self.log_event(0, "WARN", text, kind="run")
 
     def _style(self, kind: str, i: object) -> None:
         """Static colours, radii and the label of agent or target `i`, the first time it shows."""
