@@ -195,9 +195,10 @@ class RerunSink:
 
         Contract: `step` is the step the event belongs to (an int >= 0; for a fault during a
         step, that step's number, logged or not); `level` one of TRACE, DEBUG, INFO, WARN,
-        ERROR, CRITICAL (any case; WARNING means WARN), else ValueError; `text` one line for a
+        ERROR, CRITICAL (any case; WARNING means WARN); `text` one line for a
         person, e.g. "agent:3 lost, respawned (attempt 2)"; `kind` a path segment naming the
-        source ([A-Za-z0-9_-], e.g. "faults"; "run" is the sink's own warnings). The event is a
+        source ([A-Za-z0-9_-], e.g. "faults"; "run" is the sink's own warnings). A negative step,
+        an unknown level or a bad kind raise ValueError (nothing is logged). The event is a
         `rr.TextLog(text, level=level)`; several events may share a step, and steps may come
         in any order. A no-op in mode `off` and after `close()`. The `step` time is set on the
         calling thread only (Rerun's time context is per thread); `log_step` sets its own, so
