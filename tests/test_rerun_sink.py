@@ -324,3 +324,22 @@ def test_view_with_display_launches_the_viewer(tmp_path, monkeypatch):
     assert viewer.view(tmp_path, env={"DISPLAY": ":0"}) == 0
     assert launched[0][-1] == str(tmp_path / "recording.rrd")
     assert "rerun" in " ".join(launched[0][:-1])
+
+
+@pytest.mark.integration
+def test_a_distributed_run_with_a_kill_records_the_loss_and_the_respawn(tmp_path):
+    """The supervisor's fault handling logs its events on the step timeline of the recording."""
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    cmd = [sys.executable, "-m", "covtrack", "run", str(root / "scenarios" / "base.toml"),
+           "--set", "run.steps=4", "--kill", "agent:2@step:1", "--rerun", "file",
+           "--no-progress", "--no-low-latency", "--out", str(tmp_path), "--run-id", "k"]
+    subprocess.run(cmd, check=True, capture_output=True, timeout=240)
+    faults = columns(tmp_path / "k" / "recording.rrd", "/events/faults")
+    texts = [t for (t,) in faults["TextLog:text"]]
+    assert texts[0] == "agent:2 lost (its liveliness token vanished)", texts
+    assert texts[1].startswith("agent:2 respawned at (") and texts[1].endswith("the step is redone")
+    assert faults["step"][:2] == [1, 1]
+    assert [lv for (lv,) in faults["TextLog:level"]][:2] == ["WARN", "INFO"]

@@ -24,7 +24,7 @@ from matplotlib.figure import Figure
 from covtrack.common.metrics import View, targets_covered
 
 FORMATS = ("png", "pdf", "svg")
-DPI = 200  # [dots per inch] PNG: 1400 px wide, sharp on screen and in print; PDF and SVG are vectors
+DPI = 200  # [dots per inch] PNG: 1400 px wide, sharp on screen and in print; PDF, SVG: vector
 WIDTH_IN = 7.0
 MARGIN = 0.04
 PAPER_RC = {

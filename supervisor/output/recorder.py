@@ -107,6 +107,9 @@ class _NoSink:
     def log_step(self, record: dict, row: dict) -> None:
         pass
 
+    def log_event(self, step: int, level: str, text: str, *, kind: str = "supervisor") -> None:
+        pass
+
     def close(self) -> None:
         pass
 

@@ -109,8 +109,16 @@ class Supervisor:
     def _feed(self, item: Delivery | Presence) -> list[Action]:
         if isinstance(item, Presence):
             who = (item.kind, item.pid)
-            return self.bar.on_alive(who) if item.alive else self.bar.on_lost(who, time.time())
+            if item.alive:
+                return self.bar.on_alive(who)
+            if self.bar.running:
+                self._event("WARN", f"{who[0]}:{who[1]} lost (its liveliness token vanished)")
+            return self.bar.on_lost(who, time.time())
         return self.bar.handle(item.src, item.round, item.msg)
+
+    def _event(self, level: str, text: str) -> None:
+        """A text event on the recording's step timeline, at the step under way."""
+        self.rec.sink.log_event(self.completed + 1, level, text, kind="faults")
 
     def _apply(self, actions: list[Action]) -> None:
         for a in actions:
@@ -126,6 +134,8 @@ class Supervisor:
     def _respawn(self, a: Respawn) -> None:
         if a.who[0] == "agent":
             self.prev_counters.pop(a.who[1], None)  # the new process counts from zero
+        where = "" if a.start is None else f" at ({a.start[0]:.3f}, {a.start[1]:.3f})"
+        self._event("INFO", f"{a.who[0]}:{a.who[1]} respawned{where}; the step is redone")
         self.hooks.respawn(a.who, a.start, a.heading)
 
     def _started(self, a: Started) -> None:
@@ -141,6 +151,7 @@ class Supervisor:
     def _end(self, a: End) -> None:
         self.ended = True
         if a.error is not None:
+            self._event("ERROR", f"run aborted: {a.error}")
             raise RunAborted(a.error)
 
     # -- writing ----------------------------------------------------------------------------
