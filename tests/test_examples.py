@@ -1,0 +1,25 @@
+"""Every script in examples/ runs from a clean directory and exits 0."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = sorted((Path(__file__).resolve().parents[1] / "examples").glob("*.py"))
+
+
+def test_there_are_examples():
+    assert {p.name for p in EXAMPLES} >= {"run_and_read.py", "fault_study.py"}
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("script", EXAMPLES, ids=lambda p: p.name)
+def test_example_runs(script, tmp_path):
+    res = subprocess.run([sys.executable, str(script), str(tmp_path / "runs")], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert res.stdout.strip(), "an example says what it found"
+    assert any((tmp_path / "runs").iterdir())
