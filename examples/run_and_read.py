@@ -17,4 +17,4 @@ agents = run.positions("agents")
 print(f"{run.path}: {run.outcome}, {len(H)} steps")
 print(f"cost H: {H[0]:.1f} -> {H[-1]:.1f} m^4; targets covered at the end: "
       f"{int(run.metrics['targets_covered'][-1])} of {run.positions('targets').shape[1]}")
-print(f"agent 0 moved from {tuple(agents[0, 0].round(3))} to {tuple(agents[-1, 0].round(3))}")
+print(f"agent 0 moved from {agents[0, 0].round(3).tolist()} to {agents[-1, 0].round(3).tolist()} m")
