@@ -5,33 +5,8 @@ metrics row to `RerunSink.log_step`, and events (warnings, faults) to `RerunSink
 Everything is logged on the sequence timeline `step`. Colours, radii and labels are logged once
 per entity as static data; only geometry changes per step.
 
-Entity paths (all 2D, world coordinates in metres; `<i>` an agent id, `<t>` a target id):
-
-| path                       | archetype             | what                                      |
-| -------------------------- | --------------------- | ----------------------------------------- |
-| `world`                    | Transform3D (static)  | scale (1, −1, 1): y up in the 2D view     |
-|                            |                       | (see `rerun_layout`)                      |
-| `world/agents/<i>`         | Points2D              | agent position p_i(k), red, label `a<i>`  |
-|                            | LineStrips2D          | its coverage region W_i, closed, blue     |
-|                            | Ellipses2D            | its sensing disk B(p_i, s), light blue    |
-| `world/agents/<i>/lloyd`   | Points2D              | [centroid C_i, goal p_i(k+1)], blue and   |
-|                            |                       | orange                                    |
-| `world/targets/<t>`        | Points2D              | target position o_t(k), gray, label `t<t>`|
-|                            |                       | (hidden in the view, shown on hover)      |
-|                            | Ellipses2D            | σ, 2σ, 3σ rings of its importance         |
-|                            |                       | function (method `importance` only)       |
-| `world/tree`               | LineStrips2D          | MST links (`mst_edges`), gray             |
-| `world/rect`               | Boxes2D               | fictitious rectangle Q(k), green (emptied |
-|                            |                       | when null)                                |
-| `world/area`               | Boxes2D (static)      | the fixed `params["area"]`, dark green    |
-| `world/trails`             | LineStrips2D          | one segment p_i(k−1) → p_i(k) per agent   |
-|                            |                       | present at both steps, tab10 per agent    |
-| `world/target_trails`      | LineStrips2D          | the same for targets, gray                |
-| `metrics/<group>/<column>` | Scalars               | every finite numeric value of the metrics |
-|                            |                       | row (bools as 0/1, numeric strings parsed,|
-|                            |                       | `step` skipped); groups `METRIC_GROUPS`   |
-| `events/<kind>`            | TextLog               | `log_event`; `events/run` holds the run's |
-|                            |                       | warnings (sensing radius reduced), step 0 |
+Entity paths (all 2D, world coordinates in metres, `world` flipped so y is up), the blueprint
+and the metric groups are listed in docs/outputs.md, "`recording.rrd`".
 
 One entity per agent and per target, so each can be selected, hidden and inspected on its own;
 the three archetypes of an agent share its entity, so an agent costs two `log` calls per step
