@@ -10,7 +10,7 @@ from covtrack import __version__
 from covtrack.common.defaults import LOCAL_ENDPOINT
 from covtrack.common.scenario.schema import ScenarioError, load
 from covtrack.runtime.lowlatency import LowLatencyUnavailable
-from covtrack.supervisor.cli_args import add_compare, add_run, fault_overrides
+from covtrack.supervisor.cli_args import add_compare, add_run, fault_overrides, lease_override
 from covtrack.supervisor.cli_args import low_latency_flag as _low_latency_flag
 from covtrack.supervisor.cli_args import zenoh_flags as _zenoh_flags
 from covtrack.supervisor.deploy import compose
@@ -37,7 +37,7 @@ def _add_processes(sub) -> None:
                    help="Rerun recording (default: recording.rrd if rerun-sdk is installed)")
     p.add_argument("--no-progress", action="store_true")
     _low_latency_flag(p)
-    _zenoh_flags(p)
+    _zenoh_flags(p, lease_default=None)
     p = sub.add_parser("router", help="run a Zenoh router (a Python session in router mode)")
     p.add_argument("-l", "--listen", action="append", default=None, metavar="ENDPOINT",
                    help=f"endpoint to listen on (default {LOCAL_ENDPOINT})")
@@ -68,12 +68,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 def cmd_run(args) -> int:
     from covtrack.api import execute
+    from covtrack.supervisor import preflight
     from covtrack.supervisor.output.rundir import new_run_id
 
+    preflight.run_flags(args)  # everything is checked before anything is written or started
     sc = load(args.scenario, [*args.overrides, *fault_overrides(args)])
-    _warn_reduced(sc)
-    run_id = args.run_id or new_run_id(sc.run.name)
+    run_id = args.run_id if args.run_id is not None else new_run_id(sc.run.name)
     out = Path(args.out) / run_id
+    preflight.out_dir(Path(args.out), out)
+    if not args.centralized:
+        preflight.processes(sc, local_router=not args.connect)
+    _warn_reduced(sc)
     mode = "centralized" if args.centralized else "distributed"
     distributed = {}
     if mode == "distributed":
@@ -156,8 +161,10 @@ def cmd_resume(args) -> int:
 
 def cmd_supervisor(args) -> int:
     from covtrack.runtime.lowlatency import cpu_latency_request
+    from covtrack.supervisor import preflight
 
-    sc = load(args.scenario, args.overrides)
+    preflight.supervisor_flags(args)  # before the run directory or the session
+    sc = load(args.scenario, [*args.overrides, *lease_override(args)])
     with cpu_latency_request(args.low_latency) as held:
         return _supervisor(args, sc, held)
 

@@ -13,13 +13,19 @@ from covtrack.common.defaults import CONNECT_TIMEOUT_MS, LEASE_MS, LOCAL_ENDPOIN
 from covtrack.common.protocol.faults import FAULT_FIELDS
 
 
-def zenoh_flags(p) -> None:
+def zenoh_flags(p, *, connect_timeout: bool = True, lease_default: int | None = LEASE_MS) -> None:
+    """The Zenoh flags; ``lease_default=None``: ``--lease-ms`` overrides the scenario's
+    ``faults.lease_ms`` (the lease of every process of the run), as ``run`` and ``supervisor``
+    use it; ``connect_timeout=False``: no ``--connect-timeout-ms`` (``run`` does not read it)."""
     p.add_argument("-e", "--connect", action="append", default=None, metavar="ENDPOINT",
-                   help=f"Zenoh router endpoint, e.g. {LOCAL_ENDPOINT} (repeatable)")
-    p.add_argument("--connect-timeout-ms", type=int, default=CONNECT_TIMEOUT_MS,
-                   help="keep retrying the router this long before giving up")
-    p.add_argument("--lease-ms", type=int, default=LEASE_MS,
-                   help="Zenoh lease: a hung process is seen gone after about this long")
+                   help=f"Zenoh router endpoint, e.g. {LOCAL_ENDPOINT}")
+    if connect_timeout:
+        p.add_argument("--connect-timeout-ms", type=int, default=CONNECT_TIMEOUT_MS,
+                       help="keep retrying the router this long before giving up (> 0)")
+    p.add_argument("--lease-ms", type=int, default=lease_default,
+                   help="Zenoh lease: a hung process is seen gone after about this long"
+                        + ("" if lease_default is not None else
+                           "; sets faults.lease_ms (every process of the run)"))
     p.add_argument("--zenoh-config", default=None, metavar="FILE",
                    help="JSON5 Zenoh config whose TLS / authentication sections are added")
 
@@ -49,7 +55,12 @@ def fault_overrides(args) -> list[str]:
             out.append(f"faults.{key}={v!r}" if typ is not str else f'faults.{key}="{v}"')
     if args.kill:
         out.append("faults.kill=[" + ", ".join(f'"{k}"' for k in args.kill) + "]")
-    return out
+    return [*out, *lease_override(args)]
+
+
+def lease_override(args) -> list[str]:
+    """``--lease-ms`` of ``run`` and ``supervisor`` as the ``--set`` item it stands for."""
+    return [] if args.lease_ms is None else [f"faults.lease_ms={args.lease_ms}"]
 
 
 def add_run(sub) -> None:
@@ -66,9 +77,10 @@ def add_run(sub) -> None:
     p.add_argument("--rerun-connect", default=None, metavar="URL", help="viewer URL for connect")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--step-timeout", type=float, default=60.0, metavar="S",
-                   help="abort if a step does not complete in S seconds (fault detection)")
+                   help="abort if a step does not complete in S seconds (fault detection; "
+                        "finite, > 0, at most 86400)")
     low_latency_flag(p)
-    zenoh_flags(p)
+    zenoh_flags(p, connect_timeout=False, lease_default=None)
     fault_flags(p)
 
 

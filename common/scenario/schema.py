@@ -28,6 +28,19 @@ from covtrack.common.scenario.tables import (  # ScenarioError is also imported 
 )
 from covtrack.common.types import Point
 
+# Upper bounds of the scenario's numbers (``common.scenario.validate.BOUNDS`` applies them,
+# docs/scenarios.md documents them): far beyond any robot lab, far below float overflow (a length
+# squared stays < 1e300) and small enough that a run stays a run, not a week.
+MAX_LENGTH_M = 1e6  # every length and every coordinate [m]
+MAX_STEPS = 100_000  # run.steps, targets.motion.stop_after_steps
+MAX_AGENTS = 1000  # agents in a scenario (a local distributed run has its own cap, see preflight)
+MAX_TARGETS = 1000  # targets of a formation
+MAX_SEED = 2**63 - 1  # seeds: TOML's largest integer
+MAX_LEASE_MS = 3_600_000  # faults.lease_ms: one hour
+MAX_ATTEMPTS = 100  # faults.max_attempts
+MAX_DT_S = 3600.0  # agents.dt_s
+MAX_SIGMA2 = 1e12  # tracking.density_sigma2 [m²]: (MAX_LENGTH_M)²
+
 
 @dataclass(frozen=True, slots=True)
 class RunSpec:
@@ -186,6 +199,8 @@ def _layout(a: AgentSpec, src: str) -> AgentSpec:
                 f"{src}: agents.count: {a.count} disagrees with {len(a.positions)} positions"
             )
         return dataclasses.replace(a, count=len(a.positions))
+    if a.count > MAX_AGENTS:  # before laying out 10⁹ points
+        raise ScenarioError(f"{src}: agents.count: must be <= {MAX_AGENTS}, got {a.count}")
     if a.count < 1:
         raise ScenarioError(
             f"{src}: agents.positions: at least 1 agent is needed (got none, count = {a.count})"

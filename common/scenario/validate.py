@@ -1,19 +1,98 @@
-"""Semantic checks of a scenario: ranges, geometry, and the initial communication graph.
+"""Semantic checks of a scenario: ranges, geometry, the processes named by faults, and the
+initial communication graph.
 
-Each failure is one ``ScenarioError`` line naming the file, the key and the value.
+Each failure is one ``ScenarioError`` line naming the file, the key and the value.  ``BOUNDS``
+holds the allowed interval of every number (docs/scenarios.md's "allowed values" column shows
+``Bound.text()``; ``tests/test_validation.py`` checks that the two agree).
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 from covtrack.common.control import trajectories as tj
 from covtrack.common.control.tracking import METHODS
 from covtrack.common.geometry.mst import components, disk_graph
 from covtrack.common.protocol.faults import FAULT_FIELDS, parse_addr, parse_kill
+from covtrack.common.scenario import schema as s
 from covtrack.common.scenario.schema import Scenario, ScenarioError
 
-_POSITIVE = ("sensing_radius_m", "comm_radius_m", "goal_tolerance_m", "max_speed_m_per_s",
-             "max_turn_rad_per_s", "dt_s", "layout_spacing_m")
-_NON_NEGATIVE = ("link_radius_m", "safety_radius_m", "noise_std_m")
+
+def _num(x: float) -> str:
+    """``1e6``, ``-1e6``, ``0``, ``0.5``, ``100000``: a bound as the docs write it."""
+    if isinstance(x, int):
+        return str(x)
+    return f"{x:g}".replace("e+0", "e").replace("e+", "e")
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class Bound:
+    """The allowed values of one key, ``[low, high]`` or ``(low, high]``; for a list or a point,
+    of every number in it."""
+
+    low: float
+    high: float
+    low_open: bool = False
+
+    def text(self) -> str:
+        return f"{'(' if self.low_open else '['}{_num(self.low)}, {_num(self.high)}]"
+
+    def problem(self, v: float, high_only: bool = False) -> str | None:
+        """What is wrong with ``v`` (None: nothing)."""
+        if not high_only and self.low_open and not v > self.low:
+            return f"must be > {_num(self.low)}"
+        if not high_only and not self.low_open and v < self.low:
+            return f"must be >= {_num(self.low)}"
+        if v > self.high:
+            return f"must be <= {_num(self.high)}"
+        return None
+
+
+_L = s.MAX_LENGTH_M
+_POS, _NONNEG, _COORD = Bound(0, _L, True), Bound(0, _L), Bound(-_L, _L)
+BOUNDS: dict[str, dict[str, Bound]] = {
+    "run": {"steps": Bound(1, s.MAX_STEPS), "seed": Bound(0, s.MAX_SEED)},
+    "agents": {"positions": _COORD, "count": Bound(0, s.MAX_AGENTS),
+               "layout_spacing_m": _POS, "layout_origin": _COORD, "sensing_radius_m": _POS,
+               "comm_radius_m": _POS, "link_radius_m": _NONNEG, "safety_radius_m": _NONNEG,
+               "goal_tolerance_m": _POS, "max_speed_m_per_s": _POS,
+               "max_turn_rad_per_s": Bound(0, 1e3, True), "dt_s": Bound(0, s.MAX_DT_S, True),
+               "noise_std_m": _NONNEG},
+    "tracking": {"area": _COORD, "density_sigma2": Bound(0, s.MAX_SIGMA2, True)},
+    "faults": {"seed": Bound(-s.MAX_SEED - 1, s.MAX_SEED), "chaos_kill_prob": Bound(0, 1),
+               "lease_ms": Bound(100, s.MAX_LEASE_MS), "max_attempts": Bound(1, s.MAX_ATTEMPTS)},
+    "targets.formation": {"rows": Bound(1, s.MAX_TARGETS), "cols": Bound(1, s.MAX_TARGETS),
+                          "spacing_m": _POS, "center": _COORD, "points": _COORD},
+    "targets.motion": {**dict.fromkeys(("velocity_m_per_step", "speed_m_per_step", "turn_x_m",
+                                        "turn_center_y_m", "direction", "half_length_m",
+                                        "amplitude_m", "waypoints"), _COORD),
+                       "stop_after_steps": Bound(0, s.MAX_STEPS)},
+}
+
+
+def _numbers(v):
+    """The numbers of a value: itself, or those of a list of numbers or of points."""
+    if isinstance(v, tuple | list):
+        for x in v:
+            yield from _numbers(x)
+    elif isinstance(v, int | float) and not isinstance(v, bool):
+        yield v
+
+
+def check_bounds(obj, table: str, src: str, high_only: bool = False) -> None:
+    """Every key of ``BOUNDS[table]`` of the dataclass ``obj`` (None: not set, not checked)."""
+    for name, bound in BOUNDS[table].items():
+        value = getattr(obj, name)
+        if value is None:
+            continue
+        items = list(enumerate(value)) if isinstance(value, tuple) else [(None, value)]
+        for n, item in items:
+            for x in _numbers(item):
+                problem = bound.problem(x, high_only)
+                if problem is not None:
+                    where = f"{table}.{name}" + ("" if n is None else f"[{n}]")
+                    shown = list(item) if isinstance(item, tuple) else item
+                    raise ScenarioError(f"{src}: {where}: {problem}, got {shown}")
 
 
 def validate(sc: Scenario) -> None:
@@ -22,12 +101,27 @@ def validate(sc: Scenario) -> None:
     _check_agents(sc, src)
     _check_tracking(sc, src)
     if sc.targets is not None:
-        try:
-            tj.validate(sc.targets.formation, sc.targets.motion)
-        except ValueError as exc:
-            raise ScenarioError(f"{src}: {_targets_message(exc)}") from None
+        _check_targets(sc.targets, src)
     _check_faults(sc, src)
     _check_connected(sc, src)
+
+
+def _check_targets(t, src: str) -> None:
+    """Upper bounds first (a 10⁶ × 10⁶ grid is not laid out), then ``trajectories.validate``."""
+    check_bounds(t.formation, "targets.formation", src, high_only=True)
+    check_bounds(t.motion, "targets.motion", src, high_only=True)
+    try:
+        n = tj.count(t.formation)
+        if n > s.MAX_TARGETS:
+            raise ScenarioError(f"{src}: targets.formation: at most {s.MAX_TARGETS} targets, "
+                                f"got {n} ({t.formation.kind})")
+        tj.validate(t.formation, t.motion)
+    except ValueError as exc:
+        if isinstance(exc, ScenarioError):
+            raise
+        raise ScenarioError(f"{src}: {_targets_message(exc)}") from None
+    check_bounds(t.formation, "targets.formation", src)
+    check_bounds(t.motion, "targets.motion", src)
 
 
 def _check_fault_fields(obj, prefix: str, src: str) -> None:
@@ -41,25 +135,44 @@ def _check_fault_fields(obj, prefix: str, src: str) -> None:
 
 def _check_faults(sc: Scenario, src: str) -> None:
     f = sc.faults
+    check_bounds(f, "faults", src)
     _check_fault_fields(f, "faults.", src)
     for n, node in enumerate(f.nodes):
         _check_fault_fields(node, f"faults.nodes[{n}].", src)
-        _parse(parse_addr, node.node, f"faults.nodes[{n}].node", src)
+        _check_addr(sc, node.node, f"faults.nodes[{n}].node", src)
     for n, link in enumerate(f.links):
         _check_fault_fields(link, f"faults.links[{n}].", src)
-        _parse(parse_addr, link.src, f"faults.links[{n}].src", src)
-        _parse(parse_addr, link.dst, f"faults.links[{n}].dst", src)
+        _check_addr(sc, link.src, f"faults.links[{n}].src", src)
+        _check_addr(sc, link.dst, f"faults.links[{n}].dst", src)
     for n, item in enumerate(f.kill):
-        _parse(parse_kill, item, f"faults.kill[{n}]", src)
+        _check_kill(sc, item, f"faults.kill[{n}]", src)
     if f.policy not in ("respawn", "drop"):
         raise ScenarioError(f"{src}: faults.policy: must be respawn or drop, got {f.policy!r}")
-    if not 0.0 <= f.chaos_kill_prob <= 1.0:
-        raise ScenarioError(f"{src}: faults.chaos_kill_prob: must be in [0, 1], "
-                            f"got {f.chaos_kill_prob}")
-    if f.lease_ms < 100:
-        raise ScenarioError(f"{src}: faults.lease_ms: must be >= 100, got {f.lease_ms}")
-    if f.max_attempts < 1:
-        raise ScenarioError(f"{src}: faults.max_attempts: must be >= 1, got {f.max_attempts}")
+
+
+def _check_addr(sc: Scenario, text: str, key: str, src: str) -> tuple[str, int]:
+    """``kind:id`` naming a process of this scenario (ids from 0; one supervisor, id 0)."""
+    kind, pid = _parse(parse_addr, text, key, src)
+    n = {"agent": sc.n_agents, "target": sc.n_targets}.get(kind, 1)
+    if pid >= n:
+        have = f"ids 0 to {n - 1}" if n else "none"
+        raise ScenarioError(f"{src}: {key}: no such process: the scenario has {n} {kind}"
+                            f"{'s' if n != 1 else ''} ({have}), got {text!r}")
+    return kind, pid
+
+
+def _check_kill(sc: Scenario, text: str, key: str, src: str) -> None:
+    """``kind:id@step:k``: an agent or target of the scenario, during one of its steps."""
+    _parse(parse_kill, text, key, src)
+    who, _, when = text.partition("@")
+    kind, _pid = _check_addr(sc, who, key, src)
+    if kind == "supervisor":
+        raise ScenarioError(f"{src}: {key}: the supervisor cannot be killed (it holds the "
+                            f"barrier; `covtrack resume` covers its death), got {text!r}")
+    step = parse_kill(text)[1]
+    if step >= sc.run.steps:
+        raise ScenarioError(f"{src}: {key}: step {step} is not a step of the run (steps 0 to "
+                            f"{sc.run.steps - 1}), got {text!r}")
 
 
 def _parse(fn, text: str, key: str, src: str):
@@ -78,24 +191,17 @@ def _targets_message(exc: ValueError) -> str:
 
 
 def _check_run(sc: Scenario, src: str) -> None:
-    if sc.run.steps < 1:
-        raise ScenarioError(f"{src}: run.steps: must be >= 1, got {sc.run.steps}")
-    if sc.run.seed < 0:
-        raise ScenarioError(f"{src}: run.seed: must be >= 0, got {sc.run.seed}")
+    check_bounds(sc.run, "run", src)
     if not sc.run.name or not all(c.isalnum() or c in "-_" for c in sc.run.name):
         raise ScenarioError(f"{src}: run.name: letters, digits, - and _ only, got {sc.run.name!r}")
 
 
 def _check_agents(sc: Scenario, src: str) -> None:
     a = sc.agents
-    for key in _POSITIVE:
-        v = getattr(a, key)
-        if not v > 0:
-            raise ScenarioError(f"{src}: agents.{key}: must be > 0, got {v}")
-    for key in _NON_NEGATIVE:
-        v = getattr(a, key)
-        if v < 0:
-            raise ScenarioError(f"{src}: agents.{key}: must be >= 0, got {v}")
+    check_bounds(a, "agents", src)
+    if len(a.positions) > s.MAX_AGENTS:
+        raise ScenarioError(f"{src}: agents.positions: at most {s.MAX_AGENTS} agents, "
+                            f"got {len(a.positions)}")
     if a.kinematics not in ("integrator", "unicycle"):
         raise ScenarioError(
             f"{src}: agents.kinematics: must be integrator or unicycle, got {a.kinematics!r}"
@@ -119,8 +225,7 @@ def _check_tracking(sc: Scenario, src: str) -> None:
     t = sc.tracking
     if t.method not in METHODS:
         raise ScenarioError(f"{src}: tracking.method: must be one of {METHODS}, got {t.method!r}")
-    if not t.density_sigma2 > 0:
-        raise ScenarioError(f"{src}: tracking.density_sigma2: must be > 0, got {t.density_sigma2}")
+    check_bounds(t, "tracking", src)
     if t.area is not None:  # checked even where unused (boundaries), to catch typos
         x0, x1, y0, y1 = t.area
         if not (x0 < x1 and y0 < y1):
