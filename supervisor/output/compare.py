@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from covtrack.common.scenario.schema import ScenarioError
 from covtrack.supervisor.output.rundir import read_steps
 
 VECTORS = ("pos", "goal", "centroid")
@@ -45,11 +46,17 @@ def compare_records(a: dict, b: dict, tol: float) -> list[str]:
 
 
 def compare_runs(run_a: Path, run_b: Path, tol: float = 1e-9) -> list[str]:
-    """Differences between two run directories (empty list: equal)."""
+    """Differences between two run directories (empty list: equal).  A record without the keys
+    compared is a ``ScenarioError`` naming both files and the line."""
     sa, sb = read_steps(Path(run_a)), read_steps(Path(run_b))
     diffs = []
     if len(sa) != len(sb):
         diffs.append(f"number of steps differs: {len(sa)} vs {len(sb)}")
-    for a, b in zip(sa, sb, strict=False):
-        diffs.extend(compare_records(a, b, tol))
+    for n, (a, b) in enumerate(zip(sa, sb, strict=False), 1):
+        try:
+            diffs.extend(compare_records(a, b, tol))
+        except (KeyError, TypeError, IndexError) as exc:
+            files = f"{Path(run_a) / 'steps.jsonl'} or {Path(run_b) / 'steps.jsonl'}"
+            raise ScenarioError(f"{files}: line {n}: not a complete step record "
+                                f"({type(exc).__name__}: {exc})") from None
     return diffs

@@ -100,16 +100,43 @@ def _cell(v):
 
 
 def read_steps(path: Path) -> list[dict]:
-    """The complete records of steps.jsonl (a torn last line from a crash is left out)."""
+    """The complete records of steps.jsonl (a torn last line from a crash is left out); a line
+    that is not a JSON record is a ``ScenarioError`` naming the file and the line."""
     out = []
-    with open(Path(path) / "steps.jsonl", encoding="utf-8") as f:
-        for line in f:
-            if not line.endswith("\n"):
-                break
-            out.append(json.loads(line))
+    name = Path(path) / "steps.jsonl"
+    with open(name, encoding="utf-8", errors="strict") as f:
+        try:
+            for n, line in enumerate(f, 1):
+                if not line.endswith("\n"):
+                    break
+                out.append(_record(line, name, n))
+        except UnicodeDecodeError:
+            raise scn.ScenarioError(f"{name}: line {len(out) + 1}: not UTF-8 text") from None
     return out
 
 
+def _record(line: str, name: Path, n: int) -> dict:
+    try:
+        rec = json.loads(line)
+    except ValueError as exc:
+        raise scn.ScenarioError(f"{name}: line {n}: not a JSON record ({exc.msg})") from None
+    if not isinstance(rec, dict) or not isinstance(rec.get("step"), int):
+        raise scn.ScenarioError(f"{name}: line {n}: not a step record (no integer 'step')")
+    return rec
+
+
 def read_metrics(path: Path) -> list[dict]:
-    with open(Path(path) / "metrics.csv", newline="") as f:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+    """The rows of metrics.csv as numbers; a cell that is not one is a ``ScenarioError`` naming
+    the file and the line."""
+    name = Path(path) / "metrics.csv"
+    rows = []
+    try:
+        with open(name, newline="", encoding="utf-8") as f:
+            for n, row in enumerate(csv.DictReader(f), 2):
+                try:
+                    rows.append({k: float(v) for k, v in row.items()})
+                except (TypeError, ValueError):
+                    raise scn.ScenarioError(f"{name}: line {n}: not a row of numbers") from None
+    except UnicodeDecodeError:
+        raise scn.ScenarioError(f"{name}: not UTF-8 text") from None
+    return rows

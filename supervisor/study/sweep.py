@@ -42,6 +42,7 @@ COLUMNS = ("case", "value", "final_cost_H", "final_sum_dist_to_center",
 LIMIT_COLUMNS = ("value", "final_targets_covered", "min_covered_in_window", "n_targets",
                  "final_sum_dist_to_center", "final_cost_H", "trackable", "run_dir")
 MARKER = ".covtrack-sweep"
+MAX_WORKERS = 256  # --workers
 def steps_to_settle(series: list[float], tol: float = SETTLE_TOL) -> int:
     """The first step k after which the metric stays within ``tol`` x |final| of its final
     value (k = last step: it had not settled)."""
@@ -185,6 +186,11 @@ def run_sweep(sw: Sweep, out_root: Path, *, workers: int | None = None,
     t0 = time.perf_counter()
     cases, extra = expand(sw), (limit_cases(sw) if limit else [])
     out = Path(out_root) / sw.name
+    if distributed:  # every case is checked before the first one starts
+        from covtrack.supervisor import preflight
+
+        for c in (*cases, *extra):
+            preflight.processes(c.scenario)
     _prepare(out)
     workers = 1 if distributed else max(1, workers or os.cpu_count() or 1)
     jobs = [(c.scenario, out / c.slug, distributed, c.scenario.run.name)
@@ -219,7 +225,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("sweep_file", help="a sweep TOML file (scenarios/sweeps/*.toml)")
     p.add_argument("--out", default="runs/sweeps", help="output root (default runs/sweeps)")
     p.add_argument("--workers", type=int, default=None,
-                   help="parallel worker processes for centralised cases (default: CPU count)")
+                   help=f"parallel worker processes for centralised cases, 1 to {MAX_WORKERS} "
+                        "(default: CPU count)")
     p.add_argument("--distributed", action="store_true",
                    help="run each case as real processes over Zenoh, one case at a time")
     p.add_argument("--steps", type=int, default=None, help="replace the sweep file's steps")
@@ -236,8 +243,24 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
+def _check_args(args) -> None:
+    """The flags that the sweep file does not check (before anything is written)."""
+    from covtrack.supervisor.preflight import UsageError
+
+    if args.workers is not None:
+        if args.distributed:
+            raise UsageError(f"--workers: --distributed runs one case at a time, got "
+                             f"--workers {args.workers}")
+        if not 1 <= args.workers <= MAX_WORKERS:
+            raise UsageError(f"--workers: must be in [1, {MAX_WORKERS}], got {args.workers}")
+
+
 def cmd_sweep(args) -> int:
+    from covtrack.supervisor import preflight
+
+    _check_args(args)
     sw = load_sweep(args.sweep_file, args.steps, tuple(args.overrides))
+    preflight.out_dir(Path(args.out))
     s = run_sweep(sw, Path(args.out), workers=args.workers, distributed=args.distributed,
                   progress=not args.no_progress, limit=not args.no_limit)
     out = Path(args.out) / sw.name
