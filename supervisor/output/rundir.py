@@ -104,20 +104,19 @@ def read_steps(path: Path) -> list[dict]:
     that is not a JSON record is a ``ScenarioError`` naming the file and the line."""
     out = []
     name = Path(path) / "steps.jsonl"
-    with open(name, encoding="utf-8", errors="strict") as f:
-        try:
-            for n, line in enumerate(f, 1):
-                if not line.endswith("\n"):
-                    break
-                out.append(_record(line, name, n))
-        except UnicodeDecodeError:
-            raise scn.ScenarioError(f"{name}: line {len(out) + 1}: not UTF-8 text") from None
+    with open(name, "rb") as f:
+        for n, line in enumerate(f, 1):
+            if not line.endswith(b"\n"):
+                break
+            out.append(_record(line, name, n))
     return out
 
 
-def _record(line: str, name: Path, n: int) -> dict:
+def _record(line: bytes, name: Path, n: int) -> dict:
     try:
-        rec = json.loads(line)
+        rec = json.loads(line.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise scn.ScenarioError(f"{name}: line {n}: not UTF-8 text") from None
     except ValueError as exc:
         raise scn.ScenarioError(f"{name}: line {n}: not a JSON record ({exc.msg})") from None
     if not isinstance(rec, dict) or not isinstance(rec.get("step"), int):
