@@ -168,7 +168,7 @@ def _check_kill(sc: Scenario, text: str, key: str, src: str) -> None:
     kind, _pid = _check_addr(sc, who, key, src)
     if kind == "supervisor":
         raise ScenarioError(f"{src}: {key}: the supervisor cannot be killed (it holds the "
-                            f"barrier; `covtrack resume` covers its death), got {text!r}")
+                            f"barrier; covtrack resume covers its death), got {text!r}")
     step = parse_kill(text)[1]
     if step >= sc.run.steps:
         raise ScenarioError(f"{src}: {key}: step {step} is not a step of the run (steps 0 to "
