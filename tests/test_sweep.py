@@ -78,7 +78,7 @@ def test_tiny_sweep_one_run_per_case_and_a_real_figure(tiny):
     for png in ("tiny.png", "tiny_cost_H.png"):
         data = (out / png).read_bytes()
         assert data[:8] == PNG_MAGIC and len(data) > 5_000
-    assert summary["figures"] == ["tiny.png", "tiny_cost_H.png"]
+    assert summary["figures"] == ["tiny.png", "tiny_cost_H.png", "tiny_layouts.png"]
     assert [c["outcome"] for c in summary["cases"]] == ["completed", "completed"]
 
 

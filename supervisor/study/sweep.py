@@ -166,15 +166,21 @@ def _prepare(out: Path) -> None:
 def _figures(sw: Sweep, out: Path, cases: list[Case]) -> list[str]:
     from covtrack.supervisor.output.plots import PLOT_METRICS, plot_sweep
     from covtrack.supervisor.output.rundir import read_metrics
+    from covtrack.supervisor.output.sweep_figures import plot_sweep_layouts
 
     rows = {c.slug: read_metrics(out / c.slug) for c in cases}
+    values = [c.value for c in cases]  # numbers get a sequential colormap, in order
     written = []
     for n, metric in enumerate((sw.metric, *sw.extra_metrics)):
         series = {c.label: [r[metric] for r in rows[c.slug]] for c in cases}
         png = out / (f"{sw.name}.png" if n == 0 else f"{sw.name}_{metric}.png")
         ylabel = sw.ylabel if n == 0 else PLOT_METRICS.get(metric, metric)
-        plot_sweep(png, series, ylabel, sw.title)
+        plot_sweep(png, series, ylabel, sw.title, values=values)
         written.append(png.name)
+    done = [(c.label, out / c.slug) for c in cases if (out / c.slug / "summary.json").exists()]
+    if done:  # the final layout of every case, side by side (the paper's Fig. 9)
+        plot_sweep_layouts(out / f"{sw.name}_layouts.png", done, sw.title)
+        written.append(f"{sw.name}_layouts.png")
     return written
 
 
