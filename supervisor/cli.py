@@ -83,7 +83,8 @@ def cmd_run(args) -> int:
         sigterm_as_interrupt()  # stop like Ctrl-C: the children shut down cleanly
         distributed = {"connect": args.connect[0] if args.connect else None,
                        "timeouts": Timeouts(step_s=args.step_timeout),
-                       "zenoh_config_file": args.zenoh_config, "low_latency": args.low_latency}
+                       "zenoh_config_file": args.zenoh_config, "low_latency": args.low_latency,
+                       "connect_timeout_ms": args.connect_timeout_ms}
     summary = execute(sc, out, mode=mode, run_id=run_id, rerun=args.rerun,
                       rerun_url=args.rerun_connect, progress=not args.no_progress, **distributed)
     return _report(summary, out)
@@ -100,11 +101,18 @@ def _warn_reduced(sc) -> None:
 
 
 def _report(summary: dict, out: Path) -> int:
-    if summary["outcome"] != "completed":
-        print(f"covtrack: error: run {summary['outcome']}: {summary.get('error')}",
-              file=sys.stderr)
-    print(f"{summary['outcome']}: {summary['steps_completed']} steps -> {out}")
-    return 0 if summary["outcome"] == "completed" else 1
+    """One line on stderr unless the run completed, one on stdout; the exit status:
+    0 completed, 1 failed or aborted, 130 interrupted (``recorder.EXIT_STATUS``)."""
+    from covtrack.supervisor.output.recorder import EXIT_STATUS
+
+    outcome, at = summary["outcome"], summary.get("stopped_at_step")
+    where = f" at step {at}" if at is not None else ""
+    if outcome == "interrupted":
+        print(f"covtrack: run interrupted{where}", file=sys.stderr)
+    elif outcome != "completed":
+        print(f"covtrack: error: run {outcome}{where}: {summary.get('error')}", file=sys.stderr)
+    print(f"{outcome}: {summary['steps_completed']} steps -> {out}")
+    return EXIT_STATUS.get(outcome, 1)
 
 
 def _client(args):
@@ -147,8 +155,10 @@ def cmd_view(args) -> int:
 
 
 def cmd_resume(args) -> int:
+    from covtrack.runtime.lifetime import sigterm_as_interrupt
     from covtrack.supervisor.run.resume import resume
 
+    sigterm_as_interrupt()  # stop like Ctrl-C, as `covtrack run`: the children shut down
     summary = resume(Path(args.run_dir), rerun=args.rerun, progress=not args.no_progress,
                      low_latency=args.low_latency)
     return _report(summary, Path(args.run_dir))
@@ -163,24 +173,27 @@ def cmd_supervisor(args) -> int:
 
 
 def _supervisor(args, sc, low_latency: bool) -> int:
+    """The supervisor alone: the run directory, the barrier; every end in summary.json."""
     from covtrack.common.control.lloyd import Params
-    from covtrack.supervisor.output.recorder import Recorder
-    from covtrack.supervisor.run.launch import supervise
+    from covtrack.common.protocol.topics import check_run_id
+    from covtrack.supervisor.output.recorder import Recorder, run_outcome
+    from covtrack.supervisor.run.launch import session_config, supervise
 
+    connect = (args.connect or [LOCAL_ENDPOINT])[0]
+    check_run_id(args.run_id)  # bad input is refused before anything is written
+    session_config(sc, connect, args.connect_timeout_ms, args.zenoh_config)
     params = Params.from_scenario(sc)
     out = Path(args.out) / args.run_id
     rec = Recorder(out, sc, params, "distributed", rerun=args.rerun)
-    connect = (args.connect or [LOCAL_ENDPOINT])[0]
-    error = None
-    try:
-        startup, error, _events = supervise(sc, params, rec, args.run_id, connect,
-                                            progress=not args.no_progress,
-                                            connect_timeout_ms=args.connect_timeout_ms,
-                                            zenoh_config_file=args.zenoh_config)
-    finally:
-        summary = rec.finish("completed" if error is None else "failed",
-                             {"run_id": args.run_id, "error": error,
-                              "low_latency": low_latency})
+    with run_outcome() as end:
+        _startup, error, _events = supervise(sc, params, rec, args.run_id, connect,
+                                             progress=not args.no_progress,
+                                             connect_timeout_ms=args.connect_timeout_ms,
+                                             zenoh_config_file=args.zenoh_config)
+        if error is not None:
+            end.abort(error)
+    summary = rec.finish(end.outcome, {"run_id": args.run_id, "low_latency": low_latency},
+                         error=end.error)
     return _report(summary, out)
 
 
@@ -214,9 +227,19 @@ COMMANDS = {"run": cmd_run, "compare": cmd_compare, "agent": cmd_agent, "target"
 
 
 def main(argv: list[str] | None = None) -> int:
+    from covtrack.supervisor.output.rundir import RunWriteError
+
     args = build_parser().parse_args(argv)
     try:
         return COMMANDS[args.command](args)
+    except KeyboardInterrupt as exc:  # RunInterrupted: the run's summary.json is written
+        if hasattr(exc, "summary"):
+            return _report(exc.summary, exc.path)
+        print("covtrack: interrupted", file=sys.stderr)
+        return 130
+    except RunWriteError as exc:  # e.g. the disk full, and summary.json not written either
+        print(f"covtrack: error: {exc}", file=sys.stderr)
+        return 1
     except ScenarioError as exc:
         print(f"covtrack: error: {exc}", file=sys.stderr)
         return 2

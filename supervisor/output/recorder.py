@@ -7,20 +7,85 @@ host installs only the base package.  There a run still works: without rerun-sdk
 are drawn, and one line on stderr says so and which extra to install.  A recording asked for by
 name (``rerun="file"``, ``"serve"``, ...) without rerun-sdk is an error (``RecordingUnavailable``,
 a ``ValueError``, raised before the run directory is made).
+
+How a run ends (``run_outcome``, ``Recorder.finish``): ``completed``; ``aborted`` (the barrier
+ended the run with an error: a process lost for good, a step failed ``max_attempts`` times, a
+child exited); ``failed`` (an exception in the supervisor: the disk full, the router gone, a
+bug); ``interrupted`` (Ctrl-C, SIGTERM).  Every one writes summary.json with ``error`` (one
+line) and ``stopped_at_step``; ``EXIT_STATUS`` is the command line's exit status for each.
 """
 
 from __future__ import annotations
 
+import re
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from covtrack.common.control.lloyd import Params
 from covtrack.common.metrics import View, evaluate
 from covtrack.common.scenario.schema import Scenario
-from covtrack.supervisor.output.rundir import RunDir, read_metrics, read_steps, summary_params
+from covtrack.supervisor.output.rundir import (
+    RunDir,
+    RunLock,
+    RunWriteError,
+    read_metrics,
+    read_steps,
+    summary_params,
+)
 
 EXTRA = "covtrack[supervisor]"
+OUTCOMES = ("completed", "aborted", "failed", "interrupted")
+EXIT_STATUS = {"completed": 0, "aborted": 1, "failed": 1, "interrupted": 130}
+INTERRUPTED = "interrupted by the user"
+
+
+def describe(exc: BaseException) -> str:
+    """One line for an exception: its message and its type (a RunWriteError says it all)."""
+    text = " | ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+    text = re.sub(r" at /\S+?\.rs:\d+\.?", "", text)  # Zenoh's Rust source locations
+    if isinstance(exc, RunWriteError):
+        return text
+    return f"{text} ({type(exc).__name__})" if text else type(exc).__name__
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C (or SIGTERM) ended a run whose summary.json is written: ``summary``, ``path``."""
+
+    def __init__(self, summary: dict, path: Path):
+        super().__init__(INTERRUPTED)
+        self.summary, self.path = summary, Path(path)
+
+
+class Ending:
+    """How a run ended: ``outcome`` (one of OUTCOMES) and ``error`` (None if completed)."""
+
+    def __init__(self) -> None:
+        self.outcome, self.error = "completed", None
+
+    def abort(self, error: str) -> None:
+        self.outcome, self.error = "aborted", error
+
+    def interrupted(self, summary: dict, path: Path) -> None:
+        """Raise RunInterrupted if the run was interrupted (after its summary was written)."""
+        if self.outcome == "interrupted":
+            raise RunInterrupted(summary, path)
+
+
+@contextmanager
+def run_outcome() -> Iterator[Ending]:
+    """``with run_outcome() as end: <the run>``: an exception ends the run ``failed`` with
+    its one line, Ctrl-C ``interrupted``; neither goes further (write the summary, then
+    ``end.interrupted(...)`` lets Ctrl-C go on)."""
+    end = Ending()
+    try:
+        yield end
+    except KeyboardInterrupt:
+        end.outcome, end.error = "interrupted", INTERRUPTED
+    except Exception as exc:
+        end.outcome, end.error = "failed", describe(exc)
 
 
 class RecordingUnavailable(ValueError):
@@ -44,12 +109,14 @@ def metrics_for(params: Params, record: dict) -> dict[str, float]:
 
 class Recorder:
     def __init__(self, path: Path, sc: Scenario, params: Params, mode: str, *,
-                 rerun: str | None = None, rerun_url: str | None = None, resume: bool = False):
+                 rerun: str | None = None, rerun_url: str | None = None, resume: bool = False,
+                 lock: RunLock | None = None):
         """``rerun``: None (the default: a file recording if rerun-sdk is installed), "file",
-        "serve", "spawn", "connect" or "off" (``supervisor.output.rerun_sink``)."""
+        "serve", "spawn", "connect" or "off" (``supervisor.output.rerun_sink``).  ``lock``:
+        the run directory's lock if the caller took it already (``covtrack resume``)."""
         self.path, self.sc, self.params, self.mode = Path(path), sc, params, mode
         sink_class, plotter, self.missing = _outputs(rerun)
-        self.run = RunDir(self.path, sc, resume=resume)
+        self.run = RunDir(self.path, sc, resume=resume, lock=lock)
         self.params_summary = summary_params(sc, params)
         self.records: list[dict] = read_steps(self.path) if resume else []
         self.rows: list[dict] = read_metrics(self.path) if resume else []
@@ -75,25 +142,54 @@ class Recorder:
         self.rows.append(row)
         return row
 
-    def finish(self, outcome: str, extra: dict | None = None) -> dict:
-        self.sink.close()
-        plots = (self._plotter(self.path, self.records, self.rows, self.params_summary)
-                 if self._plotter is not None and self.records else [])
+    def finish(self, outcome: str, extra: dict | None = None, *,
+               error: str | None = None) -> dict:
+        """Close the recording, draw the plots, write summary.json; return the summary.
+
+        A plot or recording that cannot be finished is a warning, not a lost summary.  If
+        summary.json itself cannot be written, RunWriteError says so and how the run ended.
+        """
+        warnings = self._warnings()
+        _finish_quietly(self.sink.close, "the Rerun recording", warnings)
+        plots = []
+        if self._plotter is not None and self.records:
+            plots = _finish_quietly(lambda: self._plotter(
+                self.path, self.records, self.rows, self.params_summary), "plots", warnings)
         last = self.rows[-1] if self.rows else {}
         summary = {
-            "mode": self.mode, "outcome": outcome, "params": self.params_summary,
+            "mode": self.mode, "outcome": outcome, "error": error,
+            "stopped_at_step": None if outcome == "completed" else self._next_step(),
+            "params": self.params_summary,
             "faults": None, "steps_completed": len(self.rows),
             "wall_time_s": time.perf_counter() - self.t0,
             "final": {k: v for k, v in last.items() if k != "step"},
-            "totals": _totals(self.rows), "plots": [p.name for p in plots],
-            "warnings": ((["sensing radius reduced to r/2 = "
-                           f"{self.params.sensing_radius} m (r < 2s)"]
-                          if self.params.sensing_reduced else [])
-                         + ([_missing_line(self.missing)] if self.missing else [])),
-            **(extra or {}),
+            "totals": _totals(self.rows), "plots": [p.name for p in plots or []],
+            "warnings": warnings, **(extra or {}),
         }
-        self.run.finish(summary)
+        try:
+            self.run.finish(summary)
+        except RunWriteError as exc:
+            how = f"the run {outcome}" + (f": {error}" if error else "")
+            raise RunWriteError(f"{exc} ({how})") from exc
         return summary
+
+    def _next_step(self) -> int:
+        """The step under way when the run stopped: the one after the last recorded."""
+        return self.records[-1]["step"] + 1 if self.records else 0
+
+    def _warnings(self) -> list[str]:
+        return ((["sensing radius reduced to r/2 = "
+                  f"{self.params.sensing_radius} m (r < 2s)"] if self.params.sensing_reduced
+                 else []) + ([_missing_line(self.missing)] if self.missing else []))
+
+
+def _finish_quietly(fn, what: str, warnings: list[str]):
+    """``fn()``, or None with a warning if it raised (a full disk must not lose the summary)."""
+    try:
+        return fn()
+    except Exception as exc:
+        warnings.append(f"{what} not written: {describe(exc)}")
+        return None
 
 
 def _totals(rows: list[dict]) -> dict:

@@ -2,13 +2,23 @@
 
 ``runs/<run_id>/``: ``scenario.toml`` (every default filled in), ``steps.jsonl`` (one record per
 completed step, appended and flushed), ``metrics.csv`` (one row per step), ``summary.json``,
-``recording.rrd`` and ``plots/*.png``.  Files are append-only while a run goes on, so a crashed
-supervisor loses no completed step.
+``recording.rrd``, ``plots/*.png`` and ``.lock``.  Files are append-only while a run goes on, so
+a crashed supervisor loses no completed step.
+
+One writer per run directory: the writer (``covtrack run``, ``supervisor``, ``resume``) holds an
+exclusive ``flock(2)`` on ``.lock`` for the run's whole life (``RunLock``); a second one is
+refused before it touches anything.  The kernel drops the lock when its holder dies, so a
+crashed supervisor never leaves a stale lock.  Each line (a step record, a metrics row) goes to
+the file as one ``write`` of the whole line; if the write fails (disk full, file size limit) the
+file is cut back to its last complete line and ``RunWriteError`` names the file.
 """
 
 from __future__ import annotations
 
 import csv
+import errno
+import fcntl
+import io
 import json
 import math
 import os
@@ -25,6 +35,15 @@ COLUMNS = ("step", *REGISTRY, "boundary_agents", "rects_sent", "rects_received",
            "rects_to_non_boundary",
            *(f"msgs_{k}" for k in MESSAGE_KINDS), "msgs_acks", "msgs_retransmitted",
            "msgs_lost", "msgs_stale", "msgs_rejected", "step_wall_ms")
+LOCK_NAME = ".lock"
+
+
+class RunDirBusy(scn.ScenarioError):
+    """Another process holds the run directory's lock (a bad input: exit status 2)."""
+
+
+class RunWriteError(RuntimeError):
+    """A file of the run directory could not be written (disk full, no permission, ...)."""
 
 
 def new_run_id(name: str) -> str:
@@ -51,46 +70,187 @@ def summary_params(sc: scn.Scenario, params) -> dict:
     }
 
 
-class RunDir:
-    """Writer of one run directory."""
+def write_error(path: Path, exc: OSError) -> RunWriteError:
+    """The one line for a failed write of ``path``: "disk full writing PATH: ..." for ENOSPC."""
+    full = exc.errno in (errno.ENOSPC, errno.EDQUOT)
+    return RunWriteError(f"{'disk full writing' if full else 'cannot write'} {path}: {exc}")
 
-    def __init__(self, path: Path, sc: scn.Scenario | None = None, *, resume: bool = False):
+
+def _raw_write(fd: int, data: bytes) -> int:
+    """``os.write`` (one place, so that tests can make it fail like a full disk)."""
+    return os.write(fd, data)
+
+
+class LineFile:
+    """An append-only file written one whole line at a time, never left with a torn line."""
+
+    def __init__(self, path: Path):
         self.path = Path(path)
+        try:
+            self.fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise write_error(self.path, exc) from exc
+
+    def write(self, text: str, sync: bool = True) -> None:
+        """Append ``text`` (whole lines) with one ``write``; on failure cut the file back."""
+        data = text.encode("utf-8")
+        start = os.fstat(self.fd).st_size  # one writer (the lock), so this is the end
+        try:
+            done = 0
+            while done < len(data):  # a short write happens only at a limit; the next raises
+                done += _raw_write(self.fd, data[done:])
+            if sync:
+                os.fsync(self.fd)
+        except OSError as exc:
+            self.cut(start)
+            raise write_error(self.path, exc) from exc
+
+    def cut(self, size: int) -> None:
+        """Truncate to ``size`` bytes (best effort: the disk may be full)."""
+        try:
+            os.ftruncate(self.fd, size)
+        except OSError:
+            pass
+
+    def size(self) -> int:
+        return os.fstat(self.fd).st_size
+
+    def close(self) -> None:
+        if self.fd >= 0:
+            os.close(self.fd)
+            self.fd = -1
+
+
+class RunLock:
+    """An exclusive ``flock`` on ``RUN_DIR/.lock``, held by the run directory's one writer.
+
+    Taken at once (never waits): if another process holds it, ``RunDirBusy`` names that
+    process, and nothing was written.  The file holds the holder's pid; it is never removed
+    (removing it would let two writers lock two different files).
+    """
+
+    def __init__(self, run_dir: Path):
+        self.run_dir = Path(run_dir)
+        self.path = self.run_dir / LOCK_NAME
+        try:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            raise write_error(self.path, exc) from exc
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip()
+            os.close(fd)
+            raise RunDirBusy(f"{self.run_dir}: another covtrack process "
+                             f"{f'(pid {holder}) ' if holder else ''}is writing this run "
+                             f"directory (it holds {self.path})") from None
+        self._fd = fd
+        try:
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        except OSError:
+            pass  # the pid is only informative; the lock is held all the same
+
+    @property
+    def held(self) -> bool:
+        return self._fd >= 0
+
+    def release(self) -> None:
+        if self._fd >= 0:
+            os.close(self._fd)  # closing the only descriptor drops the flock
+            self._fd = -1
+
+
+class RunDir:
+    """Writer of one run directory (the holder of its lock until ``finish``/``close``)."""
+
+    def __init__(self, path: Path, sc: scn.Scenario | None = None, *, resume: bool = False,
+                 lock: RunLock | None = None):
+        self.path = Path(path)
+        self._refuse_existing(resume)  # before anything is made or locked
+        if lock is None:
+            try:
+                self.path.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise write_error(self.path, exc) from exc
+            lock = RunLock(self.path)
+        self.lock = lock
+        self._refuse_existing(resume)  # again, now that no other writer can start
+        try:
+            (self.path / "plots").mkdir(exist_ok=True)
+            if sc is not None and not resume:
+                (self.path / "scenario.toml").write_text(scn.dumps(sc))
+        except OSError as exc:
+            self.lock.release()
+            raise write_error(self.path, exc) from exc
+        new_csv = not (self.path / "metrics.csv").exists()
+        try:
+            self._steps = LineFile(self.path / "steps.jsonl")
+            self._csv = LineFile(self.path / "metrics.csv")
+            if new_csv:
+                self._csv.write(_csv_line(COLUMNS))
+        except RunWriteError:
+            self.lock.release()
+            raise
+
+    def _refuse_existing(self, resume: bool) -> None:
         if not resume and (self.path / "steps.jsonl").exists():
             raise scn.ScenarioError(f"{self.path}: a run directory already exists there "
                                     "(pick another --run-id, or `covtrack resume` it)")
-        self.path.mkdir(parents=True, exist_ok=True)
-        (self.path / "plots").mkdir(exist_ok=True)
-        if sc is not None and not resume:
-            (self.path / "scenario.toml").write_text(scn.dumps(sc))
-        new_csv = not (self.path / "metrics.csv").exists()
-        self._steps = open(self.path / "steps.jsonl", "a", encoding="utf-8")  # noqa: SIM115
-        self._csv_file = open(self.path / "metrics.csv", "a", newline="")  # noqa: SIM115
-        self._csv = csv.DictWriter(self._csv_file, fieldnames=COLUMNS, restval=0)
-        if new_csv:
-            self._csv.writeheader()
 
     def append(self, record: dict, row: dict) -> None:
-        """Write one completed step and flush it to disk: the metrics row first, then the
-        record, so ``steps.jsonl`` is the commit point — after a crash metrics.csv holds every
-        recorded step (maybe one more, which ``covtrack resume`` cuts)."""
-        self._csv.writerow({k: _cell(row.get(k, 0)) for k in COLUMNS})
-        self._csv_file.flush()
-        os.fsync(self._csv_file.fileno())
-        self._steps.write(json.dumps(record, separators=(",", ":")) + "\n")
-        self._steps.flush()
-        os.fsync(self._steps.fileno())
+        """Write one completed step and fsync it: the metrics row first, then the record, so
+        ``steps.jsonl`` is the commit point — after a crash metrics.csv holds every recorded
+        step (maybe one more, which ``covtrack resume`` cuts).  If the record cannot be
+        written, the row is cut again: both files keep the same complete steps."""
+        rows_size = self._csv.size()
+        self._csv.write(_csv_line([_cell(row.get(k, 0)) for k in COLUMNS]))
+        try:
+            self._steps.write(json.dumps(record, separators=(",", ":")) + "\n")
+        except RunWriteError:
+            self._csv.cut(rows_size)
+            raise
 
     def finish(self, summary: dict) -> None:
-        self.close()
+        """Write summary.json (a temporary file, then renamed) and release the lock."""
+        self.close(release=False)
+        path = self.path / "summary.json"
         tmp = self.path / "summary.json.tmp"
-        tmp.write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
-        tmp.replace(self.path / "summary.json")
+        try:
+            out = LineFile(tmp)
+            try:
+                out.cut(0)
+                out.write(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+            finally:
+                out.close()
+            tmp.replace(path)
+        except RunWriteError:
+            _remove(tmp)
+            raise
+        except OSError as exc:
+            _remove(tmp)
+            raise write_error(path, exc) from exc
+        finally:
+            self.lock.release()
 
-    def close(self) -> None:
-        for f in (self._steps, self._csv_file):
-            if not f.closed:
-                f.close()
+    def close(self, release: bool = True) -> None:
+        self._steps.close()
+        self._csv.close()
+        if release:
+            self.lock.release()
+
+
+def _csv_line(cells) -> str:
+    buf = io.StringIO()
+    csv.writer(buf).writerow(cells)
+    return buf.getvalue()
+
+
+def _remove(path: Path) -> None:
+    try:
+        path.unlink()
+    except OSError:
+        pass
 
 
 def _cell(v):

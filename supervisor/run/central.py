@@ -1,4 +1,9 @@
-"""The centralised simulator runner: ``covtrack run SCENARIO --centralized``."""
+"""The centralised simulator runner: ``covtrack run SCENARIO --centralized``.
+
+Every way the run ends is written to summary.json (``supervisor.output.recorder.run_outcome``):
+``completed``; ``failed`` with the exception's one line if a step raises (an overflow, the disk
+full); ``interrupted`` on Ctrl-C, which then goes on as ``RunInterrupted``.
+"""
 
 from __future__ import annotations
 
@@ -9,26 +14,23 @@ from covtrack.common.centralized import initial_state, simulate_step
 from covtrack.common.control.lloyd import Params
 from covtrack.common.scenario.schema import Scenario
 from covtrack.supervisor.output.progress import Progress
-from covtrack.supervisor.output.recorder import Recorder
+from covtrack.supervisor.output.recorder import Recorder, run_outcome
 
 
 def run_centralized(sc: Scenario, out: Path, *, rerun: str | None = None, progress: bool = True,
                     rerun_url: str | None = None) -> dict:
-    """Run every step in this process; write the run directory ``out``; return the summary."""
+    """Run every step in this process; write the run directory ``out``; return the summary
+    (``outcome`` "completed" or "failed"; Ctrl-C raises RunInterrupted once it is written)."""
     params = Params.from_scenario(sc)
     rec = Recorder(out, sc, params, "centralized", rerun=rerun, rerun_url=rerun_url)
     bar = Progress(sc.run.steps, "steps", enabled=progress)
-    state = initial_state(sc)
-    outcome = "completed"
-    try:
+    with run_outcome() as end:
+        state = initial_state(sc)
         for _ in range(sc.run.steps):
             t0 = time.perf_counter()
             record, state = simulate_step(sc, params, state)
             rec.step(record, {}, t0)
             bar.update()
-    except KeyboardInterrupt:
-        outcome = "interrupted"
-        raise
-    finally:
-        summary = rec.finish(outcome)
+    summary = rec.finish(end.outcome, error=end.error)
+    end.interrupted(summary, out)
     return summary

@@ -14,8 +14,10 @@ during that step; ``chaos_kill_prob`` kills a random agent during a step, drawn 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -23,17 +25,21 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import zenoh
+
 from covtrack.common.control.lloyd import Params
-from covtrack.common.defaults import CONNECT_TIMEOUT_MS, LEASE_MS
+from covtrack.common.defaults import CONNECT_TIMEOUT_MS, LEASE_MS, LOCAL_ENDPOINT
 from covtrack.common.protocol.faults import FAULT_NAMES
 from covtrack.common.protocol.link import parse_kill
+from covtrack.common.protocol.topics import check_run_id
 from covtrack.common.scenario.schema import Scenario
 from covtrack.runtime.lowlatency import cpu_latency_request
 from covtrack.runtime.router import free_port
 from covtrack.runtime.session import apply_zenoh_config_file, client_config
 from covtrack.runtime.transport import open_transport
 from covtrack.supervisor.output.progress import Progress
-from covtrack.supervisor.output.recorder import Recorder
+from covtrack.supervisor.output.recorder import Recorder, describe, run_outcome
+from covtrack.supervisor.output.rundir import RunLock
 from covtrack.supervisor.run.distributed import Hooks, RunAborted, Supervisor, Timeouts
 
 PY = [sys.executable, "-m", "covtrack"]
@@ -59,9 +65,8 @@ class Fleet:
         with open(log, "ab") as out:
             proc = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT,
                                     stdin=subprocess.DEVNULL, start_new_session=True)
-        old = self.children.get(name)
-        if old is not None:
-            self.retired.append(old)
+        if name in self.children:
+            self.retired.append(self.children[name])
         child = self.children[name] = Child(name, proc, log)
         return child
 
@@ -95,10 +100,8 @@ class Fleet:
 
 
 def _signal(proc: subprocess.Popen, sig: int) -> None:
-    try:
+    with contextlib.suppress(ProcessLookupError):
         os.killpg(proc.pid, sig)
-    except ProcessLookupError:
-        pass
 
 
 def _tail(path: Path, lines: int = 3) -> str:
@@ -162,57 +165,91 @@ class Launch:
 def run_distributed(sc: Scenario, out: Path, run_id: str, *, connect: str | None = None,
                     rerun: str | None = None, rerun_url: str | None = None, progress: bool = True,
                     timeouts: Timeouts | None = None, resume_from=None,
-                    zenoh_config_file: str | None = None, low_latency: bool | str = False) -> dict:
+                    zenoh_config_file: str | None = None, low_latency: bool | str = False,
+                    connect_timeout_ms: int = CONNECT_TIMEOUT_MS, lock: RunLock | None = None
+                    ) -> dict:
     """Run ``sc`` as real processes; write the run directory ``out``; return the summary.
 
-    ``resume_from`` = (first step, positions, headings, old records, old rows) continues a run.
+    ``resume_from`` = (first step, positions, headings, old records, old rows) continues a run
+    (``lock``: the run directory's lock, taken by ``covtrack resume`` before it cut anything).
     ``low_latency``: hold a PM QoS CPU latency request for the run (``runtime.lowlatency``):
     True (LowLatencyUnavailable before anything is written if it cannot be made), False, or
     ``"auto"`` (if it can be made). ``summary["low_latency"]`` says whether it was held.
+
+    A bad run id, endpoint or Zenoh config file: ValueError before anything is written.  Then
+    every end is in summary.json: completed, aborted (the barrier gave up), failed (an exception,
+    e.g. no router) or interrupted (then RunInterrupted is raised).
     """
+    check_run_id(run_id)
+    session_config(sc, connect or LOCAL_ENDPOINT, connect_timeout_ms, zenoh_config_file)
     with cpu_latency_request(low_latency) as held:
         return _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeouts,
-                                resume_from, zenoh_config_file, held)
+                                resume_from, zenoh_config_file, held, connect_timeout_ms, lock)
 
 
 def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeouts,
-                     resume_from, zenoh_config_file, low_latency) -> dict:
+                     resume_from, zenoh_config_file, low_latency, connect_timeout_ms,
+                     lock) -> dict:
     params = Params.from_scenario(sc)
     rec = Recorder(out, sc, params, "distributed", rerun=rerun, rerun_url=rerun_url,
-                   resume=resume_from is not None)
+                   resume=resume_from is not None, lock=lock)
     fleet = Fleet(out / "logs")
-    fleet.logs.mkdir(exist_ok=True)
     first, positions, headings = (resume_from or (0, None, None))[:3]
-    outcome, error, startup, events = "completed", None, None, None
+    startup = events = None
     t0 = time.perf_counter()
-    try:
-        if connect is None:
-            connect = f"tcp/127.0.0.1:{free_port()}"
-            extra_args = [f"--zenoh-config={zenoh_config_file}"] if zenoh_config_file else []
-            fleet.spawn("router", [*PY, "router", "--listen", connect,
-                                   "--parent", str(os.getpid()), *extra_args])
-        launch = Launch(sc, run_id, out / "scenario.toml", connect, fleet, zenoh_config_file)
-        for i in range(sc.n_agents) if positions is None else sorted(positions):
-            launch.spawn("agent", i, None if positions is None else positions[i],
-                         0.0 if headings is None else headings.get(i, 0.0))
-        for t in range(sc.n_targets):
-            launch.spawn("target", t)
-        startup, error, events = supervise(
-            sc, params, rec, run_id, connect, launch.hooks(), timeouts, progress, t0,
-            first_step=first, positions=positions, headings=headings,
-            zenoh_config_file=zenoh_config_file)
-        if error is not None:
-            outcome = "failed"
-    except KeyboardInterrupt:
-        outcome, error = "interrupted", "interrupted by the user"
-    finally:
-        fleet.shutdown()
-        extra = {"run_id": run_id, "error": error, "startup_s": startup,
-                 "processes": len(fleet.children) + len(fleet.retired),
-                 "total_wall_s": time.perf_counter() - t0, "low_latency": low_latency,
-                 "faults": _fault_summary(sc, events)}
-        summary = rec.finish(outcome, extra)
+    with run_outcome() as end:
+        try:
+            fleet.logs.mkdir(exist_ok=True)
+            launch = _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions,
+                             headings)
+            startup, error, events = supervise(
+                sc, params, rec, run_id, launch.connect, launch.hooks(), timeouts, progress, t0,
+                first_step=first, positions=positions, headings=headings,
+                connect_timeout_ms=connect_timeout_ms, zenoh_config_file=zenoh_config_file)
+            if error is not None:
+                end.abort(error)
+        finally:
+            fleet.shutdown()
+    extra = {"run_id": run_id, "startup_s": startup,
+             "processes": len(fleet.children) + len(fleet.retired),
+             "total_wall_s": time.perf_counter() - t0, "low_latency": low_latency,
+             "faults": _fault_summary(sc, events)}
+    summary = rec.finish(end.outcome, extra, error=end.error)
+    end.interrupted(summary, out)
     return summary
+
+
+def _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions, headings) -> Launch:
+    """Start the router (unless ``connect`` names one), every agent and every target."""
+    if connect is None:
+        connect = f"tcp/127.0.0.1:{free_port()}"
+        extra_args = [f"--zenoh-config={zenoh_config_file}"] if zenoh_config_file else []
+        fleet.spawn("router", [*PY, "router", "--listen", connect,
+                               "--parent", str(os.getpid()), *extra_args])
+    launch = Launch(sc, run_id, out / "scenario.toml", connect, fleet, zenoh_config_file)
+    for i in range(sc.n_agents) if positions is None else sorted(positions):
+        launch.spawn("agent", i, None if positions is None else positions[i],
+                     0.0 if headings is None else headings.get(i, 0.0))
+    for t in range(sc.n_targets):
+        launch.spawn("target", t)
+    return launch
+
+
+def session_config(sc: Scenario, connect: str, connect_timeout_ms: int = CONNECT_TIMEOUT_MS,
+                   zenoh_config_file: str | None = None):
+    """The supervisor's Zenoh client config; ValueError (one line) for a bad endpoint or
+    config file, so that a bad input is refused before anything is written."""
+    try:
+        cfg = client_config([connect], timeout_ms=connect_timeout_ms,
+                            lease_ms=sc.faults.lease_ms)
+    except zenoh.ZError as exc:  # Zenoh's own message, without its Rust source locations
+        found = re.search(r'msg: "(.*?)(?: at /[^"]*)?"', str(exc))
+        text = found.group(1) if found else str(exc).split(" at /")[0]
+        raise ValueError(f"--connect {connect!r}: {text}") from None
+    try:
+        return apply_zenoh_config_file(cfg, zenoh_config_file)
+    except ValueError as exc:
+        raise ValueError(str(exc).split(" at /")[0]) from None
 
 
 def _fault_summary(sc: Scenario, events) -> dict:
@@ -234,8 +271,7 @@ def supervise(sc, params, rec, run_id, connect, hooks=None, timeouts=None, progr
     ``covtrack supervisor`` (docker compose, several hosts) calls this too, without a fleet.
     """
     t0 = time.perf_counter() if t0 is None else t0
-    cfg = client_config([connect], timeout_ms=connect_timeout_ms, lease_ms=sc.faults.lease_ms)
-    apply_zenoh_config_file(cfg, zenoh_config_file)
+    cfg = session_config(sc, connect, connect_timeout_ms, zenoh_config_file)
     with open_transport(cfg, run_id, ("supervisor", 0), sc) as tr:
         sup = Supervisor(tr, sc, params, rec, timeouts=timeouts, hooks=hooks,
                          positions=positions, headings=headings, first_step=first_step)
@@ -253,5 +289,14 @@ def supervise(sc, params, rec, run_id, connect, hooks=None, timeouts=None, progr
             sup.stop(f"aborted: {exc}", step)
             return time.perf_counter() - t0, str(exc), sup.events
         except KeyboardInterrupt:
-            sup.stop("interrupted", step)
+            _stop_quietly(sup, "interrupted", step)
             raise
+        except Exception as exc:  # e.g. the disk full: the robots are told, then it goes on
+            _stop_quietly(sup, f"failed: {describe(exc)}", step)
+            raise
+
+
+def _stop_quietly(sup: Supervisor, reason: str, step: int) -> None:
+    """Tell every process to stop, as far as one can while the run is failing."""
+    with contextlib.suppress(Exception):
+        sup.stop(reason, step)
