@@ -130,7 +130,7 @@ def test_sigint_and_sigterm_stop_a_distributed_run_cleanly(tmp_path):
             time.sleep(0.1)
         p.send_signal(sig)
         _, err = p.communicate(timeout=60)
-        assert p.returncode == 1 and "interrupted" in err
+        assert p.returncode == 130 and "interrupted" in err
         summary = json.loads((tmp_path / rid / "summary.json").read_text())
         assert summary["outcome"] == "interrupted" and summary["steps_completed"] >= 1
         _assert_no_orphans(procs, agents=6)  # all reaped by the time the CLI exits

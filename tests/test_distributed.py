@@ -185,7 +185,7 @@ def test_a_process_that_fails_to_start_aborts_the_run_clearly(tmp_path, monkeypa
                                   rerun="off", progress=False, timeouts=FAST)
     assert time.monotonic() - t0 < 60
     procs.assert_none_alive()  # an aborted run leaves nothing behind either
-    assert summary["outcome"] == "failed"
+    assert summary["outcome"] == "aborted"
     assert "agent-2 exited with status 2" in summary["error"]
     assert "missing.toml" in summary["error"]
 

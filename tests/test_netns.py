@@ -217,12 +217,12 @@ def test_partition_mid_run_aborts_the_run_naming_a_lost_process(lab, tmp_path):
         pytest.fail(f"supervisor did not give up 40 s after the cut:\n{lab.log('supervisor')}")
     waited = time.monotonic() - cut
     summary = json.loads((runs / "part" / "summary.json").read_text())
-    assert code == 1 and summary["outcome"] == "failed", lab.log("supervisor")
+    assert code == 1 and summary["outcome"] == "aborted", lab.log("supervisor")
     lost = re.search(r"(agent|target) (\d+) (vanished|was lost)", summary["error"])
     assert lost, summary["error"]
     n = sc.n_agents if lost[1] == "agent" else sc.n_targets
     assert 0 <= int(lost[2]) < n
-    assert "covtrack: error: run failed" in lab.log("supervisor")
+    assert "covtrack: error: run aborted" in lab.log("supervisor")
     assert 3 <= summary["steps_completed"] == _steps_written(steps) < sc.run.steps
     assert waited < 20, f"the supervisor took {waited:.1f} s after the cut"
     for name, proc in lab.procs.items():

@@ -137,9 +137,9 @@ class Recorder:
                "boundary_agents": sum(a["boundary"] for a in record["agents"])}
         row["step_wall_ms"] = (t_end - t0) * 1e3
         self.run.append(record, row)
-        self.sink.log_step(record, row)
-        self.records.append(record)
+        self.records.append(record)  # at once: in memory what is on disk, for the summary
         self.rows.append(row)
+        self.sink.log_step(record, row)
         return row
 
     def finish(self, outcome: str, extra: dict | None = None, *,

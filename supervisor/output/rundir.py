@@ -201,14 +201,15 @@ class RunDir:
     def append(self, record: dict, row: dict) -> None:
         """Write one completed step and fsync it: the metrics row first, then the record, so
         ``steps.jsonl`` is the commit point — after a crash metrics.csv holds every recorded
-        step (maybe one more, which ``covtrack resume`` cuts).  If the record cannot be
-        written, the row is cut again: both files keep the same complete steps."""
-        rows_size = self._csv.size()
-        self._csv.write(_csv_line([_cell(row.get(k, 0)) for k in COLUMNS]))
+        step (maybe one more, which ``covtrack resume`` cuts).  If the step cannot be written
+        whole (a full disk, Ctrl-C in between), both files are cut back to the steps before."""
+        sizes = self._csv.size(), self._steps.size()
         try:
+            self._csv.write(_csv_line([_cell(row.get(k, 0)) for k in COLUMNS]))
             self._steps.write(json.dumps(record, separators=(",", ":")) + "\n")
-        except RunWriteError:
-            self._csv.cut(rows_size)
+        except BaseException:
+            self._csv.cut(sizes[0])
+            self._steps.cut(sizes[1])
             raise
 
     def finish(self, summary: dict) -> None:
@@ -224,12 +225,10 @@ class RunDir:
             finally:
                 out.close()
             tmp.replace(path)
-        except RunWriteError:
+        except (OSError, RunWriteError) as exc:
             _remove(tmp)
-            raise
-        except OSError as exc:
-            _remove(tmp)
-            raise write_error(path, exc) from exc
+            cause = exc.__cause__ if isinstance(exc, RunWriteError) else exc
+            raise write_error(path, cause) from exc
         finally:
             self.lock.release()
 
