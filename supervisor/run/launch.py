@@ -170,8 +170,7 @@ def run_distributed(sc: Scenario, out: Path, run_id: str, *, connect: str | None
                     ) -> dict:
     """Run ``sc`` as real processes; write the run directory ``out``; return the summary.
 
-    ``resume_from`` = (first step, positions, headings, old records, old rows) continues a run
-    (``lock``: the run directory's lock, taken by ``covtrack resume`` before it cut anything).
+    ``resume_from`` = (first step, positions, headings) continues a run (``lock``: taken by it).
     ``low_latency``: hold a PM QoS CPU latency request for the run (``runtime.lowlatency``):
     True (LowLatencyUnavailable before anything is written if it cannot be made), False, or
     ``"auto"`` (if it can be made). ``summary["low_latency"]`` says whether it was held.
@@ -242,12 +241,11 @@ def session_config(sc: Scenario, connect: str, connect_timeout_ms: int = CONNECT
     try:
         cfg = client_config([connect], timeout_ms=connect_timeout_ms,
                             lease_ms=sc.faults.lease_ms)
+        return apply_zenoh_config_file(cfg, zenoh_config_file)
     except zenoh.ZError as exc:  # Zenoh's own message, without its Rust source locations
         found = re.search(r'msg: "(.*?)(?: at /[^"]*)?"', str(exc))
         text = found.group(1) if found else str(exc).split(" at /")[0]
         raise ValueError(f"--connect {connect!r}: {text}") from None
-    try:
-        return apply_zenoh_config_file(cfg, zenoh_config_file)
     except ValueError as exc:
         raise ValueError(str(exc).split(" at /")[0]) from None
 
