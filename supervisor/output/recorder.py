@@ -58,6 +58,9 @@ class RunInterrupted(KeyboardInterrupt):
         super().__init__(INTERRUPTED)
         self.summary, self.path = summary, Path(path)
 
+    def __reduce__(self):  # a sweep's worker process sends it back whole
+        return (RunInterrupted, (self.summary, self.path))
+
 
 class Ending:
     """How a run ended: ``outcome`` (one of OUTCOMES) and ``error`` (None if completed)."""
