@@ -13,15 +13,14 @@ from covtrack.common.defaults import CONNECT_TIMEOUT_MS, LEASE_MS, LOCAL_ENDPOIN
 from covtrack.common.protocol.faults import FAULT_FIELDS
 
 
-def zenoh_flags(p, *, connect_timeout: bool = True, lease_default: int | None = LEASE_MS) -> None:
+def zenoh_flags(p, *, lease_default: int | None = LEASE_MS) -> None:
     """The Zenoh flags; ``lease_default=None``: ``--lease-ms`` overrides the scenario's
     ``faults.lease_ms`` (the lease of every process of the run), as ``run`` and ``supervisor``
-    use it; ``connect_timeout=False``: no ``--connect-timeout-ms`` (``run`` does not read it)."""
+    use it."""
     p.add_argument("-e", "--connect", action="append", default=None, metavar="ENDPOINT",
                    help=f"Zenoh router endpoint, e.g. {LOCAL_ENDPOINT}")
-    if connect_timeout:
-        p.add_argument("--connect-timeout-ms", type=int, default=CONNECT_TIMEOUT_MS,
-                       help="keep retrying the router this long before giving up (> 0)")
+    p.add_argument("--connect-timeout-ms", type=int, default=CONNECT_TIMEOUT_MS,
+                   help="keep retrying the router this long before giving up (> 0)")
     p.add_argument("--lease-ms", type=int, default=lease_default,
                    help="Zenoh lease: a hung process is seen gone after about this long"
                         + ("" if lease_default is not None else
@@ -80,7 +79,7 @@ def add_run(sub) -> None:
                    help="abort if a step does not complete in S seconds (fault detection; "
                         "finite, > 0, at most 86400)")
     low_latency_flag(p)
-    zenoh_flags(p, connect_timeout=False, lease_default=None)
+    zenoh_flags(p, lease_default=None)
     fault_flags(p)
 
 

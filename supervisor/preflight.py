@@ -71,6 +71,7 @@ def run_flags(args) -> None:
     run_id(args.run_id)
     lease(args.lease_ms)
     timeout("--step-timeout", args.step_timeout)
+    timeout("--connect-timeout-ms", args.connect_timeout_ms, 1e-3)
     single_endpoint("--connect", args.connect)
     readable_file("--zenoh-config", args.zenoh_config)
     if args.rerun_connect is not None and args.rerun != "connect":

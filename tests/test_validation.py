@@ -32,6 +32,8 @@ SWEEP = str(ROOT / "scenarios" / "sweeps" / "comm_radius.toml")
 GRID = ["--set", "agents.positions=[]"]  # with agents.count: the grid layout
 
 RUN_CASES = [  # (extra args of `covtrack run BASE`, expected fragment of the one line)
+    (["--connect-timeout-ms", "0"],
+     "--connect-timeout-ms: must be a finite number > 0 and <= 86400000, got 0"),
     (["--centralized", "--set", "agents.comm_radius_m=1e308"],
      "agents.comm_radius_m: must be <= 1e6, got 1e+308"),
     (["--centralized", "--set", "agents.sensing_radius_m=1e7"],
@@ -147,10 +149,9 @@ def test_existing_run_directory_is_not_overwritten(tmp_path, capsys):
     assert sorted(p.name for p in run.iterdir()) == ["steps.jsonl"]
 
 
-def test_run_has_no_connect_timeout_flag_it_would_not_read():
-    with pytest.raises(SystemExit) as exc:
-        build_parser().parse_args(["run", BASE, "--connect-timeout-ms", "5"])
-    assert exc.value.code == 2
+def test_run_connect_timeout_reaches_the_runner():
+    args = build_parser().parse_args(["run", BASE, "--connect-timeout-ms", "5"])
+    assert args.connect_timeout_ms == 5
 
 
 def test_run_lease_ms_sets_the_scenarios_lease():
