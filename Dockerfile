@@ -1,39 +1,53 @@
-# covtrack: one image for every process of a run (router, supervisor, agents, targets).
-#   docker build -t covtrack:latest .      (or: docker compose build)
-#   docker run --rm covtrack:latest run scenarios/base.toml --centralized --rerun off
-FROM python:3.11-slim
+# covtrack images, built from wheels made on the host, so the build needs no network:
+#   make images                  (tools/docker-images.sh: wheels, a local Debian base, both images)
+#   docker build --target robot      --build-arg BASE=python:3.11-slim -t covtrack-robot .
+#   docker build --target supervisor --build-arg BASE=python:3.11-slim -t covtrack-supervisor .
+# build/wheels must hold covtrack's wheel and every dependency's (tools/docker-images.sh).
+#   robot:      pip install covtrack               (router, agents, targets)
+#   supervisor: pip install 'covtrack[supervisor]' (adds rerun-sdk, matplotlib, shapely, networkx)
+# BASE is any image with python3 >= 3.11 and its venv module: python:3.11-slim with a registry,
+# covtrack-base:bookworm (tools/docker-base.sh: debootstrap, no registry) without one.
+ARG BASE=python:3.11-slim
 
+FROM ${BASE} AS base
 ENV PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
     PIP_NO_CACHE_DIR=1 \
     PIP_DISABLE_PIP_VERSION_CHECK=1 \
     MPLBACKEND=Agg \
     MPLCONFIGDIR=/tmp/matplotlib \
-    XDG_CACHE_HOME=/tmp/cache
-
-WORKDIR /app
-
-# Dependencies first (from pyproject.toml), so editing the code does not reinstall them.
-COPY pyproject.toml README.md ./
-RUN python -c "import tomllib; print('\n'.join(tomllib.load(open('pyproject.toml', 'rb'))['project']['dependencies']))" > /tmp/requirements.txt \
-    && pip install -r /tmp/requirements.txt \
-    && rm /tmp/requirements.txt
-
-COPY common ./common
-COPY agent ./agent
-COPY target ./target
-COPY supervisor ./supervisor
-RUN pip install . && rm -rf build ./*.egg-info
-
-COPY scenarios ./scenarios
-
+    XDG_CACHE_HOME=/tmp/cache \
+    PATH=/opt/covtrack/bin:/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin
 # Not root. docker-compose.yml runs the supervisor as ${COVTRACK_UID:-1000} so that the files
 # it writes into the bind-mounted ./runs belong to you.
 RUN useradd --uid 1000 --create-home covtrack \
     && mkdir -p /covtrack/runs /covtrack/scenarios \
     && chown covtrack /covtrack/runs
-USER covtrack
+WORKDIR /covtrack
 
+# The venv is made in a stage of its own: the wheels never reach the final images. A venv (not
+# the system site-packages) also works on a Debian base that refuses `pip install` (PEP 668).
+FROM base AS venv-robot
+COPY build/wheels /wheels
+RUN python3 -m venv /opt/covtrack \
+    && /opt/covtrack/bin/pip install --no-index --find-links /wheels covtrack
+
+FROM base AS robot
+COPY --from=venv-robot /opt/covtrack /opt/covtrack
+COPY scenarios ./scenarios
+USER covtrack
 EXPOSE 7447
+ENTRYPOINT ["covtrack"]
+CMD ["--help"]
+
+FROM base AS venv-supervisor
+COPY build/wheels /wheels
+RUN python3 -m venv /opt/covtrack \
+    && /opt/covtrack/bin/pip install --no-index --find-links /wheels 'covtrack[supervisor]'
+
+FROM base AS supervisor
+COPY --from=venv-supervisor /opt/covtrack /opt/covtrack
+COPY scenarios ./scenarios
+USER covtrack
 ENTRYPOINT ["covtrack"]
 CMD ["--help"]
