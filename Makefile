@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run test test-slow lint bench bench-distributed clean
+.PHONY: setup run test test-slow lint bench bench-distributed clean images compose-test
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -36,6 +36,16 @@ bench-distributed: $(STAMP)
 	$(BIN)/python -m benchmarks.bench_wakeup
 	$(BIN)/python -m benchmarks.bench_distributed
 	$(BIN)/python -m benchmarks.bench_faults
+
+# Docker (docs/deployment.md, "Docker compose"): covtrack-robot and covtrack-supervisor from
+# wheels built here, on a debootstrapped Debian base (no registry needed); with a registry:
+# make images BASE=python:3.11-slim. compose-test runs the base scenario in containers.
+BASE ?= covtrack-base:bookworm
+images:
+	BASE=$(BASE) tools/docker-images.sh
+
+compose-test: $(STAMP) images
+	$(BIN)/python -m pytest -q -rs -m docker tests/test_docker.py $(ARGS)
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -39,7 +39,8 @@ STEPS = 10
 
 def _args(**kw) -> argparse.Namespace:
     base = {"scenario": "scenarios/base.toml", "output": "docker-compose.yml",
-            "run_id": compose.RUN_ID, "image": compose.IMAGE, "check": False}
+            "run_id": compose.RUN_ID, "robot_image": compose.ROBOT_IMAGE,
+            "supervisor_image": compose.SUPERVISOR_IMAGE, "check": False}
     return argparse.Namespace(**{**base, **kw})
 
 
@@ -62,7 +63,9 @@ def test_one_service_per_process_with_explicit_ids():
     robots += [f"target-{t}" for t in range(sc.n_targets)]
     assert list(services) == ["router", "supervisor", *robots]
     assert services["router"]["command"] == ["router", "-l", "tcp/0.0.0.0:7447"]
-    assert services["router"]["ports"] == ["7447:7447"]
+    assert services["router"]["ports"] == ["${COVTRACK_PORT:-7447}:7447"]
+    assert services["supervisor"]["image"] == "covtrack-supervisor"
+    assert {services[name]["image"] for name in ["router", *robots]} == {"covtrack-robot"}
     for name in ["supervisor", *robots]:
         cmd = services[name]["command"]
         assert cmd[cmd.index("-e") + 1] == "tcp/${COVTRACK_ROUTER:-router}:7447"
@@ -75,15 +78,22 @@ def test_one_service_per_process_with_explicit_ids():
             kind, i = name.split("-")
             assert cmd[:1] == [kind] and cmd[cmd.index("--id") + 1] == i
     assert set(services["supervisor"]["depends_on"]) == {"router", *robots}
+    # two networks joined only through the router (robots and supervisor on different hosts)
+    assert _doc()["networks"] == {"robots": {}, "control": {}}
+    assert services["router"]["networks"] == ["robots", "control"]
+    assert services["supervisor"]["networks"] == ["control"]
+    assert {n for name in robots for n in services[name]["networks"]} == {"robots"}
     assert "./runs:/covtrack/runs" in services["supervisor"]["volumes"]
 
 
 def test_other_scenarios_need_no_hand_editing(tmp_path):
-    doc = compose.build(ROOT / "scenarios/triangle.toml", base=ROOT, image="lab/covtrack:1",
-                        run_id="tri")
+    doc = compose.build(ROOT / "scenarios/triangle.toml", base=ROOT, robot_image="lab/robot:1",
+                        supervisor_image="lab/sup:1", run_id="tri")
     sc = load(ROOT / "scenarios/triangle.toml")
     assert len(doc["services"]) == 2 + sc.n_agents + sc.n_targets
-    assert {s["image"] for s in doc["services"].values()} == {"lab/covtrack:1"}
+    images = {name: s["image"] for name, s in doc["services"].items()}
+    assert images.pop("supervisor") == "lab/sup:1"
+    assert set(images.values()) == {"lab/robot:1"}
     assert "${COVTRACK_RUN_ID:-tri}" in doc["services"]["agent-0"]["command"]
     out = tmp_path / "deploy" / "compose.yml"
     out.parent.mkdir()
@@ -192,7 +202,8 @@ def _tail(path: Path) -> str:
 @pytest.mark.integration
 def test_compose_services_as_local_processes_equal_the_centralised_run(tmp_path):
     services = _doc()["services"]
-    assert {s["image"] for s in services.values()} == {compose.IMAGE}  # no eclipse/zenoh
+    assert {s["image"] for s in services.values()} == {  # no eclipse/zenoh
+        compose.ROBOT_IMAGE, compose.SUPERVISOR_IMAGE}
     sc = load(ROOT / "scenarios/base.toml")
     sc = dataclasses.replace(sc, run=dataclasses.replace(sc.run, steps=STEPS))
     scenario = tmp_path / "base.toml"

@@ -1,11 +1,15 @@
 """``covtrack compose SCENARIO``: write the docker-compose file of a scenario.
 
-One service per process of a distributed run (ARCHITECTURE.md, "Processes and Zenoh"): a Zenoh
-router (the project's own image running ``covtrack router``, so router and clients share the
-pinned Zenoh 1.10.2), the supervisor, and one service per agent and per target with explicit
-ids, so N agents need no hand editing.  Every client connects to ``tcp/router:7447`` (or
+One service per process of a distributed run (docs/deployment.md, "Docker compose"): a Zenoh
+router (the robot image running ``covtrack router``, so router and clients share the pinned
+Zenoh 1.10.2), the supervisor, and one service per agent and per target with explicit ids, so
+N agents need no hand editing.  Router, agents and targets run ``covtrack-robot`` (the base
+install), the supervisor ``covtrack-supervisor`` (``covtrack[supervisor]``): the two targets of
+the Dockerfile, built by ``make images``.  Every client connects to ``tcp/router:7447`` (or
 ``$COVTRACK_ROUTER``, a router on another host) and keeps retrying for ``CONNECT_TIMEOUT_MS``,
-so start order does not matter; the router has a healthcheck the clients wait for.  The
+so start order does not matter; the router has a healthcheck the clients wait for, and its port
+is published on the host as ``$COVTRACK_PORT`` (default 7447).  The robots and the supervisor
+are on two Docker networks (``robots``, ``control``) joined only through the router.  The
 scenario file is mounted read-only, ``./runs`` is bind-mounted for the run directory, and the
 run id comes from ``$COVTRACK_RUN_ID`` (default ``--run-id``).
 
@@ -32,13 +36,18 @@ from covtrack.common.defaults import ZENOH_PORT as PORT
 from covtrack.common.protocol.topics import check_run_id
 from covtrack.common.scenario.schema import load
 
-IMAGE = "covtrack:latest"
+ROBOT_IMAGE = "covtrack-robot"  # Dockerfile target robot: router, agents, targets
+SUPERVISOR_IMAGE = "covtrack-supervisor"  # Dockerfile target supervisor
 RUN_ID = "compose"
 CONNECT = f"tcp/${{COVTRACK_ROUTER:-router}}:{PORT}"  # another host: COVTRACK_ROUTER=10.0.0.5
 LISTEN = f"tcp/0.0.0.0:{PORT}"
+PUBLISH = f"${{COVTRACK_PORT:-{PORT}}}:{PORT}"  # the router's port on the host
 SCENARIO_DIR = "/covtrack/scenarios"  # where the scenario is mounted, read-only
 RUNS_DIR = "/covtrack/runs"  # where ./runs is mounted
 COMPOSE_VERSION = "3.8"  # accepted by Debian's docker-compose 1.29 and by compose v2
+# Two networks joined only through the router, as robots and supervisor on different hosts:
+# the router is on both, the robots only on ROBOTS_NET, the supervisor only on CONTROL_NET.
+ROBOTS_NET, CONTROL_NET = "robots", "control"
 HEALTHCHECK = ("import socket; "
                f"socket.create_connection(('127.0.0.1', {PORT}), 1).close()")
 
@@ -59,16 +68,28 @@ def _source(path: Path, base: Path) -> str:
     return rel if rel.startswith("../") else f"./{rel}"
 
 
-def _client(command: list[str], image: str, volumes: list[str], depends: dict) -> dict:
+def _client(command: list[str], image: str, volumes: list[str], depends: dict,
+            network: str) -> dict:
     return {"image": image, "command": command, "init": True, "restart": "no",
-            "volumes": volumes, "depends_on": depends}
+            "volumes": volumes, "depends_on": depends, "networks": [network]}
 
 
-def build(scenario: str | Path, *, base: str | Path = ".", image: str = IMAGE,
-          run_id: str = RUN_ID) -> dict:
+def _router(image: str) -> dict:
+    return {
+        "image": image, "command": ["router", "-l", LISTEN], "init": True, "ports": [PUBLISH],
+        "healthcheck": {"test": ["CMD", "python", "-c", HEALTHCHECK], "interval": "2s",
+                        "timeout": "2s", "retries": 30},
+        "networks": [ROBOTS_NET, CONTROL_NET],
+    }
+
+
+def build(scenario: str | Path, *, base: str | Path = ".", robot_image: str = ROBOT_IMAGE,
+          supervisor_image: str = SUPERVISOR_IMAGE, run_id: str = RUN_ID) -> dict:
     """The compose document (a dict) of the scenario file ``scenario``.
 
     ``base`` is the folder the compose file will live in: host paths are relative to it.
+    ``robot_image`` runs the router, the agents and the targets; ``supervisor_image`` the
+    supervisor.
     Raises ScenarioError if the scenario is invalid, ValueError for a bad run id.
     """
     scenario = Path(scenario)
@@ -78,14 +99,7 @@ def build(scenario: str | Path, *, base: str | Path = ".", image: str = IMAGE,
     inside = f"{SCENARIO_DIR}/{scenario.name}"
     mount = f"{_source(scenario, Path(base))}:{inside}:ro"
     wait_router = {"router": {"condition": "service_healthy"}}
-    services: dict[str, dict] = {
-        "router": {
-            "image": image, "build": ".", "command": ["router", "-l", LISTEN], "init": True,
-            "ports": [f"{PORT}:{PORT}"],
-            "healthcheck": {"test": ["CMD", "python", "-c", HEALTHCHECK], "interval": "2s",
-                            "timeout": "2s", "retries": 30},
-        },
-    }
+    services: dict[str, dict] = {"router": _router(robot_image)}
     robots = [("agent", i) for i in range(sc.n_agents)]
     robots += [("target", t) for t in range(sc.n_targets)]
     sup = ["supervisor", inside, "--run-id", run, "--out", RUNS_DIR, "-e", CONNECT,
@@ -93,21 +107,22 @@ def build(scenario: str | Path, *, base: str | Path = ".", image: str = IMAGE,
     depends = {**wait_router, **{f"{k}-{i}": {"condition": "service_started"}
                                  for k, i in robots}}
     services["supervisor"] = {
-        **_client(sup, image, [mount, f"./runs:{RUNS_DIR}"], depends),
+        **_client(sup, supervisor_image, [mount, f"./runs:{RUNS_DIR}"], depends, CONTROL_NET),
         "user": "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}",
     }
     for kind, i in robots:
         argv = [kind, "--run-id", run, "--id", str(i), "--scenario", inside, "-e", CONNECT,
                 "--connect-timeout-ms", str(CONNECT_TIMEOUT_MS)]
-        services[f"{kind}-{i}"] = _client(argv, image, [mount], wait_router)
-    return {"version": COMPOSE_VERSION, "services": services}
+        services[f"{kind}-{i}"] = _client(argv, robot_image, [mount], wait_router, ROBOTS_NET)
+    return {"version": COMPOSE_VERSION, "services": services,
+            "networks": {ROBOTS_NET: {}, CONTROL_NET: {}}}
 
 
 def header(scenario: str | Path, out: str) -> str:
     return (f"# Generated by `covtrack compose {Path(scenario).as_posix()} -o {out}`: do not "
             "edit, regenerate.\n"
-            "# Usage (docs/deployment.md): mkdir -p runs && docker compose build && "
-            "COVTRACK_RUN_ID=run1 docker compose run --rm supervisor; docker compose down\n")
+            "# Usage (docs/deployment.md): make images && mkdir -p runs && "
+            "COVTRACK_RUN_ID=run1 docker-compose run --rm supervisor; docker-compose down\n")
 
 
 # -- a YAML writer and reader for this structure ----------------------------------------------
@@ -208,7 +223,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="file to write, '-' for stdout (default docker-compose.yml)")
     p.add_argument("--run-id", default=RUN_ID,
                    help=f"run id when $COVTRACK_RUN_ID is unset (default {RUN_ID})")
-    p.add_argument("--image", default=IMAGE, help=f"image of every service (default {IMAGE})")
+    p.add_argument("--robot-image", default=ROBOT_IMAGE,
+                   help=f"image of the router, agents and targets (default {ROBOT_IMAGE})")
+    p.add_argument("--supervisor-image", default=SUPERVISOR_IMAGE,
+                   help=f"image of the supervisor (default {SUPERVISOR_IMAGE})")
     p.add_argument("--check", action="store_true",
                    help="write nothing; exit 1 if the output file differs from the generated")
     return p
@@ -216,7 +234,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def render(args) -> str:
     base = Path(".") if args.output == "-" else Path(args.output).parent
-    doc = build(args.scenario, base=base, image=args.image, run_id=args.run_id)
+    doc = build(args.scenario, base=base, robot_image=args.robot_image,
+                supervisor_image=args.supervisor_image, run_id=args.run_id)
     return dumps(doc, header(args.scenario, args.output))
 
 

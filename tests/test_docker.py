@@ -1,0 +1,217 @@
+"""The base scenario in containers: images, ``docs/deployment.md``'s compose commands, as written.
+
+Needs a Docker engine and ``docker-compose``; run with ``make compose-test`` (marker ``docker``,
+excluded from the default run). Without an engine every test skips with one line naming why.
+The compose commands of the docs are run in a copy of the repository (so ``runs/run1`` is
+fresh), under a compose project name of their own and with the router published on a free
+port; whatever the test creates (containers, the project's network, volumes) is removed at the
+end. Every docker command has a timeout.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from covtrack.common.scenario.schema import dumps as dump_scenario
+from covtrack.common.scenario.schema import load
+from covtrack.runtime.router import free_port
+
+pytestmark = pytest.mark.docker
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs/deployment.md"
+IMAGES = ("covtrack-robot", "covtrack-supervisor")
+COPY_IGNORE = shutil.ignore_patterns(".venv", "build", "runs", ".git", "__pycache__",
+                                     "*.egg-info", ".pytest_cache", ".ruff_cache", ".hypothesis")
+BLOCK_TIMEOUT_S = 1200  # make images (cached) and a 60-step run in 20 containers
+TEST_TIMEOUT_S = 1800  # pytest-timeout: above every block's timeout together
+STEPS = 60
+
+
+def _docker(*args: str, timeout: float = 60, check: bool = True) -> subprocess.CompletedProcess:
+    return subprocess.run(["docker", *args], capture_output=True, text=True, timeout=timeout,
+                          check=check)
+
+
+def _why_no_docker() -> str | None:
+    """None if a Docker engine and docker-compose are usable, else the reason."""
+    if shutil.which("docker") is None:
+        return "no docker command"
+    try:
+        info = _docker("info", "--format", "{{.ServerVersion}}", timeout=30, check=False)
+    except subprocess.TimeoutExpired:
+        return "docker info did not answer within 30 s"
+    if info.returncode != 0:
+        last = (info.stderr.strip().splitlines() or ["?"])[-1]
+        return f"no Docker engine reachable ({last})"
+    if shutil.which("docker-compose") is None:
+        return "no docker-compose (Debian package docker-compose)"
+    return None
+
+
+@pytest.fixture(scope="module")
+def engine() -> None:
+    reason = _why_no_docker()
+    if reason:
+        pytest.skip(f"docker tests skipped: {reason}")
+    missing = [i for i in IMAGES if _docker("image", "inspect", i, check=False).returncode]
+    if missing:
+        pytest.fail(f"images {missing} missing: run `make images` (make compose-test does)")
+
+
+def _modules(image: str) -> list[str]:
+    code = ("import importlib.util as u; print(' '.join(m for m in ('covtrack', 'zenoh', "
+            "'scipy', 'msgpack', 'rerun', 'matplotlib', 'shapely', 'networkx') "
+            "if u.find_spec(m)))")
+    out = _docker("run", "--rm", "--network", "none", "--entrypoint", "python", image, "-c",
+                  code, timeout=120)
+    return out.stdout.split()
+
+
+def test_images_robot_has_the_base_install_supervisor_the_extra_both_not_root(engine):
+    base = ["covtrack", "zenoh", "scipy", "msgpack"]
+    assert _modules("covtrack-robot") == base
+    assert _modules("covtrack-supervisor") == [*base, "rerun", "matplotlib", "shapely",
+                                               "networkx"]
+    for image in IMAGES:
+        user = _docker("image", "inspect", "--format", "{{.Config.User}}", image).stdout
+        assert user.strip() == "covtrack"
+        uid = _docker("run", "--rm", "--network", "none", "--entrypoint", "id", image, "-u",
+                      timeout=120).stdout
+        assert uid.strip() == "1000"
+
+
+def test_supervisor_image_runs_a_centralised_run_without_network(engine):
+    out = _docker("run", "--rm", "--network", "none", "covtrack-supervisor", "run",
+                  "scenarios/base.toml", "--centralized", "--set", "run.steps=3", "--rerun",
+                  "off", "--no-progress", "--run-id", "c3", timeout=300, check=False)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "completed" in out.stdout + out.stderr
+
+
+# -- docs/deployment.md, "Docker compose", as written -------------------------------------
+def _compose_blocks() -> list[str]:
+    """The ``sh`` blocks of the docs' "Docker compose" section, in order."""
+    section = DOCS.read_text(encoding="utf-8").split("\n## Docker compose\n", 1)[1]
+    section = section.split("\n## ", 1)[0]
+    return re.findall(r"```sh\n(.*?)```", section, re.S)
+
+
+def _labelled(kind: str, project: str) -> list[str]:
+    out = _docker(kind, "ls", "-aq" if kind == "container" else "-q", "--filter",
+                  f"label=com.docker.compose.project={project}", check=False)
+    return out.stdout.split()
+
+
+def _clean(project: str, cwd: Path) -> None:
+    """Remove everything of the compose project ``project`` (containers, networks, volumes)."""
+    subprocess.run(["docker-compose", "-p", project, "down", "-v", "--remove-orphans", "-t",
+                    "2"], cwd=cwd, capture_output=True, timeout=180, check=False)
+    for kind in ("container", "network", "volume"):
+        ids = _labelled(kind, project)
+        if ids:
+            rm = ["rm", "-f", *ids] if kind == "container" else ["rm", *ids]
+            _docker(kind, *rm, timeout=120, check=False)
+
+
+@pytest.fixture
+def checkout(engine, tmp_path):
+    """A copy of the repository and the environment the docs' commands run in."""
+    repo = tmp_path / "covtrack"
+    shutil.copytree(ROOT, repo, ignore=COPY_IGNORE)
+    project = f"covtrack-test-{os.getpid()}"
+    env = {**os.environ, "COMPOSE_PROJECT_NAME": project, "COVTRACK_PORT": str(free_port()),
+           "PY": sys.executable, "PATH": f"{Path(sys.executable).parent}:{os.environ['PATH']}"}
+    try:
+        yield repo, env
+    finally:
+        _clean(project, repo)
+    assert _labelled("container", project) == [] and _labelled("network", project) == []
+
+
+def _run_block(block: str, repo: Path, env: dict) -> str:
+    try:
+        out = subprocess.run(["bash", "-euxo", "pipefail", "-c", block], cwd=repo, env=env,
+                             capture_output=True, text=True, timeout=BLOCK_TIMEOUT_S)
+    except subprocess.TimeoutExpired as exc:
+        pytest.fail(f"still running after {BLOCK_TIMEOUT_S} s:\n{block}\n{exc.stderr}")
+    assert out.returncode == 0, f"{block}\nexit {out.returncode}\n{out.stderr[-4000:]}"
+    return out.stdout
+
+
+@pytest.mark.timeout(TEST_TIMEOUT_S)
+def test_docs_compose_commands_run_the_base_scenario_equal_to_the_centralised_run(checkout):
+    repo, env = checkout
+    blocks = _compose_blocks()
+    assert any("docker-compose run --rm supervisor" in b for b in blocks)
+    assert any("covtrack compare runs/run1" in b for b in blocks)
+    stdout = "".join(_run_block(block, repo, env) for block in blocks)
+    run = repo / "runs/run1"
+    summary = json.loads((run / "summary.json").read_text())
+    assert (summary["outcome"], summary["mode"], summary["steps_completed"]) == (
+        "completed", "distributed", STEPS)
+    for path in (run, run / "summary.json", run / "recording.rrd"):
+        assert (path.stat().st_uid, path.stat().st_gid) == (os.getuid(), os.getgid()), path
+    assert "summary.json" in stdout and "recording.rrd" in stdout  # ls runs/run1
+    assert _labelled("container", env["COMPOSE_PROJECT_NAME"]) == []  # docker-compose down
+
+
+# -- several hosts: the robots' network cut off mid-run -----------------------------------
+def _compose_ids(project: str, kind: str, **labels: str) -> list[str]:
+    filters = [f"label=com.docker.compose.project={project}",
+               *(f"label=com.docker.compose.{k}={v}" for k, v in labels.items())]
+    args = [kind, "ls", "-q"] + (["-a"] if kind == "container" else [])
+    return _docker(*args, *(a for f in filters for a in ("--filter", f))).stdout.split()
+
+
+def _steps_written(path: Path) -> int:
+    return path.read_bytes().count(b"\n") if path.exists() else 0
+
+
+@pytest.mark.timeout(TEST_TIMEOUT_S)
+def test_robots_network_cut_mid_run_the_supervisor_names_a_lost_process(checkout):
+    """``docker network disconnect`` of the router from the robots' network after step 3:
+    the supervisor (on the other network) aborts the run naming a process it lost, as
+    tests/test_netns.py's partition does with network namespaces."""
+    repo, env = checkout
+    sc = load(repo / "scenarios/base.toml")
+    sc = dataclasses.replace(sc, run=dataclasses.replace(sc.run, steps=400))
+    (repo / "scenarios/base.toml").write_text(dump_scenario(sc))  # does not end before the cut
+    (repo / "runs").mkdir()
+    env = {**env, "COVTRACK_RUN_ID": "cut1", "COVTRACK_UID": str(os.getuid()),
+           "COVTRACK_GID": str(os.getgid())}
+    project, steps = env["COMPOSE_PROJECT_NAME"], repo / "runs/cut1/steps.jsonl"
+    with open(repo / "supervisor.log", "wb") as log:
+        sup = subprocess.Popen(["docker-compose", "run", "--rm", "supervisor"], cwd=repo,
+                               env=env, stdout=log, stderr=subprocess.STDOUT,
+                               stdin=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 600  # 19 containers start one after the other
+        while _steps_written(steps) < 3:
+            assert sup.poll() is None, (repo / "supervisor.log").read_text()[-3000:]
+            assert time.monotonic() < deadline, "no 3 steps in 600 s"
+            time.sleep(0.2)
+        router = _compose_ids(project, "container", service="router")
+        robots_net = _compose_ids(project, "network", network="robots")
+        _docker("network", "disconnect", robots_net[0], router[0])
+        code = sup.wait(timeout=120)
+    finally:
+        if sup.poll() is None:
+            sup.kill()
+            sup.wait(timeout=30)
+    summary = json.loads((repo / "runs/cut1/summary.json").read_text())
+    assert (code, summary["outcome"]) == (1, "failed"), (repo / "supervisor.log").read_text()
+    lost = re.search(r"(agent|target) (\d+) (vanished|was lost)", summary["error"])
+    assert lost, summary["error"]
+    assert 0 <= int(lost[2]) < (sc.n_agents if lost[1] == "agent" else sc.n_targets)
+    assert 3 <= summary["steps_completed"] == _steps_written(steps) < sc.run.steps
