@@ -1,7 +1,7 @@
 """The base scenario in containers: images, ``docs/deployment.md``'s compose commands, as written.
 
 Needs a Docker engine and ``docker-compose``; run with ``make compose-test`` (marker ``docker``,
-excluded from the default run). Without an engine every test skips with one line naming why.
+excluded from the default run). Without an engine the module skips with one line naming why.
 The compose commands of the docs are run in a copy of the repository (so ``runs/run1`` is
 fresh), under a compose project name of their own and with the router published on a free
 port; whatever the test creates (containers, the project's network, volumes) is removed at the
@@ -48,9 +48,9 @@ def _why_no_docker() -> str | None:
     if shutil.which("docker") is None:
         return "no docker command"
     try:
-        info = _docker("info", "--format", "{{.ServerVersion}}", timeout=30, check=False)
+        info = _docker("info", "--format", "{{.ServerVersion}}", timeout=10, check=False)
     except subprocess.TimeoutExpired:
-        return "docker info did not answer within 30 s"
+        return "docker info did not answer within 10 s"
     if info.returncode != 0:
         last = (info.stderr.strip().splitlines() or ["?"])[-1]
         return f"no Docker engine reachable ({last})"
@@ -59,11 +59,14 @@ def _why_no_docker() -> str | None:
     return None
 
 
+# One line in the test report when there is no engine (a skip at collection, whatever -m says).
+_NO_DOCKER = _why_no_docker()
+if _NO_DOCKER:
+    pytest.skip(f"docker tests skipped: {_NO_DOCKER}", allow_module_level=True)
+
+
 @pytest.fixture(scope="module")
 def engine() -> None:
-    reason = _why_no_docker()
-    if reason:
-        pytest.skip(f"docker tests skipped: {reason}")
     missing = [i for i in IMAGES if _docker("image", "inspect", i, check=False).returncode]
     if missing:
         pytest.fail(f"images {missing} missing: run `make images` (make compose-test does)")
