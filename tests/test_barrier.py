@@ -100,7 +100,8 @@ def test_one_step_message_by_message():
     assert sends(out) == ([(r0, a, "StepStart", 0) for a in AGENTS]
                           + [(r0, ("agent", i), "Rect", 0) for i in boundary]
                           + [(r1, t, "StepPrepare", 1) for t in TARGETS])  # o(1) in advance
-    assert out[0].msg == m.StepStart(0, tuple(boundary), (0, 1, 2), (0, 1))
+    assert out[0].msg == m.StepStart(0, tuple(boundary), (0, 1, 2), (0, 1), (1, 2))
+    assert [out[i].msg.in_range for i in (1, 2)] == [(0, 2), (0, 1)]  # r = 6: 0 and 2 touch
     assert others(out) == [Started(0, 0), Wait(60.0)]
     assert [a.msg.rect for a in out if isinstance(a, Send) and a.msg.KIND == "Rect"][0] == rect
     assert dones(bar, r0, 0, ids=(0, 2)) == []

@@ -100,14 +100,16 @@ def test_drop_policy_goes_on_with_the_others():
     assert system.sup.bar.events.dropped == [{"process": "agent:5", "step": 2}]
 
 
-def test_beacons_from_beyond_r_are_not_used():
+def test_beacons_go_only_to_the_agents_within_r():
+    """The medium links 0-1 and 1-2, not 0-2 (10 m > r): 4 beacons, none beyond r (a wrong
+    superset from the medium is still dropped: tests/test_radio.py)."""
     raw = {"run": {"steps": 1}, "agents": {"positions": [[0.0, 0.0], [5.0, 0.0], [10.0, 0.0]],
                                            "sensing_radius_m": 2.5, "comm_radius_m": 6.0}}
     system = System(from_dict(raw), 0)
     system.run()
     done = system.sup.done[0]
-    assert done[0].counters["beyond_radio"] == 1  # agent 2 is 10 m away
-    assert done[1].counters["beyond_radio"] == 0
+    assert system.sent[("AgentPos", 0)] == 4
+    assert [done[i].counters["beyond_radio"] for i in range(3)] == [0, 0, 0]
     assert list(done[0].mst) == [1] and list(done[2].mst) == [1]
 
 
@@ -118,10 +120,11 @@ def test_messages_of_a_later_step_are_held_and_earlier_ones_dropped():
     early = m.AgentPos(3, 1, (0.0, 0.0))
     assert a.handle(round_of(3, 0), early) == []
     assert a.counters["held_future"] == 1
-    out = a.handle(round_of(0, 0), m.StepStart(0, (), tuple(range(6))))
-    assert [s.dst for s in out] == [("agent", j) for j in range(1, 6)]
+    start = m.StepStart(0, (), tuple(range(6)), (), (1, 2, 4))
+    out = a.handle(round_of(0, 0), start)
+    assert [s.dst for s in out] == [("agent", j) for j in (1, 2, 4)]  # the medium's links only
     assert all(isinstance(s.msg, m.AgentPos) for s in out)
-    assert a.handle(round_of(0, 0), m.StepStart(0, (), tuple(range(6)))) == []  # duplicate
+    assert a.handle(round_of(0, 0), start) == []  # duplicate
     assert a.counters["stale"] == 1
 
 

@@ -4,10 +4,12 @@
 delivers messages from the link layer and sends what comes out.  One step k for agent i, in the
 round the supervisor started it with (``common.protocol.link.round_of(k, attempt)``):
 
-1. ``StepStart(k)``: send the beacon ``AgentPos(k)`` (believed position) to every live agent.
-2. Wait for the beacons of every other live agent, for ``Rect(k)`` if i is a boundary agent
-   (fictitious boundaries), for every live target's ``TargetPos(k)`` (importance functions).
-3. Radio model: only beacons from within r are used (the others are counted and dropped).
+1. ``StepStart(k)``: send the beacon ``AgentPos(k)`` (believed position) to every agent the
+   radio medium links i with (``StepStart.in_range``, ``common.protocol.medium``).
+2. Wait for the beacons of those agents, for ``Rect(k)`` if i is a boundary agent (fictitious
+   boundaries), for every live target's ``TargetPos(k)`` (importance functions).
+3. Radio model: only beacons from within r are used (the others are counted and dropped: the
+   medium's links are a superset); beacons from agents outside the medium's links are dropped.
    Cao's criterion, W_i and C_i (``common.control.pipeline.sense``, as the centralised run).
 4. GHS (``common.protocol.ghs``) with the r-neighbours, edge weight (distance, min id, max id); GHS
    messages that arrive before the node can start are held and delivered at start.
@@ -73,7 +75,7 @@ class AgentProtocol:
         """One line describing what the current step waits for (for logs)."""
         if self.start is None:
             return "waiting for StepStart"
-        missing = sorted(set(self.start.live) - {self.id} - self.beacons.keys())
+        missing = sorted(set(self.start.in_range) - {self.id} - self.beacons.keys())
         ghs_state = "none" if self.node is None else ("halted" if self.node.halted else "running")
         return (f"round {self.round}: beacons missing {missing}, rect "
                 f"{'ok' if self.rect else 'none'}, targets {len(self.targets)}, ghs {ghs_state}")
@@ -96,8 +98,10 @@ class AgentProtocol:
             self.counters["wrong_step"] += 1
             return []
         if isinstance(msg, m.AgentPos):
-            if msg.agent_id != self.id and msg.agent_id in self.start.live:
-                self.beacons[msg.agent_id] = msg.pos
+            if msg.agent_id == self.id or msg.agent_id not in self.start.in_range:
+                self.counters["not_in_range"] += 1
+                return []
+            self.beacons[msg.agent_id] = msg.pos
         elif isinstance(msg, m.TargetPos):
             self.targets[msg.target_id] = msg.pos
         elif isinstance(msg, m.Rect):
@@ -120,14 +124,14 @@ class AgentProtocol:
             del self._future[old]
         self.belief = believed_position(self.pos, self.params, msg.step, self.id)
         beacon = m.AgentPos(msg.step, self.id, self.belief)
-        out = [Send(("agent", j), beacon) for j in msg.live if j != self.id]
+        out = [Send(("agent", j), beacon) for j in msg.in_range if j != self.id]
         for held in self._future.pop(rnd, []):
             out += self.handle(rnd, held)
         return out + self._progress()
 
     # -- the step ---------------------------------------------------------------------------
     def _ready(self) -> bool:
-        others = set(self.start.live) - {self.id}
+        others = set(self.start.in_range) - {self.id}
         if not others <= self.beacons.keys():
             return False
         if self.params.method == "boundaries" and self.id in self.start.boundary:

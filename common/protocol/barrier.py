@@ -8,8 +8,9 @@ token that appears / vanishes, ``on_timeout`` when the deadline of the last ``Wa
 One step k, attempt a, in round ``round_of(k, a)`` (phases ``Phase``): TARGETS —
 ``StepPrepare(k, live)`` to the live targets, every ``TargetPos(k)`` awaited, then Q(k) and the
 boundary agents (``centralized.step_rect``; the supervisor plays the aerial team that sees the
-whole formation); DONES — ``StepStart(k)`` to every live agent, ``Rect(k)`` to the boundary agents
-only, ``StepPrepare(k+1)`` asked for now, every ``Done(k)`` awaited.  A lost process aborts the
+whole formation); DONES — ``StepStart(k)`` to every live agent with the agents the radio medium
+links it with (``common.protocol.medium``), ``Rect(k)`` to the boundary agents only,
+``StepPrepare(k+1)`` asked for now, every ``Done(k)`` awaited.  A lost process aborts the
 attempt; losses within ``gather_s`` are recovered together (GATHERING), in a round never reused;
 ``respawn`` waits for the process back (WAITING), ``drop`` goes on without it.  Message by message:
 docs/architecture.md.
@@ -36,6 +37,7 @@ from covtrack.common.protocol.actions import (
     Wait,
 )
 from covtrack.common.protocol.link import round_of
+from covtrack.common.protocol.medium import in_range
 from covtrack.common.scenario.schema import Scenario
 from covtrack.common.types import Addr, Point
 
@@ -208,9 +210,10 @@ class Barrier:
         self.tpos = [self.got[t].pos for t in sorted(self.got)]
         self.rect, boundary = step_rect(self.params, self.positions, self.tpos)
         self.boundary = tuple(boundary)
-        live = tuple(sorted(self.positions))
-        start = m.StepStart(k, self.boundary, live, tuple(sorted(self.targets)))
-        out: list[Action] = [Send(("agent", i), start, rnd) for i in live]
+        live, tids = tuple(sorted(self.positions)), tuple(sorted(self.targets))
+        reach = in_range(self.positions, self.params, k)  # the radio medium, at p(k)
+        out: list[Action] = [Send(("agent", i), m.StepStart(k, self.boundary, live, tids,
+                                                            reach[i]), rnd) for i in live]
         out += [Send(("agent", i), m.Rect(k, self.rect), rnd) for i in self.boundary]
         nxt = round_of(k + 1, self.first_attempt.get(k + 1, 0))
         if k + 1 < self.steps and nxt not in self.prepared:

@@ -66,23 +66,30 @@ class TargetPos:
 
 @dataclass(frozen=True, slots=True)
 class StepStart:
-    """Supervisor -> all agents: step ``step`` begins; ``boundary`` is a subset of ``live``."""
+    """Supervisor -> each agent: step ``step`` begins; ``boundary`` is a subset of ``live``.
+
+    ``in_range``: the live agents the radio medium links this agent with at this step
+    (``common.protocol.medium``, a superset of those within r), to which it sends its beacon and
+    whose beacons it waits for; a subset of ``live``, so each agent gets its own StepStart.
+    """
 
     KIND: ClassVar[str] = "StepStart"
-    AGENT_IDS: ClassVar[tuple[str, ...]] = ("boundary", "live")
+    AGENT_IDS: ClassVar[tuple[str, ...]] = ("boundary", "live", "in_range")
     TARGET_IDS: ClassVar[tuple[str, ...]] = ("targets",)
     step: int
     boundary: tuple[int, ...]
     live: tuple[int, ...]
     targets: tuple[int, ...] = ()  # live targets, whose TargetPos the agents wait for
+    in_range: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         _set(self, "step", _int(self.step, "step"))
-        _set(self, "boundary", _ids(self.boundary, "boundary"))
-        _set(self, "live", _ids(self.live, "live"))
-        _set(self, "targets", _ids(self.targets, "targets"))
-        if not set(self.boundary) <= set(self.live):
-            raise ValueError("boundary: agents that are not live")
+        for name in ("boundary", "live", "targets", "in_range"):
+            _set(self, name, _ids(getattr(self, name), name))
+        live = set(self.live)
+        for name in ("boundary", "in_range"):
+            if not set(getattr(self, name)) <= live:
+                raise ValueError(f"{name}: agents that are not live")
 
 
 @dataclass(frozen=True, slots=True)

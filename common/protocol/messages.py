@@ -59,7 +59,7 @@ __all__ = [
     "MESSAGE_TYPES", "PROTOCOL_TYPES", "SCHEMA_VERSION", "DecodeError", "decode", "encode",
 ]
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: StepStart.in_range (the radio medium's links)
 
 
 class DecodeError(ValueError):

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from covtrack.common.centralized import initial_state, simulate_step
-from covtrack.common.control.lloyd import Params
+from covtrack.common.control.lloyd import Params, believed_position, heard_within
 from covtrack.common.protocol import actions as act
 from covtrack.common.protocol import messages as m
 from covtrack.common.protocol.agent import AgentProtocol, sender_ok
@@ -95,6 +95,7 @@ class Process:
         outs = self.proto.handle(wire.round, wire.msg)
         if self.proto.finished:
             self.finished.add(self.proto.round)
+        self.system.sent.update((s.msg.KIND, s.msg.step) for s in outs)
         return [Out(s.dst, Wire(self.proto.round, s.msg)) for s in outs]
 
 
@@ -165,6 +166,7 @@ class System:
         self.net = AsyncNetwork({SUPERVISOR: self.sup, **self.procs}, self.seed,
                                 link_sigma=self.link_sigma, wake_spread=0.0)
         self.hung: set[Addr] = set()
+        self.sent: Counter[tuple[str, int]] = Counter()  # agents' messages by (kind, step)
 
     def _agent(self, i: int, start, heading: float) -> AgentProtocol:
         return AgentProtocol(i, start, self.params, heading)
@@ -214,6 +216,15 @@ def central(sc) -> list[dict]:
         rec, st = simulate_step(sc, params, st)
         out.append(rec)
     return out
+
+
+def beacon_pairs(record: dict, params: Params) -> int:
+    """Brute force: the ordered pairs (i, j) of a step record whose believed positions are
+    within r by the receiver's own test (``lloyd.heard_within``), i.e. the beacons it uses."""
+    k = record["step"]
+    b = [believed_position(tuple(a["pos"]), params, k, a["id"]) for a in record["agents"]]
+    others = [[(y, q) for y, q in enumerate(b) if y != x] for x in range(len(b))]
+    return sum(len(heard_within(b[x], others[x], params.comm_radius)) for x in range(len(b)))
 
 
 def _close(a, b, tol: float) -> bool:
