@@ -53,7 +53,7 @@ DONE = Done(
 EXAMPLES = [
     StepPrepare(0),
     TargetPos(3, 2, (1.5, -2.0)),
-    StepStart(4, (1,), (0, 1, 2)),
+    StepStart(4, (1,), (0, 1, 2), (0,), (0, 2)),
     Rect(5, (0.0, 1.0, -1.0, 2.0)),
     AgentPos(6, 1, (0.25, 0.5)),
     Ghs(7, 0, 2, (1, 7, 0, (1.5, 0, 2), 1)),
@@ -106,8 +106,10 @@ def test_round_trip_examples(msg):
 
 def test_wire_layout_is_positional():
     data = encode(AgentPos(6, 1, (0.25, 0.5)))
-    assert msgpack.unpackb(data) == [1, "AgentPos", 6, 1, [0.25, 0.5]]
-    assert msgpack.unpackb(encode(Stop(2, "x"))) == [1, "Stop", 2, "x"]
+    assert msgpack.unpackb(data) == [2, "AgentPos", 6, 1, [0.25, 0.5]]
+    assert msgpack.unpackb(encode(Stop(2, "x"))) == [2, "Stop", 2, "x"]
+    start = StepStart(4, (1,), (0, 1, 2), (0,), (0, 2))  # version 2: in_range comes last
+    assert msgpack.unpackb(encode(start)) == [2, "StepStart", 4, [1], [0, 1, 2], [0], [0, 2]]
 
 
 finite = st.floats(allow_nan=False, allow_infinity=False)
@@ -124,7 +126,8 @@ bodies = st.lists(leaf | level2, max_size=16).map(tuple)
 def step_starts(draw):
     live = draw(small_ids)
     boundary = draw(st.lists(st.sampled_from(live), unique=True).map(tuple)) if live else ()
-    return StepStart(draw(nat), boundary, live)
+    near = draw(st.lists(st.sampled_from(live), unique=True).map(tuple)) if live else ()
+    return StepStart(draw(nat), boundary, live, (), near)
 
 
 @st.composite
@@ -251,7 +254,7 @@ def test_decode_rejects_malformed_envelope(data, match):
     reject(data, match)
 
 
-@pytest.mark.parametrize("version", [0, 2, -1, "1", 1.0, True, None, [1]])
+@pytest.mark.parametrize("version", [0, 1, 3, -1, "2", 2.0, True, None, [2]])
 def test_decode_rejects_wrong_version(version):
     reject(pack([version, *wire(EXAMPLES[4])[1:]]), "schema version")
 
@@ -292,6 +295,10 @@ BAD_FIELDS = [
     ("StepStart", "live", 3, "expected a sequence"),
     ("StepStart", "live", list(range(m.MAX_IDS + 1)), "items >"),
     ("StepStart", "boundary", [5], "not live"),
+    ("StepStart", "in_range", [5], "not live"),
+    ("StepStart", "in_range", [1, 1], "duplicate"),
+    ("StepStart", "in_range", [0, -1], "outside"),
+    ("StepStart", "in_range", None, "expected a sequence"),
     ("Rect", "rect", [1.0, 0.0, 0.0, 1.0], "xmin <= xmax"),
     ("Rect", "rect", [0.0, 1.0, 2.0, 1.0], "ymin <= ymax"),
     ("Rect", "rect", [0.0, 1.0, 0.0], "4 numbers"),
@@ -358,6 +365,7 @@ ID_CASES = [
     (TargetPos(0, 4, (0.0, 0.0)), "TargetPos.target_id", dict(n_targets=4)),
     (StepStart(0, (), (0, 5)), "StepStart.live", dict(n_agents=5)),
     (StepStart(0, (5,), (0, 5)), "StepStart.boundary", dict(n_agents=5)),
+    (StepStart(0, (), (0, 5), (), (5,)), "StepStart.in_range", dict(n_agents=5)),
     (AgentPos(0, 9, (0.0, 0.0)), "AgentPos.agent_id", dict(n_agents=9)),
     (Ghs(0, 9, 1, ()), "Ghs.src", dict(n_agents=9)),
     (Ghs(0, 1, 9, ()), "Ghs.dst", dict(n_agents=9)),

@@ -74,7 +74,7 @@ class StepStart:
     """
 
     KIND: ClassVar[str] = "StepStart"
-    AGENT_IDS: ClassVar[tuple[str, ...]] = ("boundary", "live", "in_range")
+    AGENT_IDS: ClassVar[tuple[str, ...]] = ("boundary", "in_range", "live")
     TARGET_IDS: ClassVar[tuple[str, ...]] = ("targets",)
     step: int
     boundary: tuple[int, ...]
