@@ -10,6 +10,12 @@ this machine allows it; the base scenario runs ``--repeat`` times in each mode, 
 the table gives the median and the range of the run medians.  Step times exclude step 0
 (start-up).  Prints Markdown tables; numbers depend on the machine's load, so compare the
 ratios of one run.
+
+``--ab`` measures the radio medium instead (docs/performance.md, "Beacons to neighbours only"):
+each case runs ``--repeat`` times with every agent linked to every other (before: N (N - 1)
+beacons, the receiver drops those beyond r) and with the medium's k-d tree links (after),
+alternating, default mode only; it prints the ms/step and the AgentPos frames per step of both,
+with the ordered pairs within r counted by brute force.
 """
 
 from __future__ import annotations
@@ -22,13 +28,16 @@ import tempfile
 import time
 from pathlib import Path
 
+from covtrack.common.control.lloyd import Params
+from covtrack.common.protocol import barrier
 from covtrack.common.scenario.schema import from_dict, load
 from covtrack.runtime.lowlatency import unavailable_reason
 from covtrack.supervisor.output.compare import compare_runs
-from covtrack.supervisor.output.rundir import read_metrics
+from covtrack.supervisor.output.rundir import read_metrics, read_steps
 from covtrack.supervisor.run import launch
 from covtrack.supervisor.run.central import run_centralized
 from covtrack.supervisor.run.distributed import Timeouts
+from tests.support.system import beacon_pairs
 
 
 def crowd(n: int, steps: int):
@@ -113,11 +122,59 @@ def _p95(xs: list[float]) -> float:
     return sorted(xs)[min(len(xs) - 1, int(0.95 * len(xs)))]
 
 
+def _everyone(positions, params, step):
+    """The medium before: every agent linked with every other live agent."""
+    return {i: tuple(j for j in sorted(positions) if j != i) for i in positions}
+
+
+def ab_case(sc, tmp: Path, repeat: int) -> dict:
+    """Before (everyone linked) and after (the medium's links), alternating ``repeat`` times."""
+    runs: dict[str, list[dict]] = {"before": [], "after": []}
+    real = barrier.in_range
+    for i in range(repeat):
+        for name, medium in (("before", _everyone), ("after", real)):
+            print(f"  {name} run {i + 1}/{repeat}", flush=True)
+            barrier.in_range = medium
+            try:
+                runs[name].append(distributed(sc, tmp, False))
+            finally:
+                barrier.in_range = real
+    par = Params.from_scenario(sc)
+    pairs = [beacon_pairs(rec, par) for rec in read_steps(runs["after"][0]["out"])]
+    run_centralized(sc, tmp / "c", rerun="off", progress=False)
+    equal = all(compare_runs(r["out"], tmp / "c") == [] for rs in runs.values() for r in rs)
+    return {"name": sc.run.name, "n": sc.n_agents, "runs": runs, "equal": equal,
+            "pairs": statistics.mean(pairs)}
+
+
+def ab_main(args) -> None:
+    base = load("scenarios/base.toml")
+    cases = [dataclasses.replace(base, run=dataclasses.replace(base.run, steps=30)),
+             crowd(16, 20), crowd(50, 10)]
+    rows = []
+    for sc in cases:
+        with tempfile.TemporaryDirectory() as tmp:
+            print(f"running {sc.run.name}: {sc.n_agents} agents ...", flush=True)
+            rows.append(ab_case(sc, Path(tmp), args.repeat))
+    print("\n| scenario | agents | = centralised | ms/step before | ms/step after | after / before "
+          "| AgentPos/step before | AgentPos/step after | pairs within r/step |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        b, a = r["runs"]["before"], r["runs"]["after"]
+        ratio = statistics.median(x["med"] for x in a) / statistics.median(x["med"] for x in b)
+        print(f"| {r['name']} | {r['n']} | {'yes' if r['equal'] else 'NO'} | {_summary(b)} | "
+              f"{_summary(a)} | {ratio:.2f} | {b[0]['msgs']['AgentPos']:.0f} | "
+              f"{a[0]['msgs']['AgentPos']:.1f} | {r['pairs']:.1f} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="fewer steps, one run per mode")
     ap.add_argument("--repeat", type=int, default=3, help="runs of the base scenario per mode")
+    ap.add_argument("--ab", action="store_true", help="the radio medium: before / after")
     args = ap.parse_args()
+    if args.ab:
+        return ab_main(args)
     why_not = unavailable_reason()
     modes = [False] if why_not else [False, True]
     if why_not:
