@@ -16,6 +16,7 @@ import time
 
 import pytest
 
+from covtrack.common.control.lloyd import Params
 from covtrack.common.scenario.schema import from_dict, load
 from covtrack.runtime.router import free_port
 from covtrack.supervisor.output.compare import compare_runs
@@ -24,6 +25,7 @@ from covtrack.supervisor.run.central import run_centralized
 from covtrack.supervisor.run.distributed import Timeouts
 from covtrack.supervisor.run.launch import run_distributed
 from tests.support.procs import ProcessWatch
+from tests.support.system import beacon_pairs
 
 pytestmark = pytest.mark.integration
 FAST = Timeouts(startup_s=60.0, step_s=20.0)
@@ -54,6 +56,12 @@ def _assert_no_orphans(run_dir, procs: ProcessWatch, sc) -> None:
         assert "Traceback" not in log.read_text(), log.read_text()[-2000:]
 
 
+def _pairs_within_r(run_dir, sc) -> list[int]:
+    """Brute force: the ordered pairs within r by believed positions, step by step."""
+    params = Params.from_scenario(sc)
+    return [beacon_pairs(rec, params) for rec in read_steps(run_dir)]
+
+
 def _check_radio_and_rects(run_dir, r):
     for rec in read_steps(run_dir):
         pos = {a["id"]: a["pos"] for a in rec["agents"]}
@@ -74,7 +82,7 @@ def test_base_scenario_distributed_equals_centralised(tmp_path):
     _check_radio_and_rects(dist, sc.agents.comm_radius_m)
     rows = read_metrics(dist)
     n = sc.n_agents
-    assert all(r["msgs_AgentPos"] == n * (n - 1) for r in rows)  # one beacon to each peer
+    assert [r["msgs_AgentPos"] for r in rows] == _pairs_within_r(dist, sc)  # the medium's links
     assert all(r["msgs_StepStart"] == n and r["msgs_Done"] == n for r in rows)
     assert all(r["msgs_acks"] == 0 and r["msgs_retransmitted"] == 0 for r in rows)  # no faults
     assert all(r["msgs_Ghs"] > 0 for r in rows)
@@ -102,6 +110,8 @@ def test_sixteen_agents_distributed_equals_centralised(tmp_path):
     _check_radio_and_rects(dist, sc.agents.comm_radius_m)
     rows = read_metrics(dist)
     assert any(0 < r["boundary_agents"] < 16 for r in rows)  # interior agents got no rectangle
+    pairs = _pairs_within_r(dist, sc)
+    assert [r["msgs_AgentPos"] for r in rows] == pairs and max(pairs) < 16 * 15
 
 
 def test_fixed_targets_distributed_equals_centralised(tmp_path):
