@@ -12,9 +12,9 @@ the table gives the median and the range of the run medians.  Step times exclude
 ratios of one run.
 
 ``--ab`` measures the radio medium instead (docs/performance.md, "Beacons to neighbours only"):
-each case runs ``--repeat`` times with every agent linked to every other (before: N (N - 1)
-beacons, the receiver drops those beyond r) and with the medium's k-d tree links (after),
-alternating, default mode only; it prints the ms/step and the AgentPos frames per step of both,
+each case runs ``--repeat`` times in ABBA order with every agent linked to every other (before:
+N (N - 1) beacons, the receiver drops those beyond r) and with the medium's k-d tree links
+(after), default mode only; it prints the ms/step and the AgentPos frames per step of both,
 with the ordered pairs within r counted by brute force.
 """
 
@@ -131,8 +131,9 @@ def ab_case(sc, tmp: Path, repeat: int) -> dict:
     """Before (everyone linked) and after (the medium's links), alternating ``repeat`` times."""
     runs: dict[str, list[dict]] = {"before": [], "after": []}
     real = barrier.in_range
-    for i in range(repeat):
-        for name, medium in (("before", _everyone), ("after", real)):
+    order = (("before", _everyone), ("after", real))
+    for i in range(repeat):  # ABBA: neither variant always runs first
+        for name, medium in order if i % 2 == 0 else order[::-1]:
             print(f"  {name} run {i + 1}/{repeat}", flush=True)
             barrier.in_range = medium
             try:
