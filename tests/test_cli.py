@@ -13,7 +13,7 @@ import pytest
 from covtrack.common.protocol.faults import FAULT_FIELDS
 from covtrack.common.scenario.schema import ScenarioError, load
 from covtrack.supervisor.cli import build_parser, fault_overrides
-from tests.support.procs import ProcessWatch
+from tests.support.procs import ProcessWatch, default_sigint
 
 CLI = [sys.executable, "-m", "covtrack"]
 
@@ -113,17 +113,18 @@ def _assert_no_orphans(procs: ProcessWatch, agents: int) -> None:
     procs.assert_none_alive(grace_s=2.0)
 
 
-def test_sigint_and_sigterm_stop_a_distributed_run_cleanly(tmp_path):
+def test_sigint_and_sigterm_stop_a_distributed_run_cleanly(tmp_path, request):
     import signal
     import time
 
     for sig in (signal.SIGINT, signal.SIGTERM):
         rid = f"stop{int(sig)}"
         procs = ProcessWatch().start()
+        request.addfinalizer(procs.stop)  # the watch thread ends even if the test fails
         p = subprocess.Popen([*CLI, "run", "scenarios/base.toml", "--set", "run.steps=2000",
                               "--out", str(tmp_path), "--run-id", rid, "--rerun", "off",
                               "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             text=True)
+                             text=True, preexec_fn=default_sigint)
         steps = tmp_path / rid / "steps.jsonl"
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and (not steps.exists() or not steps.read_text()):

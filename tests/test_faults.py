@@ -115,12 +115,13 @@ def test_drop_policy_goes_on_without_the_lost_agent(tmp_path):
     assert [len(r["agents"]) for r in recs] == [6, 6, 5, 5, 5, 5]
 
 
-def test_a_killed_supervisor_is_resumed_to_the_uninterrupted_run(tmp_path):
+def test_a_killed_supervisor_is_resumed_to_the_uninterrupted_run(tmp_path, request):
     run_id = "resume" + str(free_port())
     steps = 40  # long enough that the kill lands mid-run
     cmd = [*CLI, "run", "scenarios/base.toml", "--set", f"run.steps={steps}", "--out",
            str(tmp_path), "--run-id", run_id, "--rerun", "off", "--no-progress"]
     procs = ProcessWatch().start()
+    request.addfinalizer(procs.stop)  # the watch thread ends even if the test fails
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     run_dir = tmp_path / run_id
@@ -205,7 +206,7 @@ def _malformed(rng: random.Random, n_agents: int, stale_round: int | None) -> by
     return msgpack.packb([m.SCHEMA_VERSION, "Nope", 1, 2, 3])  # unknown kind
 
 
-def test_ten_thousand_malformed_payloads_change_nothing(tmp_path):
+def test_ten_thousand_malformed_payloads_change_nothing(tmp_path, request):
     import threading
 
     import zenoh
@@ -217,6 +218,7 @@ def test_ten_thousand_malformed_payloads_change_nothing(tmp_path):
     ep = f"tcp/127.0.0.1:{port}"
     run_id = "spray" + str(port)
     procs = ProcessWatch().start()
+    request.addfinalizer(procs.stop)  # the watch thread ends even if the test fails
     router = subprocess.Popen([*CLI, "router", "-l", ep], stdout=subprocess.DEVNULL,
                               stderr=subprocess.DEVNULL)
     sent = [0]

@@ -25,6 +25,7 @@ import pytest
 from covtrack.supervisor import cli
 from covtrack.supervisor.output import rundir
 from covtrack.supervisor.output.rundir import LOCK_NAME, RunDir, RunDirBusy, RunLock, read_steps
+from tests.support.procs import default_sigint
 
 ROOT = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, "-m", "covtrack"]
@@ -90,7 +91,7 @@ def test_sigint_interrupts_a_centralised_run_with_exit_status_130(tmp_path):
     run = tmp_path / "i"
     p = subprocess.Popen([*CLI, *CENTRAL, "--set", "run.steps=100000", "--out", str(tmp_path),
                           "--run-id", "i"], cwd=ROOT, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
+                         stderr=subprocess.PIPE, text=True, preexec_fn=default_sigint)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and _recorded(run) < 3:
         time.sleep(0.05)

@@ -5,10 +5,9 @@ it, ``r = 2 s``), the steps and the metric to plot.  Every value becomes one cas
 scenario with ``--set`` overrides (``common.scenario.schema.load``), run centralised in a pool of
 ``spawn``-ed worker processes, or with ``--distributed`` as real processes, one case after the
 other.  ``<out>/<name>/`` gets one run directory per case, ``<name>.png`` (the metric per step,
-one curve per value, as the paper's figures), ``<name>.csv`` (one row per case) and
-``sweep.json``.  An optional ``[limit]`` table runs a finer grid of the varied value and reports
-the largest one for which every target stays covered (``docs/reproduction.md`` defines it).
-The sweep-file format is documented in ``docs/reproduction.md``.
+one curve per value, as the paper's figures), ``<name>_layouts.png`` (every case's last step),
+``<name>.csv`` (one row per case), ``sweep.json``, and with ``[limit]`` the trackable limit
+(``docs/reproduction.md``, with the sweep-file format).
 """
 
 from __future__ import annotations
@@ -41,8 +40,7 @@ COLUMNS = ("case", "value", "final_cost_H", "final_sum_dist_to_center",
            "steps_to_cover_all", "outcome", "run_dir")
 LIMIT_COLUMNS = ("value", "final_targets_covered", "min_covered_in_window", "n_targets",
                  "final_sum_dist_to_center", "final_cost_H", "trackable", "run_dir")
-MARKER = ".covtrack-sweep"
-MAX_WORKERS = 256  # --workers
+MARKER, MAX_WORKERS = ".covtrack-sweep", 256  # the sweep folder's marker file; --workers at most
 def steps_to_settle(series: list[float], tol: float = SETTLE_TOL) -> int:
     """The first step k after which the metric stays within ``tol`` x |final| of its final
     value (k = last step: it had not settled)."""
@@ -169,8 +167,7 @@ def _figures(sw: Sweep, out: Path, cases: list[Case]) -> list[str]:
     from covtrack.supervisor.output.sweep_figures import plot_sweep_layouts
 
     rows = {c.slug: read_metrics(out / c.slug) for c in cases}
-    values = [c.value for c in cases]  # numbers get a sequential colormap, in order
-    written = []
+    values, written = [c.value for c in cases], []  # numbers: a sequential colormap, in order
     for n, metric in enumerate((sw.metric, *sw.extra_metrics)):
         series = {c.label: [r[metric] for r in rows[c.slug]] for c in cases}
         png = out / (f"{sw.name}.png" if n == 0 else f"{sw.name}_{metric}.png")
@@ -179,8 +176,7 @@ def _figures(sw: Sweep, out: Path, cases: list[Case]) -> list[str]:
         written.append(png.name)
     done = [(c.label, out / c.slug) for c in cases if (out / c.slug / "summary.json").exists()]
     if done:  # the final layout of every case, side by side (the paper's Fig. 9)
-        plot_sweep_layouts(out / f"{sw.name}_layouts.png", done, sw.title)
-        written.append(f"{sw.name}_layouts.png")
+        written += [plot_sweep_layouts(out / f"{sw.name}_layouts.png", done, sw.title)[0].name]
     return written
 
 

@@ -148,3 +148,15 @@ class ProcessWatch:
                 os.kill(p.pid, sig)
             except ProcessLookupError:
                 pass
+
+
+def default_sigint() -> None:
+    """``preexec_fn`` of a child the test will Ctrl-C: SIGINT back to its default.
+
+    A shell without job control starts background commands with SIGINT ignored, and an ignored
+    signal stays ignored across exec, so Python in the child would never raise KeyboardInterrupt
+    (a test suite started in the background would then fail its Ctrl-C tests for no fault of
+    covtrack's)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
