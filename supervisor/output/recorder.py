@@ -18,7 +18,9 @@ line) and ``stopped_at_step``; ``EXIT_STATUS`` is the command line's exit status
 from __future__ import annotations
 
 import re
+import signal
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -91,6 +93,22 @@ def run_outcome() -> Iterator[Ending]:
         end.outcome, end.error = "failed", describe(exc)
 
 
+@contextmanager
+def _interrupts_deferred() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM back (main thread only) while a step is written and counted.
+
+    Without it a Ctrl-C landing in the ``fsync`` after a record was written whole would cut
+    that record back, though it was already on disk for readers to see."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)  # a pending signal is handled now
+
+
 class RecordingUnavailable(ValueError):
     """A Rerun recording was asked for by name, and rerun-sdk is not installed."""
 
@@ -139,9 +157,10 @@ class Recorder:
         row = {"step": record["step"], **metrics_for(self.params, record), **extra,
                "boundary_agents": sum(a["boundary"] for a in record["agents"])}
         row["step_wall_ms"] = (t_end - t0) * 1e3
-        self.run.append(record, row)
-        self.records.append(record)  # at once: in memory what is on disk, for the summary
-        self.rows.append(row)
+        with _interrupts_deferred():  # a Ctrl-C now lands after the step is on disk and counted
+            self.run.append(record, row)
+            self.records.append(record)  # in memory what is on disk, for the summary
+            self.rows.append(row)
         self.sink.log_step(record, row)
         return row
 
