@@ -76,7 +76,10 @@ def columns(path: Path, entity: str, *, static: bool = False) -> dict[str, list]
     """Every column of one entity's chunks (static or temporal), concatenated in step order."""
     out: dict[str, list] = {}
     chunks = RrdReader(path).stream().filter(content=entity, is_static=static).to_chunks()
-    for chunk in sorted(chunks, key=lambda c: 0 if static else c.to_record_batch()["step"][0]):
+    def first_step(c) -> int:  # a plain int: pyarrow scalars do not compare
+        return 0 if static else c.to_record_batch()["step"][0].as_py()
+
+    for chunk in sorted(chunks, key=first_step):
         batch = chunk.to_record_batch()
         for name in batch.schema.names:
             if ":" in name or name == "step":
