@@ -3,17 +3,20 @@
 Each agent's step is ``common.control.pipeline`` (``sense`` then ``act``), exactly the code the
 agent processes run (``common.protocol.agent``); the tree is Prim's MST (``common.geometry.mst``),
 which GHS must reproduce.  The distributed run must equal this one.  One step k: targets at o(k);
-Q(k) and the boundary agents (fictitious boundaries); beacons (believed positions); coverage and
-centroids; MST of the r-disk graph; motion limit; move (docs/architecture.md).
+beacons (believed positions); MST of the r-disk graph; Q(k), the boundary agents and the targets
+each agent uses (from the supervisor, or in the network information model from the agent's
+tree); coverage and centroids; motion limit; move (docs/architecture.md).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from covtrack.common.control import trajectories as tj
-from covtrack.common.control.lloyd import Params, believed_position
-from covtrack.common.control.pipeline import act, sense
+from covtrack.common.control.knowledge import record_rect, tree_knowledge
+from covtrack.common.control.lloyd import Params, believed_position, uses_network
+from covtrack.common.control.pipeline import act, cover, listen
 from covtrack.common.control.tracking import boundary_agents, bounding_rect
 from covtrack.common.geometry.mst import disk_graph, prim, tree_neighbours
 from covtrack.common.scenario.schema import Scenario
@@ -49,8 +52,9 @@ def step_rect(params: Params, positions: dict[int, Point], targets: list[Point])
 
 
 def agent_record(i, pos, centroid, goal, cell, voronoi, mst, boundary, heading=None,
-                 command=None) -> dict:
-    """One agent's entry of a ``steps.jsonl`` record (shared by both modes)."""
+                 command=None, rect=None, known_targets=None, heard_targets=None) -> dict:
+    """One agent's entry of a ``steps.jsonl`` record (shared by both modes); the last three
+    only in the network information model."""
     rec = {
         "id": i, "pos": list(pos), "centroid": list(centroid), "goal": list(goal),
         "voronoi": list(voronoi), "mst": list(mst), "boundary": bool(boundary),
@@ -60,16 +64,26 @@ def agent_record(i, pos, centroid, goal, cell, voronoi, mst, boundary, heading=N
         rec["heading"] = heading
     if command is not None:
         rec["command"] = list(command)
+    if rect is not None:
+        rec["rect"] = list(rect)
+    for key, ids in (("known_targets", known_targets), ("heard_targets", heard_targets)):
+        if ids is not None:
+            rec[key] = list(ids)
     return rec
 
 
-def step_record(k: int, agents: list[dict], targets: list[Point], rect) -> dict:
-    """A full ``steps.jsonl`` record; MST edges are derived from the agents' tree neighbours."""
+def step_record(k: int, agents: list[dict], targets: list[Point] | Mapping[int, Point],
+                rect) -> dict:
+    """A full ``steps.jsonl`` record; MST edges are derived from the agents' tree neighbours.
+
+    ``targets``: by id, or a list indexed by id (every target live).
+    """
     edges = sorted({(min(a["id"], j), max(a["id"], j)) for a in agents for j in a["mst"]})
+    by_id = targets if isinstance(targets, Mapping) else dict(enumerate(targets))
     return {
         "step": k,
         "agents": sorted(agents, key=lambda a: a["id"]),
-        "targets": [{"id": t, "pos": list(p)} for t, p in enumerate(targets)],
+        "targets": [{"id": t, "pos": list(by_id[t])} for t in sorted(by_id)],
         "rect": list(rect) if rect is not None else None,
         "mst_edges": [list(e) for e in edges],
     }
@@ -95,22 +109,41 @@ def _candidates(belief: dict[int, Point], r: float):
 def simulate_step(sc: Scenario, params: Params, st: State) -> tuple[dict, State]:
     """Run step ``st.step``; returns its record and the state at step k+1.
 
-    Every agent runs ``pipeline.sense`` on the beacons it hears, the tree is Prim's MST of the
-    r-disk graph of the beliefs, then every agent runs ``pipeline.act``.
+    Every agent hears the beacons from within r (``pipeline.listen``), the tree is Prim's MST
+    of the r-disk graph of the beliefs, Q(k), the boundary agents and the targets come from the
+    supervisor (service) or from each agent's tree (network, ``knowledge.tree_knowledge``),
+    every agent covers (``pipeline.cover``) and acts (``pipeline.act``).
     """
     k = st.step
     targets = target_positions(sc, k)
-    rect, boundary = step_rect(params, st.positions, targets)
-    bset = set(boundary)
     belief = {i: believed_position(p, params, k, i) for i, p in st.positions.items()}
     near = _candidates(belief, params.comm_radius)
-    sensed = {i: sense(belief[i], ((j, belief[j]) for j in near(i) if j != i), rect, i in bset,
-                       targets, params)
-              for i in sorted(belief)}
+    heard = {i: listen(belief[i], ((j, belief[j]) for j in near(i) if j != i), params)
+             for i in sorted(belief)}
     tree = tree_neighbours(prim(disk_graph(belief, params.comm_radius)))
-    outs = {i: act(st.positions[i], st.headings.get(i, 0.0), sensed[i], tree.get(i, []), params)
-            for i in sorted(belief)}
+    views = _views(params, st.positions, belief, tree, targets)
+    outs = {}
+    for i in sorted(belief):
+        rect, boundary, known_targets, knowledge = views[i]
+        sensed = cover(belief[i], heard[i], rect, boundary, known_targets, params)
+        outs[i] = act(st.positions[i], st.headings.get(i, 0.0), sensed, tree.get(i, []), params,
+                      knowledge)
     agents = [agent_record(i, **o.report()) for i, o in outs.items()]
+    rect = (record_rect({a["id"]: a.get("rect") for a in agents}) if uses_network(params)
+            else views[None])
     nxt = {i: o.goal for i, o in outs.items()}
     return step_record(k, agents, targets, rect), State(k + 1, nxt,
                                                         {i: o.heading for i, o in outs.items()})
+
+
+def _views(params: Params, positions, belief, tree, targets: list[Point]) -> dict:
+    """i -> (Q(k) or None, boundary?, targets it uses, knowledge or None); None -> the
+    record's rect in the service model."""
+    if not uses_network(params):
+        rect, boundary = step_rect(params, positions, targets)
+        bset = set(boundary)
+        return {None: rect, **{i: (rect, i in bset, targets, None) for i in belief}}
+    own, known = tree_knowledge(belief, tree, dict(enumerate(targets)), params.comm_radius)
+    fb = params.method == "boundaries"
+    return {i: (known[i].rect, fb and known[i].is_boundary(belief[i], params.sensing_radius),
+                known[i].target_positions(), (own[i], known[i])) for i in belief}

@@ -26,11 +26,13 @@ from covtrack.common.protocol.messages import (
     Done,
     Frame,
     Ghs,
+    Info,
     Rect,
     StepPrepare,
     StepStart,
     Stop,
     TargetPos,
+    TargetRange,
     decode,
     encode,
 )
@@ -59,6 +61,8 @@ EXAMPLES = [
     Ghs(7, 0, 2, (1, 7, 0, (1.5, 0, 2), 1)),
     DONE,
     Stop(9, "all steps done"),
+    TargetRange(4, (0, 2)),
+    Info(4, 0, 2, True, (0.0, 1.0, -1.0, 2.0), (1, 3), ((0.5, 0.5), (1.0, -1.0))),
     Frame(3001, "agent", 2, "supervisor", 0, 17, encode(AgentPos(6, 1, (0.25, 0.5)))),
     Ack(3001, "supervisor", 0, "agent", 2, 16, (18, 20)),
 ]
@@ -106,10 +110,27 @@ def test_round_trip_examples(msg):
 
 def test_wire_layout_is_positional():
     data = encode(AgentPos(6, 1, (0.25, 0.5)))
-    assert msgpack.unpackb(data) == [2, "AgentPos", 6, 1, [0.25, 0.5]]
-    assert msgpack.unpackb(encode(Stop(2, "x"))) == [2, "Stop", 2, "x"]
+    assert msgpack.unpackb(data) == [3, "AgentPos", 6, 1, [0.25, 0.5]]
+    assert msgpack.unpackb(encode(Stop(2, "x"))) == [3, "Stop", 2, "x"]
     start = StepStart(4, (1,), (0, 1, 2), (0,), (0, 2))  # version 2: in_range comes last
-    assert msgpack.unpackb(encode(start)) == [2, "StepStart", 4, [1], [0, 1, 2], [0], [0, 2]]
+    assert msgpack.unpackb(encode(start)) == [3, "StepStart", 4, [1], [0, 1, 2], [0], [0, 2]]
+    info = Info(4, 0, 2, False, (0.0, 1.0, -1.0, 2.0), (1,), ((0.5, 0.5),))  # version 3
+    assert msgpack.unpackb(encode(info)) == [3, "Info", 4, 0, 2, False, [0.0, 1.0, -1.0, 2.0],
+                                             [1], [[0.5, 0.5]]]
+    done = msgpack.unpackb(encode(DONE))  # version 3: rect, known_targets, heard_targets last
+    assert done[-3:] == [None, None, None]
+
+
+def test_info_rejects_targets_that_do_not_line_up():
+    with pytest.raises(ValueError, match="2 points for 1 target ids"):
+        Info(4, 0, 2, False, (0.0, 1.0, 0.0, 1.0), (1,), ((0.5, 0.5), (1.0, 1.0)))
+    with pytest.raises(ValueError, match="increasing"):
+        Info(4, 0, 2, False, (0.0, 1.0, 0.0, 1.0), (3, 1), ((0.5, 0.5), (1.0, 1.0)))
+    with pytest.raises(ValueError, match="xmin <= xmax"):
+        Info(4, 0, 2, False, (1.0, 0.0, 0.0, 1.0))
+    bad = wire(Info(4, 0, 2, False, (0.0, 1.0, 0.0, 1.0), (7,), ((0.5, 0.5),)))
+    with pytest.raises(DecodeError, match="unknown target id 7"):
+        decode(pack(bad), n_agents=3, n_targets=4)
 
 
 finite = st.floats(allow_nan=False, allow_infinity=False)
@@ -254,7 +275,7 @@ def test_decode_rejects_malformed_envelope(data, match):
     reject(data, match)
 
 
-@pytest.mark.parametrize("version", [0, 1, 3, -1, "2", 2.0, True, None, [2]])
+@pytest.mark.parametrize("version", [0, 1, 2, 4, -1, "3", 3.0, True, None, [3]])
 def test_decode_rejects_wrong_version(version):
     reject(pack([version, *wire(EXAMPLES[4])[1:]]), "schema version")
 

@@ -1,6 +1,7 @@
 """docs/outputs.md against real run directories, both ways: every metrics.csv column, every
 summary.json key and every steps.jsonl key is documented there, and everything documented there
-is written (one short centralised run with unicycles, one short distributed run)."""
+is written (one short centralised run with unicycles, one short distributed run in the network
+information model)."""
 
 from __future__ import annotations
 
@@ -62,7 +63,7 @@ def runs(tmp_path_factory) -> dict[str, Path]:
                    "--set", 'agents.kinematics="unicycle"')
     small = ["--set", "run.steps=2", "--set", "agents.positions=[[-9.0, -2.5], [-9.0, 0.0]]",
              "--set", "targets.formation.rows=1", "--set", "targets.formation.cols=2"]
-    dist = _run(out, "dist", *small)
+    dist = _run(out, "dist", *small, "--set", "tracking.information=network")
     return {"centralized": central, "distributed": dist}
 
 

@@ -46,6 +46,7 @@ class Params:
     seed: int
     unicycle: Unicycle | None
     sensing_reduced: bool
+    information: str = "service"  # "service" | "network" (common.control.knowledge)
 
     @classmethod
     def from_scenario(cls, sc: Scenario) -> Params:
@@ -56,7 +57,7 @@ class Params:
             uni = Unicycle(a.goal_tolerance_m, a.max_speed_m_per_s, a.max_turn_rad_per_s, a.dt_s)
         return cls(s, a.comm_radius_m, link_radius(sc), sc.tracking.method, sc.tracking.area,
                    sc.tracking.density_sigma2, a.safety_radius_m, a.noise_std_m, sc.run.seed,
-                   uni, reduced)
+                   uni, reduced, sc.tracking.information)
 
 
 @dataclass(frozen=True, slots=True)
@@ -83,6 +84,12 @@ def believed_position(p: Point, params: Params, step: int, agent_id: int) -> Poi
 def heard_within(p: Point, beacons: Iterable[tuple[int, Point]], r: float):
     """The beacons the radio delivers: senders within r of p, sorted by id."""
     return sorted((j, q) for j, q in beacons if math.hypot(q[0] - p[0], q[1] - p[1]) <= r)
+
+
+def uses_network(params: Params) -> bool:
+    """Do the agents gather Q(k) and the targets themselves over the tree (the network
+    information model)?  Plain coverage (``static``) needs neither."""
+    return params.information == "network" and params.method != "static"
 
 
 def region_for(method: str, area: Rect | None, rect: Rect | None) -> Rect | None:

@@ -14,6 +14,11 @@ every number.  A step has two phases, split where the minimum spanning tree is n
 
 The believed position (``lloyd.believed_position``) comes before ``sense``: it is what agent i
 beacons, so every agent needs everyone's belief before it can sense.
+
+In the network information model (``common.control.knowledge``) Q(k) and the targets are not
+known before the tree is: phase 1 is cut in two, ``listen`` (the radio model, whose links the
+tree is built on) and, once the tree has gathered what its agents know, ``cover`` (the rest of
+``sense``); ``act`` then reports that knowledge.
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ from covtrack.common.control.lloyd import (
     next_position,
     region_for,
 )
+from covtrack.common.control.knowledge import Known
 from covtrack.common.geometry.mst import Weight, edge_weight
 from covtrack.common.types import Point
 
@@ -45,7 +51,7 @@ class Sensed:
 
     def links(self, agent_id: int) -> dict[int, Weight]:
         """The weighted r-links of agent i, (distance, min id, max id): GHS's neighbours."""
-        return {j: edge_weight(agent_id, self.belief, j, q) for j, q in self.heard.items()}
+        return links(agent_id, self.belief, self.heard)
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,18 +69,34 @@ class Outcome:
     unicycle: bool
     sensed: Sensed
     mst: tuple[int, ...]
+    knowledge: tuple[Known, Known] | None = None  # network model: (own, known over the tree)
+    known_rect: Rect | None = None  # network model, fictitious boundaries: the Q(k) it knew
 
     def report(self) -> dict:
         """The step-record fields of agent i (the keywords of ``centralized.agent_record``
         and of ``messages.Done``, without the agent id)."""
         cov = self.sensed.coverage
+        own, known = self.knowledge or (None, None)
         return {
             "pos": self.pos, "centroid": cov.centroid, "goal": self.goal,
             "cell": tuple(cov.outline()), "voronoi": cov.voronoi, "mst": self.mst,
             "boundary": self.sensed.boundary,
             "heading": self.heading if self.unicycle else None,
             "command": self.command if self.unicycle else None,
+            "rect": self.known_rect,
+            "known_targets": None if known is None else known.target_ids,
+            "heard_targets": None if own is None else own.target_ids,
         }
+
+
+def listen(belief: Point, beacons: Iterable[tuple[int, Point]], params: Params) -> dict[int, Point]:
+    """The radio model: the beacons (id, believed position) from within r, by id, in id order."""
+    return dict(heard_within(belief, beacons, params.comm_radius))
+
+
+def links(agent_id: int, belief: Point, heard: dict[int, Point]) -> dict[int, Weight]:
+    """The weighted r-links of the agent believed at ``belief``: GHS's neighbours."""
+    return {j: edge_weight(agent_id, belief, j, q) for j, q in heard.items()}
 
 
 def sense(
@@ -87,18 +109,28 @@ def sense(
     ``rect``: Q(k) if known (used only when ``boundary``); ``targets``: target positions in id
     order (importance functions).
     """
-    heard = heard_within(belief, beacons, params.comm_radius)
+    return cover(belief, listen(belief, beacons, params), rect, boundary, targets, params)
+
+
+def cover(
+    belief: Point, heard: dict[int, Point], rect: Rect | None, boundary: bool,
+    targets: Sequence[Point], params: Params,
+) -> Sensed:
+    """Q, Cao's neighbours, W_i and C_i from the beacons ``heard`` (``listen``'s result)."""
     q = region_for(params.method, params.area, rect if boundary else None)
-    cov = coverage(belief, heard, q, list(targets), params)
-    return Sensed(belief, dict(heard), boundary, cov)
+    cov = coverage(belief, list(heard.items()), q, list(targets), params)
+    return Sensed(belief, heard, boundary, cov)
 
 
 def act(
     position: Point, heading: float, sensed: Sensed, tree: Sequence[int], params: Params,
+    knowledge: tuple[Known, Known] | None = None,
 ) -> Outcome:
-    """The Ando limit with the tree neighbours ``tree`` (ids, all heard), then the motion."""
+    """The Ando limit with the tree neighbours ``tree`` (ids, all heard), then the motion;
+    ``knowledge`` (network model) is reported."""
     partners = [sensed.heard[j] for j in tree]
     command, reached, heading = next_position(position, sensed.belief, sensed.coverage.centroid,
                                               partners, heading, params)
+    rect = knowledge[1].rect if knowledge and params.method == "boundaries" else None
     return Outcome(position, reached, command, heading, params.unicycle is not None, sensed,
-                   tuple(tree))
+                   tuple(tree), knowledge, rect)

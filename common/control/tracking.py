@@ -20,6 +20,9 @@ from covtrack.common.types import Point
 Rect = tuple[float, float, float, float]
 
 METHODS = ("boundaries", "importance", "static")
+# who tells the agents Q(k) and the targets: the supervisor, or the robots themselves over the
+# tree (common.control.knowledge)
+INFORMATION = ("service", "network")
 
 
 def bounding_rect(points: Iterable[Point]) -> Rect:

@@ -26,11 +26,13 @@ from __future__ import annotations
 
 from collections import Counter, defaultdict
 
-from covtrack.common.control.lloyd import Params, believed_position
-from covtrack.common.control.pipeline import Sensed, act, sense
+from covtrack.common.control.knowledge import Known, heard_targets
+from covtrack.common.control.lloyd import Params, believed_position, uses_network
+from covtrack.common.control.pipeline import Sensed, act, cover, links, listen
 from covtrack.common.protocol import ghs
 from covtrack.common.protocol import messages as m
 from covtrack.common.protocol.actions import Send
+from covtrack.common.protocol.convergecast import Part, Saturation
 from covtrack.common.types import SUPERVISOR, Addr, Point
 
 
@@ -42,7 +44,7 @@ def sender_ok(src: Addr, msg: m.Message) -> bool:
         return src == ("target", msg.target_id)
     if isinstance(msg, m.AgentPos):
         return src == ("agent", msg.agent_id)
-    if isinstance(msg, m.Ghs):
+    if isinstance(msg, m.Ghs | m.Info):
         return src == ("agent", msg.src)
     return False
 
@@ -70,6 +72,9 @@ class AgentProtocol:
         self.sensed: Sensed | None = None
         self.node: ghs.GhsNode | None = None
         self.ghs_held: list[m.Ghs] = []
+        self.heard: dict[int, Point] | None = None  # the beacons from within r
+        self.gather: Saturation | None = None  # network model: the saturation over the tree
+        self.info_held: list[m.Info] = []
 
     def status(self) -> str:
         """One line describing what the current step waits for (for logs)."""
@@ -108,6 +113,8 @@ class AgentProtocol:
             self.rect = msg.rect
         elif isinstance(msg, m.Ghs):
             return self._on_ghs(msg)
+        elif isinstance(msg, m.Info):
+            return self._on_info(msg)
         else:
             self.counters["unexpected"] += 1
             return []
@@ -137,23 +144,33 @@ class AgentProtocol:
         if self.params.method == "boundaries" and self.id in self.start.boundary:
             if self.rect is None:
                 return False
-        if self.params.method == "importance":
+        if self.params.method == "importance" or self.network:
             return set(self.start.targets) <= self.targets.keys()
         return True
+
+    @property
+    def network(self) -> bool:
+        return uses_network(self.params)
 
     def _progress(self) -> list[Send]:
         if self.node is None:
             return self._compute() if self._ready() else []
-        if self.node.halted and not self.finished:
+        if not self.node.halted or self.finished:
+            return []
+        if not self.network:
             return self._finish()
-        return []
+        if self.gather is None:
+            return self._gather()
+        return self._finish() if self.gather.result is not None else []
 
     def _compute(self) -> list[Send]:
-        targets = [self.targets[t] for t in sorted(self.targets)]
-        self.sensed = sense(self.belief, self.beacons.items(), self.rect,
-                            self.id in self.start.boundary, targets, self.params)
-        self.counters["beyond_radio"] += len(self.beacons) - len(self.sensed.heard)
-        self.node = ghs.GhsNode(self.id, self.step, self.sensed.links(self.id))
+        self.heard = listen(self.belief, self.beacons.items(), self.params)
+        self.counters["beyond_radio"] += len(self.beacons) - len(self.heard)
+        if not self.network:
+            targets = [self.targets[t] for t in sorted(self.targets)]
+            self.sensed = cover(self.belief, self.heard, self.rect,
+                                self.id in self.start.boundary, targets, self.params)
+        self.node = ghs.GhsNode(self.id, self.step, links(self.id, self.belief, self.heard))
         out = self._wrap(self.node.start())
         held, self.ghs_held = self.ghs_held, []
         for g in held:
@@ -170,7 +187,7 @@ class AgentProtocol:
         return self._deliver(msg) + self._progress()
 
     def _deliver(self, msg: m.Ghs) -> list[Send]:
-        if msg.src not in self.sensed.heard:
+        if msg.src not in self.heard:
             self.counters["beyond_radio"] += 1
             return []
         try:
@@ -184,8 +201,50 @@ class AgentProtocol:
         return [Send(("agent", o.dst), m.Ghs(self.step, self.id, o.dst, tuple(ghs.encode(o.msg))))
                 for o in outs]
 
+    # -- the network information model: gather Q(k) and the targets over the tree -------------
+    def _gather(self) -> list[Send]:
+        """GHS halted: start the saturation over the tree with what this agent heard itself."""
+        heard = heard_targets(self.belief, self.targets.items(), self.params.comm_radius)
+        self.counters["beyond_radio"] += len(self.targets) - len(heard)
+        self.gather = Saturation(Known.own(self.belief, heard), self.node.tree_neighbours)
+        out = self._parts(self.gather.start())
+        held, self.info_held = self.info_held, []
+        for info in held:
+            out += self._on_info(info, progress=False)
+        return out + self._progress()
+
+    def _on_info(self, msg: m.Info, progress: bool = True) -> list[Send]:
+        if msg.dst != self.id:
+            self.counters["misrouted"] += 1
+            return []
+        if self.gather is None:
+            self.info_held.append(msg)
+            return []
+        known = Known(msg.rect, tuple(zip(msg.target_ids, msg.target_pos, strict=True)))
+        try:
+            out = self._parts(self.gather.handle(msg.src, msg.final, known))
+        except ValueError:
+            self.counters["rejected_info"] += 1
+            return []
+        return out + self._progress() if progress else out
+
+    def _parts(self, parts: list[Part]) -> list[Send]:
+        return [Send(("agent", p.dst), m.Info(self.step, self.id, p.dst, p.final, p.known.rect,
+                                              p.known.target_ids,
+                                              tuple(p.known.target_positions())))
+                for p in parts]
+
     def _finish(self) -> list[Send]:
-        out = act(self.pos, self.heading, self.sensed, self.node.tree_neighbours, self.params)
+        knowledge = None
+        if self.network:
+            own, known = self.gather.own, self.gather.result
+            boundary = (self.params.method == "boundaries"
+                        and known.is_boundary(self.belief, self.params.sensing_radius))
+            self.sensed = cover(self.belief, self.heard, known.rect, boundary,
+                                known.target_positions(), self.params)
+            knowledge = (own, known)
+        out = act(self.pos, self.heading, self.sensed, self.node.tree_neighbours, self.params,
+                  knowledge)
         done = m.Done(self.step, self.id, counters=dict(self.counters), **out.report())
         self.pos, self.heading, self.finished = out.goal, out.heading, True
         return [Send(SUPERVISOR, done)]

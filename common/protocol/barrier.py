@@ -22,8 +22,9 @@ from collections import Counter
 from dataclasses import dataclass, field
 from enum import Enum
 
-from covtrack.common.centralized import agent_record, step_record, step_rect
-from covtrack.common.control.lloyd import Params
+from covtrack.common.centralized import agent_record, step_record
+from covtrack.common.control.knowledge import record_rect
+from covtrack.common.control.lloyd import Params, uses_network
 from covtrack.common.protocol import messages as m
 from covtrack.common.protocol.actions import (
     Action,
@@ -37,7 +38,7 @@ from covtrack.common.protocol.actions import (
     Wait,
 )
 from covtrack.common.protocol.link import round_of
-from covtrack.common.protocol.medium import in_range
+from covtrack.common.protocol.dissemination import start_messages
 from covtrack.common.scenario.schema import Scenario
 from covtrack.common.types import Addr, Point
 
@@ -88,7 +89,7 @@ class Barrier:
         self.early: dict[int, list[tuple[Addr, m.Message]]] = {}  # of a prepared later round
         self.got: dict[int, m.Message] = {}  # TargetPos or Done of the current phase, by id
         self.lost: list[Addr] = []
-        self.tpos: list[Point] = []
+        self.tpos: dict[int, Point] = {}
         self.rect, self.boundary = None, ()
 
     # -- events -----------------------------------------------------------------------------
@@ -207,14 +208,10 @@ class Barrier:
 
     def _start_agents(self) -> list[Action]:
         k, rnd = self.step, self.round
-        self.tpos = [self.got[t].pos for t in sorted(self.got)]
-        self.rect, boundary = step_rect(self.params, self.positions, self.tpos)
-        self.boundary = tuple(boundary)
-        live, tids = tuple(sorted(self.positions)), tuple(sorted(self.targets))
-        reach = in_range(self.positions, self.params, k)  # the radio medium, at p(k)
-        out: list[Action] = [Send(("agent", i), m.StepStart(k, self.boundary, live, tids,
-                                                            reach[i]), rnd) for i in live]
-        out += [Send(("agent", i), m.Rect(k, self.rect), rnd) for i in self.boundary]
+        self.tpos = {t: self.got[t].pos for t in sorted(self.got)}
+        self.rect, self.boundary, sends = start_messages(self.params, self.positions, self.tpos,
+                                                         k)
+        out: list[Action] = [Send(to, msg, rnd) for to, msg in sends]
         nxt = round_of(k + 1, self.first_attempt.get(k + 1, 0))
         if k + 1 < self.steps and nxt not in self.prepared:
             out += self._prepare(k + 1, nxt)
@@ -227,10 +224,13 @@ class Barrier:
         for i in sorted(done):
             d = done[i]
             agents.append(agent_record(i, d.pos, d.centroid, d.goal, d.cell, d.voronoi, d.mst,
-                                       d.boundary, d.heading, d.command))
+                                       d.boundary, d.heading, d.command, d.rect,
+                                       d.known_targets, d.heard_targets))
             self.positions[i] = d.goal
             if d.heading is not None:
                 self.headings[i] = d.heading
+        if uses_network(self.params):
+            self.rect = record_rect({i: done[i].rect for i in done})
         record = step_record(k, agents, self.tpos, self.rect)
         self.events.redone_steps += self.attempt > self.first
         out: list[Action] = [Completed(k, record, dict(done), self.boundary)]

@@ -51,3 +51,25 @@ def in_range(positions: Mapping[int, Point], params: Params,
         heard[i].append(j)
         heard[j].append(i)
     return {i: tuple(sorted(js)) for i, js in heard.items()}
+
+
+def target_range(positions: Mapping[int, Point], targets: Mapping[int, Point], params: Params,
+                 step: int) -> tuple[dict[int, tuple[int, ...]], dict[int, tuple[int, ...]]]:
+    """(by agent, by target): the targets the medium links each agent with at step ``step``,
+    and the agents it links each target with — ``|b_i - o_t| <= r (1 + MARGIN)``, a superset
+    of the agent's own test (``knowledge.heard_targets``).  Network information model only."""
+    by_agent: dict[int, list[int]] = {i: [] for i in positions}
+    by_target: dict[int, tuple[int, ...]] = {t: () for t in targets}
+    ids, tids = sorted(positions), sorted(targets)
+    if ids and tids:
+        from scipy.spatial import cKDTree
+
+        beliefs = believed_positions(positions, params, step)
+        tree = cKDTree([beliefs[i] for i in ids])
+        hits = tree.query_ball_point([targets[t] for t in tids],
+                                     params.comm_radius * (1.0 + MARGIN))
+        for t, hit in zip(tids, hits, strict=True):
+            by_target[t] = tuple(sorted(ids[n] for n in hit))
+            for n in hit:
+                by_agent[ids[n]].append(t)
+    return {i: tuple(sorted(ts)) for i, ts in by_agent.items()}, by_target

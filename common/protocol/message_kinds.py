@@ -102,13 +102,7 @@ class Rect:
 
     def __post_init__(self) -> None:
         _set(self, "step", _int(self.step, "step"))
-        seq = _seq(self.rect, "rect", 4)
-        if len(seq) != 4:
-            raise ValueError(f"rect: expected 4 numbers, got {len(seq)}")
-        xmin, xmax, ymin, ymax = (_float(v, "rect") for v in seq)
-        if xmin > xmax or ymin > ymax:
-            raise ValueError("rect: expected xmin <= xmax and ymin <= ymax")
-        _set(self, "rect", (xmin, xmax, ymin, ymax))
+        _set(self, "rect", _rect(self.rect, "rect"))
 
 
 @dataclass(frozen=True, slots=True)
@@ -156,6 +150,7 @@ class Done:
 
     KIND: ClassVar[str] = "Done"
     AGENT_IDS: ClassVar[tuple[str, ...]] = ("agent_id", "voronoi", "mst")
+    TARGET_IDS: ClassVar[tuple[str, ...]] = ("known_targets", "heard_targets")
     step: int
     agent_id: int
     pos: Point
@@ -168,6 +163,10 @@ class Done:
     counters: dict[str, int] = field(hash=False)
     heading: float | None = None
     command: Point | None = None  # unicycle: the commanded goal (goal = position reached)
+    # network information model: the Q(k) this agent knew, the targets it knew and heard itself
+    rect: tuple[float, float, float, float] | None = None
+    known_targets: tuple[int, ...] | None = None
+    heard_targets: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
         _set(self, "step", _int(self.step, "step"))
@@ -183,6 +182,11 @@ class Done:
             _set(self, "heading", _float(self.heading, "heading"))
         if self.command is not None:
             _set(self, "command", _point(self.command, "command"))
+        if self.rect is not None:
+            _set(self, "rect", _rect(self.rect, "rect"))
+        for name in ("known_targets", "heard_targets"):
+            if getattr(self, name) is not None:
+                _set(self, name, _ids(getattr(self, name), name))
 
 
 @dataclass(frozen=True, slots=True)
@@ -199,53 +203,64 @@ class Stop:
 
 
 @dataclass(frozen=True, slots=True)
-class Frame:
-    """Link layer (``common.protocol.link``): one message on the directed link src -> dst of a
-    round.
+class TargetRange:
+    """Supervisor -> one target (network information model): the agents its radio reaches at
+    step ``step`` (the medium, ``common.protocol.medium.target_range``); it sends them its
+    ``TargetPos``."""
 
-    ``payload`` is the ``encode``d message; it is decoded (and validated) on delivery.
-    """
-
-    KIND: ClassVar[str] = "Frame"
-    round: int
-    src_kind: str
-    src: int
-    dst_kind: str
-    dst: int
-    seq: int
-    payload: bytes
+    KIND: ClassVar[str] = "TargetRange"
+    AGENT_IDS: ClassVar[tuple[str, ...]] = ("agents",)
+    step: int
+    agents: tuple[int, ...]
 
     def __post_init__(self) -> None:
-        _link_fields(self)
-        _set(self, "seq", _int(self.seq, "seq"))
-        _set(self, "payload", _payload(self.payload, "payload"))
+        _set(self, "step", _int(self.step, "step"))
+        _set(self, "agents", _ids(self.agents, "agents"))
 
 
 @dataclass(frozen=True, slots=True)
-class Ack:
-    """Link layer: every seq <= ``cum`` of the stream (round, dst -> src) arrived, and ``sack``."""
+class Info:
+    """Agent -> tree neighbour (network information model): one part of the saturation
+    (``common.protocol.convergecast``), ``final`` False going up and True coming down.
 
-    KIND: ClassVar[str] = "Ack"
-    round: int
-    src_kind: str
+    ``rect`` is the bounding box of the beliefs and heard targets it covers; ``target_ids`` and
+    ``target_pos`` the targets heard, in id order.
+    """
+
+    KIND: ClassVar[str] = "Info"
+    AGENT_IDS: ClassVar[tuple[str, ...]] = ("src", "dst")
+    TARGET_IDS: ClassVar[tuple[str, ...]] = ("target_ids",)
+    step: int
     src: int
-    dst_kind: str
     dst: int
-    cum: int
-    sack: tuple[int, ...] = ()
+    final: bool
+    rect: tuple[float, float, float, float]
+    target_ids: tuple[int, ...] = ()
+    target_pos: tuple[Point, ...] = ()
 
     def __post_init__(self) -> None:
-        _link_fields(self)
-        _set(self, "cum", _int(self.cum, "cum", lo=-1))
-        _set(self, "sack", _ids(self.sack, "sack"))
+        for name in ("step", "src", "dst"):
+            _set(self, name, _int(getattr(self, name), name))
+        _set(self, "final", _bool(self.final, "final"))
+        _set(self, "rect", _rect(self.rect, "rect"))
+        _set(self, "target_ids", _ids(self.target_ids, "target_ids"))
+        _set(self, "target_pos", _points(self.target_pos, "target_pos"))
+        if len(self.target_ids) != len(self.target_pos):
+            raise ValueError(f"target_pos: {len(self.target_pos)} points for "
+                             f"{len(self.target_ids)} target ids")
+        if list(self.target_ids) != sorted(self.target_ids):
+            raise ValueError("target_ids: not in increasing order")
 
 
-def _link_fields(msg: Any) -> None:
-    _set(msg, "round", _int(msg.round, "round"))
-    for end in ("src", "dst"):
-        _set(msg, f"{end}_kind", _kind(getattr(msg, f"{end}_kind"), f"{end}_kind"))
-        _set(msg, end, _int(getattr(msg, end), end))
+def _rect(value: Any, name: str) -> tuple[float, float, float, float]:
+    seq = _seq(value, name, 4)
+    if len(seq) != 4:
+        raise ValueError(f"{name}: expected 4 numbers, got {len(seq)}")
+    xmin, xmax, ymin, ymax = (_float(v, name) for v in seq)
+    if xmin > xmax or ymin > ymax:
+        raise ValueError(f"{name}: expected xmin <= xmax and ymin <= ymax")
+    return (xmin, xmax, ymin, ymax)
 
 
-Message = (StepPrepare | TargetPos | StepStart | Rect | AgentPos | Ghs | Done | Stop | Frame
-           | Ack)
+Message = (StepPrepare | TargetPos | StepStart | Rect | AgentPos | Ghs | Done | Stop
+           | TargetRange | Info)

@@ -1,7 +1,8 @@
 """Message schema of covtrack: the registry of message kinds, their encoding and validation.
 
 The kinds themselves (one frozen, slotted dataclass each, validated when built) are defined in
-``common.protocol.message_kinds`` and re-exported here, with the size limits of
+``common.protocol.message_kinds`` (the step protocol) and ``common.protocol.link_kinds`` (frames
+and acks) and re-exported here, with the size limits of
 ``common.protocol.fields``: import them all from this module.
 
 Wire format (msgpack): ``[SCHEMA_VERSION, KIND, field_1, ..., field_n]`` with the fields in
@@ -33,24 +34,25 @@ from covtrack.common.protocol.fields import (
     _int,
     _short,
 )
+from covtrack.common.protocol.link_kinds import Ack, Frame
 from covtrack.common.protocol.message_kinds import (
-    Ack,
     AgentPos,
     Done,
-    Frame,
     Ghs,
+    Info,
     Message,
     Rect,
     StepPrepare,
     StepStart,
     Stop,
     TargetPos,
+    TargetRange,
 )
 
 __all__ = [
-    # the message kinds (common.protocol.message_kinds)
-    "Ack", "AgentPos", "Done", "Frame", "Ghs", "Message", "Rect", "StepPrepare", "StepStart",
-    "Stop", "TargetPos",
+    # the message kinds (common.protocol.message_kinds, .link_kinds)
+    "Ack", "AgentPos", "Done", "Frame", "Ghs", "Info", "Message", "Rect", "StepPrepare",
+    "StepStart", "Stop", "TargetPos", "TargetRange",
     # field types and limits (common.protocol.fields)
     "GHS_MAX_DEPTH", "GHS_MAX_LEN", "INT_MAX", "INT_MIN", "MAX_COUNTER_NAME_CHARS",
     "MAX_COUNTERS", "MAX_IDS", "MAX_PAYLOAD_BYTES", "MAX_POLYGON_VERTICES", "MAX_REASON_CHARS",
@@ -59,7 +61,8 @@ __all__ = [
     "MESSAGE_TYPES", "PROTOCOL_TYPES", "SCHEMA_VERSION", "DecodeError", "decode", "encode",
 ]
 
-SCHEMA_VERSION = 2  # 2: StepStart.in_range (the radio medium's links)
+SCHEMA_VERSION = 3  # 2: StepStart.in_range (the radio medium's links); 3: TargetRange, Info,
+# Done.rect / known_targets / heard_targets (the network information model)
 
 
 class DecodeError(ValueError):
@@ -75,6 +78,8 @@ MESSAGE_TYPES: tuple[type, ...] = (
     Ghs,
     Done,
     Stop,
+    TargetRange,
+    Info,
     Frame,
     Ack,
 )
@@ -127,6 +132,8 @@ def _check_ids(msg: Message, limit: int | None, names: tuple[str, ...], what: st
         return
     for name in names:
         value = getattr(msg, name)
+        if value is None:  # an optional list of ids (Done.known_targets)
+            continue
         ids = value if isinstance(value, tuple) else (value,)
         if ids and max(ids) >= limit:
             raise DecodeError(f"{msg.KIND}.{name}: unknown {what} id {max(ids)} (n={limit})")

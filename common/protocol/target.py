@@ -3,7 +3,9 @@
 ``TargetProtocol.handle(src, round, msg) -> list[Send]``: the supervisor's ``StepPrepare(k,
 live)`` is answered, in the same round, with ``TargetPos(k, t, o_t(k))`` to the supervisor and,
 with importance functions (paper Algorithm 3: the agents' density is centred on the targets),
-to every agent in ``live``.  The trajectory is a pure function of k and the scenario
+to every agent in ``live``.  In the network information model the agents get it only from
+``TargetRange(k, agents)``, sent by the supervisor as the radio medium once it knows who is
+within range: the reply goes to those agents alone.  The trajectory is a pure function of k and the scenario
 (``common.control.trajectories``), so a target has no state and a restarted one needs none.
 Anything else is counted and dropped.  Imports stay light (no numpy): the target process uses
 this module.
@@ -34,13 +36,15 @@ class TargetProtocol:
         if sc.targets is None or not 0 <= target_id < sc.n_targets:
             raise ValueError(f"no target {target_id} (it has {sc.n_targets})")
         return cls(target_id, sc.targets.formation, sc.targets.motion,
-                   sc.tracking.method == "importance")
+                   sc.tracking.method == "importance" and sc.tracking.information == "service")
 
     def handle(self, src: Addr, rnd: int, msg: m.Message) -> list[Send]:
-        if not isinstance(msg, m.StepPrepare) or src != SUPERVISOR:
+        if not isinstance(msg, m.StepPrepare | m.TargetRange) or src != SUPERVISOR:
             self.counters["unexpected"] += 1
             return []
         pos = tj.position(self.formation, self.motion, self.id, msg.step)
         reply = m.TargetPos(msg.step, self.id, pos)
+        if isinstance(msg, m.TargetRange):  # network model: to the agents within radio range
+            return [Send(("agent", j), reply, rnd) for j in msg.agents]
         out = [Send(SUPERVISOR, reply, rnd)]
         return out + [Send(("agent", j), reply, rnd) for j in msg.live if self.to_agents]

@@ -72,6 +72,7 @@ class TrackingSpec:
     method: str = "boundaries"  # "boundaries" | "importance" | "static"
     area: tuple[float, float, float, float] | None = None  # [m] xmin, xmax, ymin, ymax
     density_sigma2: float = 0.5  # [m²] φ = Σ exp(−|q−o|²/(2σ²)); 0.5 is the paper's e^{−|q−o|²}
+    information: str = "service"  # "service" (Q(k) and targets from the supervisor) | "network"
 
 
 @dataclass(frozen=True, slots=True)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 
 from covtrack.common.control import trajectories as tj
-from covtrack.common.control.tracking import METHODS
+from covtrack.common.control.tracking import INFORMATION, METHODS
 from covtrack.common.geometry.mst import components, disk_graph
 from covtrack.common.protocol.faults import FAULT_FIELDS, parse_addr, parse_kill
 from covtrack.common.scenario import schema as s
@@ -225,6 +225,9 @@ def _check_tracking(sc: Scenario, src: str) -> None:
     t = sc.tracking
     if t.method not in METHODS:
         raise ScenarioError(f"{src}: tracking.method: must be one of {METHODS}, got {t.method!r}")
+    if t.information not in INFORMATION:
+        raise ScenarioError(f"{src}: tracking.information: must be one of {INFORMATION}, got "
+                            f"{t.information!r}")
     check_bounds(t, "tracking", src)
     if t.area is not None:  # checked even where unused (boundaries), to catch typos
         x0, x1, y0, y1 = t.area

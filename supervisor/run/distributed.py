@@ -17,7 +17,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from covtrack.common.control.lloyd import Params
+from covtrack.common.control.lloyd import Params, uses_network
 from covtrack.common.protocol import messages as m
 from covtrack.common.protocol.actions import (
     Action,
@@ -170,6 +170,7 @@ class Supervisor:
     def _message_counts(self, done: dict[int, m.Done], boundary: set[int]) -> dict:
         """Messages sent during this step by kind (agents' counters + the supervisor's own)."""
         sent: dict[str, int] = {}
+        heard = 0  # TargetPos the agents received (network information model)
         totals = {"rects_received": 0, "rects_to_non_boundary": 0, "msgs_rejected": 0,
                   "msgs_retransmitted": 0, "msgs_acks": 0, "msgs_lost": 0, "msgs_stale": 0}
         for i, d in done.items():
@@ -178,14 +179,18 @@ class Supervisor:
             self.prev_counters[i] = d.counters
             _tally(delta, sent, totals, exclude_done=True)
             totals["rects_received"] += delta.get("recv.Rect", 0)
+            heard += delta.get("recv.TargetPos", 0)
             if i not in boundary:
                 totals["rects_to_non_boundary"] += delta.get("recv.Rect", 0)
         own = self.tr.all_counters()
         _tally({key: v - self.prev_own.get(key, 0) for key, v in own.items()}, sent, totals,
                exclude_done=False)
         self.prev_own = own
-        sent["TargetPos"] = len(self.bar.targets) * (1 + (self.params.method == "importance")
-                                                     * len(done))
+        if uses_network(self.params):  # to the supervisor, and to the agents within r
+            sent["TargetPos"] = len(self.bar.targets) + heard
+        else:
+            sent["TargetPos"] = len(self.bar.targets) * (
+                1 + (self.params.method == "importance") * len(done))
         sent["Done"] = len(done)
         return {**{f"msgs_{kind}": v for kind, v in sent.items()}, **totals,
                 "rects_sent": len(boundary)}

@@ -245,6 +245,9 @@ def assert_same_run(got: dict[int, dict], ref: list[dict], tol: float = 1e-9) ->
             assert set(a["voronoi"]) == set(e["voronoi"]), f"step {k} agent {a['id']} voronoi"
             assert set(a["mst"]) == set(e["mst"]), f"step {k} agent {a['id']} mst"
             assert a["boundary"] == e["boundary"], f"step {k} agent {a['id']} boundary"
+            for key in ("known_targets", "heard_targets"):  # network information model
+                assert a.get(key) == e.get(key), f"step {k} agent {a['id']} {key}"
+            assert _close(a.get("rect"), e.get("rect"), tol), f"step {k} agent {a['id']} rect"
             assert math.isclose(a.get("heading", 0.0), e.get("heading", 0.0), abs_tol=tol)
         assert g["mst_edges"] == r["mst_edges"], f"step {k} mst edges"
         assert _close(g["rect"], r["rect"], tol), f"step {k} rect"
