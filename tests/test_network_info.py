@@ -32,8 +32,9 @@ IMPORTANCE = from_dict({
     "targets": {"formation": {"kind": "grid", "rows": 2, "cols": 2, "center": [6.0, 5.0]},
                 "motion": {"kind": "linear", "velocity_m_per_step": [0.2, 0.1]}}})
 # half the formation is out of everyone's range at the start and moves away
-PARTLY = load("scenarios/base.toml", ["run.steps=10", "targets.motion.velocity_m_per_step=[0.6, 0.0]",
-                                      "targets.formation.center=[2.0, 0.0]", *NET])
+AWAY = ["run.steps=10", "targets.motion.velocity_m_per_step=[0.6, 0.0]",
+        "targets.formation.center=[2.0, 0.0]"]
+PARTLY = load("scenarios/base.toml", [*AWAY, *NET])
 
 
 def _random_tree(rng: random.Random, n: int) -> nx.Graph:
@@ -125,9 +126,7 @@ def test_network_equals_service_when_every_target_is_heard():
 
 
 def test_an_unheard_target_is_unknown_and_changes_the_run():
-    network, service = central(PARTLY), central(load(
-        "scenarios/base.toml", ["run.steps=10", "targets.motion.velocity_m_per_step=[0.6, 0.0]",
-                                "targets.formation.center=[2.0, 0.0]"]))
+    network, service = central(PARTLY), central(load("scenarios/base.toml", AWAY))
     params = Params.from_scenario(PARTLY)
     first = network[0]
     b = {a["id"]: believed_position(tuple(a["pos"]), params, 0, a["id"]) for a in first["agents"]}

@@ -26,6 +26,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
+from covtrack.common.control.knowledge import Known
 from covtrack.common.control.lloyd import (
     Coverage,
     Params,
@@ -35,7 +36,6 @@ from covtrack.common.control.lloyd import (
     next_position,
     region_for,
 )
-from covtrack.common.control.knowledge import Known
 from covtrack.common.geometry.mst import Weight, edge_weight
 from covtrack.common.types import Point
 

@@ -37,8 +37,8 @@ from covtrack.common.protocol.actions import (
     Started,
     Wait,
 )
-from covtrack.common.protocol.link import round_of
 from covtrack.common.protocol.dissemination import start_messages
+from covtrack.common.protocol.link import round_of
 from covtrack.common.scenario.schema import Scenario
 from covtrack.common.types import Addr, Point
 

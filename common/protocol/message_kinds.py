@@ -21,8 +21,6 @@ from covtrack.common.protocol.fields import (
     _float,
     _ids,
     _int,
-    _kind,
-    _payload,
     _point,
     _points,
     _seq,

@@ -5,8 +5,9 @@ live)`` is answered, in the same round, with ``TargetPos(k, t, o_t(k))`` to the 
 with importance functions (paper Algorithm 3: the agents' density is centred on the targets),
 to every agent in ``live``.  In the network information model the agents get it only from
 ``TargetRange(k, agents)``, sent by the supervisor as the radio medium once it knows who is
-within range: the reply goes to those agents alone.  The trajectory is a pure function of k and the scenario
-(``common.control.trajectories``), so a target has no state and a restarted one needs none.
+within range: the reply goes to those agents alone.  The trajectory is a pure function of k
+and the scenario (``common.control.trajectories``), so a target has no state and a restarted
+one needs none.
 Anything else is counted and dropped.  Imports stay light (no numpy): the target process uses
 this module.
 """
