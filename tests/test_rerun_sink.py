@@ -346,3 +346,24 @@ def test_a_distributed_run_with_a_kill_records_the_loss_and_the_respawn(tmp_path
     assert texts[1].startswith("agent:2 respawned at (") and texts[1].endswith("the step is redone")
     assert faults["step"][:2] == [1, 1]
     assert [lv for (lv,) in faults["TextLog:level"]][:2] == ["WARN", "INFO"]
+
+
+def test_network_model_shows_who_heard_which_target_and_the_unknown_ones(tmp_path):
+    records = synthetic_run(n_steps=3)
+    for rec in records:  # agent 0 hears target 0; its tree knows 0 and 1; target 2 is unknown
+        for a in rec["agents"]:
+            a["heard_targets"] = [0] if a["id"] == 0 else []
+            a["known_targets"] = [0, 1]
+    path = tmp_path / "recording.rrd"
+    write_run(path, records)
+    heard = columns(path, "/world/heard")
+    strips = heard["LineStrips2D:strips"]
+    assert len(strips) == 3 and all(len(s) == 1 for s in strips)  # one link per step
+    first = records[0]
+    assert np.allclose(strips[0][0], [first["agents"][0]["pos"], first["targets"][0]["pos"]])
+    unknown = columns(path, "/world/unknown_targets")["Points2D:positions"]  # float32 in rerun
+    assert np.allclose([np.asarray(p) for p in unknown],
+                       [[rec["targets"][2]["pos"]] for rec in records])
+    plain = tmp_path / "service.rrd"
+    write_run(plain, synthetic_run(n_steps=3))
+    assert "/world/heard" not in temporal_steps(plain)  # the service model logs none of it

@@ -2,7 +2,8 @@
 
 Equal means: the same steps; at every step the same agents and targets, positions, goals and
 centroids within ``tol`` (1e-9 m by default), and identical MST edges, Voronoi and tree
-neighbour sets and boundary flags.
+neighbour sets and boundary flags; in the network information model also the targets each
+agent knew and heard and the Q(k) it knew.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from covtrack.supervisor.output.rundir import read_steps
 
 VECTORS = ("pos", "goal", "centroid")
 SETS = ("voronoi", "mst", "boundary")
+KNOWLEDGE = ("known_targets", "heard_targets", "rect")  # network information model only
 
 
 def _close(a, b, tol: float) -> bool:
@@ -42,6 +44,10 @@ def compare_records(a: dict, b: dict, tol: float) -> list[str]:
         for key in SETS:
             if aa[i][key] != bb[i][key]:
                 diffs.append(f"step {k}: agent {i} {key} {aa[i][key]} vs {bb[i][key]}")
+        for key in KNOWLEDGE:
+            x, y = aa[i].get(key), bb[i].get(key)
+            if (x is None) != (y is None) or (x is not None and not _close(x, y, tol)):
+                diffs.append(f"step {k}: agent {i} {key} {x} vs {y}")
     return diffs
 
 

@@ -219,3 +219,32 @@ def make_blueprint() -> rrb.Blueprint:
     )
     time = rrb.TimePanel(timeline="step", state="collapsed", fps=10.0)
     return rrb.Blueprint(layout, time, collapse_panels=True)
+
+
+KNOWLEDGE_PATHS = ("world/heard", "world/unknown_targets")
+"""Network information model: the radio links agent -> target heard this step (thin, light
+blue), and the targets no agent's tree knew (large red rings)."""
+
+
+def knowledge_styles() -> dict[str, object]:
+    """The static styles of ``KNOWLEDGE_PATHS``."""
+    return {"world/heard": rr.LineStrips2D.from_fields(colors=[LIGHT_BLUE],
+                                                       radii=[rr.Radius.ui_points(0.75)]),
+            "world/unknown_targets": rr.Points2D.from_fields(colors=[RED],
+                                                             radii=[rr.Radius.ui_points(7.0)])}
+
+
+def knowledge_entities(record: dict) -> list[tuple[str, object]]:
+    """(path, archetype) of one step's knowledge, empty in the service model."""
+    agents = record["agents"]
+    if not any("known_targets" in a for a in agents):
+        return []
+    where = {t["id"]: t["pos"] for t in record.get("targets", [])}
+    links = [[a["pos"], where[t]] for a in agents for t in a.get("heard_targets", ())
+             if t in where]
+    known = {t for a in agents for t in a.get("known_targets", ())}
+    unknown = [where[t] for t in sorted(where) if t not in known]
+    return [("world/heard", rr.LineStrips2D.from_fields(
+                strips=np.asarray(links, dtype=np.float64).reshape(-1, 2, 2))),
+            ("world/unknown_targets", rr.Points2D.from_fields(
+                positions=np.asarray(unknown, dtype=np.float64).reshape(-1, 2)))]

@@ -51,6 +51,8 @@ from covtrack.supervisor.output.rerun_layout import (
     cell_strip,
     event_level,
     file_batcher,
+    knowledge_entities,
+    knowledge_styles,
     make_blueprint,
     metric_path,
     run_warnings,
@@ -93,7 +95,7 @@ class RerunSink:
         sigma = math.sqrt(float(params.get("density_sigma2", 0.5)))  # σ, 2σ, 3σ rings
         (self._rings,) = vec2s(np.repeat([1.0, 2.0, 3.0], 2) * sigma, HALF_SIZES)
         self._shown: dict[str, set] = {"agents": set(), "targets": set()}  # drawn last step
-        self._styled: dict[str, set] = {"agents": set(), "targets": set()}
+        self._styled: dict[str, set] = {"agents": set(), "targets": set(), "knowledge": set()}
         self._prev: dict[str, tuple] = {}  # kind -> (ids, positions) of the previous step
         self._series: set[str] = set()
         self._rect_shown = False
@@ -163,6 +165,11 @@ class RerunSink:
         self._log_tree(agents, record.get("mst_edges", []))
         self._log_targets(targets)
         self._log_rect(record.get("rect"))
+        for path, arch in knowledge_entities(record):  # network information model
+            if path not in self._styled["knowledge"]:
+                self._rec.log(path, knowledge_styles()[path], static=True)
+                self._styled["knowledge"].add(path)
+            self._rec.log(path, arch)
         self._log_metrics(metrics)
 
     def log_event(self, step: int, level: str, text: str, *, kind: str = "supervisor") -> None:

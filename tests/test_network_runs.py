@@ -1,0 +1,52 @@
+"""Integration: the network information model over Zenoh equals its centralised run.
+
+Real processes on loopback (``supervisor.run.launch.run_distributed``): the base scenario, a
+partly-unheard formation, importance functions, and the base scenario under injected loss, each
+compared with ``covtrack compare``'s rules (positions 1e-9, MST, Voronoi, boundary flags, and
+the targets known and heard by every agent).
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from covtrack.common.scenario.schema import load
+from covtrack.runtime.router import free_port
+from covtrack.supervisor.output.compare import compare_runs
+from covtrack.supervisor.output.rundir import read_metrics, read_steps
+from covtrack.supervisor.run.central import run_centralized
+from covtrack.supervisor.run.distributed import Timeouts
+from covtrack.supervisor.run.launch import run_distributed
+
+pytestmark = pytest.mark.integration
+NET = "tracking.information=network"
+CASES = {
+    "base": ("scenarios/base.toml", ["run.steps=12", NET]),
+    "partly_unheard": ("scenarios/base.toml", ["run.steps=10", NET,
+                                               "targets.formation.center=[2.0, 0.0]",
+                                               "targets.motion.velocity_m_per_step=[0.6, 0.0]"]),
+    "importance": ("scenarios/importance.toml", ["run.steps=8", NET]),
+    "lossy": ("scenarios/base.toml", ["run.steps=8", NET, "faults.loss=0.2", "faults.seed=3",
+                                      "faults.jitter_ms=5.0"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_network_model_distributed_equals_centralised(case, tmp_path):
+    path, overrides = CASES[case]
+    sc = load(path, overrides)
+    summary = run_distributed(sc, tmp_path / "dist", f"net{free_port()}", rerun="off",
+                              progress=False, timeouts=Timeouts(step_s=60.0))
+    assert summary["outcome"] == "completed", summary["error"]
+    run_centralized(sc, tmp_path / "cent", rerun="off", progress=False)
+    assert compare_runs(tmp_path / "dist", tmp_path / "cent") == []
+    rows, recs = read_metrics(tmp_path / "dist"), read_steps(tmp_path / "dist")
+    assert all(r["msgs_Rect"] == 0 and r["rects_sent"] == 0 for r in rows)
+    assert all(r["msgs_Info"] > 0 for r in rows)
+    assert all("known_targets" in a for rec in recs for a in rec["agents"])
+    if case == "partly_unheard":  # the premise: some target was unknown at some step
+        assert any(len({t for a in rec["agents"] for t in a["known_targets"]}) < sc.n_targets
+                   for rec in recs)
+    if case == "lossy":
+        assert sum(r["msgs_lost"] for r in rows) > 0 and sum(r["msgs_retransmitted"]
+                                                             for r in rows) > 0
