@@ -175,3 +175,17 @@ def test_a_relay_killed_mid_saturation_is_respawned_and_the_run_is_unchanged(par
     assert_same_run(system.run(), central(BASE))
     assert [e["process"] for e in system.sup.bar.events.lost] == ["agent:4"]
     assert system.sup.bar.events.redone_steps == 1
+
+
+def test_the_api_runs_the_network_model_and_the_record_says_what_was_known(tmp_path):
+    import covtrack
+
+    run = covtrack.simulate("scenarios/base.toml", {"tracking.information": "network",
+                                                    "run.steps": 2}, out=tmp_path)
+    first = run.steps[0]
+    # by hand: targets (row-major ids) at x in {-3, -1, 1, 3}, y in {-2, 0, 2}; the agents'
+    # front column x = -6.5, y in {-2.5, 0, 2.5} reaches x = -1 (5.5 m across, <= 5.85 m) but
+    # not x = 1 (7.5 m): columns 0 and 1 are heard
+    assert all(a["known_targets"] == [0, 1, 4, 5, 8, 9] for a in first["agents"])
+    assert first["rect"] == [-9.0, -1.0, -2.5, 2.5]  # the agents and the 6 targets they heard
+    assert run.steps == central(load("scenarios/base.toml", ["run.steps=2", *NET]))

@@ -38,17 +38,18 @@ def compare_records(a: dict, b: dict, tol: float) -> list[str]:
     if aa.keys() != bb.keys():
         return [*diffs, f"step {k}: agent ids differ: {sorted(aa)} vs {sorted(bb)}"]
     for i in sorted(aa):
-        for key in VECTORS:
-            if not _close(aa[i][key], bb[i][key], tol):
-                diffs.append(f"step {k}: agent {i} {key} {aa[i][key]} vs {bb[i][key]}")
-        for key in SETS:
-            if aa[i][key] != bb[i][key]:
-                diffs.append(f"step {k}: agent {i} {key} {aa[i][key]} vs {bb[i][key]}")
-        for key in KNOWLEDGE:
-            x, y = aa[i].get(key), bb[i].get(key)
-            if (x is None) != (y is None) or (x is not None and not _close(x, y, tol)):
-                diffs.append(f"step {k}: agent {i} {key} {x} vs {y}")
+        diffs += [f"step {k}: agent {i} {key} {aa[i].get(key)} vs {bb[i].get(key)}"
+                  for key in (*VECTORS, *SETS, *KNOWLEDGE) if not _same(aa[i], bb[i], key, tol)]
     return diffs
+
+
+def _same(a: dict, b: dict, key: str, tol: float) -> bool:
+    """Agent entries ``a`` and ``b`` agree on ``key`` (the KNOWLEDGE keys may be absent)."""
+    if key in SETS:
+        return a[key] == b[key]
+    if key in KNOWLEDGE and (key not in a or key not in b):
+        return (key in a) == (key in b)
+    return _close(a[key], b[key], tol)
 
 
 def compare_runs(run_a: Path, run_b: Path, tol: float = 1e-9) -> list[str]:
