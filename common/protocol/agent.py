@@ -16,6 +16,13 @@ round the supervisor started it with (``common.protocol.link.round_of(k, attempt
 5. When GHS halts: the Ando limit with the tree neighbours, move (``pipeline.act``), send
    ``Done(k)``.
 
+In the network information model (``tracking.information = "network"``) the supervisor sends
+no ``Rect`` and names no boundary agent; ``StepStart.targets`` are the targets within radio
+range, whose ``TargetPos`` the agent waits for whatever the method.  Step 3 keeps only the radio
+model (``pipeline.listen``); when GHS halts the agent gathers Q(k) and the targets over the tree
+(``Info``, the saturation of ``common.protocol.convergecast``), then decides whether it is a
+boundary agent, covers (``pipeline.cover``), moves and reports what it knew in ``Done``.
+
 Messages of a later round are held until that round starts; messages of an earlier round (or of
 the current one once Done is sent) are counted as stale and dropped.  A ``StepStart`` of a new
 round for the same step (the supervisor redoes a step after a crash) rewinds the agent to where
@@ -82,8 +89,11 @@ class AgentProtocol:
             return "waiting for StepStart"
         missing = sorted(set(self.start.in_range) - {self.id} - self.beacons.keys())
         ghs_state = "none" if self.node is None else ("halted" if self.node.halted else "running")
+        info = "" if self.gather is None else (
+            f", info {'known' if self.gather.result else f'heard from {sorted(self.gather.heard)}'}")
         return (f"round {self.round}: beacons missing {missing}, rect "
-                f"{'ok' if self.rect else 'none'}, targets {len(self.targets)}, ghs {ghs_state}")
+                f"{'ok' if self.rect else 'none'}, targets {len(self.targets)}, ghs {ghs_state}"
+                f"{info}")
 
     # -- dispatch ---------------------------------------------------------------------------
     def handle(self, rnd: int, msg: m.Message) -> list[Send]:
