@@ -89,8 +89,8 @@ class AgentProtocol:
             return "waiting for StepStart"
         missing = sorted(set(self.start.in_range) - {self.id} - self.beacons.keys())
         ghs_state = "none" if self.node is None else ("halted" if self.node.halted else "running")
-        info = "" if self.gather is None else (
-            f", info {'known' if self.gather.result else f'heard from {sorted(self.gather.heard)}'}")
+        info = "" if self.gather is None else ", info " + (
+            "known" if self.gather.result else f"heard from {sorted(self.gather.heard)}")
         return (f"round {self.round}: beacons missing {missing}, rect "
                 f"{'ok' if self.rect else 'none'}, targets {len(self.targets)}, ghs {ghs_state}"
                 f"{info}")
