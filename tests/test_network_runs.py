@@ -28,6 +28,8 @@ CASES = {
     "importance": ("scenarios/importance.toml", ["run.steps=8", NET]),
     "lossy": ("scenarios/base.toml", ["run.steps=8", NET, "faults.loss=0.2", "faults.seed=3",
                                       "faults.jitter_ms=5.0"]),
+    "killed_relay": ("scenarios/base.toml", ["run.steps=8", NET,
+                                             'faults.kill=["agent:4@step:3"]']),
 }
 
 
@@ -47,6 +49,24 @@ def test_network_model_distributed_equals_centralised(case, tmp_path):
     if case == "partly_unheard":  # the premise: some target was unknown at some step
         assert any(len({t for a in rec["agents"] for t in a["known_targets"]}) < sc.n_targets
                    for rec in recs)
+    if case == "killed_relay":
+        assert [e["process"] for e in summary["faults"]["lost"]] == ["agent:4"]
     if case == "lossy":
         assert sum(r["msgs_lost"] for r in rows) > 0 and sum(r["msgs_retransmitted"]
                                                              for r in rows) > 0
+
+
+def test_a_network_run_resumed_from_its_first_steps_equals_the_whole_run(tmp_path):
+    from covtrack.supervisor.run.resume import resume
+
+    sc = load("scenarios/base.toml", ["run.steps=8", NET])
+    run = tmp_path / "dist"
+    summary = run_distributed(sc, run, f"netres{free_port()}", rerun="off", progress=False,
+                              timeouts=Timeouts(step_s=60.0))
+    assert summary["outcome"] == "completed", summary["error"]
+    whole = read_steps(run)
+    lines = (run / "steps.jsonl").read_text().splitlines(keepends=True)
+    (run / "steps.jsonl").write_text("".join(lines[:3]))  # as if the supervisor died at step 3
+    summary = resume(run, rerun="off", progress=False)
+    assert summary["outcome"] == "completed", summary["error"]
+    assert read_steps(run) == whole
