@@ -26,6 +26,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from covtrack.common.centralized import step_rect
 from covtrack.common.control.lloyd import Params
 from covtrack.common.metrics import View, evaluate
 from covtrack.common.scenario.schema import Scenario
@@ -114,11 +115,19 @@ class RecordingUnavailable(ValueError):
 
 
 def metrics_for(params: Params, record: dict) -> dict[str, float]:
-    """The registered metrics of one step record (positions p(k), targets o(k), Q(k))."""
-    region = tuple(record["rect"]) if record["rect"] is not None else params.area
+    """The registered metrics of one step record (positions p(k), targets o(k), Q(k)).
+
+    Q(k) is the true one, from every agent and target of the record (the service model's
+    ``rect``), in both information models: the metrics judge the world, not what the robots
+    knew (in the network model the record's ``rect`` may miss unheard targets).
+    """
+    positions = {a["id"]: tuple(a["pos"]) for a in record["agents"]}
+    targets = [tuple(t["pos"]) for t in record["targets"]]
+    rect = step_rect(params, positions, targets)[0] if positions else None
+    region = rect if rect is not None else params.area
     view = View(
-        positions={a["id"]: tuple(a["pos"]) for a in record["agents"]},
-        targets=[tuple(t["pos"]) for t in record["targets"]],
+        positions=positions,
+        targets=targets,
         region=region,
         sensing_radius=params.sensing_radius,
         comm_radius=params.comm_radius,
