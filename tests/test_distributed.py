@@ -99,9 +99,11 @@ def test_importance_scenario_distributed_equals_centralised(tmp_path):
     assert all(r["rects_sent"] == 0 for r in read_metrics(dist))
 
 
-def test_sixteen_agents_distributed_equals_centralised(tmp_path):
-    raw = {"run": {"name": "sixteen", "steps": 12},
-           "agents": {"count": 16, "layout_spacing_m": 3.0, "layout_origin": [-14.0, -4.0]},
+def test_thirty_agents_distributed_equals_centralised(tmp_path):
+    """A team of 30 (45 processes): boundary and interior agents, beacons only within r."""
+    n = 30
+    raw = {"run": {"name": "thirty", "steps": 6},
+           "agents": {"count": n, "layout_spacing_m": 3.0, "layout_origin": [-26.0, -7.0]},
            "targets": {"formation": {"kind": "grid", "rows": 3, "cols": 4, "spacing_m": 2.0},
                        "motion": {"kind": "linear", "velocity_m_per_step": [0.3, 0.0]}}}
     sc = from_dict(raw)
@@ -109,9 +111,9 @@ def test_sixteen_agents_distributed_equals_centralised(tmp_path):
     assert compare_runs(dist, cent) == []
     _check_radio_and_rects(dist, sc.agents.comm_radius_m)
     rows = read_metrics(dist)
-    assert any(0 < r["boundary_agents"] < 16 for r in rows)  # interior agents got no rectangle
+    assert any(0 < r["boundary_agents"] < n for r in rows)  # interior agents got no rectangle
     pairs = _pairs_within_r(dist, sc)
-    assert [r["msgs_AgentPos"] for r in rows] == pairs and max(pairs) < 16 * 15
+    assert [r["msgs_AgentPos"] for r in rows] == pairs and max(pairs) < n * (n - 1) // 2
 
 
 def test_fixed_targets_distributed_equals_centralised(tmp_path):
