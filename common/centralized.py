@@ -18,7 +18,7 @@ from covtrack.common.control.knowledge import record_rect, tree_knowledge
 from covtrack.common.control.lloyd import Params, believed_position, uses_network
 from covtrack.common.control.pipeline import act, cover, listen
 from covtrack.common.control.tracking import boundary_agents, bounding_rect
-from covtrack.common.geometry.mst import disk_graph, prim, tree_neighbours
+from covtrack.common.geometry.mst import minimum_spanning_forest, tree_neighbours
 from covtrack.common.scenario.schema import Scenario
 from covtrack.common.types import Point
 
@@ -120,7 +120,7 @@ def simulate_step(sc: Scenario, params: Params, st: State) -> tuple[dict, State]
     near = _candidates(belief, params.comm_radius)
     heard = {i: listen(belief[i], ((j, belief[j]) for j in near(i) if j != i), params)
              for i in sorted(belief)}
-    tree = tree_neighbours(prim(disk_graph(belief, params.comm_radius)))
+    tree = tree_neighbours(minimum_spanning_forest(belief, params.comm_radius))
     views = _views(params, st.positions, belief, tree, targets)
     outs = {}
     for i in sorted(belief):

@@ -17,7 +17,14 @@ from hypothesis import strategies as st
 
 from covtrack.common.centralized import initial_state, simulate_step
 from covtrack.common.control.lloyd import Params
-from covtrack.common.geometry.mst import components, disk_graph, edge_weight, prim, tree_neighbours
+from covtrack.common.geometry.mst import (
+    components,
+    disk_graph,
+    edge_weight,
+    minimum_spanning_forest,
+    prim,
+    tree_neighbours,
+)
 from covtrack.common.scenario.schema import from_dict
 
 
@@ -50,6 +57,19 @@ def test_prim_equals_networkx_on_random_geometric_graphs(graph):
     edges = prim(adj)
     assert edges == networkx_forest(adj)
     assert len(edges) == len(positions) - len(components(adj))  # a spanning forest
+    assert minimum_spanning_forest(positions, r) == edges  # Kruskal, the centralised fast path
+
+
+@pytest.mark.parametrize("n", [65, 300, 1000])
+def test_kruskal_equals_prim_above_the_kdtree_threshold_with_and_without_ties(n):
+    rng = np.random.default_rng(n)
+    scattered = {i: tuple(map(float, p)) for i, p in enumerate(rng.uniform(0, 2 * n ** 0.5,
+                                                                           (n, 2)))}
+    side = int(n ** 0.5) + 1  # a lattice 2 m apart: every link ties with many others
+    lattice = {i: (2.0 * (i % side), 2.0 * (i // side)) for i in range(n)}
+    for pts in (scattered, lattice):
+        for r in (2.0, 3.0, 6.0):
+            assert minimum_spanning_forest(pts, r) == prim(disk_graph(pts, r))
 
 
 def test_prim_kdtree_path_equals_the_pairwise_path():

@@ -3,7 +3,8 @@
 Edge weight = (distance, min id, max id), compared lexicographically: weights are unique, so the
 MST is unique and equals what GHS (``common.protocol.ghs``) and networkx find.  Prim's algorithm
 grows the tree from the lowest id; a disconnected graph yields its minimum spanning forest (one
-tree per component, each grown from its lowest id).
+tree per component, each grown from its lowest id).  ``minimum_spanning_forest`` finds the same
+forest with Kruskal, without building the adjacency (the centralised step's fast path).
 """
 
 from __future__ import annotations
@@ -70,6 +71,43 @@ def prim(adj: Mapping[int, Mapping[int, Weight]]) -> list[tuple[int, int]]:
             for k, wk in adj[j].items():
                 if k not in seen:
                     heapq.heappush(heap, (wk, j, k))
+    return sorted(edges)
+
+
+def minimum_spanning_forest(positions: Mapping[int, Point], r: float) -> list[tuple[int, int]]:
+    """``prim(disk_graph(positions, r))`` without building the adjacency: Kruskal over the
+    r-links sorted by their unique weights, with a union-find.  The weights are a strict total
+    order, so the forest is the same edge for edge (``tests/test_mst.py``); above 64 agents
+    the links come from a k-d tree, as in ``disk_graph``."""
+    ids = sorted(positions)
+    if len(ids) > 64:
+        from scipy.spatial import cKDTree
+
+        pairs = cKDTree([positions[i] for i in ids]).query_pairs(r * (1 + 1e-12),
+                                                                  output_type="ndarray")
+        links = [(ids[a], ids[b]) for a, b in pairs.tolist()]
+    else:
+        links = [(i, j) for a, i in enumerate(ids) for j in ids[a + 1:]]
+    weighted = []
+    for i, j in links:
+        w = edge_weight(i, positions[i], j, positions[j])
+        if w[0] <= r:
+            weighted.append(w)
+    weighted.sort()
+    parent = {i: i for i in ids}
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    edges = []
+    for _, i, j in weighted:
+        a, b = root(i), root(j)
+        if a != b:
+            parent[max(a, b)] = min(a, b)
+            edges.append((i, j))
     return sorted(edges)
 
 
