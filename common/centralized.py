@@ -30,6 +30,7 @@ class State:
     step: int
     positions: dict[int, Point]
     headings: dict[int, float] = field(default_factory=dict)
+    memory: dict = field(default_factory=dict)  # best effort: each agent's ``memory.Memory``
 
 
 def initial_state(sc: Scenario) -> State:
@@ -52,9 +53,10 @@ def step_rect(params: Params, positions: dict[int, Point], targets: list[Point])
 
 
 def agent_record(i, pos, centroid, goal, cell, voronoi, mst, boundary, heading=None,
-                 command=None, rect=None, known_targets=None, heard_targets=None) -> dict:
-    """One agent's entry of a ``steps.jsonl`` record (shared by both modes); the last three
-    only in the network information model."""
+                 command=None, rect=None, known_targets=None, heard_targets=None,
+                 beacons_missing=None, beacons_stale=None) -> dict:
+    """One agent's entry of a ``steps.jsonl`` record (shared by both modes); rect and the
+    targets only in the network information model, the beacon counts only in best effort."""
     rec = {
         "id": i, "pos": list(pos), "centroid": list(centroid), "goal": list(goal),
         "voronoi": list(voronoi), "mst": list(mst), "boundary": bool(boundary),
@@ -69,6 +71,9 @@ def agent_record(i, pos, centroid, goal, cell, voronoi, mst, boundary, heading=N
     for key, ids in (("known_targets", known_targets), ("heard_targets", heard_targets)):
         if ids is not None:
             rec[key] = list(ids)
+    for key, n in (("beacons_missing", beacons_missing), ("beacons_stale", beacons_stale)):
+        if n is not None:
+            rec[key] = int(n)
     return rec
 
 
@@ -117,33 +122,41 @@ def simulate_step(sc: Scenario, params: Params, st: State) -> tuple[dict, State]
     k = st.step
     targets = target_positions(sc, k)
     belief = {i: believed_position(p, params, k, i) for i, p in st.positions.items()}
-    near = _candidates(belief, params.comm_radius)
-    heard = {i: listen(belief[i], ((j, belief[j]) for j in near(i) if j != i), params)
-             for i in sorted(belief)}
-    tree = tree_neighbours(minimum_spanning_forest(belief, params.comm_radius))
-    views = _views(params, st.positions, belief, tree, targets)
+    if params.channel is not None:
+        from covtrack.common.besteffort import receive_all
+
+        heard, tree, views, counts, memory = receive_all(params, st, belief, targets)
+    else:
+        near = _candidates(belief, params.comm_radius)
+        heard = {i: listen(belief[i], ((j, belief[j]) for j in near(i) if j != i), params)
+                 for i in sorted(belief)}
+        tree = tree_neighbours(minimum_spanning_forest(belief, params.comm_radius))
+        views = _views(params, st.positions, belief, tree, targets)
+        counts, memory = {}, {}
     outs = {}
     for i in sorted(belief):
         rect, boundary, known_targets, knowledge = views[i]
         sensed = cover(belief[i], heard[i], rect, boundary, known_targets, params)
         outs[i] = act(st.positions[i], st.headings.get(i, 0.0), sensed, tree.get(i, []), params,
-                      knowledge)
+                      knowledge, counts.get(i))
     agents = [agent_record(i, **o.report()) for i, o in outs.items()]
     rect = (record_rect({a["id"]: a.get("rect") for a in agents}) if uses_network(params)
             else views[None])
     nxt = {i: o.goal for i, o in outs.items()}
-    return step_record(k, agents, targets, rect), State(k + 1, nxt,
-                                                        {i: o.heading for i, o in outs.items()})
+    return step_record(k, agents, targets, rect), State(
+        k + 1, nxt, {i: o.heading for i, o in outs.items()}, memory)
 
 
-def _views(params: Params, positions, belief, tree, targets: list[Point]) -> dict:
+def _views(params: Params, positions, belief, tree, targets: list[Point],
+           received=None) -> dict:
     """i -> (Q(k) or None, boundary?, targets it uses, knowledge or None); None -> the
     record's rect in the service model."""
     if not uses_network(params):
         rect, boundary = step_rect(params, positions, targets)
         bset = set(boundary)
         return {None: rect, **{i: (rect, i in bset, targets, None) for i in belief}}
-    own, known = tree_knowledge(belief, tree, dict(enumerate(targets)), params.comm_radius)
+    own, known = tree_knowledge(belief, tree, dict(enumerate(targets)), params.comm_radius,
+                                received)
     fb = params.method == "boundaries"
     return {i: (known[i].rect, fb and known[i].is_boundary(belief[i], params.sensing_radius),
                 known[i].target_positions(), (own[i], known[i])) for i in belief}

@@ -9,7 +9,14 @@ Q(k) (the rectangle of the fictitious boundaries, or the fixed area).
 - ``sum_dist_to_center`` / ``mean_dist_to_center``: Σ_i |p_i − O| (paper Eq. 13) and its mean, O
   the targets' centre.
 - ``targets_covered``: targets within s of some agent.
-- ``connected`` (1/0), ``mst_length``, ``min_agent_spacing``.
+- ``connected`` (1/0): the r-disk graph of the *true* positions p(k) is connected (the
+  paper's guarantee; with localisation noise or best-effort delivery the robots act on what they
+  believe and received, so it can break), ``mst_length``, ``min_agent_spacing``.
+- ``max_tree_link_ratio``: the longest link of the tree the agents kept (the record's MST edges)
+  measured between true positions, over r: above 1 a tree link is broken; ``nan`` without links.
+- ``beacons_missing`` / ``beacons_stale``: best-effort delivery, over all agents, the beacons of
+  the radio range that did not arrive, and those replaced by a stale copy (``nan`` when
+  delivery is reliable).
 """
 
 from __future__ import annotations
@@ -35,6 +42,9 @@ class View:
     comm_radius: float
     method: str
     sigma2: float
+    tree_edges: tuple[tuple[int, int], ...] = ()  # the MST edges the agents kept
+    beacons_missing: int | None = None  # best effort only (None: reliable delivery)
+    beacons_stale: int | None = None
 
 
 REGISTRY: dict[str, Callable[[View], float]] = {}
@@ -125,3 +135,21 @@ def min_agent_spacing(view: View) -> float:
         math.hypot(a[0] - b[0], a[1] - b[1])
         for n, (_, a) in enumerate(pts) for _, b in pts[n + 1:]
     )
+
+
+@metric
+def max_tree_link_ratio(view: View) -> float:
+    p = view.positions
+    links = [math.hypot(p[i][0] - p[j][0], p[i][1] - p[j][1]) for i, j in view.tree_edges
+             if i in p and j in p]
+    return max(links) / view.comm_radius if links else math.nan
+
+
+@metric
+def beacons_missing(view: View) -> float:
+    return math.nan if view.beacons_missing is None else float(view.beacons_missing)
+
+
+@metric
+def beacons_stale(view: View) -> float:
+    return math.nan if view.beacons_stale is None else float(view.beacons_stale)

@@ -34,7 +34,13 @@ FAULT_FLAGS = (*((f.flag, f.name, f.type, f"{f.help}; allowed {f.range_text()}")
                  for f in FAULT_FIELDS),
                ("--fault-seed", "seed", int, "seed of every fault draw"),
                ("--policy", "policy", str, "what to do with a lost process: respawn | drop"),
-               ("--chaos-kill", "chaos_kill_prob", float, "per-step probability to kill an agent"))
+               ("--chaos-kill", "chaos_kill_prob", float, "per-step probability to kill an agent"),
+               ("--delivery", "delivery", str, "data plane: reliable | best-effort (lost and "
+                                               "late beacons, targets, rects change the run)"),
+               ("--deadline-ms", "deadline_ms", float, "best effort: a data message whose drawn "
+                                                       "latency exceeds this is late; 0 = none"),
+               ("--max-age-steps", "max_age_steps", int,
+                "best effort: reuse a missing message's last copy this many steps old; 0 = never"))
 
 
 def fault_flags(p) -> None:

@@ -110,15 +110,15 @@ def test_round_trip_examples(msg):
 
 def test_wire_layout_is_positional():
     data = encode(AgentPos(6, 1, (0.25, 0.5)))
-    assert msgpack.unpackb(data) == [3, "AgentPos", 6, 1, [0.25, 0.5]]
-    assert msgpack.unpackb(encode(Stop(2, "x"))) == [3, "Stop", 2, "x"]
+    assert msgpack.unpackb(data) == [4, "AgentPos", 6, 1, [0.25, 0.5]]
+    assert msgpack.unpackb(encode(Stop(2, "x"))) == [4, "Stop", 2, "x"]
     start = StepStart(4, (1,), (0, 1, 2), (0,), (0, 2))  # version 2: in_range comes last
-    assert msgpack.unpackb(encode(start)) == [3, "StepStart", 4, [1], [0, 1, 2], [0], [0, 2]]
+    assert msgpack.unpackb(encode(start)) == [4, "StepStart", 4, [1], [0, 1, 2], [0], [0, 2]]
     info = Info(4, 0, 2, False, (0.0, 1.0, -1.0, 2.0), (1,), ((0.5, 0.5),))  # version 3
-    assert msgpack.unpackb(encode(info)) == [3, "Info", 4, 0, 2, False, [0.0, 1.0, -1.0, 2.0],
+    assert msgpack.unpackb(encode(info)) == [4, "Info", 4, 0, 2, False, [0.0, 1.0, -1.0, 2.0],
                                              [1], [[0.5, 0.5]]]
-    done = msgpack.unpackb(encode(DONE))  # version 3: rect, known_targets, heard_targets last
-    assert done[-3:] == [None, None, None]
+    done = msgpack.unpackb(encode(DONE))  # version 3: rect, known_targets, heard_targets;
+    assert done[-5:] == [None] * 5  # version 4: beacons_missing, beacons_stale last
 
 
 def test_info_rejects_targets_that_do_not_line_up():
@@ -275,7 +275,7 @@ def test_decode_rejects_malformed_envelope(data, match):
     reject(data, match)
 
 
-@pytest.mark.parametrize("version", [0, 1, 2, 4, -1, "3", 3.0, True, None, [3]])
+@pytest.mark.parametrize("version", [0, 1, 2, 3, 5, -1, "4", 4.0, True, None, [4]])
 def test_decode_rejects_wrong_version(version):
     reject(pack([version, *wire(EXAMPLES[4])[1:]]), "schema version")
 

@@ -14,6 +14,7 @@ import pytest
 
 from covtrack.common.control import trajectories as tj
 from covtrack.common.control.tracking import METHODS
+from covtrack.common.protocol.channel import DELIVERIES
 from covtrack.common.protocol.faults import FAULT_FIELDS
 from covtrack.common.scenario.schema import (
     TABLES,
@@ -213,6 +214,7 @@ DOC_TABLES = {**TABLES, **{f"targets.{n}": c for n, c in TARGET_TABLES.items()}}
 ENUMS = {("agents", "kinematics"): ("integrator", "unicycle"),
          ("tracking", "method"): METHODS,
          ("faults", "policy"): ("respawn", "drop"),
+         ("faults", "delivery"): DELIVERIES,
          ("targets.formation", "kind"): tj.FORMATION_KINDS,
          ("targets.motion", "kind"): tj.MOTION_KINDS}
 
@@ -268,7 +270,7 @@ def test_doc_defaults_equal_dataclass_defaults(table):
 @pytest.mark.parametrize("where, words", list(ENUMS.items()), ids=[".".join(k) for k in ENUMS])
 def test_doc_allowed_words_equal_the_code(where, words):
     allowed = _doc_tables()[where[0]][where[1]][2]
-    assert re.findall(r'`"([a-z_]+)"`', allowed) == list(words)
+    assert re.findall(r'`"([a-z_-]+)"`', allowed) == list(words)
 
 
 def test_doc_units_and_ranges_of_the_fault_fields_equal_the_fault_fields():

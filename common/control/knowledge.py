@@ -72,14 +72,18 @@ def heard_targets(belief: Point, targets: Iterable[tuple[int, Point]],
 
 
 def tree_knowledge(beliefs: Mapping[int, Point], tree: Mapping[int, Iterable[int]],
-                   targets: Mapping[int, Point], r: float) -> tuple[dict[int, Known],
-                                                                    dict[int, Known]]:
+                   targets: Mapping[int, Point], r: float,
+                   received: Mapping[int, Mapping[int, Point]] | None = None,
+                   ) -> tuple[dict[int, Known], dict[int, Known]]:
     """(own, known) by agent: each agent's own ``Known`` and the union over its tree.
 
     ``tree``: the tree neighbours of every agent (a forest; an agent without neighbours is a
-    tree of its own); ``targets``: every target's true position by id.
+    tree of its own); ``targets``: every target's true position by id; ``received`` (best
+    effort): by agent, the targets whose ``TargetPos`` reached it (instead of ``targets``).
     """
-    own = {i: Known.own(b, heard_targets(b, targets.items(), r)) for i, b in beliefs.items()}
+    own = {i: Known.own(b, heard_targets(
+        b, (targets if received is None else received[i]).items(), r))
+        for i, b in beliefs.items()}
     known: dict[int, Known] = {}
     for start in sorted(beliefs):
         if start in known:

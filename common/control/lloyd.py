@@ -25,6 +25,7 @@ from covtrack.common.control.motion import Unicycle, drive_unicycle, goal_positi
 from covtrack.common.control.tracking import effective_sensing_radius
 from covtrack.common.geometry.density import centroid, gaussian_moments, uniform_moments
 from covtrack.common.geometry.voronoi import Cell, limited_cell, outline
+from covtrack.common.protocol.channel import Channel
 from covtrack.common.scenario.schema import Scenario, link_radius
 from covtrack.common.types import Point
 
@@ -47,6 +48,7 @@ class Params:
     unicycle: Unicycle | None
     sensing_reduced: bool
     information: str = "service"  # "service" | "network" (common.control.knowledge)
+    channel: Channel | None = None  # best-effort data plane (None: reliable delivery)
 
     @classmethod
     def from_scenario(cls, sc: Scenario) -> Params:
@@ -57,7 +59,7 @@ class Params:
             uni = Unicycle(a.goal_tolerance_m, a.max_speed_m_per_s, a.max_turn_rad_per_s, a.dt_s)
         return cls(s, a.comm_radius_m, link_radius(sc), sc.tracking.method, sc.tracking.area,
                    sc.tracking.density_sigma2, a.safety_radius_m, a.noise_std_m, sc.run.seed,
-                   uni, reduced, sc.tracking.information)
+                   uni, reduced, sc.tracking.information, Channel.from_spec(sc.faults))
 
 
 @dataclass(frozen=True, slots=True)

@@ -71,6 +71,7 @@ class Outcome:
     mst: tuple[int, ...]
     knowledge: tuple[Known, Known] | None = None  # network model: (own, known over the tree)
     known_rect: Rect | None = None  # network model, fictitious boundaries: the Q(k) it knew
+    counts: tuple[int, int] | None = None  # best effort: (beacons missing, beacons stale)
 
     def report(self) -> dict:
         """The step-record fields of agent i (the keywords of ``centralized.agent_record``
@@ -86,6 +87,8 @@ class Outcome:
             "rect": self.known_rect,
             "known_targets": None if known is None else known.target_ids,
             "heard_targets": None if own is None else own.target_ids,
+            "beacons_missing": None if self.counts is None else self.counts[0],
+            "beacons_stale": None if self.counts is None else self.counts[1],
         }
 
 
@@ -124,13 +127,13 @@ def cover(
 
 def act(
     position: Point, heading: float, sensed: Sensed, tree: Sequence[int], params: Params,
-    knowledge: tuple[Known, Known] | None = None,
+    knowledge: tuple[Known, Known] | None = None, counts: tuple[int, int] | None = None,
 ) -> Outcome:
-    """The Ando limit with the tree neighbours ``tree`` (ids, all heard), then the motion;
-    ``knowledge`` (network model) is reported."""
+    """The Ando limit with the tree neighbours ``tree`` (ids, all heard: current beacons), then
+    the motion; ``knowledge`` (network model) and ``counts`` (best effort) are reported."""
     partners = [sensed.heard[j] for j in tree]
     command, reached, heading = next_position(position, sensed.belief, sensed.coverage.centroid,
                                               partners, heading, params)
     rect = knowledge[1].rect if knowledge and params.method == "boundaries" else None
     return Outcome(position, reached, command, heading, params.unicycle is not None, sensed,
-                   tuple(tree), knowledge, rect)
+                   tuple(tree), knowledge, rect, counts)

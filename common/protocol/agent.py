@@ -35,10 +35,12 @@ from collections import Counter, defaultdict
 
 from covtrack.common.control.knowledge import Known, heard_targets
 from covtrack.common.control.lloyd import Params, believed_position, uses_network
+from covtrack.common.control.memory import Memory, Received, receive
 from covtrack.common.control.pipeline import Sensed, act, cover, links, listen
 from covtrack.common.protocol import ghs
 from covtrack.common.protocol import messages as m
 from covtrack.common.protocol.actions import Send
+from covtrack.common.protocol.channel import mutual, passes
 from covtrack.common.protocol.convergecast import Part, Saturation
 from covtrack.common.types import SUPERVISOR, Addr, Point
 
@@ -68,6 +70,7 @@ class AgentProtocol:
         self.finished = False  # Done sent for the current round
         self.counters: Counter[str] = Counter()
         self._future: dict[int, list[m.Message]] = defaultdict(list)
+        self.memory = Memory()  # best effort: the last copies received (crosses steps)
         self._reset()
 
     def _reset(self) -> None:
@@ -82,6 +85,8 @@ class AgentProtocol:
         self.heard: dict[int, Point] | None = None  # the beacons from within r
         self.gather: Saturation | None = None  # network model: the saturation over the tree
         self.info_held: list[m.Info] = []
+        self.rx: Received | None = None  # best effort: what this step received and recalled
+        self.links: dict = {}  # GHS's weighted links (best effort: both current beacons got)
 
     def status(self) -> str:
         """One line describing what the current step waits for (for logs)."""
@@ -132,31 +137,64 @@ class AgentProtocol:
 
     def _on_start(self, rnd: int, msg: m.StepStart) -> list[Send]:
         if msg.step == self.step:  # the step is redone: rewind to where it began
-            self.pos, self.heading = self._at_start
+            self.pos, self.heading, self.memory = self._at_start
             self.counters["redone"] += 1
-        self._at_start = (self.pos, self.heading)
+        self._at_start = (self.pos, self.heading, self.memory)
         self._reset()
         self.round, self.step, self.start, self.finished = rnd, msg.step, msg, False
         for old in [r for r in self._future if r < rnd]:
             del self._future[old]
         self.belief = believed_position(self.pos, self.params, msg.step, self.id)
         beacon = m.AgentPos(msg.step, self.id, self.belief)
-        out = [Send(("agent", j), beacon) for j in msg.in_range if j != self.id]
+        out = [Send(("agent", j), beacon) for j in msg.in_range
+               if j != self.id and self._sent(("agent", j), "AgentPos")]
         for held in self._future.pop(rnd, []):
             out += self.handle(rnd, held)
         return out + self._progress()
 
+    # -- the best-effort data plane (common.protocol.channel) --------------------------------
+    def _sent(self, dst, kind: str) -> bool:
+        """Does the channel carry this agent's ``kind`` message to ``dst``?  If not, count it."""
+        ch = self.params.channel
+        why = None if ch is None else ch.why(self.step, ("agent", self.id), dst, kind)
+        if why is not None:
+            self.counters[f"besteffort.{why}.{kind}"] += 1
+        return why is None
+
+    def _comes(self, src, kind: str) -> bool:
+        """Will ``src``'s ``kind`` message of this step reach this agent (same function)?"""
+        return passes(self.params.channel, self.step, src, ("agent", self.id), kind)
+
+    def _wanted_targets(self) -> tuple[int, ...]:
+        return self.start.targets if self.params.method == "importance" or self.network else ()
+
     # -- the step ---------------------------------------------------------------------------
     def _ready(self) -> bool:
-        others = set(self.start.in_range) - {self.id}
+        others = {j for j in self.start.in_range
+                  if j != self.id and self._comes(("agent", j), "AgentPos")}
         if not others <= self.beacons.keys():
             return False
         if self.params.method == "boundaries" and self.id in self.start.boundary:
-            if self.rect is None:
+            if self.rect is None and self._comes(SUPERVISOR, "Rect"):
                 return False
-        if self.params.method == "importance" or self.network:
-            return set(self.start.targets) <= self.targets.keys()
-        return True
+        wanted = {t for t in self._wanted_targets() if self._comes(("target", t), "TargetPos")}
+        return wanted <= self.targets.keys()
+
+    def _receive(self) -> tuple[dict, dict[int, Point], object, bool]:
+        """(beacons for coverage, beacons for the tree, Q(k), boundary?) with best effort's
+        memory (``memory.receive``) when the data plane is best effort."""
+        ch, boundary = self.params.channel, self.id in self.start.boundary
+        if ch is None:
+            heard = listen(self.belief, self.beacons.items(), self.params)
+            return heard, heard, self.rect, boundary
+        rx = receive(self.memory, self.step, ch.max_age_steps,
+                     [j for j in self.start.in_range if j != self.id], self.beacons,
+                     self._wanted_targets(), self.targets, boundary, self.rect,
+                     recall_targets=not self.network)
+        self.rx, self.memory, self.targets = rx, rx.memory, rx.targets
+        heard = listen(self.belief, rx.beacons.items(), self.params)
+        both = mutual(ch, self.step, self.id, rx.current) & heard.keys()
+        return heard, {j: heard[j] for j in sorted(both)}, rx.rect, rx.boundary
 
     @property
     def network(self) -> bool:
@@ -174,13 +212,13 @@ class AgentProtocol:
         return self._finish() if self.gather.result is not None else []
 
     def _compute(self) -> list[Send]:
-        self.heard = listen(self.belief, self.beacons.items(), self.params)
-        self.counters["beyond_radio"] += len(self.beacons) - len(self.heard)
+        self.heard, tree_links, rect, boundary = self._receive()
+        self.counters["beyond_radio"] += len(self.beacons) - len(tree_links)
         if not self.network:
             targets = [self.targets[t] for t in sorted(self.targets)]
-            self.sensed = cover(self.belief, self.heard, self.rect,
-                                self.id in self.start.boundary, targets, self.params)
-        self.node = ghs.GhsNode(self.id, self.step, links(self.id, self.belief, self.heard))
+            self.sensed = cover(self.belief, self.heard, rect, boundary, targets, self.params)
+        self.links = links(self.id, self.belief, tree_links)
+        self.node = ghs.GhsNode(self.id, self.step, self.links)
         out = self._wrap(self.node.start())
         held, self.ghs_held = self.ghs_held, []
         for g in held:
@@ -197,7 +235,7 @@ class AgentProtocol:
         return self._deliver(msg) + self._progress()
 
     def _deliver(self, msg: m.Ghs) -> list[Send]:
-        if msg.src not in self.heard:
+        if msg.src not in self.links:
             self.counters["beyond_radio"] += 1
             return []
         try:
@@ -253,8 +291,9 @@ class AgentProtocol:
             self.sensed = cover(self.belief, self.heard, known.rect, boundary,
                                 known.target_positions(), self.params)
             knowledge = (own, known)
+        counts = None if self.rx is None else (self.rx.missing, self.rx.stale)
         out = act(self.pos, self.heading, self.sensed, self.node.tree_neighbours, self.params,
-                  knowledge)
+                  knowledge, counts)
         done = m.Done(self.step, self.id, counters=dict(self.counters), **out.report())
         self.pos, self.heading, self.finished = out.goal, out.heading, True
         return [Send(SUPERVISOR, done)]

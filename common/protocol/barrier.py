@@ -221,11 +221,11 @@ class Barrier:
     def _complete(self) -> list[Action]:
         k, done = self.step, self.got
         agents = []
-        for i in sorted(done):
-            d = done[i]
+        for i, d in sorted(done.items()):
             agents.append(agent_record(i, d.pos, d.centroid, d.goal, d.cell, d.voronoi, d.mst,
                                        d.boundary, d.heading, d.command, d.rect,
-                                       d.known_targets, d.heard_targets))
+                                       d.known_targets, d.heard_targets, d.beacons_missing,
+                                       d.beacons_stale))
             self.positions[i] = d.goal
             if d.heading is not None:
                 self.headings[i] = d.heading

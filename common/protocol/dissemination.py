@@ -11,7 +11,8 @@ agent's radio range (``medium.target_range``); ``TargetRange(k, agents)`` tells 
 agents its radio reaches, and the target sends them its position.  No ``Rect``: the agents
 gather Q(k) over their tree (``common.protocol.convergecast``).
 
-In both, ``StepStart.in_range`` is the radio medium's agent links (``medium.in_range``).
+In both, ``StepStart.in_range`` is the radio medium's agent links (``medium.in_range``).  With
+best-effort delivery a ``Rect`` the channel drops is not sent (``common.protocol.channel``).
 """
 
 from __future__ import annotations
@@ -21,8 +22,9 @@ from collections.abc import Mapping
 from covtrack.common.centralized import step_rect
 from covtrack.common.control.lloyd import Params, Rect, uses_network
 from covtrack.common.protocol import messages as m
+from covtrack.common.protocol.channel import passes
 from covtrack.common.protocol.medium import in_range, target_range
-from covtrack.common.types import Addr, Point
+from covtrack.common.types import SUPERVISOR, Addr, Point
 
 
 def start_messages(params: Params, positions: Mapping[int, Point], targets: Mapping[int, Point],
@@ -41,5 +43,6 @@ def start_messages(params: Params, positions: Mapping[int, Point], targets: Mapp
     rect, boundary = step_rect(params, positions, [targets[t] for t in sorted(targets)])
     tids = tuple(sorted(targets))
     out = [(("agent", i), m.StepStart(k, tuple(boundary), live, tids, reach[i])) for i in live]
-    out += [(("agent", i), m.Rect(k, rect)) for i in boundary]
+    out += [(("agent", i), m.Rect(k, rect)) for i in boundary  # best effort: if it arrives
+            if passes(params.channel, k, SUPERVISOR, ("agent", i), "Rect")]
     return rect, tuple(boundary), out

@@ -165,10 +165,16 @@ class Done:
     rect: tuple[float, float, float, float] | None = None
     known_targets: tuple[int, ...] | None = None
     heard_targets: tuple[int, ...] | None = None
+    # best-effort delivery: beacons of the radio range that did not arrive, of them reused
+    beacons_missing: int | None = None
+    beacons_stale: int | None = None
 
     def __post_init__(self) -> None:
         _set(self, "step", _int(self.step, "step"))
         _set(self, "agent_id", _int(self.agent_id, "agent_id"))
+        for name in ("beacons_missing", "beacons_stale"):
+            if getattr(self, name) is not None:
+                _set(self, name, _int(getattr(self, name), name))
         for name in ("pos", "goal", "centroid"):
             _set(self, name, _point(getattr(self, name), name))
         _set(self, "cell", _points(self.cell, "cell"))

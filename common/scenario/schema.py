@@ -115,6 +115,10 @@ class FaultSpec(_FaultFields):
     chaos_kill_prob: float = 0.0  # per step: probability one random agent is killed (seeded)
     lease_ms: int = LEASE_MS  # [ms] Zenoh lease: a hung process is seen gone after about this
     max_attempts: int = 5  # attempts at one step before the run is aborted
+    # the data plane (common.protocol.channel): "reliable" (every message arrives) | "best-effort"
+    delivery: str = "reliable"
+    deadline_ms: float = 0.0  # [ms] best effort: a message whose drawn latency exceeds it is late
+    max_age_steps: int = 0  # best effort: reuse a missing message's last copy this old; 0 = never
 
 
 @dataclass(frozen=True, slots=True)

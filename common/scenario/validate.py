@@ -13,6 +13,7 @@ import dataclasses
 from covtrack.common.control import trajectories as tj
 from covtrack.common.control.tracking import INFORMATION, METHODS
 from covtrack.common.geometry.mst import components, disk_graph
+from covtrack.common.protocol.channel import DELIVERIES
 from covtrack.common.protocol.faults import FAULT_FIELDS, parse_addr, parse_kill
 from covtrack.common.scenario import schema as s
 from covtrack.common.scenario.schema import Scenario, ScenarioError
@@ -60,7 +61,8 @@ BOUNDS: dict[str, dict[str, Bound]] = {
                "noise_std_m": _NONNEG},
     "tracking": {"area": _COORD, "density_sigma2": Bound(0, s.MAX_SIGMA2, True)},
     "faults": {"seed": Bound(-s.MAX_SEED - 1, s.MAX_SEED), "chaos_kill_prob": Bound(0, 1),
-               "lease_ms": Bound(100, s.MAX_LEASE_MS), "max_attempts": Bound(1, s.MAX_ATTEMPTS)},
+               "lease_ms": Bound(100, s.MAX_LEASE_MS), "max_attempts": Bound(1, s.MAX_ATTEMPTS),
+               "deadline_ms": Bound(0, s.MAX_LEASE_MS), "max_age_steps": Bound(0, s.MAX_STEPS)},
     "targets.formation": {"rows": Bound(1, s.MAX_TARGETS), "cols": Bound(1, s.MAX_TARGETS),
                           "spacing_m": _POS, "center": _COORD, "points": _COORD},
     "targets.motion": {**dict.fromkeys(("velocity_m_per_step", "speed_m_per_step", "turn_x_m",
@@ -148,6 +150,9 @@ def _check_faults(sc: Scenario, src: str) -> None:
         _check_kill(sc, item, f"faults.kill[{n}]", src)
     if f.policy not in ("respawn", "drop"):
         raise ScenarioError(f"{src}: faults.policy: must be respawn or drop, got {f.policy!r}")
+    if f.delivery not in DELIVERIES:
+        raise ScenarioError(f"{src}: faults.delivery: must be reliable or best-effort, "
+                            f"got {f.delivery!r}")
 
 
 def _check_addr(sc: Scenario, text: str, key: str, src: str) -> tuple[str, int]:

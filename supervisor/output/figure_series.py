@@ -33,8 +33,11 @@ PLOT_METRICS = {
     "targets_covered": "targets covered",
     "mst_length": "MST length [m]",
     "min_agent_spacing": "min agent spacing [m]",
+    "max_tree_link_ratio": "longest tree link / r",
+    "beacons_missing": "beacons missing",
+    "beacons_stale": "stale beacons used",
 }
-COUNT_METRICS = frozenset({"targets_covered"})
+COUNT_METRICS = frozenset({"targets_covered", "beacons_missing", "beacons_stale"})
 
 
 def _series(rows: list[dict], name: str) -> tuple[np.ndarray, np.ndarray]:

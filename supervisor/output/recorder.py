@@ -133,6 +133,9 @@ def metrics_for(params: Params, record: dict) -> dict[str, float]:
         comm_radius=params.comm_radius,
         method=params.method,
         sigma2=params.sigma2,
+        tree_edges=tuple(tuple(e) for e in record["mst_edges"]),
+        **{key: sum(a[key] for a in record["agents"]) if params.channel else None
+           for key in ("beacons_missing", "beacons_stale")},
     )
     return evaluate(view)
 
