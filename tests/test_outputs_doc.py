@@ -1,7 +1,7 @@
 """docs/outputs.md against real run directories, both ways: every metrics.csv column, every
 summary.json key and every steps.jsonl key is documented there, and everything documented there
-is written (one short centralised run with unicycles, one short distributed run in the network
-information model)."""
+is written (one short centralised run with unicycles and best-effort delivery, one short
+distributed run in the network information model)."""
 
 from __future__ import annotations
 
@@ -60,7 +60,7 @@ def _run(out: Path, run_id: str, *args: str) -> Path:
 def runs(tmp_path_factory) -> dict[str, Path]:
     out = tmp_path_factory.mktemp("runs")
     central = _run(out, "central", "--centralized", "--set", "run.steps=3",
-                   "--set", 'agents.kinematics="unicycle"')
+                   "--set", 'agents.kinematics="unicycle"', "--delivery", "best-effort")
     small = ["--set", "run.steps=2", "--set", "agents.positions=[[-9.0, -2.5], [-9.0, 0.0]]",
              "--set", "targets.formation.rows=1", "--set", "targets.formation.cols=2"]
     dist = _run(out, "dist", *small, "--set", "tracking.information=network")
