@@ -190,7 +190,7 @@ def test_blueprint_pins_step_flips_y_and_groups_metrics(tmp_path):
         title: ("TimeSeries", f"/metrics/{g}", ["$origin/**"])
         for g, (title, _) in METRIC_GROUPS.items()
     }
-    assert views == expected and len(expected) == 7
+    assert views == expected and len(expected) == 8
     overrides = {p.split("/overrides")[-1] for p in rows if "/overrides/" in p}
     assert overrides == {"/world/trails/visualizers", "/world/target_trails/visualizers"}
     (ranges,) = rows[next(p for p in rows if p.endswith("/world/trails/visualizers"))][
