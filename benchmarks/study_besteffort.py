@@ -88,6 +88,12 @@ PANELS = (("disconnected", "steps with the true r-disk graph disconnected"),
           ("divergence", "mean distance to the reliable run [m]"))
 
 
+def _count_axis(ax) -> None:
+    """A count of steps: integer ticks from 0, so that an all-zero panel reads as 0."""
+    ax.set_ylim(bottom=-0.5, top=max(5.0, ax.get_ylim()[1]))
+    ax.yaxis.get_major_locator().set_params(integer=True)
+
+
 def figures(grid: dict, deadline: dict, out: Path) -> None:
     import matplotlib
 
@@ -104,6 +110,7 @@ def figures(grid: dict, deadline: dict, out: Path) -> None:
         ax.set_ylabel(label, fontsize=8)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
+    _count_axis(axes[0])
     fig.suptitle("Best-effort delivery, base setup (mean ± sd over fault seeds)")
     fig.savefig(out / "besteffort.png", dpi=150)
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.4), layout="constrained")
@@ -113,6 +120,7 @@ def figures(grid: dict, deadline: dict, out: Path) -> None:
         ax.set_xlabel("deadline [ms] (latency 5 ms + jitter U[0, 10] ms)")
         ax.set_ylabel(label, fontsize=8)
         ax.grid(alpha=0.3)
+    _count_axis(axes[0])
     fig.suptitle("Best-effort delivery: deadline against latency (no loss, no reuse)")
     fig.savefig(out / "besteffort_deadline.png", dpi=150)
 
