@@ -4,6 +4,8 @@
     run = covtrack.simulate("scenarios/base.toml", overrides={"run.steps": 20})
     run.metrics["cost_H"]          # one value per step (numpy array)
     run.positions("agents")        # (steps, agents, 2) array, NaN where an agent was absent
+    run.records()                  # positions.csv: one dict per (step, robot)
+    run.positions_table()["x"]     # the same table as columns (numpy arrays)
     run.to_pandas()                # {"metrics": DataFrame, "positions": DataFrame} (needs pandas)
     again = covtrack.open_run(run.path)
 
@@ -22,6 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from covtrack.common.scenario.schema import Scenario, ScenarioError, load
+from covtrack.supervisor.output.tidy import column_type
 
 MODES = ("centralized", "distributed")
 
@@ -113,11 +116,18 @@ class Run:
 
     @property
     def metrics(self) -> dict:
-        """Each metrics.csv column as a numpy array, one value per step."""
+        """Each metrics.csv column as a numpy array, one value per step: int for ``step`` and
+        the counts, bool for ``connected``, float for the rest (an older run's file: float)."""
         import numpy as np
 
         cols = self.rows[0].keys() if self.rows else ()
-        return {c: np.asarray([r[c] for r in self.rows], dtype=float) for c in cols}
+        out = {}
+        for c in cols:
+            values = [r[c] for r in self.rows]
+            kind = column_type(c)
+            same = all(type(v) is kind for v in values)
+            out[c] = np.asarray(values, dtype=kind if same else float)
+        return out
 
     def positions(self, kind: str = "agents"):
         """``(steps, n, 2)`` positions of ``kind`` ("agents" or "targets") by id; NaN if absent."""
@@ -134,8 +144,28 @@ class Run:
         return out
 
     def records(self) -> list[dict]:
-        """One flat row per (step, agent or target): the long positions table."""
-        return [row for rec in self.steps for row in _flat(rec)]
+        """The long positions table (``positions.csv``): one dict per (step, agent or target),
+        None where a cell is empty.  A run directory without the file (an older covtrack, or a
+        run stopped before its first step) gets the same rows from ``steps.jsonl``."""
+        from covtrack.supervisor.output.readers import read_positions
+        from covtrack.supervisor.output.tidy import position_rows
+
+        if (self.path / "positions.csv").is_file():
+            return read_positions(self.path)
+        return [row for rec in self.steps for row in position_rows(rec, self.summary["params"])]
+
+    def positions_table(self) -> dict:
+        """``records()`` as columns: numpy arrays, int for ``step`` and ``id``, str for
+        ``kind``, float for the rest (booleans as 1.0 / 0.0, NaN where a cell is empty)."""
+        import numpy as np
+
+        from covtrack.supervisor.output.tidy import POSITION_COLUMNS
+
+        rows = self.records()
+        fixed = {"step": int, "id": int, "kind": str}
+        return {c: np.asarray([r[c] for r in rows], dtype=fixed[c]) if c in fixed else
+                np.asarray([math.nan if r[c] is None else float(r[c]) for r in rows])
+                for c in POSITION_COLUMNS}
 
     def to_pandas(self) -> dict:
         """``{"metrics": DataFrame, "positions": DataFrame}``; needs pandas."""
@@ -144,17 +174,3 @@ class Run:
         except ImportError:
             raise ImportError("Run.to_pandas needs pandas: pip install pandas") from None
         return {"metrics": pd.DataFrame(self.rows), "positions": pd.DataFrame(self.records())}
-
-
-def _flat(rec: dict) -> Iterable[dict]:
-    for a in rec["agents"]:
-        (x, y), (cx, cy), (gx, gy) = a["pos"], a["centroid"], a["goal"]
-        yield {"step": rec["step"], "kind": "agent", "id": a["id"], "x": x, "y": y,
-               "centroid_x": cx, "centroid_y": cy, "goal_x": gx, "goal_y": gy,
-               "boundary": bool(a["boundary"]), "n_voronoi": len(a["voronoi"]),
-               "n_mst": len(a["mst"])}
-    for t in rec["targets"]:
-        (x, y) = t["pos"]
-        yield {"step": rec["step"], "kind": "target", "id": t["id"], "x": x, "y": y,
-               "centroid_x": None, "centroid_y": None, "goal_x": None, "goal_y": None,
-               "boundary": None, "n_voronoi": None, "n_mst": None}

@@ -1,7 +1,7 @@
-"""docs/outputs.md against real run directories, both ways: every metrics.csv column, every
-summary.json key and every steps.jsonl key is documented there, and everything documented there
-is written (one short centralised run with unicycles, one short distributed run in the network
-information model)."""
+"""docs/outputs.md against real run directories, both ways: every metrics.csv and positions.csv
+column, every summary.json key and every steps.jsonl key is documented there, and everything
+documented there is written (one short centralised run with unicycles, one short distributed run
+in the network information model)."""
 
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ import pytest
 
 from covtrack.common.metrics import REGISTRY
 from covtrack.supervisor.output.rundir import COLUMNS
+from covtrack.supervisor.output.tidy import POSITION_COLUMNS
 from tests.support.doctables import doc_tables
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -90,6 +91,15 @@ def test_metrics_csv_header_equals_the_documented_columns(runs):
 
 
 @pytest.mark.integration
+def test_positions_csv_header_equals_the_documented_columns(runs):
+    assert list(_doc_tables()["positions.csv"]) == list(POSITION_COLUMNS)
+    for mode, run in runs.items():
+        with open(run / "positions.csv", newline="") as f:
+            header = next(csv.reader(f))
+        assert header == list(POSITION_COLUMNS), mode
+
+
+@pytest.mark.integration
 def test_steps_jsonl_keys_equal_the_documented_keys_both_ways(runs):
     seen: set[str] = set()
     for run in runs.values():
@@ -133,7 +143,8 @@ def test_the_documented_files_are_written(runs):
     assert plots == ["final_layout.png", "trajectories.png", "metrics.png"]
     for mode, run in runs.items():
         assert _summary(run)["plots"] == plots, mode
-        for name in ("scenario.toml", "steps.jsonl", "metrics.csv", *(f"plots/{p}" for p in plots)):
+        for name in ("scenario.toml", "steps.jsonl", "metrics.csv", "positions.csv",
+                     *(f"plots/{p}" for p in plots)):
             assert (run / name).stat().st_size > 0, f"{mode}: {name}"
     assert not (runs["centralized"] / "logs").exists()
     logs = sorted(p.name for p in (runs["distributed"] / "logs").iterdir())

@@ -38,6 +38,7 @@ from covtrack.supervisor.output.rundir import (
     read_steps,
     summary_params,
 )
+from covtrack.supervisor.output.tidy import position_lines, typed
 
 EXTRA = "covtrack[supervisor]"
 OUTCOMES = ("completed", "aborted", "failed", "interrupted")
@@ -155,6 +156,9 @@ class Recorder:
                      sink_class(self.params_summary, mode=rerun or "file",
                                 path=self.path / "recording.rrd", connect_url=rerun_url))
         self._plotter = plotter
+        if resume:  # positions.csv again from the complete records (cut, or never written)
+            self.run.rewrite_positions("".join(position_lines(r, self.params_summary)
+                                               for r in self.records))
         for record, row in zip(self.records, self.rows, strict=False):  # a resumed run
             self.sink.log_step(record, row)
 
@@ -166,8 +170,10 @@ class Recorder:
         row = {"step": record["step"], **metrics_for(self.params, record), **extra,
                "boundary_agents": sum(a["boundary"] for a in record["agents"])}
         row["step_wall_ms"] = (t_end - t0) * 1e3
+        row = typed(row)  # counts as integers, connected as a boolean
+        positions = position_lines(record, self.params_summary)
         with _interrupts_deferred():  # a Ctrl-C now lands after the step is on disk and counted
-            self.run.append(record, row)
+            self.run.append(record, row, positions)
             self.records.append(record)  # in memory what is on disk, for the summary
             self.rows.append(row)
         self.sink.log_step(record, row)

@@ -1,9 +1,10 @@
 """The run directory, the output contract other tools read (docs/outputs.md documents it).
 
 ``runs/<run_id>/``: ``scenario.toml`` (every default filled in), ``steps.jsonl`` (one record per
-completed step, appended and flushed), ``metrics.csv`` (one row per step), ``summary.json``,
-``recording.rrd``, ``plots/*.png`` and ``.lock``.  Files are append-only while a run goes on, so
-a crashed supervisor loses no completed step.
+completed step, appended and flushed), ``metrics.csv`` (one row per step), ``positions.csv``
+(one row per step and robot, ``tidy``), ``summary.json``, ``recording.rrd``, ``plots/*.png`` and
+``.lock``.  Files are append-only while a run goes on, so a crashed supervisor loses no
+completed step.
 
 One writer per run directory: the writer (``covtrack run``, ``supervisor``, ``resume``) holds an
 exclusive ``flock(2)`` on ``.lock`` for the run's whole life (``RunLock``); a second one is
@@ -15,12 +16,9 @@ file is cut back to its last complete line and ``RunWriteError`` names the file.
 
 from __future__ import annotations
 
-import csv
 import errno
 import fcntl
-import io
 import json
-import math
 import os
 import secrets
 import time
@@ -29,6 +27,8 @@ from pathlib import Path
 from covtrack.common.metrics import REGISTRY
 from covtrack.common.protocol.messages import PROTOCOL_TYPES
 from covtrack.common.scenario import schema as scn
+from covtrack.supervisor.output.readers import read_metrics, read_steps  # noqa: F401 - re-exported
+from covtrack.supervisor.output.tidy import POSITION_COLUMNS, csv_line
 
 MESSAGE_KINDS = tuple(t.KIND for t in PROTOCOL_TYPES)
 COLUMNS = ("step", *REGISTRY, "boundary_agents", "rects_sent", "rects_received",
@@ -184,11 +184,15 @@ class RunDir:
             self.lock.release()
             raise write_error(self.path, exc) from exc
         new_csv = not (self.path / "metrics.csv").exists()
+        new_positions = not (self.path / "positions.csv").exists()
         try:
             self._steps = LineFile(self.path / "steps.jsonl")
             self._csv = LineFile(self.path / "metrics.csv")
+            self._pos = LineFile(self.path / "positions.csv")
             if new_csv:
-                self._csv.write(_csv_line(COLUMNS))
+                self._csv.write(csv_line(COLUMNS))
+            if new_positions:
+                self._pos.write(csv_line(POSITION_COLUMNS))
         except RunWriteError:
             self.lock.release()
             raise
@@ -198,19 +202,36 @@ class RunDir:
             raise scn.ScenarioError(f"{self.path}: a run directory already exists there "
                                     "(pick another --run-id, or `covtrack resume` it)")
 
-    def append(self, record: dict, row: dict) -> None:
-        """Write one completed step and fsync it: the metrics row first, then the record, so
-        ``steps.jsonl`` is the commit point — after a crash metrics.csv holds every recorded
-        step (maybe one more, which ``covtrack resume`` cuts).  If the step cannot be written
-        whole (a full disk, Ctrl-C in between), both files are cut back to the steps before."""
-        sizes = self._csv.size(), self._steps.size()
+    def append(self, record: dict, row: dict, positions: str = "") -> None:
+        """Write one completed step and fsync it: the metrics row first, then its positions
+        rows (``positions``: CSV lines, ``tidy.position_lines``), then the record, so
+        ``steps.jsonl`` is the commit point — after a crash metrics.csv and positions.csv hold
+        every recorded step (maybe one more, which ``covtrack resume`` cuts).  If the step
+        cannot be written whole (a full disk, Ctrl-C in between), the three files are cut back
+        to the steps before."""
+        files = (self._csv, self._pos, self._steps)
+        sizes = [f.size() for f in files]
         try:
-            self._csv.write(_csv_line([_cell(row.get(k, 0)) for k in COLUMNS]))
+            self._csv.write(csv_line(row.get(k, 0) for k in COLUMNS))
+            self._pos.write(positions)
             self._steps.write(json.dumps(record, separators=(",", ":")) + "\n")
         except BaseException:
-            self._csv.cut(sizes[0])
-            self._steps.cut(sizes[1])
+            for f, size in zip(files, sizes, strict=True):
+                f.cut(size)
             raise
+
+    def rewrite_positions(self, text: str) -> None:
+        """Replace positions.csv by the header and ``text`` (``covtrack resume``: the rows of
+        the complete records, so a cut or missing file agrees with steps.jsonl again)."""
+        path, tmp = self.path / "positions.csv", self.path / "positions.csv.tmp"
+        try:
+            tmp.write_text(csv_line(POSITION_COLUMNS) + text, encoding="utf-8")
+            tmp.replace(path)
+        except OSError as exc:
+            _remove(tmp)
+            raise write_error(path, exc) from exc
+        self._pos.close()
+        self._pos = LineFile(path)
 
     def finish(self, summary: dict) -> None:
         """Write summary.json (a temporary file, then renamed) and release the lock."""
@@ -233,16 +254,10 @@ class RunDir:
             self.lock.release()
 
     def close(self, release: bool = True) -> None:
-        self._steps.close()
-        self._csv.close()
+        for f in (self._steps, self._csv, self._pos):
+            f.close()
         if release:
             self.lock.release()
-
-
-def _csv_line(cells) -> str:
-    buf = io.StringIO()
-    csv.writer(buf).writerow(cells)
-    return buf.getvalue()
 
 
 def _remove(path: Path) -> None:
@@ -250,51 +265,3 @@ def _remove(path: Path) -> None:
         path.unlink()
     except OSError:
         pass
-
-
-def _cell(v):
-    if isinstance(v, float) and not math.isfinite(v):
-        return "nan"
-    return v
-
-
-def read_steps(path: Path) -> list[dict]:
-    """The complete records of steps.jsonl (a torn last line from a crash is left out); a line
-    that is not a JSON record is a ``ScenarioError`` naming the file and the line."""
-    out = []
-    name = Path(path) / "steps.jsonl"
-    with open(name, "rb") as f:
-        for n, line in enumerate(f, 1):
-            if not line.endswith(b"\n"):
-                break
-            out.append(_record(line, name, n))
-    return out
-
-
-def _record(line: bytes, name: Path, n: int) -> dict:
-    try:
-        rec = json.loads(line.decode("utf-8"))
-    except UnicodeDecodeError:
-        raise scn.ScenarioError(f"{name}: line {n}: not UTF-8 text") from None
-    except ValueError as exc:
-        raise scn.ScenarioError(f"{name}: line {n}: not a JSON record ({exc.msg})") from None
-    if not isinstance(rec, dict) or not isinstance(rec.get("step"), int):
-        raise scn.ScenarioError(f"{name}: line {n}: not a step record (no integer 'step')")
-    return rec
-
-
-def read_metrics(path: Path) -> list[dict]:
-    """The rows of metrics.csv as numbers; a cell that is not one is a ``ScenarioError`` naming
-    the file and the line."""
-    name = Path(path) / "metrics.csv"
-    rows = []
-    try:
-        with open(name, newline="", encoding="utf-8") as f:
-            for n, row in enumerate(csv.DictReader(f), 2):
-                try:
-                    rows.append({k: float(v) for k, v in row.items()})
-                except (TypeError, ValueError):
-                    raise scn.ScenarioError(f"{name}: line {n}: not a row of numbers") from None
-    except UnicodeDecodeError:
-        raise scn.ScenarioError(f"{name}: not UTF-8 text") from None
-    return rows

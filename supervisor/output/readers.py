@@ -1,0 +1,78 @@
+"""Readers of a run directory's files: ``steps.jsonl``, ``metrics.csv``, ``positions.csv``.
+
+A reader needs no lock (``rundir``): files are appended to one whole line at a time, and a torn
+last line of ``steps.jsonl`` (a crash while writing) is left out.  Every bad line is one
+``ScenarioError`` naming the file and the line.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+from covtrack.common.scenario import schema as scn
+from covtrack.supervisor.output.tidy import parse_cell
+
+
+def read_steps(path: Path) -> list[dict]:
+    """The complete records of steps.jsonl (a torn last line from a crash is left out); a line
+    that is not a JSON record is a ``ScenarioError`` naming the file and the line."""
+    out = []
+    name = Path(path) / "steps.jsonl"
+    with open(name, "rb") as f:
+        for n, line in enumerate(f, 1):
+            if not line.endswith(b"\n"):
+                break
+            out.append(_record(line, name, n))
+    return out
+
+
+def _record(line: bytes, name: Path, n: int) -> dict:
+    try:
+        rec = json.loads(line.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise scn.ScenarioError(f"{name}: line {n}: not UTF-8 text") from None
+    except ValueError as exc:
+        raise scn.ScenarioError(f"{name}: line {n}: not a JSON record ({exc.msg})") from None
+    if not isinstance(rec, dict) or not isinstance(rec.get("step"), int):
+        raise scn.ScenarioError(f"{name}: line {n}: not a step record (no integer 'step')")
+    return rec
+
+
+def read_metrics(path: Path) -> list[dict]:
+    """The rows of metrics.csv, typed as written (int, bool, float; ``tidy.parse_cell``); a
+    cell that is not a number is a ``ScenarioError`` naming the file and the line."""
+    name = Path(path) / "metrics.csv"
+    rows = []
+    try:
+        with open(name, newline="", encoding="utf-8") as f:
+            for n, row in enumerate(csv.DictReader(f), 2):
+                try:
+                    rows.append({k: _number(v) for k, v in row.items()})
+                except (TypeError, ValueError):
+                    raise scn.ScenarioError(f"{name}: line {n}: not a row of numbers") from None
+    except UnicodeDecodeError:
+        raise scn.ScenarioError(f"{name}: not UTF-8 text") from None
+    return rows
+
+
+def _number(text: str):
+    v = parse_cell(text)
+    if v is None:
+        raise ValueError("empty cell")
+    return v
+
+
+def read_positions(path: Path) -> list[dict]:
+    """The rows of RUN_DIR/positions.csv, typed (None where a cell is empty); a cell that does
+    not parse is a ``ScenarioError`` naming the file and the line."""
+    name = Path(path) / "positions.csv"
+    rows = []
+    with open(name, newline="", encoding="utf-8") as f:
+        for n, row in enumerate(csv.DictReader(f), 2):
+            try:
+                rows.append({k: v if k == "kind" else parse_cell(v) for k, v in row.items()})
+            except (TypeError, ValueError):
+                raise scn.ScenarioError(f"{name}: line {n}: not a positions row") from None
+    return rows
