@@ -108,9 +108,11 @@ def _warn_reduced(sc) -> None:
 
 
 def _report(summary: dict, out: Path) -> int:
-    """One line on stderr unless the run completed, one on stdout; the exit status:
+    """One line on stderr unless the run completed; on stdout the outcome, the final metrics,
+    the plots and the command that opens the recording (``report``); the exit status:
     0 completed, 1 failed or aborted, 130 interrupted (``recorder.EXIT_STATUS``)."""
     from covtrack.supervisor.output.recorder import EXIT_STATUS
+    from covtrack.supervisor.output.report import end_lines
 
     outcome, at = summary["outcome"], summary.get("stopped_at_step")
     where = f" at step {at}" if at is not None else ""
@@ -119,6 +121,8 @@ def _report(summary: dict, out: Path) -> int:
     elif outcome != "completed":
         print(f"covtrack: error: run {outcome}{where}: {summary.get('error')}", file=sys.stderr)
     print(f"{outcome}: {summary['steps_completed']} steps -> {out}")
+    for line in end_lines(summary, out):
+        print(line)
     return EXIT_STATUS.get(outcome, 1)
 
 

@@ -105,7 +105,9 @@ def test_sigint_interrupts_a_centralised_run_with_exit_status_130(tmp_path):
     assert s["steps_completed"] == s["stopped_at_step"] == n >= 3
     rows = (run / "metrics.csv").read_text().splitlines()
     assert len(rows) == n + 1  # the header and one row per recorded step, no more
-    assert out.strip() == f"interrupted: {n} steps -> {run}"
+    lines = out.splitlines()
+    assert lines[0] == f"interrupted: {n} steps -> {run}"
+    assert lines[1].startswith(f"last recorded step {n - 1}: covered ")
 
 
 def test_a_distributed_run_that_cannot_reach_its_router_fails(tmp_path):

@@ -1,31 +1,76 @@
-"""A small progress bar for long commands (stderr; one line, redrawn in place on a terminal)."""
+"""A small progress bar for long commands (stderr; one line, redrawn in place on a terminal).
+
+    [############..................] 24/60 steps  1.1 s, ETA 1.5 s, 41.2 ms/step (median of 10)
+
+Start-up is kept apart from the steps: ``ready(seconds)`` prints it on a line of its own (a
+distributed run: until every process is present) and the steps are timed from then on.  The
+bar shows the steps' elapsed time, an ETA and the recent step time: the median of the last
+``recent`` steps, so neither start-up nor one slow step weighs on it for long.  No progress
+library is used, and robot processes never import this module (the supervisor draws it).
+"""
 
 from __future__ import annotations
 
+import statistics
 import sys
 import time
+from collections import deque
+
+
+def duration(seconds: float) -> str:
+    """``4.2 s``, ``3:07`` (min:s) or ``1:02:03`` (h:min:s)."""
+    if seconds < 60:
+        return f"{seconds:.1f} s"
+    m, s = divmod(int(round(seconds)), 60)
+    return f"{m}:{s:02d}" if m < 60 else f"{m // 60}:{m % 60:02d}:{s:02d}"
 
 
 class Progress:
-    def __init__(self, total: int, label: str = "steps", stream=None, enabled: bool = True):
+    def __init__(self, total: int, label: str = "steps", stream=None, enabled: bool = True,
+                 *, recent: int = 10, clock=time.perf_counter):
         self.total, self.label, self.done = total, label, 0
         self.stream = stream or sys.stderr
         self.enabled = enabled
         self.tty = getattr(self.stream, "isatty", lambda: False)()
-        self.t0 = time.perf_counter()
-        self._last = 0.0
+        self.clock = clock
+        self.t0 = clock()
+        self.t_steps = self._prev = self.t0  # until ready(): timed from here
+        self.times: deque[float] = deque(maxlen=recent)
+        self._last_draw = -1e300
+
+    def ready(self, seconds: float | None = None, what: str = "start-up") -> None:
+        """Start-up is over (it took ``seconds``, default: since this bar was made): one line,
+        and the steps are timed from now."""
+        now = self.clock()
+        took = now - self.t0 if seconds is None else seconds
+        self.t_steps = self._prev = now
+        if self.enabled:
+            self.stream.write(f"{what}: {duration(took)}\n")
+            self.stream.flush()
 
     def update(self, n: int = 1, note: str = "") -> None:
+        now = self.clock()
+        if n > 0:
+            self.times.extend([(now - self._prev) / n] * min(n, self.times.maxlen or n))
+        self._prev = now
         self.done += n
-        now = time.perf_counter()
         final = self.done >= self.total
-        if not self.enabled or (not final and now - self._last < (0.1 if self.tty else 2.0)):
+        if not self.enabled or (not final and now - self._last_draw < (0.1 if self.tty else 2.0)):
             return
-        self._last = now
-        frac = self.done / max(1, self.total)
-        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
-        rate = (now - self.t0) / max(1, self.done)
-        line = f"[{bar}] {self.done}/{self.total} {self.label}  {rate * 1e3:.1f} ms each {note}"
+        self._last_draw = now
         end = "\n" if final or not self.tty else ""
-        self.stream.write(("\r" if self.tty else "") + line + end)
+        self.stream.write(("\r" if self.tty else "") + self.line(now, note) + end)
         self.stream.flush()
+
+    def line(self, now: float, note: str = "") -> str:
+        """The bar as drawn at time ``now``."""
+        frac = min(1.0, self.done / max(1, self.total))
+        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
+        each = statistics.median(self.times) if self.times else 0.0
+        left = max(0, self.total - self.done)
+        unit = self.label[:-1] if self.label.endswith("s") else self.label
+        timing = (f"{duration(now - self.t_steps)}, "
+                  + (f"ETA {duration(each * left)}, " if left else "")
+                  + f"{each * 1e3:.1f} ms/{unit} (median of {len(self.times)})")
+        return f"[{bar}] {self.done}/{self.total} {self.label}  {timing}" + (
+            f"  {note}" if note else "")

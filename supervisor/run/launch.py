@@ -265,7 +265,6 @@ def supervise(sc, params, rec, run_id, connect, hooks=None, timeouts=None, progr
               t0=None, *, first_step: int = 0, positions=None, headings=None,
               connect_timeout_ms: int = CONNECT_TIMEOUT_MS, zenoh_config_file: str | None = None):
     """Open the supervisor's session and run the steps; returns (startup s, error, events).
-
     ``covtrack supervisor`` (docker compose, several hosts) calls this too, without a fleet.
     """
     t0 = time.perf_counter() if t0 is None else t0
@@ -278,6 +277,7 @@ def supervise(sc, params, rec, run_id, connect, hooks=None, timeouts=None, progr
         try:
             sup.wait_ready()
             startup = time.perf_counter() - t0
+            bar.ready(startup)  # its own line: the steps' times and ETA start now
             for step in range(first_step, sc.run.steps):
                 sup.step(step)
                 bar.update()

@@ -1,11 +1,11 @@
 """``covtrack resume RUN_DIR``: continue a distributed run whose supervisor died.
 
-The run directory is append-only and flushed every step, so it holds every completed step.  A
-torn last line (the supervisor died while writing) is cut off, ``metrics.csv`` is cut to the
-same steps, ``positions.csv`` is written again from those steps (by the resumed ``Recorder``;
-this also makes it for a run directory written before the file existed), and the run goes on from the first missing step with fresh processes: each agent
-starts where the last complete record left it (``goal`` = p_i(k+1), and its heading), targets
-need no state (their trajectory is a function of k).
+The run directory is append-only and flushed every step, so it holds every completed step. A torn
+last line (the supervisor died while writing) is cut off, ``metrics.csv`` is cut to the same steps,
+``positions.csv`` is written again from those steps (by the resumed ``Recorder``; this also makes it
+for a run directory written before the file existed), and the run goes on from the first missing
+step with fresh processes: each agent starts where the last complete record left it (``goal`` =
+p_i(k+1), and its heading), targets need no state (their trajectory is a function of k).
 
 The run directory's lock (``supervisor.output.rundir.RunLock``) is taken before anything is cut:
 a run that is still going (its supervisor holds the lock) is refused with ``RunDirBusy`` and

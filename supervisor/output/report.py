@@ -1,0 +1,77 @@
+"""What ``covtrack run`` and ``resume`` print when a run ends (stdout), from its summary.
+
+    completed: 60 steps -> runs/base-20261213-041500-ab12
+    final step 59: covered 12/12, sum d = 12.318 m, H = 24.757 m^4, connected
+    plots: runs/base-20261213-041500-ab12/plots/final_layout.png ...
+    open the recording: .venv/bin/rerun runs/base-20261213-041500-ab12/recording.rrd
+
+The first line is the outcome (as before); the others appear when there is something to show:
+the last recorded step's metrics, the figures written, and a command that opens the Rerun
+recording here (the ``rerun`` next to this Python, else the one on PATH).  Plain ASCII, so any
+terminal shows it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shlex
+import shutil
+import sys
+from pathlib import Path
+
+
+def _num(v, fmt: str = ".3f") -> str:
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return "n/a"
+    return "n/a" if not math.isfinite(x) else format(x, fmt)
+
+
+def final_line(summary: dict) -> str | None:
+    """``final step K: covered n/N, sum d = ... m, H = ... m^4, connected`` (``last recorded
+    step K`` if the run did not complete; None: no step recorded)."""
+    final, n = summary.get("final") or {}, summary.get("steps_completed") or 0
+    if not final or not n:
+        return None
+    targets = (summary.get("params") or {}).get("n_targets")
+    covered = f"{int(final['targets_covered'])}" if "targets_covered" in final else "?"
+    link = final.get("connected")
+    state = "connected" if link in (True, 1) else "NOT connected" if link in (False, 0) else "?"
+    which = "final" if summary.get("outcome", "completed") == "completed" else "last recorded"
+    return (f"{which} step {n - 1}: covered {covered}/{targets}, "
+            f"sum d = {_num(final.get('sum_dist_to_center'))} m, "
+            f"H = {_num(final.get('cost_H'))} m^4, {state}")
+
+
+def _shown(path: Path) -> str:
+    """``path`` relative to the current directory when it is below it, quoted for a shell."""
+    try:
+        path = Path(path).resolve().relative_to(Path.cwd().resolve())
+    except ValueError:
+        pass
+    return shlex.quote(str(path))
+
+
+def rerun_command() -> str:
+    """The viewer command: ``rerun`` if that is the one next to this Python, else its path."""
+    exe = Path(sys.executable).with_name("rerun")
+    if not exe.is_file():
+        return "rerun"
+    on_path = shutil.which("rerun")
+    return "rerun" if on_path and os.path.samefile(on_path, exe) else _shown(exe)
+
+
+def end_lines(summary: dict, out: Path) -> list[str]:
+    """Every line after the outcome line."""
+    out = Path(out)
+    lines = [line for line in (final_line(summary),) if line]
+    plots = [out / "plots" / p for p in summary.get("plots") or []]
+    if plots:
+        lines.append("plots: " + " ".join(_shown(p) for p in plots))
+    rrd = out / "recording.rrd"
+    if rrd.is_file() and rrd.stat().st_size > 0:
+        lines.append(f"open the recording: {rerun_command()} {_shown(rrd)}"
+                     f"   (or: covtrack view {_shown(out)})")
+    return lines

@@ -1,0 +1,104 @@
+"""The end of a run (supervisor/output/report.py) and the progress bar (progress.py): what is
+printed, with a fake clock for the bar's times."""
+
+from __future__ import annotations
+
+import io
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+from covtrack.supervisor.output import report
+from covtrack.supervisor.output.progress import Progress, duration
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def test_startup_is_a_line_of_its_own_and_not_in_the_step_time():
+    clock, out = Clock(), io.StringIO()
+    bar = Progress(5, "steps", stream=out, clock=clock, recent=3)
+    clock.t += 7.5  # start-up: processes appearing
+    bar.ready()
+    for dt in (0.040, 0.050, 0.200, 0.045, 0.046):
+        clock.t += dt
+        bar.update()
+    lines = out.getvalue().splitlines()
+    assert lines[0] == "start-up: 7.5 s"
+    assert lines[-1] == ("[##############################] 5/5 steps  0.4 s, "
+                         "46.0 ms/step (median of 3)")  # the median of the last 3: 0.2 ignored
+
+
+def test_elapsed_and_eta_from_the_recent_median():
+    clock = Clock()
+    bar = Progress(100, "steps", stream=io.StringIO(), clock=clock)
+    bar.ready(2.0)
+    for _ in range(40):
+        clock.t += 0.5
+        bar.update()
+    assert bar.line(clock.t) == ("[############..................] 40/100 steps  20.0 s, "
+                                 "ETA 30.0 s, 500.0 ms/step (median of 10)")
+    assert duration(3725) == "1:02:05" and duration(59.94) == "59.9 s" and duration(80) == "1:20"
+
+
+def test_without_ready_the_first_step_counts_from_the_bar_and_a_disabled_bar_is_silent():
+    clock, out = Clock(), io.StringIO()
+    bar = Progress(2, "cases", stream=out, clock=clock, enabled=False)
+    clock.t += 1.0
+    bar.update()
+    assert bar.line(clock.t).endswith("1.0 s, ETA 1.0 s, 1000.0 ms/case (median of 1)")
+    bar.ready()
+    assert out.getvalue() == ""
+
+
+def _summary(**final) -> dict:
+    return {"steps_completed": 60, "params": {"n_targets": 12},
+            "final": {"targets_covered": 12, "sum_dist_to_center": 12.3184,
+                      "cost_H": 24.75689, "connected": True, **final},
+            "plots": ["final_layout.png", "metrics.png"]}
+
+
+def test_final_line_names_the_four_figures():
+    assert report.final_line(_summary()) == (
+        "final step 59: covered 12/12, sum d = 12.318 m, H = 24.757 m^4, connected")
+    line = report.final_line(_summary(connected=False, sum_dist_to_center=float("nan")))
+    assert line.endswith("sum d = n/a m, H = 24.757 m^4, NOT connected")
+    assert report.final_line({"steps_completed": 0, "final": {}}) is None
+    stopped = report.final_line({**_summary(), "outcome": "interrupted", "steps_completed": 7})
+    assert stopped.startswith("last recorded step 6: covered 12/12")
+
+
+def test_end_lines_name_the_plots_and_a_command_that_opens_the_recording(tmp_path):
+    run = tmp_path / "r"
+    (run / "plots").mkdir(parents=True)
+    lines = report.end_lines(_summary(), run)
+    assert lines[1] == f"plots: {run}/plots/final_layout.png {run}/plots/metrics.png"
+    assert len(lines) == 2  # no recording: no command
+    (run / "recording.rrd").write_bytes(b"RRF2")
+    cmd = report.end_lines(_summary(), run)[2]
+    assert cmd.startswith("open the recording: ")
+    argv = shlex.split(cmd.removeprefix("open the recording: ").split("   (or:")[0])
+    assert argv[-1] == str(run / "recording.rrd")
+    exe = Path(argv[0]) if "/" in argv[0] else None
+    assert exe is None or exe.is_file()  # ready to paste: the viewer that is installed here
+
+
+def test_a_run_prints_the_final_metrics_and_the_plots(tmp_path):
+    res = subprocess.run(
+        [sys.executable, "-m", "covtrack", "run", "scenarios/base.toml", "--centralized",
+         "--set", "run.steps=4", "--out", str(tmp_path), "--run-id", "e", "--rerun", "off",
+         "--no-progress"], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    assert lines[0] == f"completed: 4 steps -> {tmp_path / 'e'}"
+    assert lines[1].startswith("final step 3: covered ") and "/12, sum d = " in lines[1]
+    assert lines[2].startswith("plots: ") and lines[2].count(".png") == 3
+    assert len(lines) == 3  # --rerun off: no recording to open
