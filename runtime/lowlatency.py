@@ -12,11 +12,10 @@ instead of halting (see the kernel's ``Documentation/power/pm_qos_interface.rst`
 The price is power: the CPUs do not sleep while the request is held.  The request is held only
 for the run and released when the run ends, however it ends (the kernel drops the request when
 the file is closed, so even a killed process cannot leave it behind).  ``covtrack run`` (also
-``resume`` and ``supervisor``) makes it when it can (``auto``, the default, as latency tools
-such as rt-tests' cyclictest do); ``--no-low-latency`` never makes it; ``--low-latency`` insists
-and the run does not start without it, saying why.  The device is root-only on most systems,
-so a user's run usually goes without.  ``summary.json`` records whether it was held
-(``low_latency``).  The Python API (``run_distributed``) makes it only when asked.
+``resume`` and ``supervisor``) makes it only with ``--low-latency``, which insists: the run does
+not start without it, saying why (the default is off; ``auto``, "when it can", stays for callers
+that ask for it).  The device is root-only on most systems.  ``summary.json`` records whether
+it was held (``low_latency``).  The Python API (``run_distributed``) makes it only when asked.
 """
 
 from __future__ import annotations

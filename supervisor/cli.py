@@ -1,4 +1,6 @@
-"""The ``covtrack`` command line: subcommands and their commands (argument groups: ``cli_args``)."""
+"""The ``covtrack`` command line: subcommands and their commands (argument groups: ``cli_args``).
+
+``cli_args.DESCRIPTION`` and ``EPILOG`` are what ``covtrack --help`` shows."""
 
 from __future__ import annotations
 
@@ -10,61 +12,34 @@ from covtrack import __version__
 from covtrack.common.defaults import LOCAL_ENDPOINT
 from covtrack.common.scenario.schema import ScenarioError, load
 from covtrack.runtime.lowlatency import LowLatencyUnavailable
-from covtrack.supervisor.cli_args import add_compare, add_run, fault_overrides, lease_override
-from covtrack.supervisor.cli_args import low_latency_flag as _low_latency_flag
-from covtrack.supervisor.cli_args import zenoh_flags as _zenoh_flags
+from covtrack.supervisor import shipped
+from covtrack.supervisor.cli_args import (
+    DESCRIPTION,
+    EPILOG,
+    add_compare,
+    add_processes,
+    add_run,
+    fault_overrides,
+    lease_override,
+    use_formatter,
+)
 from covtrack.supervisor.deploy import compose
 from covtrack.supervisor.output import figures_cli
 from covtrack.supervisor.study import sweep
 
 
-def _add_processes(sub) -> None:
-    for kind, what in (("agent", "one ground robot"), ("target", "one aerial robot")):
-        p = sub.add_parser(kind, help=f"run {what} process")
-        p.add_argument("--run-id", required=True)
-        p.add_argument("--id", type=int, required=True, help=f"{kind} id")
-        p.add_argument("--scenario", required=True, help="the run's scenario.toml")
-        p.add_argument("--parent", type=int, default=None, help="exit when this pid is gone")
-        if kind == "agent":
-            p.add_argument("--start", default=None, metavar="X,Y", help="start position [m]")
-            p.add_argument("--heading", type=float, default=0.0, help="start heading [rad]")
-        _zenoh_flags(p)
-    p = sub.add_parser("supervisor", help="run the supervisor alone (compose, several hosts)")
-    p.add_argument("scenario")
-    p.add_argument("--run-id", required=True)
-    p.add_argument("--out", default="runs")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
-    p.add_argument("--rerun", default=None, choices=["file", "spawn", "serve", "connect", "off"],
-                   help="Rerun recording (default: recording.rrd if rerun-sdk is installed)")
-    p.add_argument("--no-progress", action="store_true")
-    _low_latency_flag(p)
-    _zenoh_flags(p, lease_default=None)
-    p = sub.add_parser("router", help="run a Zenoh router (a Python session in router mode)")
-    p.add_argument("-l", "--listen", action="append", default=None, metavar="ENDPOINT",
-                   help=f"endpoint to listen on (default {LOCAL_ENDPOINT})")
-    p.add_argument("--parent", type=int, default=None, help="exit when this pid is gone")
-    p.add_argument("--zenoh-config", default=None, metavar="FILE",
-                   help="JSON5 Zenoh config whose TLS / authentication sections are added")
-    p = sub.add_parser("view", help="open a run's Rerun recording in the viewer")
-    p.add_argument("run_dir")
-    p = sub.add_parser("resume", help="continue a distributed run whose supervisor died")
-    p.add_argument("run_dir")
-    p.add_argument("--rerun", default=None, choices=["file", "spawn", "serve", "connect", "off"],
-                   help="Rerun recording (default: recording.rrd if rerun-sdk is installed)")
-    p.add_argument("--no-progress", action="store_true")
-    _low_latency_flag(p)
-
-
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="covtrack", description=__doc__)
+    parser = argparse.ArgumentParser(prog="covtrack", description=DESCRIPTION, epilog=EPILOG)
     parser.add_argument("--version", action="version", version=f"covtrack {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="SUBCOMMAND")
     add_run(sub)
+    shipped.add_parser(sub)
     add_compare(sub)
-    _add_processes(sub)
-    compose.add_parser(sub)
     sweep.add_parser(sub)
     figures_cli.add_parser(sub)
+    add_processes(sub)
+    compose.add_parser(sub)
+    use_formatter(parser)
     return parser
 
 
@@ -74,12 +49,13 @@ def cmd_run(args) -> int:
     from covtrack.supervisor.output.rundir import new_run_id
 
     preflight.run_flags(args)  # everything is checked before anything is written or started
-    sc = load(args.scenario, [*args.overrides, *fault_overrides(args)])
+    sc = load(shipped.resolve(args.scenario), [*args.overrides, *fault_overrides(args)])
     run_id = args.run_id if args.run_id is not None else new_run_id(sc.run.name)
     out = Path(args.out) / run_id
     preflight.out_dir(Path(args.out), out)
     if not args.centralized:
         preflight.processes(sc, local_router=not args.connect)
+        low_latency_line(args.low_latency)
     _warn_reduced(sc)
     mode = "centralized" if args.centralized else "distributed"
     distributed = {}
@@ -95,6 +71,19 @@ def cmd_run(args) -> int:
     summary = execute(sc, out, mode=mode, run_id=run_id, rerun=args.rerun,
                       rerun_url=args.rerun_connect, progress=not args.no_progress, **distributed)
     return _report(summary, out)
+
+
+def low_latency_line(mode) -> None:
+    """With ``--low-latency``: check the request can be held (LowLatencyUnavailable, before
+    anything starts, if not) and say in one line that it will be."""
+    from covtrack.runtime.lowlatency import DEVICE, unavailable_reason
+
+    if mode is True:
+        reason = unavailable_reason()
+        if reason is not None:
+            raise LowLatencyUnavailable(reason)
+        print(f"covtrack: low latency: holding a PM QoS request ({DEVICE} = 0: idle CPUs poll "
+              "instead of sleeping, machine-wide) while the run lasts", file=sys.stderr)
 
 
 def _warn_reduced(sc) -> None:
@@ -170,6 +159,7 @@ def cmd_resume(args) -> int:
     from covtrack.supervisor.run.resume import resume
 
     sigterm_as_interrupt()  # stop like Ctrl-C, as `covtrack run`: the children shut down
+    low_latency_line(args.low_latency)
     summary = resume(Path(args.run_dir), rerun=args.rerun, progress=not args.no_progress,
                      low_latency=args.low_latency)
     return _report(summary, Path(args.run_dir))
@@ -180,7 +170,8 @@ def cmd_supervisor(args) -> int:
     from covtrack.supervisor import preflight
 
     preflight.supervisor_flags(args)  # before the run directory or the session
-    sc = load(args.scenario, [*args.overrides, *lease_override(args)])
+    sc = load(shipped.resolve(args.scenario), [*args.overrides, *lease_override(args)])
+    low_latency_line(args.low_latency)
     with cpu_latency_request(args.low_latency) as held:
         return _supervisor(args, sc, held)
 
@@ -222,8 +213,16 @@ def cmd_router(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from covtrack.supervisor.output.compare import compare_runs
+    from covtrack.supervisor.output.compare import compare_runs, parameter_differences
 
+    params = parameter_differences(Path(args.run_a), Path(args.run_b))
+    if params:
+        print(f"parameters differ ({len(params)}; information only, the result below compares "
+              "the step records):")
+        for line in params[:20]:
+            print(f"  {line}")
+        if len(params) > 20:
+            print(f"  ... {len(params) - 20} more")
     diffs = compare_runs(Path(args.run_a), Path(args.run_b), args.tol)
     for d in diffs[:50]:
         print(d)
@@ -233,7 +232,8 @@ def cmd_compare(args) -> int:
     return 0 if not diffs else 1
 
 
-COMMANDS = {"run": cmd_run, "compare": cmd_compare, "agent": cmd_agent, "target": cmd_target,
+COMMANDS = {"run": cmd_run, "scenarios": shipped.cmd_scenarios, "compare": cmd_compare,
+            "agent": cmd_agent, "target": cmd_target,
             "supervisor": cmd_supervisor, "router": cmd_router, "resume": cmd_resume,
             "view": cmd_view, "compose": compose.cmd_compose,
             "sweep": sweep.cmd_sweep, "plot": figures_cli.cmd_plot}

@@ -45,15 +45,15 @@ def test_fault_flags_are_the_fault_fields_and_become_set_items():
         0.25, 3.0, 0.2, 7)
 
 
-def test_fault_flags_keep_their_metavars_and_state_the_range(capsys):
+def test_fault_flags_have_short_metavars_and_state_the_range(capsys):
     with pytest.raises(SystemExit):
         build_parser().parse_args(["run", "--help"])
     text = " ".join(capsys.readouterr().out.split())
-    for shown in ("--loss FAULT_LOSS", "--latency-ms FAULT_LATENCY_MS",
-                  "--jitter-ms FAULT_JITTER_MS", "--duplicate FAULT_DUPLICATE",
-                  "--reorder FAULT_REORDER", "lost; allowed [0, 0.95]",
-                  "frame; allowed [0, 10000] ms"):
+    for shown in ("--loss P", "--latency-ms MS", "--jitter-ms MS", "--duplicate P",
+                  "--reorder P", "--fault-seed N", "--chaos-kill P", "--policy {respawn,drop}",
+                  "lost; allowed [0, 0.95]", "frame; allowed [0, 10000] ms"):
         assert shown in text
+    assert "FAULT_" not in text
 
 
 def test_a_fault_flag_out_of_range_is_the_files_error():

@@ -101,14 +101,38 @@ def test_real_device_bound_is_zero_while_held_and_restored_after():
 
 
 @pytest.mark.skipif(unavailable_reason() is not None, reason=str(unavailable_reason()))
-def test_default_run_holds_the_request_when_it_can(tmp_path, capsys):
+def test_the_default_is_off_and_the_flag_holds_the_request_and_says_so(tmp_path, capsys):
     out = tmp_path / "runs"
     code = main(["run", str(ROOT / "scenarios/base.toml"), "--set", "run.steps=3", "--out",
                  str(out), "--run-id", "r", "--no-progress", "--rerun", "off"])
-    assert code == 0, capsys.readouterr().err
-    assert json.loads((out / "r" / "summary.json").read_text())["low_latency"] is True
-    code = main(["run", str(ROOT / "scenarios/base.toml"), "--set", "run.steps=3", "--out",
-                 str(out), "--run-id", "off", "--no-progress", "--rerun", "off",
-                 "--no-low-latency"])
     assert code == 0
-    assert json.loads((out / "off" / "summary.json").read_text())["low_latency"] is False
+    assert "low latency" not in capsys.readouterr().err
+    assert json.loads((out / "r" / "summary.json").read_text())["low_latency"] is False
+    code = main(["run", str(ROOT / "scenarios/base.toml"), "--set", "run.steps=3", "--out",
+                 str(out), "--run-id", "on", "--no-progress", "--rerun", "off",
+                 "--low-latency"])
+    assert code == 0
+    said = [x for x in capsys.readouterr().err.splitlines() if "low latency" in x]
+    assert len(said) == 1 and "holding a PM QoS request" in said[0]
+    assert json.loads((out / "on" / "summary.json").read_text())["low_latency"] is True
+
+
+def test_the_default_is_off_even_where_the_request_could_be_held(tmp_path, monkeypatch, capsys):
+    """A device anyone may open: the default run still does not touch it (opt-in)."""
+    dev = tmp_path / "dev"
+    dev.write_bytes(b"")
+    monkeypatch.setattr(lowlatency, "DEVICE", str(dev))
+    out = tmp_path / "runs"
+    code = main(["run", str(ROOT / "scenarios/base.toml"), "--set", "run.steps=2", "--out",
+                 str(out), "--run-id", "r", "--no-progress", "--rerun", "off"])
+    assert code == 0, capsys.readouterr().err
+    assert dev.read_bytes() == b""  # never written: no request was made
+    assert json.loads((out / "r" / "summary.json").read_text())["low_latency"] is False
+    code = main(["run", str(ROOT / "scenarios/base.toml"), "--set", "run.steps=2", "--out",
+                 str(out), "--run-id", "on", "--no-progress", "--rerun", "off", "--low-latency"])
+    assert code == 0
+    said = [x for x in capsys.readouterr().err.splitlines() if "low latency" in x]
+    assert said == [f"covtrack: low latency: holding a PM QoS request ({dev} = 0: idle CPUs poll "
+                    "instead of sleeping, machine-wide) while the run lasts"]
+    assert struct.unpack("=i", dev.read_bytes()[-4:]) == (0,)
+    assert json.loads((out / "on" / "summary.json").read_text())["low_latency"] is True

@@ -3,7 +3,8 @@
 Scenario files (``common.scenario.schema``) and sweep files (``supervisor.study.sweep_spec``)
 both describe their tables as dataclasses and go through ``Reader.build``:
 
-- a key that is not a field of the dataclass is rejected, naming the keys there are;
+- a key that is not a field of the dataclass is rejected, naming the closest field ("did you
+  mean", ``difflib``) and the keys there are;
 - a field without a default must be given, except a field holding a table (a dataclass), which
   is built from an empty table when it is left out, so that its own required keys are named;
 - each value is checked against the field's type hint and converted: ``bool``, ``int``,
@@ -18,6 +19,7 @@ the range and cross-key checks come after, in each format's own module, in the s
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import tomllib
 import types
@@ -108,8 +110,10 @@ class Reader:
         names = [f.name for f in fields]
         for key in table:
             if key not in names:
+                close = difflib.get_close_matches(str(key), names, n=1)
+                hint = f"did you mean {_key(prefix, close[0])}? " if close else ""
                 raise self.error(_key(prefix, key), f"unknown key (value {table[key]!r}); "
-                                 f"the keys are {', '.join(names)}")
+                                 f"{hint}the keys are {', '.join(names)}")
         hints = typing.get_type_hints(cls)
         kwargs = {}
         for f in fields:

@@ -184,13 +184,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     """Add ``compose`` to the ``covtrack`` subcommands."""
     p = subparsers.add_parser("compose", help="write the docker-compose file of a scenario")
     p.add_argument("scenario", help="scenario TOML file, e.g. scenarios/base.toml")
-    p.add_argument("-o", "--output", default="docker-compose.yml",
+    p.add_argument("-o", "--output", default="docker-compose.yml", metavar="PATH",
                    help="file to write, '-' for stdout (default docker-compose.yml)")
-    p.add_argument("--run-id", default=RUN_ID,
+    p.add_argument("--run-id", default=RUN_ID, metavar="ID",
                    help=f"run id when $COVTRACK_RUN_ID is unset (default {RUN_ID})")
-    p.add_argument("--robot-image", default=ROBOT_IMAGE,
+    p.add_argument("--robot-image", default=ROBOT_IMAGE, metavar="IMAGE",
                    help=f"image of the router, agents and targets (default {ROBOT_IMAGE})")
-    p.add_argument("--supervisor-image", default=SUPERVISOR_IMAGE,
+    p.add_argument("--supervisor-image", default=SUPERVISOR_IMAGE, metavar="IMAGE",
                    help=f"image of the supervisor (default {SUPERVISOR_IMAGE})")
     p.add_argument("--check", action="store_true",
                    help="write nothing; exit 1 if the output file differs from the generated")

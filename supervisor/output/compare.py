@@ -3,7 +3,10 @@
 Equal means: the same steps; at every step the same agents and targets, positions, goals and
 centroids within ``tol`` (1e-9 m by default), and identical MST edges, Voronoi and tree
 neighbour sets and boundary flags; in the network information model also the targets each
-agent knew and heard and the Q(k) it knew.
+agent knew and heard and the Q(k) it knew.  ``parameter_differences`` lists the keys of the two
+runs' ``scenario.toml`` that differ (``run.name`` aside): information printed first, never part
+of "equal" (a faulty distributed run and its centralised reference differ in ``faults.*`` and
+still compare equal).
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ import math
 from pathlib import Path
 
 from covtrack.common.scenario.schema import ScenarioError
+from covtrack.common.scenario.tables import read_toml
 from covtrack.supervisor.output.rundir import read_steps
 
 VECTORS = ("pos", "goal", "centroid")
@@ -67,3 +71,29 @@ def compare_runs(run_a: Path, run_b: Path, tol: float = 1e-9) -> list[str]:
             raise ScenarioError(f"{files}: line {n}: not a complete step record "
                                 f"({type(exc).__name__}: {exc})") from None
     return diffs
+
+
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _short(v, width: int = 40) -> str:
+    text = "(unset)" if v is None else repr(v)
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
+def parameter_differences(run_a: Path, run_b: Path) -> list[str]:
+    """``key: A vs B`` for every scenario key the two runs' scenario.toml set differently
+    (``run.name`` aside); a run without a readable scenario.toml gives one line saying so."""
+    try:
+        a, b = (_flat(read_toml(Path(r) / "scenario.toml")) for r in (run_a, run_b))
+    except ScenarioError as exc:
+        return [f"parameters not compared: {exc}"]
+    keys = sorted(k for k in a.keys() | b.keys() if a.get(k) != b.get(k) and k != "run.name")
+    return [f"{k}: {_short(a.get(k))} vs {_short(b.get(k))}" for k in keys]

@@ -66,8 +66,7 @@ def run_case(sc: Scenario, out: Path, distributed: bool, run_id: str) -> dict:
     if distributed:
         from covtrack.supervisor.run.launch import run_distributed
 
-        summary = run_distributed(sc, out, run_id, rerun="off", progress=False,
-                                  low_latency="auto")  # as covtrack run
+        summary = run_distributed(sc, out, run_id, rerun="off", progress=False)
     else:
         from covtrack.supervisor.run.central import run_centralized
 
