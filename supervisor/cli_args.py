@@ -177,7 +177,8 @@ Units: lengths in m, times as the flag says (MS milliseconds, S seconds); P is a
 Files written: docs/outputs.md; scenario keys: docs/scenarios.md."""
 
 
-def add_processes(sub) -> None:
+def add_robots(sub) -> None:
+    """``agent`` and ``target``: one robot process each."""
     for kind, what in (("agent", "one ground robot"), ("target", "one aerial robot")):
         p = sub.add_parser(kind, help=f"run {what} process")
         p.add_argument("--run-id", required=True, metavar="ID", help="the run's id")
@@ -192,6 +193,11 @@ def add_processes(sub) -> None:
             p.add_argument("--heading", type=float, default=0.0, metavar="RAD",
                            help="start heading [rad]")
         zenoh_flags(p)
+
+
+def add_processes(sub) -> None:
+    """``agent``, ``target``, ``supervisor``, ``router``, ``view`` and ``resume``."""
+    add_robots(sub)
     p = sub.add_parser("supervisor", help="run the supervisor alone (compose, several hosts)")
     p.add_argument("scenario", help=SCENARIO_HELP)
     p.add_argument("--run-id", required=True, metavar="ID",
