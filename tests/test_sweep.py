@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from covtrack.common.scenario.schema import ScenarioError, load
-from covtrack.supervisor.output.rundir import read_metrics
+from covtrack.supervisor.output.rundir import COLUMNS, read_metrics
 from covtrack.supervisor.study import sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -85,15 +85,20 @@ def test_tiny_sweep_one_run_per_case_and_a_real_figure(tiny):
 def test_tiny_sweep_csv_agrees_with_the_runs(tiny):
     sw, out, _ = tiny
     rows = _csv(out / "tiny.csv")
-    assert list(rows[0]) == list(sweep.COLUMNS)
+    key = "targets.motion.velocity_m_per_step[0]"
+    assert list(rows[0]) == [*sweep.COLUMNS, "final_connected", key, "replicate", "seed"]
     assert [float(r["value"]) for r in rows] == [0.3, 0.5]
+    assert [r[key] for r in rows] == [r["value"] for r in rows]
+    assert [(r["replicate"], r["seed"]) for r in rows] == [("", "0"), ("", "0")]
     for row in rows:
         metrics = read_metrics(Path(row["run_dir"]))
         last = metrics[-1]
         for col in ("cost_H", "sum_dist_to_center", "mean_dist_to_center", "targets_covered"):
             assert float(row[f"final_{col}"]) == pytest.approx(last[col], rel=1e-12)
-        series = [m["sum_dist_to_center"] for m in metrics]
-        assert int(row["steps_to_settle"]) == _settle_brute(series, 0.05)
+        assert row["final_connected"] == ("true" if last["connected"] else "false")
+        assert row["final_targets_covered"] == str(last["targets_covered"]) != "12"
+        # after 6 steps some target is uncovered: never tracked, so no settle or cover time
+        assert row["steps_to_settle"] == "" and row["steps_to_cover_all"] == ""
         assert int(row["n_targets"]) == 12
     # the slower formation is closer to the agents after 6 steps
     assert float(rows[0]["final_sum_dist_to_center"]) < float(rows[1]["final_sum_dist_to_center"])
@@ -126,10 +131,27 @@ def test_rerun_replaces_a_sweep_output_but_not_other_directories(tmp_path):
         sweep._prepare(other)
 
 
+def test_tiny_sweep_long_steps_table(tiny):
+    sw, out, summary = tiny
+    rows = _csv(out / "sweep_steps.csv")
+    key = "targets.motion.velocity_m_per_step[0]"
+    assert list(rows[0])[:4] == ["case", key, "replicate", "seed"]
+    assert list(rows[0])[4:] == list(COLUMNS)
+    assert [(r["case"], r["step"]) for r in rows] == [
+        (c, str(k)) for c in ("00_0p3", "01_0p5") for k in range(6)]
+    for r in rows:
+        metrics = read_metrics(out / r["case"])[int(r["step"])]
+        assert float(r["cost_H"]) == metrics["cost_H"] and float(r[key]) in (0.3, 0.5)
+    assert summary["steps_table"] == "sweep_steps.csv" and summary["replicates"] is None
+
+
 def test_settle_and_cover_definitions():
     assert sweep.steps_to_settle([10.0, 5.0, 4.0, 4.1, 3.99, 4.0]) == 2
-    assert sweep.steps_to_settle([1.0, 2.0, 3.0]) == 2  # still moving: the last step
+    assert sweep.steps_to_settle([1.0, 2.0, 3.0]) is None  # still moving: not settled
     assert sweep.steps_to_settle([7.0, 7.0]) == 0
+    for n in range(2, 8):  # against the definition, brute force
+        series = [10.0 / (k + 1) for k in range(n)] + [1.0] * 3
+        assert sweep.steps_to_settle(series) == _settle_brute(series, 0.05)
     assert sweep.steps_to_cover_all([0, 3, 12, 11, 12, 12], 12) == 4
     assert sweep.steps_to_cover_all([12, 12, 11], 12) is None
     rows = [{"value": v, "trackable": t} for v, t in ((0.3, 1), (0.2, 1), (0.4, 0), (0.5, 1))]

@@ -6,7 +6,7 @@
   function Σ_j exp(−|q−o_j|²/(2σ²))); distances in m; counts unit-free with integer ticks); the
   targets-covered panel spans 0 to the number of targets, with that number drawn dashed.
 - ``plot_sweep``: one curve per parameter value (the parametric studies, Tardós et al. 2018,
-  Figs. 9-14).
+  Figs. 9-14), with an optional band per curve (mean ± sd over a sweep's replicates).
 """
 
 from __future__ import annotations
@@ -96,23 +96,31 @@ def plot_metrics(out_png: Path, rows: list[dict], params: dict | None = None, *,
 
 
 def plot_sweep(out_png: str | Path, series: dict[str, list[float]], ylabel: str, title: str,
-               *, values: list | None = None, formats=("png",)) -> Path:
+               *, values: list | None = None, spread: dict[str, list[float]] | None = None,
+               styles: dict[str, str] | None = None, formats=("png",)) -> Path:
     """One curve per parameter value (key = legend label), the step on x; the PNG's path.
 
     ``values``: the swept values, one per series in order; numbers get a sequential colormap
-    (``figure_style.sweep_colors``), else (or without them) tab10 colours.
+    (``figure_style.sweep_colors``), else (or without them) tab10 colours.  ``spread``: per
+    label, a standard deviation per step, drawn as a band of ± that around the curve (NaN: no
+    band there).  ``styles``: per label, a matplotlib line style (a grid's second key).
     """
     colors = sweep_colors(list(values) if values is not None else list(series))
     with paper_style():
         fig = Figure(figsize=(WIDTH_IN * 0.75, 3.2), layout="constrained")
         ax = fig.add_subplot()
         for (label, ys), color in zip(series.items(), colors, strict=True):
-            ax.plot(np.arange(len(ys)), ys, "-", color=color, lw=1.3, label=str(label))
+            x, y = np.arange(len(ys)), np.asarray(ys, dtype=float)
+            ax.plot(x, y, (styles or {}).get(label, "-"), color=color, lw=1.3, label=str(label))
+            sd = (spread or {}).get(label)
+            if sd is not None and np.isfinite(sd).any():
+                sd = np.asarray(sd, dtype=float)
+                ax.fill_between(x, y - sd, y + sd, color=color, alpha=0.2, lw=0)
         ax.set_xlabel("step")
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_ylabel(ylabel)
         ax.set_title(title)
         ax.grid(alpha=0.3)
         if series:
-            ax.legend()
+            ax.legend(fontsize="small" if len(series) > 6 else None)
         return save(fig, out_png, formats)[0]

@@ -1,64 +1,54 @@
 """Parametric studies (Tardós et al. 2018, Sec. 5, Figs. 9-17): ``covtrack sweep SWEEP.toml``.
 
-A sweep file names a base scenario, one scenario key to vary with its values (plus keys linked to
-it, ``r = 2 s``), the steps and the metric to plot.  Every value becomes one case: the base
-scenario with ``--set`` overrides (``common.scenario.schema.load``), run centralised in a pool of
-``spawn``-ed worker processes, or with ``--distributed`` as real processes, one case after the
-other.  ``<out>/<name>/`` gets one run directory per case, ``<name>.png`` (the metric per step,
-one curve per value, as the paper's figures), ``<name>_layouts.png`` (every case's last step),
-``<name>.csv`` (one row per case), ``sweep.json``, and with ``[limit]`` the trackable limit
-(``docs/reproduction.md``, with the sweep-file format).
+A sweep file names a base scenario, the keys to vary with their values (one key, or several as a
+product grid; plus keys linked to them, ``r = 2 s``), optionally replicates over a list of seeds
+(``run.seed``, ``faults.seed``), the steps and the metric to plot (``sweep_spec``).  Every grid
+point and seed becomes one case (``sweep_cases``): the base scenario with ``--set`` overrides,
+run centralised in a pool of ``spawn``-ed worker processes, or with ``--distributed`` as real
+processes, one case after the other.  ``<out>/<name>/`` gets one run directory per case, the
+figures, ``<name>.csv`` (one row per case), ``sweep_steps.csv`` (one row per case and step),
+``sweep.json``, and with ``[limit]`` the trackable limit (``sweep_outputs``;
+``docs/reproduction.md`` has the format and the outputs).
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
+import re
 import shutil
 import sys
 from pathlib import Path
 
 from covtrack.common.scenario.schema import Scenario, ScenarioError
-from covtrack.supervisor.study.sweep_spec import (  # noqa: F401 - re-exported: the sweep's public interface
-    METRICS,
+from covtrack.supervisor.study.sweep_cases import (  # noqa: F401 - the sweep's public interface
     Case,
-    Limit,
-    Sweep,
-    _near_base,
     block_layout,
     expand,
     limit_cases,
     limit_values,
-    load_sweep,
 )
+from covtrack.supervisor.study.sweep_cases import near_base as _near_base  # noqa: F401
+from covtrack.supervisor.study.sweep_outputs import (  # noqa: F401
+    COLUMNS,
+    LIMIT_COLUMNS,
+    SETTLE_TOL,
+    STEPS_TABLE,
+    case_row,
+    columns,
+    figures,
+    limit_row,
+    max_trackable,
+    read_csv,
+    steps_to_cover_all,
+    steps_to_settle,
+    write_csv,
+    write_steps,
+)
+from covtrack.supervisor.study.sweep_spec import METRICS, Limit, Sweep, load_sweep  # noqa: F401
 
-SETTLE_TOL = 0.05  # steps to settle: the metric stays within 5% of its final value
-COLUMNS = ("case", "value", "final_cost_H", "final_sum_dist_to_center",
-           "final_mean_dist_to_center", "final_targets_covered", "n_targets", "steps_to_settle",
-           "steps_to_cover_all", "outcome", "run_dir")
-LIMIT_COLUMNS = ("value", "final_targets_covered", "min_covered_in_window", "n_targets",
-                 "final_sum_dist_to_center", "final_cost_H", "trackable", "run_dir")
 MARKER, MAX_WORKERS = ".covtrack-sweep", 256  # the sweep folder's marker file; --workers at most
-def steps_to_settle(series: list[float], tol: float = SETTLE_TOL) -> int:
-    """The first step k after which the metric stays within ``tol`` x |final| of its final
-    value (k = last step: it had not settled)."""
-    final = series[-1]
-    k = len(series) - 1
-    while k > 0 and abs(series[k - 1] - final) <= tol * abs(final):
-        k -= 1
-    return k
-
-
-def steps_to_cover_all(covered: list[float], n_targets: int) -> int | None:
-    """The first step from which every target is covered up to the end (None: not at the end)."""
-    if not covered or covered[-1] < n_targets:
-        return None
-    k = len(covered) - 1
-    while k > 0 and covered[k - 1] >= n_targets:
-        k -= 1
-    return k
 
 
 def run_case(sc: Scenario, out: Path, distributed: bool, run_id: str) -> dict:
@@ -98,56 +88,6 @@ def _execute(jobs: list[tuple], workers: int, progress: bool) -> list[dict]:
     return results
 
 
-def case_row(case: Case, run_dir: Path, metric: str, outcome: str) -> dict:
-    """The CSV row of one case, from its run directory's metrics.csv."""
-    from covtrack.supervisor.output.rundir import read_metrics
-
-    rows = read_metrics(run_dir)
-    if not rows:  # a failed distributed case
-        return {**dict.fromkeys(COLUMNS), "case": case.slug, "value": case.value,
-                "outcome": outcome, "run_dir": str(run_dir)}
-    last, n = rows[-1], case.scenario.n_targets
-    return {"case": case.slug, "value": case.value, "final_cost_H": last["cost_H"],
-            "final_sum_dist_to_center": last["sum_dist_to_center"],
-            "final_mean_dist_to_center": last["mean_dist_to_center"],
-            "final_targets_covered": int(last["targets_covered"]), "n_targets": n,
-            "steps_to_settle": steps_to_settle([r[metric] for r in rows]),
-            "steps_to_cover_all": steps_to_cover_all([r["targets_covered"] for r in rows], n),
-            "outcome": outcome, "run_dir": str(run_dir)}
-
-
-def limit_row(case: Case, run_dir: Path, window: int, outcome: str) -> dict:
-    from covtrack.supervisor.output.rundir import read_metrics
-
-    rows = read_metrics(run_dir)
-    if outcome != "completed" or len(rows) < window:  # a failed case is not a tracked one
-        return {**dict.fromkeys(LIMIT_COLUMNS), "value": case.value, "trackable": 0,
-                "run_dir": str(run_dir)}
-    n, low = case.scenario.n_targets, int(min(r["targets_covered"] for r in rows[-window:]))
-    return {"value": case.value, "final_targets_covered": int(rows[-1]["targets_covered"]),
-            "min_covered_in_window": low, "n_targets": n,
-            "final_sum_dist_to_center": rows[-1]["sum_dist_to_center"],
-            "final_cost_H": rows[-1]["cost_H"], "trackable": int(low >= n),
-            "run_dir": str(run_dir)}
-
-
-def max_trackable(rows: list[dict]) -> tuple[float | None, float | None]:
-    """(the largest grid value below the first untrackable one, that first untrackable one)."""
-    best = None
-    for row in sorted(rows, key=lambda r: r["value"]):
-        if not row["trackable"]:
-            return best, row["value"]
-        best = row["value"]
-    return best, None
-
-
-def _write_csv(path: Path, columns: tuple, rows: list[dict]) -> None:
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=columns)
-        w.writeheader()
-        w.writerows({k: ("" if r[k] is None else r[k]) for k in columns} for r in rows)
-
-
 def _prepare(out: Path) -> None:
     """An empty output directory; a previous sweep's output (it has the marker) is replaced."""
     if out.exists():
@@ -160,23 +100,22 @@ def _prepare(out: Path) -> None:
     (out / MARKER).write_text("written by covtrack sweep; replaced by the next run\n")
 
 
-def _figures(sw: Sweep, out: Path, cases: list[Case]) -> list[str]:
-    from covtrack.supervisor.output.plots import PLOT_METRICS, plot_sweep
-    from covtrack.supervisor.output.rundir import read_metrics
-    from covtrack.supervisor.output.sweep_figures import plot_sweep_layouts
+def _case_entry(sw: Sweep, c: Case, r: dict) -> dict:
+    return {"value": c.value if len(sw.axes) == 1 else list(c.values),
+            "values": dict(zip(sw.keys, c.values, strict=True)), "label": c.label,
+            "replicate": c.replicate, "seed": c.seed, "run_dir": c.slug,
+            "overrides": list(c.overrides), "outcome": r["outcome"], "error": r["error"]}
 
-    rows = {c.slug: read_metrics(out / c.slug) for c in cases}
-    values, written = [c.value for c in cases], []  # numbers: a sequential colormap, in order
-    for n, metric in enumerate((sw.metric, *sw.extra_metrics)):
-        series = {c.label: [r[metric] for r in rows[c.slug]] for c in cases}
-        png = out / (f"{sw.name}.png" if n == 0 else f"{sw.name}_{metric}.png")
-        ylabel = sw.ylabel if n == 0 else PLOT_METRICS.get(metric, metric)
-        plot_sweep(png, series, ylabel, sw.title, values=values)
-        written.append(png.name)
-    done = [(c.label, out / c.slug) for c in cases if (out / c.slug / "summary.json").exists()]
-    if done:  # the final layout of every case, side by side (the paper's Fig. 9)
-        written += [plot_sweep_layouts(out / f"{sw.name}_layouts.png", done, sw.title)[0].name]
-    return written
+
+def _limit(sw: Sweep, out: Path, extra: list[Case], results: list[dict]) -> dict:
+    rows = [limit_row(c, out / c.slug, sw.limit.window_steps, r["outcome"])
+            for c, r in zip(extra, results, strict=True)]
+    write_csv(out / "limit.csv", LIMIT_COLUMNS, rows)
+    best, first_bad = max_trackable(rows)
+    return {sw.limit.name: best, "first_untrackable_value": first_bad,
+            "limit_grid": limit_values(sw.limit), "limit_table": "limit.csv",
+            "limit_definition": "all targets covered at every one of the last "
+                                f"{sw.limit.window_steps} of {sw.steps} steps"}
 
 
 def run_sweep(sw: Sweep, out_root: Path, *, workers: int | None = None,
@@ -199,47 +138,65 @@ def run_sweep(sw: Sweep, out_root: Path, *, workers: int | None = None,
     results = _execute(jobs, workers, progress)
     results, lresults = results[:len(cases)], results[len(cases):]
     pairs = list(zip(cases, results, strict=True))
-    rows = [case_row(c, out / c.slug, sw.metric, r["outcome"]) for c, r in pairs]
-    _write_csv(out / f"{sw.name}.csv", COLUMNS, rows)
+    write_csv(out / f"{sw.name}.csv", columns(sw),
+              [case_row(sw, c, out / c.slug, r["outcome"]) for c, r in pairs])
+    write_steps(out / STEPS_TABLE, sw, cases, out)
     summary = {"sweep": sw.name, "source": sw.source, "base": str(sw.base), "key": sw.key,
-               "mode": "distributed" if distributed else "centralized", "workers": workers,
-               "steps": sw.steps, "metric": sw.metric, "settle_tolerance": SETTLE_TOL,
-               "cases": [{"value": c.value, "run_dir": c.slug, "overrides": list(c.overrides),
-                          "outcome": r["outcome"], "error": r["error"]}
-                         for c, r in pairs],
-               "figures": _figures(sw, out, cases), "table": f"{sw.name}.csv"}
+               "keys": list(sw.keys), "mode": "distributed" if distributed else "centralized",
+               "workers": workers, "steps": sw.steps, "metric": sw.metric,
+               "settle_tolerance": SETTLE_TOL,
+               "replicates": ({"seeds": list(sw.seeds), "keys": list(sw.seed_keys)}
+                              if sw.seeds else None),
+               "cases": [_case_entry(sw, c, r) for c, r in pairs],
+               "figures": figures(sw, out, cases), "table": f"{sw.name}.csv",
+               "steps_table": STEPS_TABLE}
     if extra:
-        lrows = [limit_row(c, out / c.slug, sw.limit.window_steps, r["outcome"])
-                 for c, r in zip(extra, lresults, strict=True)]
-        _write_csv(out / "limit.csv", LIMIT_COLUMNS, lrows)
-        best, first_bad = max_trackable(lrows)
-        summary.update({sw.limit.name: best, "first_untrackable_value": first_bad,
-                        "limit_grid": limit_values(sw.limit), "limit_table": "limit.csv",
-                        "limit_definition": "all targets covered at every one of the last "
-                        f"{sw.limit.window_steps} of {sw.steps} steps"})
+        summary.update(_limit(sw, out, extra, lresults))
     summary["wall_time_s"] = time.perf_counter() - t0
     (out / "sweep.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
 
 
+def _seeds(text: str) -> tuple[int, ...]:
+    """``--seeds 0,1,2`` or ``--seeds 0-4`` (both ends included)."""
+    span = re.fullmatch(r"\s*(\d+)\s*-\s*(\d+)\s*", text)
+    try:
+        if span:
+            return tuple(range(int(span[1]), int(span[2]) + 1))
+        return tuple(int(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seeds like 0,1,2 or 0-4, got {text!r}") \
+            from None
+
+
 def _add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("sweep_file", help="a sweep TOML file (scenarios/sweeps/*.toml)")
-    p.add_argument("--out", default="runs/sweeps", help="output root (default runs/sweeps)")
-    p.add_argument("--workers", type=int, default=None,
+    p.add_argument("sweep_file", help="a sweep TOML file, or the name of a shipped one "
+                   "(scenarios/sweeps/*.toml, e.g. velocity)")
+    p.add_argument("--out", default="runs/sweeps", metavar="PATH", help="output root")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
                    help=f"parallel worker processes for centralised cases, 1 to {MAX_WORKERS} "
                         "(default: CPU count)")
     p.add_argument("--distributed", action="store_true",
                    help="run each case as real processes over Zenoh, one case at a time")
-    p.add_argument("--steps", type=int, default=None, help="replace the sweep file's steps")
+    p.add_argument("--steps", type=int, default=None, metavar="N",
+                   help="replace the sweep file's steps (default: the file's)")
+    p.add_argument("--seeds", type=_seeds, default=None, metavar="LIST",
+                   help="replicates: one run per seed and grid point, e.g. 0,1,2 or 0-4; "
+                        "replaces replicates.seeds (default: the file's, or none)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key in every case (repeatable), after sweep.set")
     p.add_argument("--no-limit", action="store_true", help="skip the [limit] grid")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Add ``covtrack sweep`` to the CLI's subparsers."""
-    p = subparsers.add_parser("sweep", help="run a parametric study (scenarios/sweeps/*.toml)")
+    p = subparsers.add_parser(
+        "sweep", help="run a parametric study (scenarios/sweeps/*.toml)",
+        description="Run a parametric study: every grid point of the sweep file's varied keys, "
+        "once per seed of its replicates, centralised in worker processes (or --distributed). "
+        "Writes one run directory per case, the figures, <name>.csv, sweep_steps.csv and "
+        "sweep.json under OUT/<name>/ (docs/reproduction.md).")
     _add_arguments(p)
     return p
 
@@ -258,34 +215,43 @@ def _check_args(args) -> None:
 
 def cmd_sweep(args) -> int:
     from covtrack.supervisor import preflight
+    from covtrack.supervisor.shipped import resolve
 
     _check_args(args)
-    sw = load_sweep(args.sweep_file, args.steps, tuple(args.overrides))
+    sw = load_sweep(resolve(args.sweep_file, "sweeps"), args.steps, tuple(args.overrides),
+                    getattr(args, "seeds", None))
     preflight.out_dir(Path(args.out))
     s = run_sweep(sw, Path(args.out), workers=args.workers, distributed=args.distributed,
                   progress=not args.no_progress, limit=not args.no_limit)
     out = Path(args.out) / sw.name
-    with open(out / s["table"], newline="") as f:
-        for row in csv.DictReader(f):
-            print(_describe(row))
+    for row in read_csv(out / s["table"]):
+        print(_describe(row))
     if sw.limit is not None and sw.limit.name in s:
         print(f"{sw.limit.name} = {s[sw.limit.name]} ({s['limit_definition']})")
     failed = [c for c in s["cases"] if c["outcome"] != "completed"]
     print(f"{len(s['cases']) - len(failed)}/{len(s['cases'])} cases completed in "
           f"{s['wall_time_s']:.1f} s -> {out}")
+    print(f"tables: {out / s['table']} {out / s['steps_table']}")
+    print("figures: " + " ".join(str(out / f) for f in s["figures"]))
     return 0 if not failed else 1
 
 
 def _describe(row: dict) -> str:
-    return (f"{row['value']:>10}: H = {float(row['final_cost_H']):8.3f}  "
-            f"sum d = {float(row['final_sum_dist_to_center']):7.3f}  "
-            f"mean d = {float(row['final_mean_dist_to_center']):6.3f}  "
-            f"covered {row['final_targets_covered']}/{row['n_targets']}  "
-            f"settle {row['steps_to_settle']}  {row['outcome']}")
+    """One case: its label, H, sum d, covered n/N, connected, the settle time and outcome."""
+    def num(key: str, fmt: str) -> str:
+        return format(float(row[key]), fmt) if row[key] not in ("", None) else "n/a"
+
+    seed = f" seed {row['seed']}" if row.get("replicate") not in ("", None) else ""
+    link = {"true": "connected", "false": "NOT connected"}.get(row.get("final_connected"), "?")
+    return (f"{row['value']:>10}{seed}: H = {num('final_cost_H', '8.3f')} m^4  "
+            f"sum d = {num('final_sum_dist_to_center', '7.3f')} m  "
+            f"covered {row['final_targets_covered']}/{row['n_targets']}  {link}  "
+            f"settle {row['steps_to_settle'] or '-'}  {row['outcome']}")
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m supervisor.study.sweep", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m covtrack.supervisor.study.sweep",
+                                     description="covtrack sweep, without the entry point")
     _add_arguments(parser)
     args = parser.parse_args(argv)
     try:

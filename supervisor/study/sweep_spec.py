@@ -1,28 +1,29 @@
-"""The sweep-file format of ``covtrack sweep`` (``supervisor.study.sweep``): load, check, expand.
+"""The sweep-file format of ``covtrack sweep`` (``supervisor.study.sweep``): load and check.
 
-A sweep file names a base scenario, one scenario key to vary with its values (plus keys linked to
-it, e.g. ``r = 2 s``), the steps and the metric to plot; ``expand`` turns it into one ``Case``
-(a scenario with ``--set``-style overrides) per value, and ``limit_cases`` into the finer grid
-of the optional ``[limit]`` table.  The file's tables are dataclasses (``SweepFile``) checked and
-converted by the scenario files' validator, ``common.scenario.tables.Reader``; the checks across
-keys follow here.  Errors are ``ScenarioError`` lines naming file, key, value.
+A sweep file names a base scenario, the scenario keys to vary with their values (one ``[vary]``
+table, or several ``[[vary]]`` tables whose values form a product grid; each with keys linked to
+it, e.g. ``r = 2 s``), optionally ``[replicates]`` (a list of seeds: every grid point runs once
+per seed, written to ``run.seed`` and / or ``faults.seed``), the steps and the metric to plot.
+``sweep_cases.expand`` turns it into cases.  The file's tables are dataclasses (``SweepFile``)
+checked and converted by the scenario files' validator, ``common.scenario.tables.Reader``; the
+checks across keys follow here.  Errors are ``ScenarioError`` lines naming file, key, value.
 The format is documented in ``docs/reproduction.md``.
 """
 
 from __future__ import annotations
 
-import json
-import math
+import difflib
 import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from covtrack.common.scenario.schema import Scenario, ScenarioError, apply_override, load
+from covtrack.common.scenario.schema import ScenarioError, load
 from covtrack.common.scenario.tables import Reader, read_toml
+from covtrack.supervisor.output.rundir import COLUMNS
 
-METRICS = ("cost_H", "sum_dist_to_center", "mean_dist_to_center", "targets_covered",
-           "mst_length", "min_agent_spacing")
-_KEY = re.compile(r"([A-Za-z0-9_]+(?:\.[A-Za-z0-9_]+)*)(?:\[(\d+)\])?")
+METRICS = tuple(c for c in COLUMNS if c != "step")  # any metrics.csv column (message counts too)
+SEED_KEYS = ("run.seed", "faults.seed")
+KEY = re.compile(r"([A-Za-z0-9_]+(?:\.[A-Za-z0-9_]+)*)(?:\[(\d+)\])?")
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,6 +62,13 @@ class VaryTable:
     key: str
     values: tuple[int | float | str, ...]
     linked: tuple[Linked, ...] = ()
+    legend: str | None = None  # in a grid: this key's part of a label; None: "<key> = {value}"
+
+
+@dataclass(frozen=True, slots=True)
+class ReplicatesTable:
+    seeds: tuple[int, ...]
+    keys: tuple[str, ...] = ("run.seed",)
 
 
 @dataclass(frozen=True, slots=True)
@@ -68,17 +76,28 @@ class SweepFile:
     """A sweep file's tables, checked and converted by ``common.scenario.tables.Reader``."""
 
     sweep: SweepTable
-    vary: VaryTable
+    vary: VaryTable | tuple[VaryTable, ...]
     limit: Limit | None = None
+    replicates: ReplicatesTable | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Axis:
+    """One varied key of the grid: its values, linked keys and label format."""
+
+    key: str
+    values: tuple
+    linked: tuple[Linked, ...]
+    legend: str
 
 
 @dataclass(frozen=True, slots=True)
 class Sweep:
     name: str
     base: Path
-    key: str
-    values: tuple
-    linked: tuple[Linked, ...]
+    axes: tuple[Axis, ...]  # one for a [vary] table; the grid is their product
+    seeds: tuple[int, ...]  # replicates: one run per seed and grid point; () for none
+    seed_keys: tuple[str, ...]  # the scenario keys each replicate's seed is written to
     sets: tuple[str, ...]
     steps: int
     metric: str
@@ -89,24 +108,29 @@ class Sweep:
     limit: Limit | None
     source: str
 
+    @property
+    def key(self) -> str:
+        """The first varied key (the only one with ``[limit]``)."""
+        return self.axes[0].key
 
-@dataclass(frozen=True, slots=True)
-class Case:
-    index: int
-    value: float | int | str
-    label: str  # the legend entry
-    slug: str  # the run directory's name
-    overrides: tuple[str, ...]
-    scenario: Scenario
+    @property
+    def values(self) -> tuple:
+        return self.axes[0].values
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        return tuple(a.key for a in self.axes)
 
 
-def _numbers(values: tuple) -> bool:
+def numbers(values: tuple) -> bool:
     return all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
 
 
-def load_sweep(path: str | Path, steps: int | None = None, sets: tuple[str, ...] = ()) -> Sweep:
-    """Read and check a sweep file; ``steps`` (``--steps``) replaces its steps and ``sets``
-    (``--set``) are applied to every case after the file's ``sweep.set`` and named in the title."""
+def load_sweep(path: str | Path, steps: int | None = None, sets: tuple[str, ...] = (),
+               seeds: tuple[int, ...] | None = None) -> Sweep:
+    """Read and check a sweep file; ``steps`` (``--steps``) replaces its steps, ``sets``
+    (``--set``) are applied to every case after the file's ``sweep.set`` and named in the title,
+    ``seeds`` (``--seeds``) replaces ``replicates.seeds``."""
     path = Path(path)
     src = str(path)
     f = Reader(src).build(SweepFile, read_toml(path))
@@ -123,46 +147,94 @@ def load_sweep(path: str | Path, steps: int | None = None, sets: tuple[str, ...]
         raise ScenarioError(f"{src}: sweep.steps: must be >= 1, got {n_steps}")
     metric = _metric(sw.metric, src, "sweep.metric")
     extra = tuple(_metric(m, src, "sweep.extra_metrics") for m in sw.extra_metrics)
-    _check_vary(f.vary, src)
-    limit = None if f.limit is None else _check_limit(f.limit, f.vary.values, n_steps, src)
+    axes = _axes(f.vary, src)
+    seeds_, seed_keys = _replicates(f.replicates, seeds, axes, src)
+    limit = None if f.limit is None else _check_limit(f.limit, axes, n_steps, src)
     title = (sw.title or sw.name) + ("\n--set " + ", ".join(sets) if sets else "")
-    out = Sweep(sw.name, base, f.vary.key, f.vary.values, f.vary.linked, (*sw.set, *sets),
-                n_steps, metric, extra, title, sw.ylabel or metric, sw.legend, limit, src)
-    _label(out, out.values[0])
+    out = Sweep(sw.name, base, axes, seeds_, seed_keys, (*sw.set, *sets), n_steps, metric,
+                extra, title, sw.ylabel or metric, sw.legend, limit, src)
+    if len(axes) == 1:  # one key: sweep.legend labels the curves; a grid: each key's legend
+        label(out.legend, out.values[0], src, "sweep.legend")
+    else:
+        for n, a in enumerate(axes):
+            label(a.legend, a.values[0], src, f"vary[{n}].legend")
     return out
 
 
 def _metric(m: str, src: str, where: str) -> str:
     if m not in METRICS:
-        raise ScenarioError(f"{src}: {where}: unknown metric {m!r}; one of {', '.join(METRICS)}")
+        close = difflib.get_close_matches(m, METRICS, n=1)
+        hint = f"did you mean {close[0]}? " if close else ""
+        raise ScenarioError(f"{src}: {where}: unknown metric {m!r}; {hint}a metrics.csv column: "
+                            f"{', '.join(METRICS)}")
     return m
 
 
-def _check_vary(vary: VaryTable, src: str) -> None:
+def _axes(vary, src: str) -> tuple[Axis, ...]:
+    """The checked axes of ``[vary]`` (one table) or ``[[vary]]`` (a list of tables)."""
+    tables = (vary,) if isinstance(vary, VaryTable) else vary
+    if not tables:
+        raise ScenarioError(f"{src}: vary: expected a table or at least one [[vary]], got []")
+    axes = []
+    for n, t in enumerate(tables):
+        where = "vary" if isinstance(vary, VaryTable) else f"vary[{n}]"
+        _check_vary(t, src, where)
+        if t.key in (a.key for a in axes):
+            raise ScenarioError(f"{src}: {where}.key: {t.key!r} is varied twice")
+        tail = t.key.rsplit(".", 1)[-1]
+        axes.append(Axis(t.key, t.values, t.linked, t.legend or f"{tail} = {{value}}"))
+    return tuple(axes)
+
+
+def _check_vary(vary: VaryTable, src: str, where: str) -> None:
     key, values = vary.key, vary.values
-    if not _KEY.fullmatch(key):
-        raise ScenarioError(f"{src}: vary.key: expected a key like a.b or a.b[0], got {key!r}")
+    if not KEY.fullmatch(key):
+        raise ScenarioError(f"{src}: {where}.key: expected a key like a.b or a.b[0], got {key!r}")
     if not values:
-        raise ScenarioError(f"{src}: vary.values: expected at least one value, got []")
-    if not _numbers(values) and not all(isinstance(v, str) for v in values):
-        raise ScenarioError(f"{src}: vary.values: expected all numbers or all strings, "
+        raise ScenarioError(f"{src}: {where}.values: expected at least one value, got []")
+    if not numbers(values) and not all(isinstance(v, str) for v in values):
+        raise ScenarioError(f"{src}: {where}.values: expected all numbers or all strings, "
                             f"got {list(values)!r}")
     if len(set(values)) != len(values):
-        raise ScenarioError(f"{src}: vary.values: values repeat, got {list(values)!r}")
+        raise ScenarioError(f"{src}: {where}.values: values repeat, got {list(values)!r}")
     if key == "agents.count" and not all(isinstance(v, int) and v >= 1 for v in values):
-        raise ScenarioError(f"{src}: vary.values: agents.count needs integers >= 1, "
+        raise ScenarioError(f"{src}: {where}.values: agents.count needs integers >= 1, "
                             f"got {list(values)!r}")
     for n, ln in enumerate(vary.linked):
-        if not _KEY.fullmatch(ln.key):
-            raise ScenarioError(f"{src}: vary.linked[{n}].key: expected a key like a.b, "
+        if not KEY.fullmatch(ln.key):
+            raise ScenarioError(f"{src}: {where}.linked[{n}].key: expected a key like a.b, "
                                 f"got {ln.key!r}")
-    if vary.linked and not _numbers(values):
-        raise ScenarioError(f"{src}: vary.linked: needs numeric vary.values, got {list(values)!r}")
+    if vary.linked and not numbers(values):
+        raise ScenarioError(f"{src}: {where}.linked: needs numeric {where}.values, "
+                            f"got {list(values)!r}")
 
 
-def _check_limit(lim: Limit, values: tuple, steps: int, src: str) -> Limit:
-    if not _numbers(values):
-        raise ScenarioError(f"{src}: limit: needs numeric vary.values, got {list(values)!r}")
+def _replicates(table: ReplicatesTable | None, seeds: tuple[int, ...] | None,
+                axes: tuple[Axis, ...], src: str) -> tuple[tuple[int, ...], tuple[str, ...]]:
+    """(seeds, seed keys): ``[replicates]`` checked, its seeds replaced by ``--seeds``."""
+    keys = table.keys if table is not None else SEED_KEYS[:1]
+    chosen = seeds if seeds is not None else (table.seeds if table is not None else ())
+    where = "--seeds" if seeds is not None else "replicates.seeds"
+    if (table is not None or seeds is not None) and not chosen:
+        raise ScenarioError(f"{src}: {where}: expected at least one seed, got []")
+    if len(set(chosen)) != len(chosen):
+        raise ScenarioError(f"{src}: {where}: seeds repeat, got {list(chosen)!r}")
+    bad = [k for k in keys if k not in SEED_KEYS]
+    if bad or not keys or len(set(keys)) != len(keys):
+        raise ScenarioError(f"{src}: replicates.keys: expected some of "
+                            f"{', '.join(SEED_KEYS)} (each once), got {list(keys)!r}")
+    varied = [k for k in keys if chosen and k in (a.key for a in axes)]
+    if varied:
+        raise ScenarioError(f"{src}: replicates.keys: {varied[0]} is also a varied key")
+    return tuple(chosen), tuple(keys)
+
+
+def _check_limit(lim: Limit, axes: tuple[Axis, ...], steps: int, src: str) -> Limit:
+    if len(axes) != 1:
+        raise ScenarioError(f"{src}: limit: needs a single [vary] table, got {len(axes)}")
+    if not numbers(axes[0].values):
+        raise ScenarioError(f"{src}: limit: needs numeric vary.values, "
+                            f"got {list(axes[0].values)!r}")
     if not lim.start < lim.stop:
         raise ScenarioError(f"{src}: limit.stop: must be > limit.start = {lim.start}, "
                             f"got {lim.stop}")
@@ -174,97 +246,10 @@ def _check_limit(lim: Limit, values: tuple, steps: int, src: str) -> Limit:
     return lim
 
 
-def _label(sw: Sweep, value) -> str:
+def label(fmt: str, value, src: str, where: str) -> str:
+    """``fmt.format(value=value)``; a format that fails is a ``ScenarioError`` naming ``where``."""
     try:
-        return sw.legend.format(value=value)
+        return fmt.format(value=value)
     except (KeyError, IndexError, ValueError) as exc:
-        raise ScenarioError(f"{sw.source}: sweep.legend: cannot format {sw.legend!r} with "
+        raise ScenarioError(f"{src}: {where}: cannot format {fmt!r} with "
                             f"value={value!r}: {exc}") from None
-
-
-def block_layout(n: int, center: tuple[float, float], spacing: float) -> list[list[float]]:
-    """``n`` agents in columns of ceil(sqrt n), ``spacing`` apart, centred on ``center``; a short
-    last column is centred in y.  With the base's 6 agents this gives the base's positions."""
-    rows = math.ceil(math.sqrt(n))
-    cols = math.ceil(n / rows)
-    pts = []
-    for c in range(cols):
-        k = min(rows, n - c * rows)
-        x = center[0] + (c - (cols - 1) / 2) * spacing
-        pts += [[round(x, 9), round(center[1] + (r - (k - 1) / 2) * spacing, 9)]
-                for r in range(k)]
-    return pts
-
-
-def _near_base(base: Scenario, n: int) -> list[list[float]]:
-    """The block layout centred on the base's agents, with their nearest-neighbour spacing."""
-    pos = base.agents.positions
-    center = (sum(p[0] for p in pos) / len(pos), sum(p[1] for p in pos) / len(pos))
-    gaps = [math.dist(p, q) for i, p in enumerate(pos) for q in pos[i + 1:]]
-    return block_layout(n, center, min(gaps) if gaps else base.agents.layout_spacing_m)
-
-
-def _set_key(raw: dict, key: str, value, src: str, where: str) -> str:
-    """The ``--set`` override writing ``value`` at ``key`` (``a.b[i]`` replaces one element of
-    the list the base holds there)."""
-    path, index = _KEY.fullmatch(key).groups()
-    if index is not None:
-        node = raw
-        for part in path.split("."):
-            node = node.get(part) if isinstance(node, dict) else None
-        if not isinstance(node, list) or int(index) >= len(node):
-            raise ScenarioError(f"{src}: {where}: {key!r}: the base scenario holds no list with "
-                                f"element {index} there (it holds {node!r})")
-        value = [value if n == int(index) else v for n, v in enumerate(node)]
-    return f"{path}={json.dumps(value)}"
-
-
-def _slug(value) -> str:
-    text = f"{value:g}" if isinstance(value, float) else str(value)
-    return re.sub(r"[^A-Za-z0-9_-]", "-", text.replace(".", "p"))
-
-
-def _case(sw: Sweep, raw: dict, base: Scenario, index: int, value, prefix: str = "") -> Case:
-    slug = f"{prefix}{index:02d}_{_slug(value)}"
-    run_name = f"{sw.name}-{slug.replace('/', '-')}"  # also the distributed run's id
-    overrides = [*sw.sets, f"run.steps={sw.steps}", f'run.name="{run_name}"']
-    if sw.key == "agents.count":
-        overrides.append(f"agents.positions={json.dumps(_near_base(base, value))}")
-    overrides.append(_set_key(raw, sw.key, value, sw.source, "vary.key"))
-    for n, ln in enumerate(sw.linked):
-        lv = round(ln.scale * value + ln.offset, 12)
-        overrides.append(_set_key(raw, ln.key, lv, sw.source, f"vary.linked[{n}].key"))
-    try:
-        sc = load(sw.base, overrides)
-    except ScenarioError as exc:
-        raise ScenarioError(f"{sw.source}: case {sw.key} = {value!r}: {exc}") from None
-    return Case(index, value, _label(sw, value), slug, tuple(overrides), sc)
-
-
-def _base(sw: Sweep) -> tuple[dict, Scenario]:
-    raw = read_toml(sw.base)
-    for item in sw.sets:
-        apply_override(raw, item, sw.source)
-    try:
-        return raw, load(sw.base, list(sw.sets))
-    except ScenarioError as exc:
-        raise ScenarioError(f"{sw.source}: sweep.set: {exc}") from None
-
-
-def expand(sw: Sweep) -> list[Case]:
-    """One checked case per value of ``vary.values``."""
-    raw, base = _base(sw)
-    return [_case(sw, raw, base, n, v) for n, v in enumerate(sw.values)]
-
-
-def limit_values(lim: Limit) -> list[float]:
-    n = math.floor((lim.stop - lim.start) / lim.step + 1e-9)
-    return [round(lim.start + k * lim.step, 10) for k in range(n + 1)]
-
-
-def limit_cases(sw: Sweep) -> list[Case]:
-    """The ``[limit]`` grid's cases (none without a ``[limit]`` table)."""
-    if sw.limit is None:
-        return []
-    raw, base = _base(sw)
-    return [_case(sw, raw, base, n, v, "limit/") for n, v in enumerate(limit_values(sw.limit))]
