@@ -8,6 +8,7 @@
     run.positions_table()["x"]     # the same table as columns (numpy arrays)
     run.to_pandas()                # {"metrics": DataFrame, "positions": DataFrame} (needs pandas)
     again = covtrack.open_run(run.path)
+    study = covtrack.sweep("scenarios/sweeps/velocity.toml", seeds=[0, 1], steps=20)
 
 ``simulate`` goes through the same runner functions as ``covtrack run`` (``execute`` below is
 what the CLI calls too), so an API run and a CLI run of one scenario write the same run
@@ -84,6 +85,24 @@ def simulate(scenario: str | Path | Scenario, overrides=None, *, mode: str = "ce
     execute(sc, path, mode=mode, run_id=path.name, rerun=rerun, progress=progress,
             **distributed)
     return open_run(path)
+
+
+def sweep(sweep_file: str | Path, *, out: str | Path = "runs/sweeps", seeds=None,
+          steps: int | None = None, overrides: Iterable[str] = (), workers: int | None = None,
+          distributed: bool = False, limit: bool = True, progress: bool = False) -> dict:
+    """Run a sweep file (``covtrack sweep``, the same code path); return its ``sweep.json``
+    summary with ``"path"``, the sweep's output folder, added.  ``seeds``: replicates, replacing
+    the file's ``replicates.seeds`` (``--seeds``); ``overrides``: ``--set`` items for every
+    case.  ``covtrack.open_run(Path(s["path"]) / s["cases"][0]["run_dir"])`` opens a case.
+    With ``workers`` > 1 (the default: one per CPU) the cases run in spawned processes, which
+    import the calling script: a script needs the ``if __name__ == "__main__":`` guard."""
+    from covtrack.supervisor.study.sweep import load_sweep, run_sweep
+
+    sw = load_sweep(sweep_file, steps, tuple(overrides),
+                    None if seeds is None else tuple(seeds))
+    summary = run_sweep(sw, Path(out), workers=workers, distributed=distributed,
+                        progress=progress, limit=limit)
+    return {**summary, "path": str(Path(out) / sw.name)}
 
 
 def open_run(path: str | Path) -> Run:

@@ -80,3 +80,18 @@ def test_importing_covtrack_does_not_import_the_api():
     code = "import sys, covtrack.agent.main; print('covtrack.api' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_api_sweep_runs_the_cases_a_run_with_their_overrides_repeats(tmp_path):
+    spec = tmp_path / "s.toml"
+    spec.write_text(f'[sweep]\nname = "a"\nbase = "{BASE}"\nsteps = 3\n'
+                    'metric = "cost_H"\nset = ["agents.noise_std_m=0.1"]\n'
+                    '[vary]\nkey = "agents.sensing_radius_m"\nvalues = [2.5, 3.0]\n')
+    s = covtrack.sweep(spec, out=tmp_path / "out", seeds=[4, 9], workers=1)
+    assert [(c["value"], c["seed"]) for c in s["cases"]] == [(2.5, 4), (2.5, 9), (3.0, 4),
+                                                              (3.0, 9)]
+    case = s["cases"][1]
+    again = covtrack.simulate(BASE, case["overrides"], out=tmp_path, run_id="again")
+    assert compare_runs(Path(s["path"]) / case["run_dir"], again.path, tol=0.0) == []
+    other = Path(s["path"]) / s["cases"][0]["run_dir"]
+    assert compare_runs(other, again.path) != []  # the seed matters: the noise differs

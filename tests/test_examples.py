@@ -12,7 +12,8 @@ EXAMPLES = sorted((Path(__file__).resolve().parents[1] / "examples").glob("*.py"
 
 
 def test_there_are_examples():
-    assert {p.name for p in EXAMPLES} >= {"run_and_read.py", "fault_study.py"}
+    names = {p.name for p in EXAMPLES}
+    assert names >= {"run_and_read.py", "fault_study.py", "sweep_replicates.py"}
 
 
 @pytest.mark.integration

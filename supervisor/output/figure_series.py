@@ -95,10 +95,10 @@ def plot_metrics(out_png: Path, rows: list[dict], params: dict | None = None, *,
         return save(metrics_figure(rows, params, title), out_png, formats)
 
 
-def plot_sweep(out_png: str | Path, series: dict[str, list[float]], ylabel: str, title: str,
-               *, values: list | None = None, spread: dict[str, list[float]] | None = None,
-               styles: dict[str, str] | None = None, formats=("png",)) -> Path:
-    """One curve per parameter value (key = legend label), the step on x; the PNG's path.
+def sweep_figure(series: dict[str, list[float]], ylabel: str, title: str, *,
+                 values: list | None = None, spread: dict[str, list[float]] | None = None,
+                 styles: dict[str, str] | None = None) -> Figure:
+    """One curve per parameter value (key = legend label), the step on x.
 
     ``values``: the swept values, one per series in order; numbers get a sequential colormap
     (``figure_style.sweep_colors``), else (or without them) tab10 colours.  ``spread``: per
@@ -106,21 +106,27 @@ def plot_sweep(out_png: str | Path, series: dict[str, list[float]], ylabel: str,
     band there).  ``styles``: per label, a matplotlib line style (a grid's second key).
     """
     colors = sweep_colors(list(values) if values is not None else list(series))
+    fig = Figure(figsize=(WIDTH_IN * 0.75, 3.2), layout="constrained")
+    ax = fig.add_subplot()
+    for (label, ys), color in zip(series.items(), colors, strict=True):
+        x, y = np.arange(len(ys)), np.asarray(ys, dtype=float)
+        ax.plot(x, y, (styles or {}).get(label, "-"), color=color, lw=1.3, label=str(label))
+        sd = (spread or {}).get(label)
+        if sd is not None and np.isfinite(sd).any():
+            sd = np.asarray(sd, dtype=float)
+            ax.fill_between(x, y - sd, y + sd, color=color, alpha=0.2, lw=0)
+    ax.set_xlabel("step")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    if series:
+        ax.legend(fontsize="small" if len(series) > 6 else None)
+    return fig
+
+
+def plot_sweep(out_png: str | Path, series: dict[str, list[float]], ylabel: str, title: str,
+               *, formats=("png",), **curves) -> Path:
+    """``sweep_figure`` written as ``out_png`` (and the extra formats beside it); its path."""
     with paper_style():
-        fig = Figure(figsize=(WIDTH_IN * 0.75, 3.2), layout="constrained")
-        ax = fig.add_subplot()
-        for (label, ys), color in zip(series.items(), colors, strict=True):
-            x, y = np.arange(len(ys)), np.asarray(ys, dtype=float)
-            ax.plot(x, y, (styles or {}).get(label, "-"), color=color, lw=1.3, label=str(label))
-            sd = (spread or {}).get(label)
-            if sd is not None and np.isfinite(sd).any():
-                sd = np.asarray(sd, dtype=float)
-                ax.fill_between(x, y - sd, y + sd, color=color, alpha=0.2, lw=0)
-        ax.set_xlabel("step")
-        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-        ax.set_ylabel(ylabel)
-        ax.set_title(title)
-        ax.grid(alpha=0.3)
-        if series:
-            ax.legend(fontsize="small" if len(series) > 6 else None)
-        return save(fig, out_png, formats)[0]
+        return save(sweep_figure(series, ylabel, title, **curves), out_png, formats)[0]
