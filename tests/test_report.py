@@ -102,3 +102,20 @@ def test_a_run_prints_the_final_metrics_and_the_plots(tmp_path):
     assert lines[1].startswith("final step 3: covered ") and "/12, sum d = " in lines[1]
     assert lines[2].startswith("plots: ") and lines[2].count(".png") == 3
     assert len(lines) == 3  # --rerun off: no recording to open
+
+
+class Tty(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_on_a_terminal_the_bar_is_redrawn_in_place_over_the_whole_previous_line():
+    clock, out = Clock(), Tty()
+    bar = Progress(3, "steps", stream=out, clock=clock)
+    for dt in (10.0, 90.0, 0.2):  # the median falls from 50000.0 ms to 10000.0 ms: shorter
+        clock.t += dt
+        bar.update()
+    draws = out.getvalue().split("\r")[1:]
+    assert len(draws) == 3 and draws[-1].endswith("\n")
+    assert "50000.0 ms" in draws[1] and "10000.0 ms" in draws[2]
+    assert len(draws[2].rstrip("\n")) == len(draws[1])  # padded: nothing of it remains

@@ -37,6 +37,7 @@ class Progress:
         self.t_steps = self._prev = self.t0  # until ready(): timed from here
         self.times: deque[float] = deque(maxlen=recent)
         self._last_draw = -1e300
+        self._width = 0  # of the line drawn last (a terminal)
 
     def ready(self, seconds: float | None = None, what: str = "start-up") -> None:
         """Start-up is over (it took ``seconds``, default: since this bar was made): one line,
@@ -59,7 +60,11 @@ class Progress:
             return
         self._last_draw = now
         end = "\n" if final or not self.tty else ""
-        self.stream.write(("\r" if self.tty else "") + self.line(now, note) + end)
+        line = self.line(now, note)
+        if self.tty:  # redrawn in place: blank what a longer previous line left
+            line = line.ljust(self._width)
+            line, self._width = "\r" + line, len(line)
+        self.stream.write(line + end)
         self.stream.flush()
 
     def line(self, now: float, note: str = "") -> str:
