@@ -249,5 +249,6 @@ def test_a_robot_host_runs_without_rerun_and_plots_saying_so_in_one_line(robot, 
         "covtrack: rerun-sdk and matplotlib not installed: no Rerun recording, no plots "
         "(pip install 'covtrack[supervisor]')"]
     assert sorted(p.name for p in (cwd / "d").iterdir()) == [
-        ".lock", "metrics.csv", "plots", "scenario.toml", "steps.jsonl", "summary.json"]
+        ".lock", "metrics.csv", "plots", "positions.csv", "scenario.toml", "steps.jsonl",
+        "summary.json"]
     assert list((cwd / "d" / "plots").iterdir()) == []
