@@ -4,8 +4,11 @@
     run = covtrack.simulate("scenarios/base.toml", overrides={"run.steps": 20})
     run.metrics["cost_H"]          # one value per step (numpy array)
     run.positions("agents")        # (steps, agents, 2) array, NaN where an agent was absent
+    run.records()                  # positions.csv: one dict per (step, robot)
+    run.positions_table()["x"]     # the same table as columns (numpy arrays)
     run.to_pandas()                # {"metrics": DataFrame, "positions": DataFrame} (needs pandas)
     again = covtrack.open_run(run.path)
+    study = covtrack.sweep("scenarios/sweeps/velocity.toml", seeds=[0, 1], steps=20)
 
 ``simulate`` goes through the same runner functions as ``covtrack run`` (``execute`` below is
 what the CLI calls too), so an API run and a CLI run of one scenario write the same run
@@ -22,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from covtrack.common.scenario.schema import Scenario, ScenarioError, load
+from covtrack.supervisor.output.tidy import column_type
 
 MODES = ("centralized", "distributed")
 
@@ -83,6 +87,24 @@ def simulate(scenario: str | Path | Scenario, overrides=None, *, mode: str = "ce
     return open_run(path)
 
 
+def sweep(sweep_file: str | Path, *, out: str | Path = "runs/sweeps", seeds=None,
+          steps: int | None = None, overrides: Iterable[str] = (), workers: int | None = None,
+          distributed: bool = False, limit: bool = True, progress: bool = False) -> dict:
+    """Run a sweep file (``covtrack sweep``, the same code path); return its ``sweep.json``
+    summary with ``"path"``, the sweep's output folder, added.  ``seeds``: replicates, replacing
+    the file's ``replicates.seeds`` (``--seeds``); ``overrides``: ``--set`` items for every
+    case.  ``covtrack.open_run(Path(s["path"]) / s["cases"][0]["run_dir"])`` opens a case.
+    With ``workers`` > 1 (the default: one per CPU) the cases run in spawned processes, which
+    import the calling script: a script needs the ``if __name__ == "__main__":`` guard."""
+    from covtrack.supervisor.study.sweep import load_sweep, run_sweep
+
+    sw = load_sweep(sweep_file, steps, tuple(overrides),
+                    None if seeds is None else tuple(seeds))
+    summary = run_sweep(sw, Path(out), workers=workers, distributed=distributed,
+                        progress=progress, limit=limit)
+    return {**summary, "path": str(Path(out) / sw.name)}
+
+
 def open_run(path: str | Path) -> Run:
     """The run directory ``path`` as a ``Run`` (ScenarioError naming the file if it is not one)."""
     from covtrack.supervisor.output.rundir import read_metrics, read_steps
@@ -113,11 +135,18 @@ class Run:
 
     @property
     def metrics(self) -> dict:
-        """Each metrics.csv column as a numpy array, one value per step."""
+        """Each metrics.csv column as a numpy array, one value per step: int for ``step`` and
+        the counts, bool for ``connected``, float for the rest (an older run's file: float)."""
         import numpy as np
 
         cols = self.rows[0].keys() if self.rows else ()
-        return {c: np.asarray([r[c] for r in self.rows], dtype=float) for c in cols}
+        out = {}
+        for c in cols:
+            values = [r[c] for r in self.rows]
+            kind = column_type(c)
+            same = all(type(v) is kind for v in values)
+            out[c] = np.asarray(values, dtype=kind if same else float)
+        return out
 
     def positions(self, kind: str = "agents"):
         """``(steps, n, 2)`` positions of ``kind`` ("agents" or "targets") by id; NaN if absent."""
@@ -134,8 +163,28 @@ class Run:
         return out
 
     def records(self) -> list[dict]:
-        """One flat row per (step, agent or target): the long positions table."""
-        return [row for rec in self.steps for row in _flat(rec)]
+        """The long positions table (``positions.csv``): one dict per (step, agent or target),
+        None where a cell is empty.  A run directory without the file (an older covtrack, or a
+        run stopped before its first step) gets the same rows from ``steps.jsonl``."""
+        from covtrack.supervisor.output.readers import read_positions
+        from covtrack.supervisor.output.tidy import position_rows
+
+        if (self.path / "positions.csv").is_file():
+            return read_positions(self.path)
+        return [row for rec in self.steps for row in position_rows(rec, self.summary["params"])]
+
+    def positions_table(self) -> dict:
+        """``records()`` as columns: numpy arrays, int for ``step`` and ``id``, str for
+        ``kind``, float for the rest (booleans as 1.0 / 0.0, NaN where a cell is empty)."""
+        import numpy as np
+
+        from covtrack.supervisor.output.tidy import POSITION_COLUMNS
+
+        rows = self.records()
+        fixed = {"step": int, "id": int, "kind": str}
+        return {c: np.asarray([r[c] for r in rows], dtype=fixed[c]) if c in fixed else
+                np.asarray([math.nan if r[c] is None else float(r[c]) for r in rows])
+                for c in POSITION_COLUMNS}
 
     def to_pandas(self) -> dict:
         """``{"metrics": DataFrame, "positions": DataFrame}``; needs pandas."""
@@ -144,17 +193,3 @@ class Run:
         except ImportError:
             raise ImportError("Run.to_pandas needs pandas: pip install pandas") from None
         return {"metrics": pd.DataFrame(self.rows), "positions": pd.DataFrame(self.records())}
-
-
-def _flat(rec: dict) -> Iterable[dict]:
-    for a in rec["agents"]:
-        (x, y), (cx, cy), (gx, gy) = a["pos"], a["centroid"], a["goal"]
-        yield {"step": rec["step"], "kind": "agent", "id": a["id"], "x": x, "y": y,
-               "centroid_x": cx, "centroid_y": cy, "goal_x": gx, "goal_y": gy,
-               "boundary": bool(a["boundary"]), "n_voronoi": len(a["voronoi"]),
-               "n_mst": len(a["mst"])}
-    for t in rec["targets"]:
-        (x, y) = t["pos"]
-        yield {"step": rec["step"], "kind": "target", "id": t["id"], "x": x, "y": y,
-               "centroid_x": None, "centroid_y": None, "goal_x": None, "goal_y": None,
-               "boundary": None, "n_voronoi": None, "n_mst": None}
