@@ -123,7 +123,10 @@ def sweep_figure(series: dict[str, list[float]], ylabel: str, title: str, *,
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(alpha=0.3)
-    if series:
+    if len(series) > 8:  # a grid: beside the axes, in columns, never over the curves
+        fig.set_size_inches(WIDTH_IN * 0.75 + 1.6 * (1 + (len(series) - 1) // 12), 3.2)
+        fig.legend(loc="outside right upper", fontsize="x-small", ncol=1 + (len(series) - 1) // 12)
+    elif series:
         ax.legend(fontsize="small" if len(series) > 6 else None)
     return fig
 
