@@ -189,3 +189,27 @@ def test_ghs_on_asymmetric_knowledge_builds_networkx_minimum_spanning_forest(bat
             assert all(nd.halted for nd in nodes.values()), f"case {case} seed {seed}"
             got = {(min(i, j), max(i, j)) for i, nd in nodes.items() for j in nd.tree_neighbours}
             assert got == want, f"case {case} seed {seed}"
+
+
+def test_divergence_column_is_the_distance_to_the_reliable_run(tmp_path):
+    """metrics.csv's divergence_m against the reliable run's own positions, by brute force."""
+    import math
+
+    from covtrack.supervisor.output.rundir import read_metrics, read_steps
+    from covtrack.supervisor.run.central import run_centralized
+
+    lossy = load("scenarios/base.toml", ["run.steps=12", 'faults.delivery="best-effort"',
+                                         "faults.loss=0.3", "faults.seed=2"])
+    reliable = load("scenarios/base.toml", ["run.steps=12"])
+    run_centralized(lossy, tmp_path / "lossy", rerun="off", progress=False)
+    run_centralized(reliable, tmp_path / "reliable", rerun="off", progress=False)
+    got = [r["divergence_m"] for r in read_metrics(tmp_path / "lossy")]
+    want = []
+    for a, b in zip(read_steps(tmp_path / "lossy"), read_steps(tmp_path / "reliable"),
+                    strict=True):
+        ref = {x["id"]: x["pos"] for x in b["agents"]}
+        want.append(sum(math.dist(x["pos"], ref[x["id"]]) for x in a["agents"])
+                    / len(a["agents"]))
+    assert got == pytest.approx(want, abs=1e-12) and max(got) > 0.1
+    plain = read_metrics(tmp_path / "reliable")
+    assert all(math.isnan(r["divergence_m"]) for r in plain)

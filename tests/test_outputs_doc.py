@@ -127,7 +127,7 @@ def test_summary_keys_equal_the_documented_keys_both_ways(runs):
 @pytest.mark.integration
 def test_final_and_totals_hold_metrics_columns(runs):
     central, dist = _summary(runs["centralized"]), _summary(runs["distributed"])
-    assert set(central["final"]) == {*REGISTRY, "boundary_agents", "step_wall_ms"}
+    assert set(central["final"]) == {*REGISTRY, "divergence_m", "boundary_agents", "step_wall_ms"}
     assert central["totals"] == {}
     counters = {c for c in COLUMNS if c.startswith("msgs_")} | {"rects_sent"}
     assert set(dist["final"]) <= set(COLUMNS) - {"step", "msgs_Stop"}

@@ -36,6 +36,7 @@ PLOT_METRICS = {
     "max_tree_link_ratio": "longest tree link / r",
     "beacons_missing": "beacons missing",
     "beacons_stale": "stale beacons used",
+    "divergence_m": "distance to the reliable run [m]",
 }
 COUNT_METRICS = frozenset({"targets_covered", "beacons_missing", "beacons_stale"})
 

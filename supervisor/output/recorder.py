@@ -30,6 +30,7 @@ from covtrack.common.centralized import step_rect
 from covtrack.common.control.lloyd import Params
 from covtrack.common.metrics import View, evaluate
 from covtrack.common.scenario.schema import Scenario
+from covtrack.supervisor.output.divergence import Divergence
 from covtrack.supervisor.output.rundir import (
     RunDir,
     RunLock,
@@ -155,6 +156,7 @@ class Recorder:
         self.records: list[dict] = read_steps(self.path) if resume else []
         self.rows: list[dict] = read_metrics(self.path) if resume else []
         self.t0 = time.perf_counter()
+        self.divergence = Divergence(sc)
         self.sink = (_NoSink() if sink_class is None else
                      sink_class(self.params_summary, mode=rerun or "file",
                                 path=self.path / "recording.rrd", connect_url=rerun_url))
@@ -170,7 +172,8 @@ class Recorder:
         the step began and when its last result came; ``t_end`` defaults to now).  The metrics,
         the file and the Rerun writes are not part of it."""
         t_end = time.perf_counter() if t_end is None else t_end
-        row = {"step": record["step"], **metrics_for(self.params, record), **extra,
+        row = {"step": record["step"], **metrics_for(self.params, record),
+               "divergence_m": self.divergence(record), **extra,
                "boundary_agents": sum(a["boundary"] for a in record["agents"])}
         row["step_wall_ms"] = (t_end - t0) * 1e3
         row = typed(row)  # counts as integers, connected as a boolean

@@ -41,7 +41,8 @@ METRIC_GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {
     "cost": ("cost H (Eq. 13)", ("cost_H",)),
     "distances": (
         "distances (m)",
-        ("sum_dist_to_center", "mean_dist_to_center", "mst_length", "min_agent_spacing"),
+        ("sum_dist_to_center", "mean_dist_to_center", "mst_length", "min_agent_spacing",
+         "divergence_m"),
     ),
     "counts": ("counts", ("targets_covered", "boundary_agents", "connected")),
     "messages": ("messages per step", ()),  # msgs_<kind> of the protocol, rects_*

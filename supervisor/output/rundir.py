@@ -31,7 +31,7 @@ from covtrack.supervisor.output.readers import read_metrics, read_steps  # noqa:
 from covtrack.supervisor.output.tidy import POSITION_COLUMNS, csv_line
 
 MESSAGE_KINDS = tuple(t.KIND for t in PROTOCOL_TYPES)
-COLUMNS = ("step", *REGISTRY, "boundary_agents", "rects_sent", "rects_received",
+COLUMNS = ("step", *REGISTRY, "divergence_m", "boundary_agents", "rects_sent", "rects_received",
            "rects_to_non_boundary",
            *(f"msgs_{k}" for k in MESSAGE_KINDS), "msgs_acks", "msgs_retransmitted",
            "msgs_lost", "msgs_stale", "msgs_rejected", "step_wall_ms")
