@@ -7,6 +7,11 @@ duplication, reordering of the directed link it came over), then through the end
 delivers payloads in FIFO order exactly once.  Payloads are decoded and validated on delivery; a
 bad one is dropped and counted (``rejected.payload``), never fatal.
 
+Every frame is put on the key of its link (``topics.link``: receiver and sender), and a frame
+whose key does not name the sender and receiver it claims is dropped and counted
+(``rejected.link``): in a closed run the router lets a process put only on keys tagged with
+its own name (``runtime.access``), so a frame cannot claim another process as its sender.
+
 ``get`` returns ``Delivery`` items (round, sender, message) or ``Presence`` changes, and keeps
 the link layer's timers (retransmissions, delayed acks, delayed frames) running while it waits.
 """
@@ -49,7 +54,7 @@ class Transport:
         self.limits = {"n_agents": n_agents, "n_targets": n_targets}
         self.counters: Counter[str] = Counter()
         self._ready: deque[Delivery | Presence] = deque()
-        bus.subscribe(topics.inbox(bus.run_id, me[0], me[1]))
+        bus.subscribe(topics.inbox_all(bus.run_id, me[0], me[1]))
 
     def send(self, rnd: int, dst: Addr, msg: messages.Message) -> None:
         fr = self.endpoint.send(rnd, dst, messages.encode(msg), self.clock())
@@ -57,7 +62,18 @@ class Transport:
         self._publish(fr)
 
     def _publish(self, fr) -> None:
-        self.bus.publish(topics.inbox(self.bus.run_id, fr.dst_kind, fr.dst), fr)
+        self.bus.publish(topics.link(self.bus.run_id, fr.dst_kind, fr.dst, *self.me), fr)
+
+    def _tagged(self, key: str, fr: messages.Frame | messages.Ack) -> bool:
+        """Whether the key ``fr`` came on names the link it claims (else it is counted)."""
+        try:
+            dst, src = topics.parse_link(key)
+        except ValueError:
+            dst = src = None
+        if dst == self.me == (fr.dst_kind, fr.dst) and src == (fr.src_kind, fr.src):
+            return True
+        self.counters["rejected.link"] += 1
+        return False
 
     def advance(self, rnd: int) -> None:
         self.endpoint.advance(rnd)
@@ -104,16 +120,22 @@ class Transport:
             item = self.bus.get(timeout=wait)
             if item is None:
                 continue
-            msg = item[1]
+            key, msg = item
             if isinstance(msg, Presence):
                 return msg
-            if not isinstance(msg, messages.Frame | messages.Ack):
-                self.counters["rejected.kind"] += 1
-            elif timers:
-                self.injector.arrive(msg, self.clock())
-            else:
-                for rnd, src, payload in self.endpoint.receive(msg, self.clock()):
-                    self._deliver(rnd, src, payload)
+            self._arrive(key, msg)
+
+    def _arrive(self, key: str, msg: messages.Message) -> None:
+        """A message came on ``key``: a frame or ack of its link goes on, the rest is counted."""
+        if not isinstance(msg, messages.Frame | messages.Ack):
+            self.counters["rejected.kind"] += 1
+        elif not self._tagged(key, msg):
+            return  # counted
+        elif self.timers:
+            self.injector.arrive(msg, self.clock())
+        else:
+            for rnd, src, payload in self.endpoint.receive(msg, self.clock()):
+                self._deliver(rnd, src, payload)
 
     def all_counters(self) -> dict[str, int]:
         out = Counter(self.counters)

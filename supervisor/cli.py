@@ -12,7 +12,7 @@ from covtrack import __version__
 from covtrack.common.defaults import LOCAL_ENDPOINT
 from covtrack.common.scenario.schema import ScenarioError, load
 from covtrack.runtime.lowlatency import LowLatencyUnavailable
-from covtrack.supervisor import shipped
+from covtrack.supervisor import cli_access, shipped
 from covtrack.supervisor.cli_args import (
     DESCRIPTION,
     EPILOG,
@@ -39,6 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
     figures_cli.add_parser(sub)
     add_processes(sub)
     compose.add_parser(sub)
+    cli_access.add_flags(sub)
     use_formatter(parser)
     return parser
 
@@ -67,7 +68,8 @@ def cmd_run(args) -> int:
         distributed = {"connect": args.connect[0] if args.connect else None,
                        "timeouts": Timeouts(step_s=args.step_timeout),
                        "zenoh_config_file": args.zenoh_config, "low_latency": args.low_latency,
-                       "connect_timeout_ms": args.connect_timeout_ms}
+                       "connect_timeout_ms": args.connect_timeout_ms,
+                       "open_run": args.open, "secret_file": args.secret_file}
     summary = execute(sc, out, mode=mode, run_id=run_id, rerun=args.rerun,
                       rerun_url=args.rerun_connect, progress=not args.no_progress, **distributed)
     return _report(summary, out)
@@ -115,12 +117,14 @@ def _report(summary: dict, out: Path) -> int:
     return EXIT_STATUS.get(outcome, 1)
 
 
-def _client(args):
+def _client(args, kind: str):
+    from covtrack.runtime.access import client_auth
     from covtrack.runtime.session import apply_zenoh_config_file, client_config
 
+    cred = cli_access.process_credentials(args, (kind, args.id))
     cfg = client_config(args.connect or [LOCAL_ENDPOINT],
                         timeout_ms=args.connect_timeout_ms, lease_ms=args.lease_ms)
-    return apply_zenoh_config_file(cfg, args.zenoh_config)
+    return client_auth(apply_zenoh_config_file(cfg, args.zenoh_config), cred)
 
 
 def _point(text: str | None):
@@ -137,14 +141,14 @@ def cmd_agent(args) -> int:
     from covtrack.agent.main import AgentConfig, main
 
     main(AgentConfig(args.run_id, args.id, args.scenario, _point(args.start), args.heading,
-                     args.parent), _client(args))
+                     args.parent), _client(args, "agent"))
     return 0
 
 
 def cmd_target(args) -> int:
     from covtrack.target.main import TargetConfig, main
 
-    main(TargetConfig(args.run_id, args.id, args.scenario, args.parent), _client(args))
+    main(TargetConfig(args.run_id, args.id, args.scenario, args.parent), _client(args, "target"))
     return 0
 
 
@@ -185,6 +189,7 @@ def _supervisor(args, sc, low_latency: bool) -> int:
 
     connect = (args.connect or [LOCAL_ENDPOINT])[0]
     check_run_id(args.run_id)  # bad input is refused before anything is written
+    cred = cli_access.process_credentials(args, ("supervisor", 0))
     session_config(sc, connect, args.connect_timeout_ms, args.zenoh_config)
     params = Params.from_scenario(sc)
     out = Path(args.out) / args.run_id
@@ -193,10 +198,12 @@ def _supervisor(args, sc, low_latency: bool) -> int:
         _startup, error, _events = supervise(sc, params, rec, args.run_id, connect,
                                              progress=not args.no_progress,
                                              connect_timeout_ms=args.connect_timeout_ms,
-                                             zenoh_config_file=args.zenoh_config)
+                                             zenoh_config_file=args.zenoh_config,
+                                             credentials=cred)
         if error is not None:
             end.abort(error)
-    summary = rec.finish(end.outcome, {"run_id": args.run_id, "low_latency": low_latency},
+    summary = rec.finish(end.outcome, {"run_id": args.run_id, "low_latency": low_latency,
+                                       "access": "open" if cred is None else "closed"},
                          error=end.error)
     return _report(summary, out)
 
@@ -208,7 +215,7 @@ def cmd_router(args) -> int:
 
     logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(name)s: %(message)s")
     run_router(args.listen or [LOCAL_ENDPOINT], zenoh_config_file=args.zenoh_config,
-               parent=args.parent)
+               parent=args.parent, access=cli_access.router_access(args))
     return 0
 
 

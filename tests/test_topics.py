@@ -13,14 +13,14 @@ from covtrack.common.protocol import topics
 def specific_keys(run: str) -> dict[str, str]:
     """One concrete key per family (the keys a process actually puts on)."""
     return {
-        "inbox": topics.inbox(run, "agent", 3),
+        "inbox": topics.link(run, "agent", 3, "supervisor", 0),
         "wake": topics.wake(run, "a1b2"),
         "alive": topics.alive(run, "agent", 3),
     }
 
 
 def wildcard_keys(run: str) -> dict[str, str]:
-    return {"alive": topics.alive_all(run)}
+    return {"alive": topics.alive_all(run), "inbox": topics.inbox_all(run, "agent", 3)}
 
 
 def all_keys(run: str) -> list[str]:
@@ -29,6 +29,7 @@ def all_keys(run: str) -> list[str]:
         *wildcard_keys(run).values(),
         topics.inbox(run, "target", 0),
         topics.inbox(run, "supervisor", 0),
+        topics.link(run, "target", 0, "agent", 12),
         topics.alive(run, "supervisor", 0),
         topics.run_all(run),
     ]
@@ -36,11 +37,13 @@ def all_keys(run: str) -> list[str]:
 
 def test_layout_is_exact():
     assert specific_keys("r1") == {
-        "inbox": "covtrack/r1/inbox/agent/3",
+        "inbox": "covtrack/r1/inbox/agent/3/from/supervisor/0",
         "wake": "covtrack/r1/wake/a1b2",
         "alive": "covtrack/r1/alive/agent/3",
     }
-    assert wildcard_keys("r1") == {"alive": "covtrack/r1/alive/*/*"}
+    assert wildcard_keys("r1") == {"alive": "covtrack/r1/alive/*/*",
+                                   "inbox": "covtrack/r1/inbox/agent/3/**"}
+    assert topics.inbox("r1", "agent", 3) == "covtrack/r1/inbox/agent/3"
     assert topics.run_all("r1") == "covtrack/r1/**"
 
 
@@ -99,6 +102,9 @@ BAD_RUNS = ["", "a/b", "*", "**", "$*", "a b", "a?b", "a#b", "é", "run\n", "a/"
         topics.alive_all,
         topics.run_all,
         lambda run: topics.inbox(run, "agent", 0),
+        lambda run: topics.inbox_all(run, "agent", 0),
+        lambda run: topics.link(run, "agent", 0, "agent", 1),
+        lambda run: topics.acl_keys(run or "", "agent", 0),  # None means every run
         lambda run: topics.wake(run, "abc"),
         lambda run: topics.alive(run, "agent", 0),
     ],
@@ -153,3 +159,47 @@ def test_parse_alive_inverts_alive(kind, pid):
 def test_parse_alive_rejects_other_keys(key):
     with pytest.raises(ValueError, match="liveliness key"):
         topics.parse_alive(key)
+
+
+@pytest.mark.parametrize("dst, src", [(("agent", 0), ("agent", 1)), (("supervisor", 0),
+                                      ("target", 11)), (("target", 123456), ("supervisor", 0))])
+def test_parse_link_inverts_link(dst, src):
+    key = topics.link("run-9", *dst, *src)
+    assert topics.parse_link(key) == (dst, src)
+    assert zenoh.KeyExpr(topics.inbox_all("run-9", *dst)).includes(zenoh.KeyExpr(key))
+    assert not zenoh.KeyExpr(topics.inbox_all("run-9", *src)).intersects(key)
+
+
+@pytest.mark.parametrize(
+    "key",
+    [
+        topics.inbox("r", "agent", 1),  # untagged
+        topics.inbox_all("r", "agent", 1),
+        "covtrack/r/inbox/agent/1/from/agent/01",
+        "covtrack/r/inbox/agent/1/by/agent/2",
+        "covtrack/r/inbox/agent/1/from/robot/2",
+        "covtrack/r/inbox/agent/-1/from/agent/2",
+        "covtrack/r/inbox/agent/1/from/agent/2/x",
+        "covtrack/r/alive/agent/1/from/agent/2",
+        "covtrack/r$/inbox/agent/1/from/agent/2",
+        None,
+    ],
+)
+def test_parse_link_rejects_other_keys(key):
+    with pytest.raises(ValueError, match="link key"):
+        topics.parse_link(key)
+
+
+def test_acl_keys_cover_exactly_what_a_process_does():
+    keys = topics.acl_keys("r", "agent", 3)
+    send, inbox = zenoh.KeyExpr(keys["send"]), zenoh.KeyExpr(keys["inbox"])
+    assert send.includes(zenoh.KeyExpr(topics.link("r", "target", 0, "agent", 3)))
+    assert not send.intersects(topics.link("r", "target", 0, "agent", 4))
+    assert not send.intersects(topics.inbox("r", "target", 0))  # an untagged key
+    assert not send.intersects(topics.link("q", "target", 0, "agent", 3))  # another run
+    assert inbox.includes(zenoh.KeyExpr(topics.link("r", "agent", 3, "supervisor", 0)))
+    assert not inbox.intersects(topics.link("r", "agent", 4, "agent", 3))
+    assert keys["alive"] == topics.alive("r", "agent", 3)
+    everywhere = topics.acl_keys(None, "agent", 3)
+    assert zenoh.KeyExpr(everywhere["send"]).includes(
+        zenoh.KeyExpr(topics.link("q", "target", 0, "agent", 3)))

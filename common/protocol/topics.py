@@ -4,15 +4,20 @@ Every key lives under ``covtrack/<run_id>/`` so that two runs sharing one router
 other's traffic (a run id is a single key chunk without wildcards, so ``covtrack/a/**`` and
 ``covtrack/b/**`` are disjoint). Layout::
 
-    covtrack/<run>/inbox/<kind>/<pid>     every message      link-layer frames and acks to one
-                                                             process (common.protocol.link)
+    covtrack/<run>/inbox/<kind>/<pid>/from/<src kind>/<src pid>
+                                          every message      link-layer frames and acks to one
+                                                             process (common.protocol.link),
+                                                             tagged with their sender
     covtrack/<run>/wake/<token>           (never sent)       a Bus's private key for waking its
                                                              own loop, session-local only
     covtrack/<run>/alive/<kind>/<pid>     liveliness token   every process
 
 Every protocol message (StepPrepare, TargetPos, StepStart, Rect, AgentPos, Ghs, Done, Stop)
 travels inside a frame on one directed link, so that faults and reliability are per link: there
-are no broadcast keys.
+are no broadcast keys.  The key of a frame names both ends: the receiver subscribes to its whole
+inbox (:func:`inbox_all`) and checks that the sender tag of the key (:func:`parse_link`) is the
+sender the frame claims; the router's access control lets a process put only on keys tagged with
+its own name (``runtime.access``, whose rules are built from :func:`acl_keys`).
 
 A process is named by its kind and an integer id ``pid`` >= 0 (``common.types``). Pure
 functions, no I/O (docs/architecture.md, "The link layer").
@@ -56,18 +61,50 @@ def run_all(run: str) -> str:
     return _key(run, "**")
 
 
-
-
-
-
-
-
-
 def inbox(run: str, kind: str, pid: int) -> str:
-    """Unicast inbox of one process (Rect, GHS messages, acks...)."""
+    """Unicast inbox of one process (Rect, GHS messages, acks...): the prefix of its links."""
     return _key(run, "inbox", _kind(kind), _id(pid, "process id"))
 
 
+def inbox_all(run: str, kind: str, pid: int) -> str:
+    """Everything put under one process's inbox, whoever it claims to come from."""
+    return inbox(run, kind, pid) + "/**"
+
+
+def link(run: str, dst_kind: str, dst: int, src_kind: str, src: int) -> str:
+    """The key of the frames from ``(src_kind, src)`` to ``(dst_kind, dst)``."""
+    return "/".join((inbox(run, dst_kind, dst), "from", _kind(src_kind), _id(src, "process id")))
+
+
+def parse_link(key: str) -> tuple[tuple[str, int], tuple[str, int]]:
+    """``((dst kind, dst id), (src kind, src id))`` of a key made by :func:`link`; ValueError
+    for any other key (an untagged inbox key among them)."""
+    chunks = key.split("/") if isinstance(key, str) else []
+    if (
+        len(chunks) != 8
+        or chunks[0] != ROOT
+        or _RUN_ID.fullmatch(chunks[1]) is None
+        or chunks[2] != "inbox"
+        or chunks[5] != "from"
+        or chunks[3] not in PROCESS_KINDS
+        or chunks[6] not in PROCESS_KINDS
+        or _PID.fullmatch(chunks[4]) is None
+        or _PID.fullmatch(chunks[7]) is None
+    ):
+        raise ValueError(f"not a covtrack link key: {key!r}")
+    return (chunks[3], int(chunks[4])), (chunks[6], int(chunks[7]))
+
+
+def acl_keys(run: str | None, kind: str, pid: int) -> dict[str, str]:
+    """Key expressions of the access-control rules of process ``(kind, pid)`` in run ``run``
+    (None: in every run): what it may put (``send``: keys tagged with its own name), subscribe
+    to and receive (``inbox``: its own inbox), its liveliness token (``alive``), and the keys
+    every process of the run shares (``inboxes``: subscriber declarations; ``tokens``)."""
+    scope = ROOT + "/" + ("*" if run is None else check_run_id(run))
+    me = f"{_kind(kind)}/{_id(pid, 'process id')}"
+    return {"send": f"{scope}/inbox/*/*/from/{me}", "inbox": f"{scope}/inbox/{me}/**",
+            "alive": f"{scope}/alive/{me}", "inboxes": f"{scope}/inbox/**",
+            "tokens": f"{scope}/alive/**"}
 
 
 def wake(run: str, token: str) -> str:

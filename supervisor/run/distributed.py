@@ -37,6 +37,9 @@ from covtrack.runtime.bus import Presence
 from covtrack.runtime.transport import Delivery, Transport
 from covtrack.supervisor.output.recorder import Recorder
 
+# the transport's counters of what it dropped unused: undecodable, not a frame, not on its link
+REJECTED = ("rejected", "rejected.payload", "rejected.kind", "rejected.link")
+
 
 class RunAborted(RuntimeError):
     """The run cannot go on (a process is missing, died for good, or a step timed out)."""
@@ -205,8 +208,7 @@ def _tally(delta: dict, sent: dict, totals: dict, exclude_done: bool) -> None:
     for key, v in delta.items():
         if key.startswith("sent.") and not (exclude_done and key == "sent.Done"):
             sent[key[5:]] = sent.get(key[5:], 0) + v
-    totals["msgs_rejected"] += (delta.get("rejected", 0) + delta.get("rejected.payload", 0)
-                                + delta.get("rejected.kind", 0))
+    totals["msgs_rejected"] += sum(delta.get(k, 0) for k in REJECTED)
     totals["msgs_retransmitted"] += delta.get("link.retransmits", 0)
     totals["msgs_acks"] += delta.get("link.acks_sent", 0)
     totals["msgs_lost"] += delta.get("fault.lost", 0)

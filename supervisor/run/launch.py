@@ -7,6 +7,11 @@ happens — success, a failure, Ctrl-C — every child is terminated (SIGTERM, t
 this returns; and children exit by themselves if this process dies (they watch its pid and the
 supervisor's liveliness token), so no orphan process is left.
 
+A run is closed by default (``runtime.access``): every process gets its own Zenoh user and
+password through an inherited pipe, and the router admits those users only, each with the keys of
+its own name; ``open_run`` (``--open``) turns this off, ``secret_file`` derives the passwords
+from a secret (a router started elsewhere with the same secret, docker compose, several hosts).
+
 Fault injection of processes (``[faults]``): ``kill = ["agent:3@step:10"]`` SIGKILLs a process
 during that step; ``chaos_kill_prob`` kills a random agent during a step, drawn from
 ``faults.seed``.  The supervisor's crash policy then respawns it or drops it.
@@ -18,11 +23,9 @@ import contextlib
 import os
 import random
 import re
-import signal
-import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import zenoh
@@ -33,6 +36,8 @@ from covtrack.common.protocol.faults import FAULT_NAMES
 from covtrack.common.protocol.link import parse_kill
 from covtrack.common.protocol.topics import check_run_id
 from covtrack.common.scenario.schema import Scenario
+from covtrack.common.types import SUPERVISOR
+from covtrack.runtime.access import Admission, Credentials, admission, client_auth
 from covtrack.runtime.lowlatency import cpu_latency_request
 from covtrack.runtime.router import free_port
 from covtrack.runtime.session import apply_zenoh_config_file, client_config
@@ -41,75 +46,9 @@ from covtrack.supervisor.output.progress import Progress
 from covtrack.supervisor.output.recorder import Recorder, describe, run_outcome
 from covtrack.supervisor.output.rundir import RunLock
 from covtrack.supervisor.run.distributed import Hooks, RunAborted, Supervisor, Timeouts
+from covtrack.supervisor.run.fleet import Child, Fleet  # noqa: F401  (Child: re-exported)
 
 PY = [sys.executable, "-m", "covtrack"]
-
-
-@dataclass
-class Child:
-    name: str
-    proc: subprocess.Popen
-    log: Path
-
-
-@dataclass
-class Fleet:
-    """The child processes of one run."""
-
-    logs: Path
-    children: dict[str, Child] = field(default_factory=dict)
-    retired: list[Child] = field(default_factory=list)
-
-    def spawn(self, name: str, argv: list[str]) -> Child:
-        log = self.logs / f"{name}.log"
-        with open(log, "ab") as out:
-            proc = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT,
-                                    stdin=subprocess.DEVNULL, start_new_session=True)
-        if name in self.children:
-            self.retired.append(self.children[name])
-        child = self.children[name] = Child(name, proc, log)
-        return child
-
-    def check(self) -> None:
-        """Raise RunAborted if a child exited on its own (naming it and its log)."""
-        for c in self.children.values():
-            code = c.proc.poll()
-            if code is not None and code != -signal.SIGKILL:
-                tail = _tail(c.log)
-                raise RunAborted(f"{c.name} exited with status {code} (log {c.log}): {tail}")
-
-    def kill(self, name: str, sig: int = signal.SIGKILL) -> None:
-        c = self.children.get(name)
-        if c is not None and c.proc.poll() is None:
-            _signal(c.proc, sig)
-            if sig == signal.SIGKILL:
-                c.proc.wait()
-
-    def shutdown(self, grace_s: float = 5.0) -> None:
-        everyone = [*self.children.values(), *self.retired]
-        for c in everyone:
-            if c.proc.poll() is None:
-                _signal(c.proc, signal.SIGTERM)
-        deadline = time.monotonic() + grace_s
-        for c in everyone:
-            try:
-                c.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                _signal(c.proc, signal.SIGKILL)
-                c.proc.wait()
-
-
-def _signal(proc: subprocess.Popen, sig: int) -> None:
-    with contextlib.suppress(ProcessLookupError):
-        os.killpg(proc.pid, sig)
-
-
-def _tail(path: Path, lines: int = 3) -> str:
-    try:
-        text = path.read_text(errors="replace").strip().splitlines()
-    except OSError:
-        return ""
-    return " | ".join(text[-lines:])
 
 
 def child_argv(kind: str, run_id: str, pid: int, scenario: Path, connect: str,
@@ -129,13 +68,15 @@ class Launch:
     connect: str
     fleet: Fleet
     zenoh_config_file: str | None = None
+    admission: Admission = Admission("open")
 
     def spawn(self, kind: str, pid: int, start=None, heading: float = 0.0) -> None:
         argv = child_argv(kind, self.run_id, pid, self.scenario, self.connect,
                           self.sc.faults.lease_ms, self.zenoh_config_file)
         if start is not None:
             argv += [f"--start={start[0]!r},{start[1]!r}", f"--heading={heading!r}"]
-        self.fleet.spawn(f"{kind}-{pid}", argv)
+        cred = self.admission.credentials((kind, pid))
+        self.fleet.spawn(f"{kind}-{pid}", argv, None if cred is None else cred.to_json())
 
     def respawn(self, who, start, heading) -> None:
         self.fleet.kill(f"{who[0]}-{who[1]}")  # a hung process is still there
@@ -166,14 +107,16 @@ def run_distributed(sc: Scenario, out: Path, run_id: str, *, connect: str | None
                     rerun: str | None = None, rerun_url: str | None = None, progress: bool = True,
                     timeouts: Timeouts | None = None, resume_from=None,
                     zenoh_config_file: str | None = None, low_latency: bool | str = False,
-                    connect_timeout_ms: int = CONNECT_TIMEOUT_MS, lock: RunLock | None = None
-                    ) -> dict:
+                    connect_timeout_ms: int = CONNECT_TIMEOUT_MS, lock: RunLock | None = None,
+                    open_run: bool = False, secret_file: str | None = None) -> dict:
     """Run ``sc`` as real processes; write the run directory ``out``; return the summary.
 
     ``resume_from`` = (first step, positions, headings) continues a run (``lock``: taken by it).
     ``low_latency``: hold a PM QoS CPU latency request for the run (``runtime.lowlatency``):
     True (LowLatencyUnavailable before anything is written if it cannot be made), False, or
     ``"auto"`` (if it can be made). ``summary["low_latency"]`` says whether it was held.
+    ``open_run``: admit anybody (a warning line); ``secret_file``: the passwords derived from
+    that secret (``runtime.access.admission``; ``summary["access"]`` says which).
 
     A bad run id, endpoint or Zenoh config file: ValueError before anything is written.  Then
     every end is in summary.json: completed, aborted (the barrier gave up), failed (an exception,
@@ -181,14 +124,18 @@ def run_distributed(sc: Scenario, out: Path, run_id: str, *, connect: str | None
     """
     check_run_id(run_id)
     session_config(sc, connect or LOCAL_ENDPOINT, connect_timeout_ms, zenoh_config_file)
+    adm = admission(run_id, sc.n_agents, sc.n_targets, local_router=connect is None,
+                    open_run=open_run, secret_file=secret_file,
+                    zenoh_config_file=zenoh_config_file)
     with cpu_latency_request(low_latency) as held:
         return _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeouts,
-                                resume_from, zenoh_config_file, held, connect_timeout_ms, lock)
+                                resume_from, zenoh_config_file, held, connect_timeout_ms, lock,
+                                adm)
 
 
 def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeouts,
                      resume_from, zenoh_config_file, low_latency, connect_timeout_ms,
-                     lock) -> dict:
+                     lock, adm: Admission) -> dict:
     params = Params.from_scenario(sc)
     rec = Recorder(out, sc, params, "distributed", rerun=rerun, rerun_url=rerun_url,
                    resume=resume_from is not None, lock=lock)
@@ -200,11 +147,12 @@ def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeo
         try:
             fleet.logs.mkdir(exist_ok=True)
             launch = _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions,
-                             headings)
+                             headings, adm)
             startup, error, events = supervise(
                 sc, params, rec, run_id, launch.connect, launch.hooks(), timeouts, progress, t0,
                 first_step=first, positions=positions, headings=headings,
-                connect_timeout_ms=connect_timeout_ms, zenoh_config_file=zenoh_config_file)
+                connect_timeout_ms=connect_timeout_ms, zenoh_config_file=zenoh_config_file,
+                credentials=adm.credentials(SUPERVISOR))
             if error is not None:
                 end.abort(error)
         finally:
@@ -212,20 +160,23 @@ def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeo
     extra = {"run_id": run_id, "startup_s": startup,
              "processes": len(fleet.children) + len(fleet.retired),
              "total_wall_s": time.perf_counter() - t0, "low_latency": low_latency,
+             "access": adm.mode,
              "faults": _fault_summary(sc, events)}
     summary = rec.finish(end.outcome, extra, error=end.error)
     end.interrupted(summary, out)
     return summary
 
 
-def _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions, headings) -> Launch:
+def _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions, headings,
+            adm: Admission) -> Launch:
     """Start the router (unless ``connect`` names one), every agent and every target."""
     if connect is None:
         connect = f"tcp/127.0.0.1:{free_port()}"
         extra_args = [f"--zenoh-config={zenoh_config_file}"] if zenoh_config_file else []
         fleet.spawn("router", [*PY, "router", "--listen", connect,
-                               "--parent", str(os.getpid()), *extra_args])
-    launch = Launch(sc, run_id, out / "scenario.toml", connect, fleet, zenoh_config_file)
+                               "--parent", str(os.getpid()), *extra_args],
+                    None if adm.access is None else adm.access.to_json())
+    launch = Launch(sc, run_id, out / "scenario.toml", connect, fleet, zenoh_config_file, adm)
     for i in range(sc.n_agents) if positions is None else sorted(positions):
         launch.spawn("agent", i, None if positions is None else positions[i],
                      0.0 if headings is None else headings.get(i, 0.0))
@@ -235,13 +186,13 @@ def _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions, headi
 
 
 def session_config(sc: Scenario, connect: str, connect_timeout_ms: int = CONNECT_TIMEOUT_MS,
-                   zenoh_config_file: str | None = None):
+                   zenoh_config_file: str | None = None, credentials: Credentials | None = None):
     """The supervisor's Zenoh client config; ValueError (one line) for a bad endpoint or
     config file, so that a bad input is refused before anything is written."""
     try:
         cfg = client_config([connect], timeout_ms=connect_timeout_ms,
                             lease_ms=sc.faults.lease_ms)
-        return apply_zenoh_config_file(cfg, zenoh_config_file)
+        return client_auth(apply_zenoh_config_file(cfg, zenoh_config_file), credentials)
     except zenoh.ZError as exc:  # Zenoh's own message, without its Rust source locations
         found = re.search(r'msg: "(.*?)(?: at /[^"]*)?"', str(exc))
         text = found.group(1) if found else str(exc).split(" at /")[0]
@@ -263,12 +214,13 @@ def _fault_summary(sc: Scenario, events) -> dict:
 
 def supervise(sc, params, rec, run_id, connect, hooks=None, timeouts=None, progress=True,
               t0=None, *, first_step: int = 0, positions=None, headings=None,
-              connect_timeout_ms: int = CONNECT_TIMEOUT_MS, zenoh_config_file: str | None = None):
+              connect_timeout_ms: int = CONNECT_TIMEOUT_MS, zenoh_config_file: str | None = None,
+              credentials: Credentials | None = None):
     """Open the supervisor's session and run the steps; returns (startup s, error, events).
     ``covtrack supervisor`` (docker compose, several hosts) calls this too, without a fleet.
     """
     t0 = time.perf_counter() if t0 is None else t0
-    cfg = session_config(sc, connect, connect_timeout_ms, zenoh_config_file)
+    cfg = session_config(sc, connect, connect_timeout_ms, zenoh_config_file, credentials)
     with open_transport(cfg, run_id, ("supervisor", 0), sc) as tr:
         sup = Supervisor(tr, sc, params, rec, timeouts=timeouts, hooks=hooks,
                          positions=positions, headings=headings, first_step=first_step)
