@@ -68,7 +68,17 @@ def test_one_service_per_process_with_explicit_ids():
     robots = [f"agent-{i}" for i in range(sc.n_agents)]
     robots += [f"target-{t}" for t in range(sc.n_targets)]
     assert list(services) == ["router", "supervisor", *robots]
-    assert services["router"]["command"] == ["router", "-l", "tcp/0.0.0.0:7447"]
+    assert services["router"]["command"] == [
+        "router", "-l", "tcp/0.0.0.0:7447", "--secret-file", "/run/secrets/covtrack_secret",
+        "--run-id", "${COVTRACK_RUN_ID:-compose}", "--agents", "6", "--targets", "12"]
+    # closed: one compose secret, in every service, read by every process (docs/security.md)
+    assert _doc()["secrets"] == {
+        "covtrack_secret": {"file": "${COVTRACK_SECRET_FILE:-./secrets/covtrack.key}"}}
+    for name, service in services.items():
+        assert service["secrets"] == ["covtrack_secret"], name
+        assert service["user"] == "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}", name
+        cmd = service["command"]
+        assert cmd[cmd.index("--secret-file") + 1] == "/run/secrets/covtrack_secret", name
     assert services["router"]["ports"] == ["${COVTRACK_PORT:-7447}:7447"]
     assert services["supervisor"]["image"] == "covtrack-supervisor"
     assert {services[name]["image"] for name in ["router", *robots]} == {"covtrack-robot"}
@@ -180,12 +190,14 @@ def _local_argv(service: dict, paths: dict[str, Path], endpoint: str, env) -> li
     return [sys.executable, "-m", "covtrack", *argv]
 
 
-def _mounts(services: dict, scenario: Path, runs: Path) -> dict[str, Path]:
+def _mounts(services: dict, scenario: Path, runs: Path, secret: Path) -> dict[str, Path]:
     paths = {}
     for service in services.values():
         for volume in service.get("volumes", []):
             source, inside = volume.split(":")[:2]
             paths[inside] = runs if source == "./runs" else scenario
+        for name in service.get("secrets", []):
+            paths[f"/run/secrets/{name}"] = secret  # compose mounts a secret there
     return paths
 
 
@@ -219,7 +231,10 @@ def test_compose_services_as_local_processes_equal_the_centralised_run(tmp_path)
     logs.mkdir()
     run_id = f"compose-test-{free_port()}"
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    paths = _mounts(services, scenario, runs)
+    secret = tmp_path / "covtrack.key"
+    secret.write_text("a compose test secret, 32 chars\n")
+    secret.chmod(0o600)
+    paths = _mounts(services, scenario, runs, secret)
     env = {"COVTRACK_RUN_ID": run_id}
     order = [*list(services)[2:], "supervisor", "router"]  # router last: order must not matter
     procs: dict[str, subprocess.Popen] = {}
@@ -243,6 +258,8 @@ def test_compose_services_as_local_processes_equal_the_centralised_run(tmp_path)
     summary = json.loads((run_dir / "summary.json").read_text())
     assert (summary["outcome"], summary["mode"], summary["steps_completed"]) == (
         "completed", "distributed", STEPS)
+    assert summary["access"] == "closed"
+    assert "closed: 19 users, run " + run_id in (logs / "router.log").read_text()
     assert (run_dir / "recording.rrd").stat().st_size > 0
     cent = tmp_path / "cent"
     run_centralized(sc, cent, rerun="off", progress=False)
