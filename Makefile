@@ -36,6 +36,7 @@ bench-distributed: $(STAMP)
 	$(BIN)/python -m benchmarks.bench_wakeup
 	$(BIN)/python -m benchmarks.bench_distributed
 	$(BIN)/python -m benchmarks.bench_faults
+	$(BIN)/python -m benchmarks.bench_security
 
 # Docker (docs/deployment.md, "Docker compose"): covtrack-robot and covtrack-supervisor from
 # wheels built here, on a debootstrapped Debian base (no registry needed); with a registry:
