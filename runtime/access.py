@@ -234,7 +234,8 @@ def admission(run_id: str, n_agents: int, n_targets: int, *, local_router: bool,
     ``open_run``: nobody authenticates (a warning line).  A ``zenoh_config_file`` with a
     ``usrpwd`` section: its credentials are used as they are (no per-run rules).  Else the run's
     processes get passwords derived from ``secret_file``, or random ones when this run starts
-    its own router; connecting to another router without a secret is open (a warning line).
+    its own router; connecting to another router without a secret is open (that router's
+    own rules decide).
     """
     user_auth = zenoh_config_file is not None and sets_user_password(zenoh_config_file)
     if open_run and (secret_file is not None or user_auth):
@@ -253,9 +254,7 @@ def admission(run_id: str, n_agents: int, n_targets: int, *, local_router: bool,
         return Admission("closed", RunAccess.derive(read_secret(secret_file), run_id, who))
     if local_router:
         return Admission("closed", RunAccess.generate(run_id, who))
-    warn("--connect without --secret-file: this run's processes present no credentials; the "
-         "router decides who may join")
-    return Admission("open")
+    return Admission("open")  # another's router: its own rules decide who may join
 
 
 def sets_user_password(path: str | Path) -> bool:
