@@ -103,7 +103,8 @@ def test_bad_access_inputs_are_one_line_exit_2_nothing_written(tmp_path, case):
         "short": ([*run, "--secret-file", str(_secret(tmp_path, "abc", name="short"))],
                   "at least 16 characters, found 3"),
         "missing": ([*run, "--secret-file", str(tmp_path / "nope")], "No such file"),
-        "router-open-readable": (["router", "--secret-file", str(_secret(tmp_path, mode=0o604, name="s604")),
+        "router-open-readable": (["router", "--secret-file",
+                                  str(_secret(tmp_path, mode=0o604, name="s604")),
                                   "--agents", "1", "--targets", "1"], "mode 0604"),
     }[case]
     proc = _cli(*argv, cwd=tmp_path)
