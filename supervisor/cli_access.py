@@ -37,7 +37,7 @@ def add_flags(sub) -> None:
         parsers[name].add_argument("--credentials-fd", type=int, default=None, metavar="N",
                                    help=FD_HELP)
     p = parsers["router"]
-    p.add_argument("--run-id", default=None,
+    p.add_argument("--run-id", default=None, metavar="ID",
                    help="with --secret-file: the run its users may talk in (default: any)")
     p.add_argument("--agents", type=int, default=None, metavar="N",
                    help="with --secret-file: admit agent-0 ... agent-(N-1)")

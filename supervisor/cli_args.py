@@ -75,9 +75,9 @@ FAULT_FLAGS = (*((f.flag, f.name, f.type, f"{f.help}; allowed {f.range_text()}",
                ("--policy", "policy", str, "what to do with a lost process", "{respawn,drop}"),
                ("--chaos-kill", "chaos_kill_prob", float,
                 "per-step probability to kill an agent; allowed [0, 1]", "P"),
-               ("--delivery", "delivery", str, "data plane: lost and late beacons, targets and "
-                                               "rects change the run with best-effort",
-                "{reliable,best-effort}"),
+               ("--delivery", "delivery", str, "data plane, reliable | best-effort: with "
+                                               "best-effort, lost and late beacons, targets and "
+                                               "rects change the run", "MODE"),
                ("--deadline-ms", "deadline_ms", float, "best effort: a data message whose drawn "
                                                        "latency exceeds this is late; 0 = none",
                 "MS"),
