@@ -315,3 +315,31 @@ def test_add_parser_wires_the_sweep_subcommand():
         "sweep", "v.toml", 3, True, 9)
     assert args.overrides == ["agents.sensing_radius_m=2.0"] and args.no_limit
     assert args.out == "runs/sweeps" and not args.no_progress
+
+
+def test_covtrack_plot_remakes_a_sweeps_figures_in_its_folder(tiny):
+    from covtrack.supervisor.output.figures_cli import replot
+
+    sw, out, summary = tiny
+    for name in summary["figures"]:
+        (out / name).unlink()
+    written = replot(out, "png,svg")
+    assert sorted(p.name for p in written) == sorted(summary["figures"])
+    for name in summary["figures"]:
+        assert (out / name).read_bytes()[:8] == PNG_MAGIC
+        assert (out / name).with_suffix(".svg").read_text().lstrip().startswith("<?xml")
+
+
+def test_covtrack_plot_names_a_sweep_whose_file_is_gone(tiny, tmp_path):
+    import shutil
+
+    from covtrack.supervisor.output.figures_cli import replot
+
+    _, out, _ = tiny
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    meta = json.loads((copy / "sweep.json").read_text())
+    meta["source"] = str(tmp_path / "gone.toml")
+    (copy / "sweep.json").write_text(json.dumps(meta))
+    with pytest.raises(ScenarioError, match="gone.toml.*is gone"):
+        replot(copy)

@@ -1,4 +1,7 @@
-"""``covtrack plot RUN_DIR [--format png,pdf,svg]``: re-make a finished run's figures.
+"""``covtrack plot RUN_OR_SWEEP [--format png,pdf,svg]``: re-make a finished run's figures.
+
+A sweep's folder (it holds ``sweep.json``) gets its curves and layouts figures again, drawn from
+its cases' run directories (``sweep_outputs.replot_sweep``).
 
 The figures are drawn again from what the run directory holds (``steps.jsonl``, ``metrics.csv``,
 summary.json's ``params``, ``scenario.toml`` for the title) into that run's own ``plots/``,
@@ -17,8 +20,11 @@ from covtrack.common.scenario.schema import ScenarioError
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("plot", help="re-make a finished run's figures into RUN_DIR/plots/")
-    p.add_argument("run_dir", help="a run directory (runs/<run_id>)")
+    p = sub.add_parser("plot", help="re-make a finished run's figures into RUN_DIR/plots/, "
+                                    "or a sweep's into its folder")
+    p.add_argument("run_dir", metavar="RUN_OR_SWEEP",
+                   help="a run directory (runs/<run_id>) or a sweep's folder "
+                        "(runs/sweeps/<name>)")
     p.add_argument("--format", dest="formats", default="png", metavar="FMT[,FMT]",
                    help="png, pdf, svg, comma-separated; PNG is always written (default: png)")
 
@@ -47,6 +53,10 @@ def replot(run_dir: str | Path, formats="png") -> list[Path]:
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise ScenarioError(f"{run_dir}: not a run directory (no such directory)")
+    if (run_dir / "sweep.json").is_file():  # a sweep's folder: its curves and layouts
+        from covtrack.supervisor.study.sweep_outputs import replot_sweep
+
+        return replot_sweep(run_dir, fmts)
     for name in ("steps.jsonl", "metrics.csv"):
         if not (run_dir / name).is_file():
             raise ScenarioError(f"{run_dir}: not a run directory (no {name})")

@@ -141,7 +141,8 @@ def run_sweep(sw: Sweep, out_root: Path, *, workers: int | None = None,
     write_csv(out / f"{sw.name}.csv", columns(sw),
               [case_row(sw, c, out / c.slug, r["outcome"]) for c, r in pairs])
     write_steps(out / STEPS_TABLE, sw, cases, out)
-    summary = {"sweep": sw.name, "source": sw.source, "base": str(sw.base), "key": sw.key,
+    summary = {"sweep": sw.name, "source": str(Path(sw.source).resolve()), "base": str(sw.base),
+               "sets": list(sw.cli_sets), "key": sw.key,
                "keys": list(sw.keys), "mode": "distributed" if distributed else "centralized",
                "workers": workers, "steps": sw.steps, "metric": sw.metric,
                "settle_tolerance": SETTLE_TOL,

@@ -176,8 +176,9 @@ def curves(sw: Sweep, cases: list[Case], out: Path, metric: str) -> dict:
             "styles": styles or None}
 
 
-def figures(sw: Sweep, out: Path, cases: list[Case]) -> list[str]:
-    """The metric figures and the layouts figure; the names written."""
+def figures(sw: Sweep, out: Path, cases: list[Case], formats=("png",)) -> list[str]:
+    """The metric figures and the layouts figure; the names of the PNGs written (the other
+    ``formats`` beside them)."""
     from covtrack.supervisor.output.plots import PLOT_METRICS, plot_sweep
     from covtrack.supervisor.output.sweep_figures import plot_sweep_layouts
 
@@ -188,7 +189,8 @@ def figures(sw: Sweep, out: Path, cases: list[Case]) -> list[str]:
     for n, metric in enumerate((sw.metric, *sw.extra_metrics)):
         png = out / (f"{sw.name}.png" if n == 0 else f"{sw.name}_{metric}.png")
         ylabel = sw.ylabel if n == 0 else PLOT_METRICS.get(metric, metric)
-        plot_sweep(png, ylabel=ylabel, title=title, **curves(sw, cases, out, metric))
+        plot_sweep(png, ylabel=ylabel, title=title, formats=formats,
+                   **curves(sw, cases, out, metric))
         written.append(png.name)
     firsts: dict[int, tuple[str, Path]] = {}
     for c in cases:  # the final layout of every grid point, side by side (the paper's Fig. 9)
@@ -197,5 +199,25 @@ def figures(sw: Sweep, out: Path, cases: list[Case]) -> list[str]:
             firsts[c.point] = (c.label + seed, out / c.slug)
     if firsts:
         written += [plot_sweep_layouts(out / f"{sw.name}_layouts.png", list(firsts.values()),
-                                       sw.title)[0].name]
+                                       sw.title, formats=formats)[0].name]
     return written
+
+
+def replot_sweep(out: Path, formats=("png",)) -> list[Path]:
+    """Draw a finished sweep's figures again (``covtrack plot SWEEP_DIR``) from its run
+    directories, with the sweep file, steps, ``--set`` items and seeds sweep.json records."""
+    import json
+
+    from covtrack.common.scenario.schema import ScenarioError
+    from covtrack.supervisor.study.sweep_cases import expand
+    from covtrack.supervisor.study.sweep_spec import load_sweep
+
+    meta = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
+    src = Path(meta["source"])
+    if not src.is_file():
+        raise ScenarioError(f"{out / 'sweep.json'}: source: the sweep file {str(src)!r} is "
+                            "gone, so the cases cannot be listed again")
+    reps = meta.get("replicates")
+    sw = load_sweep(src, meta["steps"], tuple(meta.get("sets", ())),
+                    tuple(reps["seeds"]) if reps else None)
+    return [out / name for name in figures(sw, out, expand(sw), formats)]

@@ -107,6 +107,7 @@ class Sweep:
     legend: str
     limit: Limit | None
     source: str
+    cli_sets: tuple[str, ...] = ()  # the --set part of ``sets`` (sweep.json, to re-plot)
 
     @property
     def key(self) -> str:
@@ -152,7 +153,7 @@ def load_sweep(path: str | Path, steps: int | None = None, sets: tuple[str, ...]
     limit = None if f.limit is None else _check_limit(f.limit, axes, n_steps, src)
     title = (sw.title or sw.name) + ("\n--set " + ", ".join(sets) if sets else "")
     out = Sweep(sw.name, base, axes, seeds_, seed_keys, (*sw.set, *sets), n_steps, metric,
-                extra, title, sw.ylabel or metric, sw.legend, limit, src)
+                extra, title, sw.ylabel or metric, sw.legend, limit, src, tuple(sets))
     if len(axes) == 1:  # one key: sweep.legend labels the curves; a grid: each key's legend
         label(out.legend, out.values[0], src, "sweep.legend")
     else:
