@@ -96,6 +96,27 @@ RUN_CASES = [  # (extra args of `covtrack run BASE`, expected fragment of the on
     (["--zenoh-config", "/nonexistent/z.json5"], "--zenoh-config: /nonexistent/z.json5: not a"),
     (["--rerun-connect", "rerun+http://127.0.0.1:9876/proxy"],
      "--rerun-connect: needs --rerun connect, got --rerun off"),
+    # the network information model and best-effort delivery
+    (["--centralized", "--set", "tracking.information=radio"],
+     "tracking.information: must be one of ('service', 'network'), got 'radio'"),
+    (["--centralized", "--set", "tracking.informaton=network"],
+     "tracking.informaton: unknown key (value 'network'); did you mean tracking.information?"),
+    (["--centralized", "--delivery", "sometimes"],
+     "faults.delivery: must be reliable or best-effort, got 'sometimes'"),
+    (["--centralized", "--set", "faults.delivery=best_effort"],
+     "faults.delivery: must be reliable or best-effort, got 'best_effort'"),
+    (["--centralized", "--delivery", "best-effort", "--deadline-ms", "-1"],
+     "faults.deadline_ms: must be >= 0, got -1.0"),
+    (["--centralized", "--deadline-ms", "nan"],
+     "faults.deadline_ms: must be a finite number, got nan"),
+    (["--centralized", "--set", "faults.deadline_ms=1e9"],
+     "faults.deadline_ms: must be <= 3600000, got 1000000000.0"),
+    (["--centralized", "--delivery", "best-effort", "--max-age-steps", "-1"],
+     "faults.max_age_steps: must be >= 0, got -1"),
+    (["--centralized", "--set", "faults.max_age_steps=1.5"],
+     "faults.max_age_steps: expected an integer, got 1.5"),
+    (["--centralized", "--set", "faults.max_age_steps=1000000"],
+     "faults.max_age_steps: must be <= 100000, got 1000000"),
 ]
 
 
@@ -118,6 +139,20 @@ def test_run_rejects_before_anything_starts(tmp_path, capsys, extra, says):
     _one_line(capsys.readouterr().err, says)
     _nothing_in(out)
     assert not (tmp_path / "escape").exists() and not (tmp_path.parent / "escape").exists()
+
+
+@pytest.mark.parametrize(("argv", "says"), [
+    (["run", "bse"], "bse: file not found; did you mean "),
+    (["sweep", "bogus"], "bogus: file not found; `covtrack scenarios` lists the shipped ones"),
+    (["sweep", SWEEP, "--seeds", "3-1"], "--seeds: expected at least one seed, got []"),
+    (["plot", "/nonexistent/run"], "/nonexistent/run: not a run directory (no such directory)"),
+])
+def test_names_and_seeds_are_checked_before_anything_starts(tmp_path, capsys, argv, says):
+    out = tmp_path / "runs"
+    extra = [] if argv[0] == "plot" else ["--out", str(out)]
+    assert main([*argv, *extra]) == 2
+    _one_line(capsys.readouterr().err, says)
+    _nothing_in(out)
 
 
 def test_out_that_is_a_file_or_under_a_file(tmp_path, capsys):
