@@ -14,6 +14,7 @@ import pytest
 from covtrack.common.scenario.schema import ScenarioError, load
 from covtrack.supervisor.output.rundir import COLUMNS, read_metrics
 from covtrack.supervisor.study import sweep
+from tests.support.sweeps import assert_refused
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEPS = ROOT / "scenarios" / "sweeps"
@@ -254,11 +255,7 @@ BAD = [
 
 @pytest.mark.parametrize(("text", "message"), BAD, ids=[m for _, m in BAD])
 def test_bad_sweep_file_names_the_key(tmp_path, text, message):
-    path = _write(tmp_path, text)
-    with pytest.raises(ScenarioError) as err:
-        sweep.load_sweep(path)
-    assert message in str(err.value) and str(path) in str(err.value)
-    assert "\n" not in str(err.value)
+    assert_refused(tmp_path, text, message)
 
 
 @pytest.mark.parametrize(("vary", "message"), [

@@ -12,11 +12,11 @@ from pathlib import Path
 import pytest
 from matplotlib.collections import PolyCollection
 
-from covtrack.common.scenario.schema import ScenarioError
 from covtrack.supervisor.output.figure_series import sweep_figure
 from covtrack.supervisor.output.figure_style import paper_style
 from covtrack.supervisor.output.rundir import read_metrics
 from covtrack.supervisor.study import sweep, sweep_outputs
+from tests.support.sweeps import assert_refused
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = ROOT / "scenarios" / "base.toml"
@@ -167,8 +167,4 @@ BAD = [
 
 @pytest.mark.parametrize(("text", "message"), BAD, ids=[m for _, m in BAD])
 def test_bad_grid_or_replicates_names_the_key(tmp_path, text, message):
-    path = _write(tmp_path, text)
-    with pytest.raises(ScenarioError) as err:
-        sweep.load_sweep(path)
-    assert message in str(err.value) and str(path) in str(err.value)
-    assert "\n" not in str(err.value)
+    assert_refused(tmp_path, text, message)
