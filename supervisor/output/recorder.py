@@ -18,9 +18,7 @@ line) and ``stopped_at_step``; ``EXIT_STATUS`` is the command line's exit status
 from __future__ import annotations
 
 import re
-import signal
 import sys
-import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -31,6 +29,7 @@ from covtrack.common.control.lloyd import Params
 from covtrack.common.metrics import View, evaluate
 from covtrack.common.scenario.schema import Scenario
 from covtrack.supervisor.output.divergence import Divergence
+from covtrack.supervisor.output.interrupts import interrupts_deferred as _interrupts_deferred
 from covtrack.supervisor.output.rundir import (
     RunDir,
     RunLock,
@@ -94,22 +93,6 @@ def run_outcome() -> Iterator[Ending]:
         end.outcome, end.error = "interrupted", INTERRUPTED
     except Exception as exc:
         end.outcome, end.error = "failed", describe(exc)
-
-
-@contextmanager
-def _interrupts_deferred() -> Iterator[None]:
-    """Hold SIGINT and SIGTERM back (main thread only) while a step is written and counted.
-
-    Without it a Ctrl-C landing in the ``fsync`` after a record was written whole would cut
-    that record back, though it was already on disk for readers to see."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)  # a pending signal is handled now
 
 
 class RecordingUnavailable(ValueError):
