@@ -31,7 +31,15 @@ class OtherThread:
         self.t.join()
 
 
-def test_a_sigint_to_another_thread_waits_for_the_end_of_the_block():
+@pytest.fixture
+def sigint_default():
+    """SIGINT as an interactive Python has it (a suite started in the background ignores it)."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
+def test_a_sigint_to_another_thread_waits_for_the_end_of_the_block(sigint_default):
     done = []
     with OtherThread() as other, pytest.raises(KeyboardInterrupt):
         with interrupts_deferred():
@@ -56,7 +64,18 @@ def test_a_sigterm_goes_to_the_handler_that_was_in_place(monkeypatch):
         signal.signal(signal.SIGTERM, old)
 
 
-def test_nothing_is_delivered_without_a_signal():
+def test_an_ignored_sigint_stays_ignored():
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with OtherThread() as other:
+            with interrupts_deferred():
+                other.send(signal.SIGINT)
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def test_nothing_is_delivered_without_a_signal(sigint_default):
     with interrupts_deferred():
         pass
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
