@@ -14,7 +14,7 @@ import pytest
 from covtrack.common.scenario.schema import ScenarioError, load
 from covtrack.supervisor.output.rundir import COLUMNS, read_metrics
 from covtrack.supervisor.study import sweep
-from tests.support.sweeps import assert_refused
+from tests.support.sweeps import assert_refused, write_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEPS = ROOT / "scenarios" / "sweeps"
@@ -45,16 +45,10 @@ name = "max_trackable_velocity"
 """
 
 
-def _write(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
-    p = tmp_path / name
-    p.write_text(text)
-    return p
-
-
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("sweep")
-    sw = sweep.load_sweep(_write(tmp, TINY))
+    sw = sweep.load_sweep(write_sweep(tmp, TINY))
     summary = sweep.run_sweep(sw, tmp / "out", workers=2, progress=False)
     return sw, tmp / "out" / "tiny", summary
 
@@ -264,20 +258,20 @@ def test_bad_sweep_file_names_the_key(tmp_path, text, message):
     ('key = "targets.motion.velocity_m_per_step[5]"\nvalues = [0.3]', "vary.key"),
 ])
 def test_bad_case_names_the_sweep_file_and_the_key(tmp_path, vary, message):
-    path = _write(tmp_path, _sweep_text(vary=vary))
+    path = write_sweep(tmp_path, _sweep_text(vary=vary))
     with pytest.raises(ScenarioError) as err:
         sweep.expand(sweep.load_sweep(path))
     assert message in str(err.value) and str(path) in str(err.value)
 
 
 def test_main_reports_a_bad_file_with_status_2(tmp_path, capsys):
-    path = _write(tmp_path, _sweep_text(vary='values = [1.0]'))
+    path = write_sweep(tmp_path, _sweep_text(vary='values = [1.0]'))
     assert sweep.main([str(path), "--out", str(tmp_path / "out")]) == 2
     assert "vary.key: required key is missing" in capsys.readouterr().err
 
 
 def test_command_line_set_reaches_every_case_and_the_title(tmp_path):
-    path = _write(tmp_path, _sweep_text())
+    path = write_sweep(tmp_path, _sweep_text())
     sw = sweep.load_sweep(path, steps=7, sets=("targets.formation.spacing_m=3.0",))
     cases = sweep.expand(sw)
     assert {c.scenario.targets.formation.spacing_m for c in cases} == {3.0}
@@ -292,7 +286,7 @@ def test_distributed_case_matches_the_centralised_one(tmp_path, tiny):
     """--distributed: the case runs as real processes over Zenoh and gives the same numbers."""
     _, out, _ = tiny
     text = TINY.split("[limit]")[0].replace("values = [0.3, 0.5]", "values = [0.3]")
-    sw = sweep.load_sweep(_write(tmp_path, text))
+    sw = sweep.load_sweep(write_sweep(tmp_path, text))
     summary = sweep.run_sweep(sw, tmp_path / "out", distributed=True, progress=False)
     assert summary["mode"] == "distributed" and summary["cases"][0]["outcome"] == "completed"
     dist = _csv(tmp_path / "out" / "tiny" / "tiny.csv")[0]

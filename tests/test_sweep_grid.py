@@ -16,7 +16,7 @@ from covtrack.supervisor.output.figure_series import sweep_figure
 from covtrack.supervisor.output.figure_style import paper_style
 from covtrack.supervisor.output.rundir import read_metrics
 from covtrack.supervisor.study import sweep, sweep_outputs
-from tests.support.sweeps import assert_refused
+from tests.support.sweeps import assert_refused, write_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = ROOT / "scenarios" / "base.toml"
@@ -43,12 +43,6 @@ seeds = [5, 6, 7]
 """
 
 
-def _write(tmp_path: Path, text: str) -> Path:
-    p = tmp_path / "g.toml"
-    p.write_text(text)
-    return p
-
-
 def _csv(path: Path) -> list[dict]:
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
@@ -57,7 +51,7 @@ def _csv(path: Path) -> list[dict]:
 @pytest.fixture(scope="module")
 def grid(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("grid")
-    sw = sweep.load_sweep(_write(tmp, GRID))
+    sw = sweep.load_sweep(write_sweep(tmp, GRID))
     summary = sweep.run_sweep(sw, tmp / "out", workers=2, progress=False)
     return sw, tmp / "out" / "grid", summary
 
@@ -132,7 +126,7 @@ def test_mean_sd_of_ragged_runs():
 
 def test_fault_seed_replicates_and_the_seeds_flag(tmp_path):
     text = GRID.replace('seeds = [5, 6, 7]', 'seeds = [1, 2]\nkeys = ["run.seed", "faults.seed"]')
-    sw = sweep.load_sweep(_write(tmp_path, text), seeds=(3, 4, 8))
+    sw = sweep.load_sweep(write_sweep(tmp_path, text), seeds=(3, 4, 8))
     assert sw.seeds == (3, 4, 8) and sw.seed_keys == ("run.seed", "faults.seed")
     case = sweep.expand(sw)[2]
     assert (case.scenario.run.seed, case.scenario.faults.seed) == (8, 8)
