@@ -213,7 +213,7 @@ def test_ten_thousand_malformed_payloads_change_nothing(tmp_path, request):
 
     from covtrack.runtime.session import client_config, open_session
 
-    sc = _base(40, "faults.latency_ms=2.0")  # ~4 s of steps to spray into
+    sc = _base(80, "faults.latency_ms=2.0")  # ~8 s of steps: ~2x the 10 000 sprayed during it
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"
     run_id = "spray" + str(port)
