@@ -110,12 +110,15 @@ def test_round_trip_examples(msg):
 
 def test_wire_layout_is_positional():
     data = encode(AgentPos(6, 1, (0.25, 0.5)))
-    assert msgpack.unpackb(data) == [4, "AgentPos", 6, 1, [0.25, 0.5]]
-    assert msgpack.unpackb(encode(Stop(2, "x"))) == [4, "Stop", 2, "x"]
-    start = StepStart(4, (1,), (0, 1, 2), (0,), (0, 2))  # version 2: in_range comes last
-    assert msgpack.unpackb(encode(start)) == [4, "StepStart", 4, [1], [0, 1, 2], [0], [0, 2]]
+    assert msgpack.unpackb(data) == [5, "AgentPos", 6, 1, [0.25, 0.5]]
+    assert msgpack.unpackb(encode(Stop(2, "x"))) == [5, "Stop", 2, "x"]
+    start = StepStart(4, (1,), (0, 1, 2), (0,), (0, 2))  # version 2: in_range; 5: pose last
+    assert msgpack.unpackb(encode(start)) == [5, "StepStart", 4, [1], [0, 1, 2], [0], [0, 2],
+                                              None]
+    posed = StepStart(4, (), (0,), (), (), (1.5, -2, 0.25))
+    assert msgpack.unpackb(encode(posed))[-1] == [1.5, -2.0, 0.25]
     info = Info(4, 0, 2, False, (0.0, 1.0, -1.0, 2.0), (1,), ((0.5, 0.5),))  # version 3
-    assert msgpack.unpackb(encode(info)) == [4, "Info", 4, 0, 2, False, [0.0, 1.0, -1.0, 2.0],
+    assert msgpack.unpackb(encode(info)) == [5, "Info", 4, 0, 2, False, [0.0, 1.0, -1.0, 2.0],
                                              [1], [[0.5, 0.5]]]
     done = msgpack.unpackb(encode(DONE))  # version 3: rect, known_targets, heard_targets;
     assert done[-5:] == [None] * 5  # version 4: beacons_missing, beacons_stale last
@@ -275,7 +278,7 @@ def test_decode_rejects_malformed_envelope(data, match):
     reject(data, match)
 
 
-@pytest.mark.parametrize("version", [0, 1, 2, 3, 5, -1, "4", 4.0, True, None, [4]])
+@pytest.mark.parametrize("version", [0, 1, 2, 3, 4, 6, -1, "5", 5.0, True, None, [5]])
 def test_decode_rejects_wrong_version(version):
     reject(pack([version, *wire(EXAMPLES[4])[1:]]), "schema version")
 
@@ -320,6 +323,10 @@ BAD_FIELDS = [
     ("StepStart", "in_range", [1, 1], "duplicate"),
     ("StepStart", "in_range", [0, -1], "outside"),
     ("StepStart", "in_range", None, "expected a sequence"),
+    ("StepStart", "pose", [0.0, 1.0], "expected \\(x, y, heading\\)"),
+    ("StepStart", "pose", [0.0, 1.0, NAN], "not finite"),
+    ("StepStart", "pose", [0.0, 1.0, 2.0, 3.0], "items > 3"),
+    ("StepStart", "pose", "abc", "expected a sequence"),
     ("Rect", "rect", [1.0, 0.0, 0.0, 1.0], "xmin <= xmax"),
     ("Rect", "rect", [0.0, 1.0, 2.0, 1.0], "ymin <= ymax"),
     ("Rect", "rect", [0.0, 1.0, 0.0], "4 numbers"),

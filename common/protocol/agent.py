@@ -26,7 +26,7 @@ boundary agent, covers (``pipeline.cover``), moves and reports what it knew in `
 Messages of a later round are held until that round starts; messages of an earlier round (or of
 the current one once Done is sent) are counted as stale and dropped.  A ``StepStart`` of a new
 round for the same step (the supervisor redoes a step after a crash) rewinds the agent to where
-it stood when the step began.
+it stood when the step began, or to ``StepStart.pose`` if it (re)joined after a loss.
 """
 
 from __future__ import annotations
@@ -65,8 +65,7 @@ class AgentProtocol:
         self.id = agent_id
         self.pos, self.heading = position, heading
         self.params = params
-        self.round = -1
-        self.step = -1
+        self.round = self.step = -1
         self.finished = False  # Done sent for the current round
         self.counters: Counter[str] = Counter()
         self._future: dict[int, list[m.Message]] = defaultdict(list)
@@ -136,9 +135,11 @@ class AgentProtocol:
         return self._progress()
 
     def _on_start(self, rnd: int, msg: m.StepStart) -> list[Send]:
-        if msg.step == self.step:  # the step is redone: rewind to where it began
+        if msg.pose is not None:  # (re)joined after a loss: the world says where it stands
+            self.pos, self.heading = (msg.pose[0], msg.pose[1]), msg.pose[2]
+        elif msg.step == self.step:  # the step is redone: rewind to where it began
             self.pos, self.heading, self.memory = self._at_start
-            self.counters["redone"] += 1
+        self.counters["redone"] += msg.step == self.step
         self._at_start = (self.pos, self.heading, self.memory)
         self._reset()
         self.round, self.step, self.start, self.finished = rnd, msg.step, msg, False

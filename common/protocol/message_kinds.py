@@ -69,6 +69,9 @@ class StepStart:
     ``in_range``: the live agents the radio medium links this agent with at this step
     (``common.protocol.medium``, a superset of those within r), to which it sends its beacon and
     whose beacons it waits for; a subset of ``live``, so each agent gets its own StepStart.
+    ``pose``: ``(x, y, heading)`` at the start of the step, only for an agent process that
+    (re)joined after a loss (respawned, restarted by a restart policy, reconnected): the world
+    tells a restarted robot where it stands, as its localisation would.
     """
 
     KIND: ClassVar[str] = "StepStart"
@@ -79,11 +82,17 @@ class StepStart:
     live: tuple[int, ...]
     targets: tuple[int, ...] = ()  # live targets, whose TargetPos the agents wait for
     in_range: tuple[int, ...] = ()
+    pose: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         _set(self, "step", _int(self.step, "step"))
         for name in ("boundary", "live", "targets", "in_range"):
             _set(self, name, _ids(getattr(self, name), name))
+        if self.pose is not None:
+            pose = _seq(self.pose, "pose", 3)
+            if len(pose) != 3:
+                raise ValueError(f"pose: expected (x, y, heading), got {len(pose)} values")
+            _set(self, "pose", tuple(_float(v, "pose") for v in pose))
         live = set(self.live)
         for name in ("boundary", "in_range"):
             if not set(getattr(self, name)) <= live:

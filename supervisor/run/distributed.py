@@ -13,6 +13,7 @@ The step protocol is described message by message in docs/architecture.md.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -71,6 +72,7 @@ class Supervisor:
         self.unwritten: tuple | None = None  # the last completed step, written during the next
         self.prev_counters: dict[int, dict[str, int]] = {}
         self.prev_own: dict[str, int] = {}
+        self.rejoining: dict[int, tuple[float, float, float]] = {}  # agent -> StepStart.pose
         self._do = {Send: self._send, Advance: lambda a: self.tr.advance(a.round),
                     Forget: lambda a: self.tr.endpoint.forget_peer(a.who),
                     Wait: self._wait, Respawn: self._respawn, Started: self._started,
@@ -129,7 +131,10 @@ class Supervisor:
 
     # -- the barrier's actions --------------------------------------------------------------
     def _send(self, a: Send) -> None:
-        self.tr.send(a.round, a.dst, a.msg)
+        msg = a.msg
+        if isinstance(msg, m.StepStart) and a.dst[0] == "agent" and a.dst[1] in self.rejoining:
+            msg = dataclasses.replace(msg, pose=self.rejoining[a.dst[1]])
+        self.tr.send(a.round, a.dst, msg)
 
     def _wait(self, a: Wait) -> None:
         self.deadline = time.monotonic() + a.seconds
@@ -137,6 +142,8 @@ class Supervisor:
     def _respawn(self, a: Respawn) -> None:
         if a.who[0] == "agent":
             self.prev_counters.pop(a.who[1], None)  # the new process counts from zero
+            if a.start is not None:  # told where it stands with the step's StepStart
+                self.rejoining[a.who[1]] = (*a.start, a.heading)
         where = "" if a.start is None else f" at ({a.start[0]:.3f}, {a.start[1]:.3f})"
         self._event("INFO", f"{a.who[0]}:{a.who[1]} respawned{where}; the step is redone")
         self.hooks.respawn(a.who, a.start, a.heading)
@@ -150,6 +157,7 @@ class Supervisor:
         counts = self._message_counts(a.done, set(a.boundary))
         self.unwritten = (a.record, counts, self.t_step, t_end)
         self.t_step, self.completed, self.record = t_end, a.step, a.record
+        self.rejoining.clear()  # their Done came: they know where they stand
 
     def _end(self, a: End) -> None:
         self.ended = True

@@ -79,8 +79,10 @@ class Launch:
         self.fleet.spawn(f"{kind}-{pid}", argv, None if cred is None else cred.to_json())
 
     def respawn(self, who, start, heading) -> None:
+        """A new process for ``who``, as the scenario starts it: its first StepStart carries the
+        pose to start from (``StepStart.pose``), as for a process a restart policy brings back."""
         self.fleet.kill(f"{who[0]}-{who[1]}")  # a hung process is still there
-        self.spawn(who[0], who[1], start, heading)
+        self.spawn(who[0], who[1])
 
     def hooks(self) -> Hooks:
         kills: dict[int, list] = {}
