@@ -2,7 +2,8 @@
 #   make images                  (tools/docker-images.sh: wheels, a local Debian base, both images)
 #   docker build --target robot      --build-arg BASE=python:3.11-slim -t covtrack-robot .
 #   docker build --target supervisor --build-arg BASE=python:3.11-slim -t covtrack-supervisor .
-# build/wheels must hold covtrack's wheel and every dependency's (tools/docker-images.sh).
+# build/wheels holds every dependency's wheel and two requirement lists, build/wheel-covtrack
+# covtrack's own wheel (tools/docker-images.sh).
 #   robot:      pip install covtrack               (router, agents, targets)
 #   supervisor: pip install 'covtrack[supervisor]' (adds rerun-sdk, matplotlib, shapely, networkx)
 # BASE is any image with python3 >= 3.11 and its venv module: python:3.11-slim with a registry,
@@ -27,10 +28,14 @@ WORKDIR /covtrack
 
 # The venv is made in a stage of its own: the wheels never reach the final images. A venv (not
 # the system site-packages) also works on a Debian base that refuses `pip install` (PEP 668).
+# The dependencies first, from the lists tools/docker-images.sh writes (pyproject.toml's), then
+# covtrack alone: a change to covtrack's code rebuilds only that last layer.
 FROM base AS venv-robot
 COPY build/wheels /wheels
 RUN python3 -m venv /opt/covtrack \
-    && /opt/covtrack/bin/pip install --no-index --find-links /wheels covtrack
+    && /opt/covtrack/bin/pip install --no-index --find-links /wheels -r /wheels/requirements-robot.txt
+COPY build/wheel-covtrack /wheel-covtrack
+RUN /opt/covtrack/bin/pip install --no-index --no-deps /wheel-covtrack/covtrack-*.whl
 
 FROM base AS robot
 COPY --from=venv-robot /opt/covtrack /opt/covtrack
@@ -43,7 +48,10 @@ CMD ["--help"]
 FROM base AS venv-supervisor
 COPY build/wheels /wheels
 RUN python3 -m venv /opt/covtrack \
-    && /opt/covtrack/bin/pip install --no-index --find-links /wheels 'covtrack[supervisor]'
+    && /opt/covtrack/bin/pip install --no-index --find-links /wheels \
+        -r /wheels/requirements-supervisor.txt
+COPY build/wheel-covtrack /wheel-covtrack
+RUN /opt/covtrack/bin/pip install --no-index --no-deps /wheel-covtrack/covtrack-*.whl
 
 FROM base AS supervisor
 COPY --from=venv-supervisor /opt/covtrack /opt/covtrack

@@ -17,7 +17,7 @@ services:
     networks: ["robots", "control"]
   supervisor:
     image: "covtrack-supervisor"
-    command: ["supervisor", "/covtrack/scenarios/base.toml", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--out", "/covtrack/runs", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000", "--no-progress", "--secret-file", "/run/secrets/covtrack_secret"]
+    command: ["supervisor", "/covtrack/scenarios/base.toml", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--out", "/covtrack/runs", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000", "--no-progress", "--process-timeout", "${COVTRACK_PROCESS_TIMEOUT:-60}", "--secret-file", "/run/secrets/covtrack_secret"]
     init: true
     restart: "no"
     user: "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}"
@@ -67,7 +67,7 @@ services:
     image: "covtrack-robot"
     command: ["agent", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "0", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000", "--secret-file", "/run/secrets/covtrack_secret"]
     init: true
-    restart: "no"
+    restart: "on-failure"
     user: "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
     secrets: ["covtrack_secret"]
@@ -79,7 +79,7 @@ services:
     image: "covtrack-robot"
     command: ["agent", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "1", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000", "--secret-file", "/run/secrets/covtrack_secret"]
     init: true
-    restart: "no"
+    restart: "on-failure"
     user: "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
     secrets: ["covtrack_secret"]
@@ -91,7 +91,7 @@ services:
     image: "covtrack-robot"
     command: ["agent", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "2", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000", "--secret-file", "/run/secrets/covtrack_secret"]
     init: true
-    restart: "no"
+    restart: "on-failure"
     user: "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
     secrets: ["covtrack_secret"]
@@ -103,7 +103,7 @@ services:
     image: "covtrack-robot"
     command: ["agent", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "3", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000", "--secret-file", "/run/secrets/covtrack_secret"]
     init: true
-    restart: "no"
+    restart: "on-failure"
     user: "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
     secrets: ["covtrack_secret"]
@@ -115,7 +115,7 @@ services:
     image: "covtrack-robot"
     command: ["agent", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "4", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000", "--secret-file", "/run/secrets/covtrack_secret"]
     init: true
-    restart: "no"
+    restart: "on-failure"
     user: "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
     secrets: ["covtrack_secret"]
@@ -127,7 +127,7 @@ services:
     image: "covtrack-robot"
     command: ["agent", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "5", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000", "--secret-file", "/run/secrets/covtrack_secret"]
     init: true
-    restart: "no"
+    restart: "on-failure"
     user: "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
     secrets: ["covtrack_secret"]
@@ -139,7 +139,7 @@ services:
     image: "covtrack-robot"
     command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "0", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000", "--secret-file", "/run/secrets/covtrack_secret"]
     init: true
-    restart: "no"
+    restart: "on-failure"
     user: "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
     secrets: ["covtrack_secret"]
@@ -151,7 +151,7 @@ services:
     image: "covtrack-robot"
     command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "1", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000", "--secret-file", "/run/secrets/covtrack_secret"]
     init: true
-    restart: "no"
+    restart: "on-failure"
     user: "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
     secrets: ["covtrack_secret"]
@@ -163,7 +163,7 @@ services:
     image: "covtrack-robot"
     command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "2", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000", "--secret-file", "/run/secrets/covtrack_secret"]
     init: true
-    restart: "no"
+    restart: "on-failure"
     user: "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
     secrets: ["covtrack_secret"]
@@ -175,7 +175,7 @@ services:
     image: "covtrack-robot"
     command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "3", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000", "--secret-file", "/run/secrets/covtrack_secret"]
     init: true
-    restart: "no"
+    restart: "on-failure"
     user: "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
     secrets: ["covtrack_secret"]
@@ -187,7 +187,7 @@ services:
     image: "covtrack-robot"
     command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "4", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000", "--secret-file", "/run/secrets/covtrack_secret"]
     init: true
-    restart: "no"
+    restart: "on-failure"
     user: "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
     secrets: ["covtrack_secret"]
@@ -199,7 +199,7 @@ services:
     image: "covtrack-robot"
     command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "5", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000", "--secret-file", "/run/secrets/covtrack_secret"]
     init: true
-    restart: "no"
+    restart: "on-failure"
     user: "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
     secrets: ["covtrack_secret"]
@@ -211,7 +211,7 @@ services:
     image: "covtrack-robot"
     command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "6", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000", "--secret-file", "/run/secrets/covtrack_secret"]
     init: true
-    restart: "no"
+    restart: "on-failure"
     user: "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
     secrets: ["covtrack_secret"]
@@ -223,7 +223,7 @@ services:
     image: "covtrack-robot"
     command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "7", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000", "--secret-file", "/run/secrets/covtrack_secret"]
     init: true
-    restart: "no"
+    restart: "on-failure"
     user: "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
     secrets: ["covtrack_secret"]
@@ -235,7 +235,7 @@ services:
     image: "covtrack-robot"
     command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "8", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000", "--secret-file", "/run/secrets/covtrack_secret"]
     init: true
-    restart: "no"
+    restart: "on-failure"
     user: "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
     secrets: ["covtrack_secret"]
@@ -247,7 +247,7 @@ services:
     image: "covtrack-robot"
     command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "9", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000", "--secret-file", "/run/secrets/covtrack_secret"]
     init: true
-    restart: "no"
+    restart: "on-failure"
     user: "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
     secrets: ["covtrack_secret"]
@@ -259,7 +259,7 @@ services:
     image: "covtrack-robot"
     command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "10", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000", "--secret-file", "/run/secrets/covtrack_secret"]
     init: true
-    restart: "no"
+    restart: "on-failure"
     user: "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
     secrets: ["covtrack_secret"]
@@ -271,7 +271,7 @@ services:
     image: "covtrack-robot"
     command: ["target", "--run-id", "${COVTRACK_RUN_ID:-compose}", "--id", "11", "--scenario", "/covtrack/scenarios/base.toml", "-e", "tcp/${COVTRACK_ROUTER:-router}:7447", "--connect-timeout-ms", "30000", "--secret-file", "/run/secrets/covtrack_secret"]
     init: true
-    restart: "no"
+    restart: "on-failure"
     user: "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}"
     volumes: ["./scenarios/base.toml:/covtrack/scenarios/base.toml:ro"]
     secrets: ["covtrack_secret"]

@@ -137,19 +137,25 @@ def _point(text: str | None):
     return (x, y)
 
 
+# A robot that lost its supervisor mid-run exits 3, so that a restart policy ("on-failure",
+# docker-compose.yml) brings it back to rejoin the run; every other end is 0.
+ROBOT_EXIT = {"supervisor-gone": 3}
+
+
 def cmd_agent(args) -> int:
     from covtrack.agent.main import AgentConfig, main
 
-    main(AgentConfig(args.run_id, args.id, args.scenario, _point(args.start), args.heading,
-                     args.parent), _client(args, "agent"))
-    return 0
+    why = main(AgentConfig(args.run_id, args.id, args.scenario, _point(args.start), args.heading,
+                           args.parent), _client(args, "agent"))
+    return ROBOT_EXIT.get(why, 0)
 
 
 def cmd_target(args) -> int:
     from covtrack.target.main import TargetConfig, main
 
-    main(TargetConfig(args.run_id, args.id, args.scenario, args.parent), _client(args, "target"))
-    return 0
+    why = main(TargetConfig(args.run_id, args.id, args.scenario, args.parent),
+               _client(args, "target"))
+    return ROBOT_EXIT.get(why, 0)
 
 
 def cmd_view(args) -> int:
@@ -185,7 +191,8 @@ def _supervisor(args, sc, low_latency: bool) -> int:
     from covtrack.common.control.lloyd import Params
     from covtrack.common.protocol.topics import check_run_id
     from covtrack.supervisor.output.recorder import Recorder, run_outcome
-    from covtrack.supervisor.run.launch import session_config, supervise
+    from covtrack.supervisor.run.launch import fault_summary, session_config, supervise
+    from covtrack.supervisor.run.rejoin import rejoin_hooks, rejoin_timeouts
 
     connect = (args.connect or [LOCAL_ENDPOINT])[0]
     check_run_id(args.run_id)  # bad input is refused before anything is written
@@ -194,8 +201,11 @@ def _supervisor(args, sc, low_latency: bool) -> int:
     params = Params.from_scenario(sc)
     out = Path(args.out) / args.run_id
     rec = Recorder(out, sc, params, "distributed", rerun=args.rerun)
+    events = None
     with run_outcome() as end:
-        _startup, error, _events = supervise(sc, params, rec, args.run_id, connect,
+        _startup, error, events = supervise(sc, params, rec, args.run_id, connect,
+                                             hooks=rejoin_hooks(args.process_timeout),
+                                             timeouts=rejoin_timeouts(sc, args.process_timeout),
                                              progress=not args.no_progress,
                                              connect_timeout_ms=args.connect_timeout_ms,
                                              zenoh_config_file=args.zenoh_config,
@@ -203,7 +213,8 @@ def _supervisor(args, sc, low_latency: bool) -> int:
         if error is not None:
             end.abort(error)
     summary = rec.finish(end.outcome, {"run_id": args.run_id, "low_latency": low_latency,
-                                       "access": "open" if cred is None else "closed"},
+                                       "access": "open" if cred is None else "closed",
+                                       "faults": fault_summary(sc, events)},
                          error=end.error)
     return _report(summary, out)
 

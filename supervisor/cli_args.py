@@ -217,6 +217,9 @@ def add_processes(sub) -> None:
     p.add_argument("--rerun", default=None, choices=["file", "spawn", "serve", "connect", "off"],
                    help="Rerun recording (default: recording.rrd if rerun-sdk is installed)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--process-timeout", type=float, default=60.0, metavar="S",
+                   help="how long to wait for the robot processes: at the start, and for a lost "
+                        "one to come back (a restart policy, a reconnection) [s]")
     low_latency_flag(p)
     zenoh_flags(p, lease_default=None)
     p = sub.add_parser("router", help="run a Zenoh router (a Python session in router mode)")

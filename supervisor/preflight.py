@@ -83,6 +83,7 @@ def supervisor_flags(args) -> None:
     run_id(args.run_id)
     lease(args.lease_ms)
     timeout("--connect-timeout-ms", args.connect_timeout_ms, 1e-3)
+    timeout("--process-timeout", args.process_timeout)
     single_endpoint("--connect", args.connect)
     readable_file("--zenoh-config", args.zenoh_config)
     out_dir(Path(args.out), Path(args.out) / args.run_id)

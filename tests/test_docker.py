@@ -169,7 +169,7 @@ def test_docs_compose_commands_run_the_base_scenario_equal_to_the_centralised_ru
     assert _labelled("container", env["COMPOSE_PROJECT_NAME"]) == []  # docker-compose down
 
 
-# -- several hosts: the robots' network cut off mid-run -----------------------------------
+# -- several hosts: the robots' network cut off, an agent killed ------------------------------
 def _compose_ids(project: str, kind: str, **labels: str) -> list[str]:
     filters = [f"label=com.docker.compose.project={project}",
                *(f"label=com.docker.compose.{k}={v}" for k, v in labels.items())]
@@ -181,40 +181,136 @@ def _steps_written(path: Path) -> int:
     return path.read_bytes().count(b"\n") if path.exists() else 0
 
 
+class ComposeRun:
+    """``docker-compose run --rm supervisor`` of a copy of ``scenarios/base.toml`` in the
+    background, as docs/deployment.md runs it, with the test's own secret and run id."""
+
+    def __init__(self, repo: Path, env: dict, run_id: str, steps: int, **extra: str):
+        sc = load(repo / "scenarios/base.toml")
+        self.sc = dataclasses.replace(sc, run=dataclasses.replace(sc.run, steps=steps))
+        (repo / "scenarios/base.toml").write_text(dump_scenario(self.sc))
+        (repo / "runs").mkdir(exist_ok=True)
+        (repo / "secrets").mkdir(mode=0o700, exist_ok=True)
+        key = repo / "secrets/covtrack.key"
+        key.write_bytes(os.urandom(32).hex().encode())
+        key.chmod(0o600)
+        self.repo, self.run = repo, repo / "runs" / run_id
+        self.project = env["COMPOSE_PROJECT_NAME"]
+        self.env = {**env, "COVTRACK_RUN_ID": run_id, "COVTRACK_UID": str(os.getuid()),
+                    "COVTRACK_GID": str(os.getgid()), **extra}
+        self.log = repo / "supervisor.log"
+        with open(self.log, "wb") as log:
+            self.proc = subprocess.Popen(["docker-compose", "run", "--rm", "supervisor"],
+                                         cwd=repo, env=self.env, stdout=log,
+                                         stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+
+    def wait_steps(self, n: int, timeout_s: float = 600) -> None:
+        """Until n steps are in steps.jsonl (20 containers start one after the other)."""
+        deadline = time.monotonic() + timeout_s
+        while _steps_written(self.run / "steps.jsonl") < n:
+            assert self.proc.poll() is None, self.text()[-3000:]
+            assert time.monotonic() < deadline, f"no {n} steps in {timeout_s} s"
+            time.sleep(0.05)
+
+    def finish(self, timeout_s: float = 300) -> tuple[int, dict]:
+        try:
+            code = self.proc.wait(timeout=timeout_s)
+        finally:
+            if self.proc.poll() is None:
+                self.proc.kill()
+                self.proc.wait(timeout=30)
+        return code, json.loads((self.run / "summary.json").read_text())
+
+    def text(self) -> str:
+        return self.log.read_text(errors="replace")
+
+    def container(self, service: str) -> str:
+        (cid,) = _compose_ids(self.project, "container", service=service)
+        return cid
+
+    def robots_network(self) -> str:
+        (net,) = _compose_ids(self.project, "network", network="robots")
+        return net
+
+    def central(self) -> Path:
+        """The centralised run of the same scenario, on the host."""
+        out = subprocess.run([sys.executable, "-m", "covtrack", "run", "scenarios/base.toml",
+                              "--centralized", "--run-id", "central", "--rerun", "off",
+                              "--no-progress"], cwd=self.repo, capture_output=True, text=True,
+                             timeout=300)
+        assert out.returncode == 0, out.stderr
+        return self.repo / "runs/central"
+
+    def equal_to_central(self) -> None:
+        out = subprocess.run([sys.executable, "-m", "covtrack", "compare", str(self.run),
+                              str(self.central())], capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stdout[-3000:]
+
+
+ROBOTS = [f"agent:{i}" for i in range(6)] + [f"target:{t}" for t in range(12)]
+LOST = re.compile(r"supervisor: ((?:agent|target):\d+) lost; waiting up to")
+
+
 @pytest.mark.timeout(TEST_TIMEOUT_S)
-def test_robots_network_cut_mid_run_the_supervisor_names_a_lost_process(checkout):
-    """``docker network disconnect`` of the router from the robots' network after step 3:
-    the supervisor (on the other network) aborts the run naming a process it lost, as
-    tests/test_netns.py's partition does with network namespaces."""
-    repo, env = checkout
-    sc = load(repo / "scenarios/base.toml")
-    sc = dataclasses.replace(sc, run=dataclasses.replace(sc.run, steps=400))
-    (repo / "scenarios/base.toml").write_text(dump_scenario(sc))  # does not end before the cut
-    (repo / "runs").mkdir()
-    env = {**env, "COVTRACK_RUN_ID": "cut1", "COVTRACK_UID": str(os.getuid()),
-           "COVTRACK_GID": str(os.getgid())}
-    project, steps = env["COMPOSE_PROJECT_NAME"], repo / "runs/cut1/steps.jsonl"
-    with open(repo / "supervisor.log", "wb") as log:
-        sup = subprocess.Popen(["docker-compose", "run", "--rm", "supervisor"], cwd=repo,
-                               env=env, stdout=log, stderr=subprocess.STDOUT,
-                               stdin=subprocess.DEVNULL)
-    try:
-        deadline = time.monotonic() + 600  # 19 containers start one after the other
-        while _steps_written(steps) < 3:
-            assert sup.poll() is None, (repo / "supervisor.log").read_text()[-3000:]
-            assert time.monotonic() < deadline, "no 3 steps in 600 s"
-            time.sleep(0.2)
-        router = _compose_ids(project, "container", service="router")
-        robots_net = _compose_ids(project, "network", network="robots")
-        _docker("network", "disconnect", robots_net[0], router[0])
-        code = sup.wait(timeout=120)
-    finally:
-        if sup.poll() is None:
-            sup.kill()
-            sup.wait(timeout=30)
-    summary = json.loads((repo / "runs/cut1/summary.json").read_text())
-    assert (code, summary["outcome"]) == (1, "failed"), (repo / "supervisor.log").read_text()
-    lost = re.search(r"(agent|target) (\d+) (vanished|was lost)", summary["error"])
-    assert lost, summary["error"]
-    assert 0 <= int(lost[2]) < (sc.n_agents if lost[1] == "agent" else sc.n_targets)
-    assert 3 <= summary["steps_completed"] == _steps_written(steps) < sc.run.steps
+def test_robots_network_cut_for_good_the_supervisor_names_every_lost_process(checkout):
+    """``docker network disconnect`` of the router from the robots' network after step 3 of a
+    400-step run: the supervisor (on the other network) names each of the 18 robots it lost,
+    waits ``COVTRACK_PROCESS_TIMEOUT`` (15 s) for them, then fails naming them again."""
+    run = ComposeRun(*checkout, "cut1", 400, COVTRACK_PROCESS_TIMEOUT="15")
+    run.wait_steps(3)
+    _docker("network", "disconnect", run.robots_network(), run.container("router"))
+    cut = time.monotonic()
+    named: dict[str, float] = {}
+    while len(named) < len(ROBOTS) and time.monotonic() < cut + 60:
+        for who in LOST.findall(run.text()):
+            named.setdefault(who, time.monotonic() - cut)
+        time.sleep(0.1)
+    code, summary = run.finish()
+    assert sorted(named) == sorted(ROBOTS), run.text()[-3000:]
+    print(f"lost robots named {min(named.values()):.1f}-{max(named.values()):.1f} s after the cut")
+    assert max(named.values()) < 15  # lease 1 s, gathered for 0.75 s; polled every 0.1 s
+    assert (code, summary["outcome"]) == (1, "failed"), run.text()[-3000:]
+    assert "waiting for processes: agent [0, 1, 2, 3, 4, 5], target [0, 1, 2, 3, 4, 5, 6, 7, " \
+           "8, 9, 10, 11]" in summary["error"], summary["error"]
+    assert sorted(e["process"] for e in summary["faults"]["lost"]) == sorted(ROBOTS)
+    assert 3 <= summary["steps_completed"] == _steps_written(run.run / "steps.jsonl") < 400
+
+
+@pytest.mark.timeout(TEST_TIMEOUT_S)
+def test_robots_network_cut_for_5_s_the_robots_rejoin_and_the_run_equals_the_central_one(
+        checkout):
+    """A cut longer than the lease (1 s): the robots lose the supervisor and exit 3, their
+    restart policy brings them back, they reconnect when the network does, and the supervisor,
+    which waited for them (grace: ``--process-timeout``, 60 s), redoes the step."""
+    run = ComposeRun(*checkout, "cut2", 60)
+    run.wait_steps(3)
+    net, router = run.robots_network(), run.container("router")
+    _docker("network", "disconnect", net, router)
+    time.sleep(5)
+    _docker("network", "connect", "--alias", "router", net, router)
+    code, summary = run.finish()
+    assert (code, summary["outcome"]) == (0, "completed"), run.text()[-3000:]
+    assert sorted(e["process"] for e in summary["faults"]["lost"]) == sorted(ROBOTS)
+    assert summary["faults"]["redone_steps"] >= 1
+    restarts = json.loads(_docker("inspect", "--format", "{{json .RestartCount}}",
+                                  run.container("agent-0")).stdout)
+    assert restarts >= 1
+    run.equal_to_central()
+
+
+@pytest.mark.timeout(TEST_TIMEOUT_S)
+def test_an_agent_container_killed_from_the_host_is_restarted_and_the_run_goes_on(checkout):
+    """``kill -9`` of the PID ``docker inspect`` gives for agent-2 (its init): the restart
+    policy brings the container back, the supervisor redoes the step with it, told its pose."""
+    run = ComposeRun(*checkout, "kill1", 60)
+    run.wait_steps(3)
+    agent = run.container("agent-2")
+    pid = int(_docker("inspect", "--format", "{{.State.Pid}}", agent).stdout)
+    os.kill(pid, 9)
+    code, summary = run.finish()
+    assert (code, summary["outcome"]) == (0, "completed"), run.text()[-3000:]
+    assert [e["process"] for e in summary["faults"]["lost"]] == ["agent:2"]
+    assert "supervisor: agent:2 lost; waiting up to 60 s" in run.text()
+    restarts = json.loads(_docker("inspect", "--format", "{{json .RestartCount}}", agent).stdout)
+    assert restarts == 1
+    run.equal_to_central()

@@ -33,6 +33,19 @@ wheel=$(ls "$WHEELS"/covtrack-*.whl)
 "$PY" -m pip download --quiet --disable-pip-version-check -d "$WHEELS" --only-binary=:all: \
     --python-version "$PYVER" --implementation cp --abi "cp${PYVER/./}" \
     "${platforms[@]}" "$wheel[supervisor]"
+# The dependencies are installed in a layer of their own, from these lists (pyproject.toml's),
+# so a change to covtrack's code rebuilds only the last layer, not every dependency.
+mkdir -p build/wheel-covtrack
+rm -f build/wheel-covtrack/*.whl
+mv "$wheel" build/wheel-covtrack/
+"$PY" - "$WHEELS" <<'PYEOF'
+import sys, tomllib
+project = tomllib.load(open("pyproject.toml", "rb"))["project"]
+base, extra = project["dependencies"], project["optional-dependencies"]["supervisor"]
+for name, reqs in (("requirements-robot.txt", base), ("requirements-supervisor.txt", base + extra)):
+    with open(f"{sys.argv[1]}/{name}", "w") as f:
+        f.write("".join(f"{r}\n" for r in reqs))
+PYEOF
 for target in robot supervisor; do
     echo "docker-images: docker build --target $target --build-arg BASE=$BASE -t covtrack-$target"
     docker build --quiet --target "$target" --build-arg BASE="$BASE" -t "covtrack-$target" . \

@@ -5,8 +5,11 @@ router (the robot image running ``covtrack router``, so router and clients share
 Zenoh 1.10.2), the supervisor, and one service per agent and per target with explicit ids, so
 N agents need no hand editing.  Router, agents and targets run ``covtrack-robot`` (the base
 install), the supervisor ``covtrack-supervisor`` (``covtrack[supervisor]``): the two targets of
-the Dockerfile, built by ``make images``.  Every client connects to ``tcp/router:7447`` (or
-``$COVTRACK_ROUTER``, a router on another host) and keeps retrying for ``CONNECT_TIMEOUT_MS``,
+the Dockerfile, built by ``make images``.  The robots have the restart policy ``on-failure``:
+a robot killed, or cut off until it lost the supervisor, comes back and rejoins the run (the
+supervisor waits ``$COVTRACK_PROCESS_TIMEOUT`` s for it, ``supervisor.run.rejoin``).  Every
+client connects to ``tcp/router:7447`` (or ``$COVTRACK_ROUTER``, a router on another host) and
+keeps retrying for ``CONNECT_TIMEOUT_MS``,
 so start order does not matter; the router has a healthcheck the clients wait for, and its port
 is published on the host as ``$COVTRACK_PORT`` (default 7447).  The robots and the supervisor
 are on two Docker networks (``robots``, ``control``) joined only through the router.  The
@@ -55,6 +58,10 @@ SECRET = "covtrack_secret"  # the compose secret: the file the user made, mounte
 SECRET_FILE = "${COVTRACK_SECRET_FILE:-./secrets/covtrack.key}"
 SECRET_INSIDE = f"/run/secrets/{SECRET}"
 USER = "${COVTRACK_UID:-1000}:${COVTRACK_GID:-1000}"  # the secret file's owner
+# A robot killed, or cut off until it lost the supervisor (exit 3), is restarted and rejoins;
+# one that ends normally (exit 0 on Stop) is not. The supervisor waits PROCESS_TIMEOUT for it.
+ROBOT_RESTART = "on-failure"
+PROCESS_TIMEOUT = "${COVTRACK_PROCESS_TIMEOUT:-60}"
 HEALTHCHECK = ("import socket; "
                f"socket.create_connection(('127.0.0.1', {PORT}), 1).close()")
 
@@ -66,9 +73,9 @@ def _source(path: Path, base: Path) -> str:
 
 
 def _client(command: list[str], image: str, volumes: list[str], depends: dict,
-            network: str) -> dict:
+            network: str, restart: str = "no") -> dict:
     return {"image": image, "command": [*command, "--secret-file", SECRET_INSIDE], "init": True,
-            "restart": "no", "user": USER, "volumes": volumes, "secrets": [SECRET],
+            "restart": restart, "user": USER, "volumes": volumes, "secrets": [SECRET],
             "depends_on": depends, "networks": [network]}
 
 
@@ -104,7 +111,8 @@ def build(scenario: str | Path, *, base: str | Path = ".", robot_image: str = RO
     robots = [("agent", i) for i in range(sc.n_agents)]
     robots += [("target", t) for t in range(sc.n_targets)]
     sup = ["supervisor", inside, "--run-id", run, "--out", RUNS_DIR, "-e", CONNECT,
-           "--connect-timeout-ms", str(CONNECT_TIMEOUT_MS), "--no-progress"]
+           "--connect-timeout-ms", str(CONNECT_TIMEOUT_MS), "--no-progress",
+           "--process-timeout", PROCESS_TIMEOUT]
     depends = {**wait_router, **{f"{k}-{i}": {"condition": "service_started"}
                                  for k, i in robots}}
     services["supervisor"] = _client(sup, supervisor_image, [mount, f"./runs:{RUNS_DIR}"],
@@ -112,7 +120,8 @@ def build(scenario: str | Path, *, base: str | Path = ".", robot_image: str = RO
     for kind, i in robots:
         argv = [kind, "--run-id", run, "--id", str(i), "--scenario", inside, "-e", CONNECT,
                 "--connect-timeout-ms", str(CONNECT_TIMEOUT_MS)]
-        services[f"{kind}-{i}"] = _client(argv, robot_image, [mount], wait_router, ROBOTS_NET)
+        services[f"{kind}-{i}"] = _client(argv, robot_image, [mount], wait_router, ROBOTS_NET,
+                                          ROBOT_RESTART)
     return {"version": COMPOSE_VERSION, "services": services,
             "networks": {ROBOTS_NET: {}, CONTROL_NET: {}},
             "secrets": {SECRET: {"file": SECRET_FILE}}}

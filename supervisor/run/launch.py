@@ -163,7 +163,7 @@ def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeo
              "processes": len(fleet.children) + len(fleet.retired),
              "total_wall_s": time.perf_counter() - t0, "low_latency": low_latency,
              "access": adm.mode,
-             "faults": _fault_summary(sc, events)}
+             "faults": fault_summary(sc, events)}
     summary = rec.finish(end.outcome, extra, error=end.error)
     end.interrupted(summary, out)
     return summary
@@ -203,7 +203,7 @@ def session_config(sc: Scenario, connect: str, connect_timeout_ms: int = CONNECT
         raise ValueError(str(exc).split(" at /")[0]) from None
 
 
-def _fault_summary(sc: Scenario, events) -> dict:
+def fault_summary(sc: Scenario, events) -> dict:
     f = sc.faults
     out = {**{name: getattr(f, name) for name in FAULT_NAMES}, "seed": f.seed, "policy": f.policy,
            "kill": list(f.kill), "chaos_kill_prob": f.chaos_kill_prob,
