@@ -51,7 +51,7 @@ def test_importance_scenario_any_schedule_equals_centralised(seed):
 
 CRASHES = [  # (scenario, crashes, processes reported lost, redone steps)
     ("base", [Crash(("agent", 3), 4, 3)], ["agent:3"], 1),  # during the beacons
-    ("base", [Crash(("agent", 1), 6, 20)], ["agent:1"], 1),  # during GHS
+    ("base", [Crash(("agent", 1), 6, 12)], ["agent:1"], 1),  # during GHS (its 8th-18th)
     ("base", [Crash(("target", 2), 5, 1)], ["target:2"], 1),  # asked for o(5) during step 4
     ("base", [Crash(("agent", 2), 3, 2), Crash(("agent", 4), 3, 2)], ["agent:2", "agent:4"], 1),
     ("base", [Crash(("agent", 3), 2, 3), Crash(("agent", 0), 9, 8)], ["agent:3", "agent:0"], 2),
@@ -73,7 +73,7 @@ def test_a_crash_mid_step_is_respawned_and_the_run_equals_centralised(case, seed
 def test_a_redone_step_rewinds_the_agents_that_had_finished_it():
     """Agent 2 dies on its last message of step 0: agents 0, 1, 3 and 4 had sent Done(0) and
     moved, 5 had not; the redo of step 0 rewinds all five to where step 0 began."""
-    system = System(BASE, 3, [Crash(("agent", 2), 0, 16)])
+    system = System(BASE, 3, [Crash(("agent", 2), 0, 12)])
     assert_same_run(system.run(), REFERENCE["base"])
     agents = {i: p for (kind, i), p in system.procs.items() if kind == "agent"}
     assert [i for i, p in agents.items() if round_of(0, 0) in p.finished] == [0, 1, 3, 4]

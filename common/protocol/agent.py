@@ -11,8 +11,8 @@ round the supervisor started it with (``common.protocol.link.round_of(k, attempt
 3. Radio model: only beacons from within r are used (the others are counted and dropped: the
    medium's links are a superset); beacons from agents outside the medium's links are dropped.
    Cao's criterion, W_i and C_i (``common.control.pipeline.sense``, as the centralised run).
-4. GHS (``common.protocol.ghs``) with the r-neighbours, edge weight (distance, min id, max id); GHS
-   messages that arrive before the node can start are held and delivered at start.
+4. GHS (``common.protocol.ghs``) over the r-links in the RNG (``ghs_rng``), held until it starts;
+   weight (distance, min id, max id); one ``Ghs`` envelope per peer and moment (``ghs.frames``).
 5. When GHS halts: the Ando limit with the tree neighbours, move (``pipeline.act``), send
    ``Done(k)``.
 
@@ -37,7 +37,7 @@ from covtrack.common.control.knowledge import Known, heard_targets
 from covtrack.common.control.lloyd import Params, believed_position, uses_network
 from covtrack.common.control.memory import Memory, Received, receive
 from covtrack.common.control.pipeline import Sensed, act, cover, links, listen
-from covtrack.common.protocol import ghs
+from covtrack.common.protocol import ghs, ghs_rng
 from covtrack.common.protocol import messages as m
 from covtrack.common.protocol.actions import Send
 from covtrack.common.protocol.channel import mutual, passes
@@ -217,13 +217,14 @@ class AgentProtocol:
         if not self.network:
             targets = [self.targets[t] for t in sorted(self.targets)]
             self.sensed = cover(self.belief, self.heard, rect, boundary, targets, self.params)
-        self.links = links(self.id, self.belief, tree_links)
+        self.links = ghs_rng.rng_links(links(self.id, self.belief, tree_links), tree_links,
+                                       ghs_rng.linked_by(self.params.channel, self.step))
         self.node = ghs.GhsNode(self.id, self.step, self.links)
-        out = self._wrap(self.node.start())
+        outs = self.node.start()
         held, self.ghs_held = self.ghs_held, []
         for g in held:
-            out += self._deliver(g)
-        return out + self._progress()
+            outs += self._deliver(g)
+        return self._wrap(outs) + self._progress()
 
     def _on_ghs(self, msg: m.Ghs) -> list[Send]:
         if msg.dst != self.id:
@@ -232,22 +233,22 @@ class AgentProtocol:
         if self.node is None:
             self.ghs_held.append(msg)
             return []
-        return self._deliver(msg) + self._progress()
+        return self._wrap(self._deliver(msg)) + self._progress()
 
-    def _deliver(self, msg: m.Ghs) -> list[Send]:
+    def _deliver(self, msg: m.Ghs) -> list[ghs.Outgoing]:
         if msg.src not in self.links:
             self.counters["beyond_radio"] += 1
             return []
         try:
-            body = ghs.decode(list(msg.body))
+            body = ghs.decode_frame(msg.body)
         except ValueError:
             self.counters["rejected_ghs"] += 1
             return []
-        return self._wrap(self.node.handle(msg.src, body))
+        return [o for b in body for o in self.node.handle(msg.src, b)]
 
     def _wrap(self, outs: list[ghs.Outgoing]) -> list[Send]:
-        return [Send(("agent", o.dst), m.Ghs(self.step, self.id, o.dst, tuple(ghs.encode(o.msg))))
-                for o in outs]
+        return [Send(("agent", j), m.Ghs(self.step, self.id, j, tuple(body)))
+                for j, body in ghs.frames(outs)]
 
     # -- the network information model: gather Q(k) and the targets over the tree -------------
     def _gather(self) -> list[Send]:

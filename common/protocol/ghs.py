@@ -36,13 +36,16 @@ from covtrack.common.protocol.ghs_messages import (
     Weight,
     check_link,
     decode,
+    decode_frame,
     encode,
+    encode_frames,
     natural,
 )
 
 __all__ = [  # the message kinds and their encoding live in ghs_messages; importable from here
     "KINDS", "Accept", "ChangeRoot", "Connect", "Edge", "GhsNode", "Halt", "Initiate", "Message",
-    "Outgoing", "Reject", "Report", "State", "Test", "Weight", "decode", "encode",
+    "Outgoing", "Reject", "Report", "State", "Test", "Weight", "decode", "decode_frame", "encode",
+    "encode_frames", "frames",
 ]
 
 
@@ -58,6 +61,15 @@ class Edge(IntEnum):
 class Outgoing:
     dst: int
     msg: Message
+
+
+def frames(outs: list[Outgoing]) -> list[tuple[int, list]]:
+    """(peer, envelope body) for the messages of one moment: one body per peer, its messages
+    in order (``encode_frames``: a lone message as itself, else batches of up to 16)."""
+    peers: dict[int, list[Message]] = {}
+    for o in outs:
+        peers.setdefault(o.dst, []).append(o.msg)
+    return [(j, body) for j, msgs in peers.items() for body in encode_frames(msgs)]
 
 
 def _lt(a: Weight | None, b: Weight | None) -> bool:

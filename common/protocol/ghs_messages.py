@@ -5,7 +5,9 @@ ChangeRoot — plus Halt (docs/ghs.md), each tagged with the step it belongs to.
 message is ``[kind, step, *fields]`` of plain ints, floats, None and lists (msgpack-ready);
 ``decode`` validates every field and raises ValueError naming the bad one.  Edge weights are
 (distance, min id, max id), compared lexicographically, hence unique.  The node that exchanges
-these messages is ``common.protocol.ghs.GhsNode``.
+these messages is ``common.protocol.ghs.GhsNode``.  Several messages for one peer at one
+moment travel in one envelope: ``encode_frames`` / ``decode_frame`` (a frame's body is one
+message, or a list of up to ``BATCH_MAX`` messages).
 """
 
 from __future__ import annotations
@@ -148,3 +150,26 @@ def decode(obj: object) -> Message:
         raise ValueError(f"{cls.__name__}: expected {1 + len(names)} items "
                          f"[kind, {', '.join(names)}], got {len(obj)}")
     return cls(*(_field(cls, n, v) for n, v in zip(names, obj[1:], strict=True)))
+
+
+# -- batching: several messages for one peer in one envelope ---------------------------------
+
+BATCH_MAX = 16  # messages per envelope body (common.protocol.fields.GHS_MAX_LEN)
+
+
+def encode_frames(msgs: list[Message]) -> list[list]:
+    """The envelope bodies for ``msgs`` (in order, all for one peer): a lone message as itself
+    (``encode``), several as lists of up to BATCH_MAX encoded messages, in order."""
+    if len(msgs) == 1:
+        return [encode(msgs[0])]
+    return [[encode(m) for m in msgs[a:a + BATCH_MAX]] for a in range(0, len(msgs), BATCH_MAX)]
+
+
+def decode_frame(obj: object) -> list[Message]:
+    """Inverse of one ``encode_frames`` body: its messages, in order; ValueError naming the bad
+    item (the whole body is refused: nothing of a malformed batch is delivered)."""
+    if isinstance(obj, list | tuple) and obj and isinstance(obj[0], list | tuple):
+        if len(obj) > BATCH_MAX:
+            raise ValueError(f"GHS batch: {len(obj)} messages > {BATCH_MAX}")
+        return [decode(item) for item in obj]
+    return [decode(obj)]
