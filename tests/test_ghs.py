@@ -22,6 +22,7 @@ from hypothesis import strategies as st
 from covtrack.common.geometry.mst import disk_graph
 from covtrack.common.protocol import ghs, ghs_messages
 from covtrack.common.protocol.ghs import GhsNode, Outgoing, State, decode, encode
+from covtrack.common.protocol.ghs_rng import rng_links
 from tests.support import asyncnet
 from tests.support.asyncnet import Trace, run
 
@@ -91,13 +92,16 @@ def run_case(adj: Adj, seed: int, schedule: int = 0, step: int = 0):
     return nodes, run(nodes, seed, wake, link_sigma=sigma, wake_spread=spread)
 
 
-def check_run(adj: Adj, nodes: dict[int, GhsNode], trace: Trace, where: str) -> None:
+def check_run(adj: Adj, nodes: dict[int, GhsNode], trace: Trace, where: str,
+              reference: Adj | None = None) -> None:
+    """The run over ``adj`` is right; its tree is networkx's MST of ``reference`` (default
+    ``adj``: the pruned graph's runs are checked against the full graph's tree)."""
     g = to_nx(adj)
     assert all(nd.halted for nd in nodes.values()), f"a node did not halt: {where}"
     assert not any(nd.deferred for nd in nodes.values()), f"deferred messages left: {where}"
     links = {(i, j) for i, nd in nodes.items() for j in nd.tree_neighbours}
     assert all((j, i) in links for i, j in links), f"ends of a link disagree: {where}"
-    mst = {tuple(sorted(e)) for e in nx.minimum_spanning_tree(g).edges}
+    mst = {tuple(sorted(e)) for e in nx.minimum_spanning_tree(to_nx(reference or adj)).edges}
     assert {(i, j) for i, j in links if i < j} == mst, f"tree differs from networkx: {where}"
     assert trace.messages <= message_bound(adj), f"{trace.messages} messages: {where}"
     halts = sum(max(len(c) - 2, 0) for c in nx.connected_components(g))
@@ -107,12 +111,12 @@ def check_run(adj: Adj, nodes: dict[int, GhsNode], trace: Trace, where: str) -> 
     assert sent == received == Counter(trace.sent_by_type), where
 
 
-def check_all_schedules(adj: Adj, label: str, seed: int) -> Counter:
+def check_all_schedules(adj: Adj, label: str, seed: int, reference: Adj | None = None) -> Counter:
     deferrals: Counter = Counter()
     for schedule in range(len(SCHEDULES)):
         nodes, trace = run_case(adj, seed + schedule, schedule)
         check_run(adj, nodes, trace, f"{label}, replay: run_case(adj, {seed + schedule}, "
-                                     f"{schedule})")
+                                     f"{schedule})", reference)
         deferrals += sum((nd.deferrals for nd in nodes.values()), Counter())
     return deferrals
 
@@ -128,6 +132,48 @@ def test_random_geometric_graphs_give_networkx_mst(batch):
         deferrals += check_all_schedules(adj, label, seed=10 * case)
     # the three waits of the paper all happened within the batch
     assert deferrals["Connect"] > 0 and deferrals["Test"] > 0 and deferrals["Report"] > 0
+
+
+# -- GHS over the relative neighbourhood graph (what the agents run, common.protocol.ghs_rng) --
+
+def point_set(case: int) -> dict[int, tuple[float, float]]:
+    """Positions with many ties or none: the swarm's block (2.5 m grid), a 3 m grid (links of
+    exactly r = 6 m), a triangular lattice (equilateral triangles), a grid with holes, small
+    integer coordinates, uniform points; ids shuffled so the id order breaks ties variously."""
+    rng = np.random.default_rng(case)
+    n = 1 + (case * 7) % 60 if case % 10 else 100 + (case * 11) % 101
+    side = math.ceil(math.sqrt(n))
+    kind = case % 6
+    if kind == 0:
+        pts = [(2.5 * (a % side), 2.5 * (a // side)) for a in range(n)]
+    elif kind == 1:
+        pts = [(3.0 * (a % side), 3.0 * (a // side)) for a in range(n)]
+    elif kind == 2:
+        pts = [(3.0 * (a % side) + 1.5 * (a // side % 2), 3.0 * math.sqrt(0.75) * (a // side))
+               for a in range(n)]
+    elif kind == 3:
+        cells = rng.permutation(2 * n)[:n]
+        pts = [(2.5 * float(c % (2 * side)), 2.5 * float(c // (2 * side))) for c in cells]
+    elif kind == 4:
+        pts = [tuple(map(float, rng.integers(0, 2 * side + 1, size=2))) for _ in range(n)]
+    else:
+        pts = [tuple(map(float, p)) for p in rng.uniform(0.0, 3.0 * math.sqrt(n), size=(n, 2))]
+    ids = rng.permutation(n).tolist()
+    return {ids[a]: p for a, p in enumerate(pts)}
+
+
+def pruned(pts: dict[int, tuple[float, float]], full: Adj) -> Adj:
+    """Every node's RNG links, each node deciding from its own links and neighbours' positions."""
+    return {i: rng_links(full[i], {j: pts[j] for j in full[i]}) for i in full}
+
+
+@pytest.mark.parametrize("batch", range(4))
+def test_ghs_over_the_rng_gives_the_full_graphs_mst(batch):
+    for case in range(40 * batch, 40 * batch + 40):
+        pts = point_set(case)
+        full = disk_graph(pts, COMM_RADIUS_M)
+        check_all_schedules(pruned(pts, full), f"case {case} (pruned(point_set({case}), ...))",
+                            seed=7 * case, reference=full)
 
 
 # -- structured families ---------------------------------------------------------------------
