@@ -1,13 +1,17 @@
-"""Benchmark of GHS (common.protocol.ghs) on the in-memory asynchronous network
-(tests.support.asyncnet).
+"""Benchmark of GHS (common.protocol.ghs) on the full r-disk graph against GHS on its relative
+neighbourhood graph (common.protocol.ghs_rng, what the agents run), on the in-memory
+asynchronous network (tests.support.asyncnet); no Zenoh.
 
-Random geometric graphs at the base setup's density (N points uniform in a square of side
-3*sqrt(N) m, comm radius r = 2 s = 6 m), every node waking spontaneously, a few seeds per N.
-Prints one Markdown table: mean messages by type, total against the GHS bound 5 N log2 N + 2 E,
-the longest causal chain of messages, and wall time per run (best of 3 repeats of the same
-seeded run, building the nodes included). No assertions.
+Point sets: ``block`` (default) is the swarm benchmark's square block of agents 2.5 m apart
+(ceil(sqrt(N)) columns), ``uniform`` is N points uniform in a square of side 3*sqrt(N) m; the
+comm radius is r = 2 s = 6 m.  Every node wakes spontaneously; one seeded schedule per seed.
+Prints one Markdown table: per N and graph, the links E, the GHS messages of one step, the
+envelopes they travel in (``ghs.frames``: one per peer and moment), the bound 5 N log2 N + 2 E
+of the *full* disk graph and the messages' share of it, the longest causal chain of messages
+(hops), and the wall time per run (best of 3 repeats of the same seeded run, building the
+nodes and pruning included).  No assertions.
 
-    .venv/bin/python -m benchmarks.bench_ghs [--seeds 5]
+    .venv/bin/python -m benchmarks.bench_ghs [--seeds 5] [--points block|uniform]
 """
 
 from __future__ import annotations
@@ -15,61 +19,98 @@ from __future__ import annotations
 import argparse
 import math
 import time
-from collections import Counter
 
 import numpy as np
 
 from covtrack.common.geometry.mst import disk_graph
-from covtrack.common.protocol.ghs import KINDS, GhsNode
+from covtrack.common.protocol.ghs import GhsNode, frames
+from covtrack.common.protocol.ghs_rng import rng_links
 from tests.support.asyncnet import run
 
 COMM_RADIUS_M = 6.0
+SPACING_M = 2.5
 SIZES = (6, 16, 50, 100, 200)
 REPEATS = 3
 
 
-def one_run(n: int, seed: int) -> dict:
-    rng = np.random.default_rng(seed)
-    pts = rng.uniform(0.0, 3.0 * math.sqrt(n), size=(n, 2))
-    adj = disk_graph({i: (float(x), float(y)) for i, (x, y) in enumerate(pts)}, COMM_RADIUS_M)
-    edges = sum(map(len, adj.values())) // 2
+def points(kind: str, n: int) -> dict[int, tuple[float, float]]:
+    if kind == "block":
+        cols = math.ceil(math.sqrt(n))
+        return {a: (SPACING_M * (a % cols), SPACING_M * (a // cols)) for a in range(n)}
+    rng = np.random.default_rng(n)
+    return {a: (float(x), float(y)) for a, (x, y) in
+            enumerate(rng.uniform(0.0, 3.0 * math.sqrt(n), size=(n, 2)))}
+
+
+class Counted:
+    """A GhsNode that also counts the envelopes its outputs travel in (``ghs.frames``)."""
+
+    def __init__(self, node: GhsNode, tally: list[int]) -> None:
+        self.node, self.tally = node, tally
+
+    def start(self):
+        return self._count(self.node.start())
+
+    def handle(self, src, msg):
+        return self._count(self.node.handle(src, msg))
+
+    def _count(self, outs):
+        self.tally[0] += len(frames(outs))
+        return outs
+
+
+def build(pts, full, graph: str) -> dict:
+    if graph == "full":
+        return full
+    return {i: rng_links(full[i], {j: pts[j] for j in full[i]}) for i in full}
+
+
+def one_run(pts, full, graph: str, seed: int) -> dict:
     walls = []
     for _ in range(REPEATS):  # same seed, same run: keep the least disturbed wall time
         t0 = time.perf_counter()
-        nodes = {i: GhsNode(i, 0, adj[i]) for i in adj}
+        adj, tally = build(pts, full, graph), [0]
+        nodes = {i: Counted(GhsNode(i, 0, adj[i]), tally) for i in adj}
         trace = run(nodes, seed)
         walls.append(time.perf_counter() - t0)
-    wall = min(walls)
-    return {"E": edges, "by_type": Counter(trace.sent_by_type), "total": trace.messages,
-            "bound": 5 * n * math.log2(n) + 2 * edges, "chain": trace.longest_chain,
-            "wall_ms": 1e3 * wall}
+    return {"E": sum(map(len, adj.values())) // 2, "msgs": trace.messages, "frames": tally[0],
+            "chain": trace.longest_chain, "wall_ms": 1e3 * min(walls),
+            "tree": sorted((i, j) for i, nd in nodes.items() for j in nd.node.tree_neighbours)}
 
 
-def row(n: int, runs: list[dict]) -> list[str]:
+def row(n: int, graph: str, runs: list[dict], bound: float) -> list[str]:
     def mean(key: str) -> float:
         return sum(r[key] for r in runs) / len(runs)
 
-    by_type = [sum(r["by_type"][k.__name__] for r in runs) / len(runs) for k in KINDS]
-    ratio = max(r["total"] / r["bound"] for r in runs)
-    return [str(n), f"{mean('E'):.0f}", *(f"{v:.0f}" for v in by_type), f"{mean('total'):.0f}",
-            f"{mean('bound'):.0f}", f"{ratio:.2f}", f"{mean('chain'):.0f}",
+    return [str(n), graph, f"{mean('E'):.0f}", f"{mean('msgs'):.0f}", f"{mean('frames'):.0f}",
+            f"{bound:.0f}", f"{max(r['msgs'] for r in runs) / bound:.2f}", f"{mean('chain'):.0f}",
             str(max(r["chain"] for r in runs)), f"{mean('wall_ms'):.1f}"]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=5, help="runs per size (seeds 0..k-1)")
+    parser.add_argument("--seeds", type=int, default=5, help="schedules per size (seeds 0..k-1)")
+    parser.add_argument("--points", choices=("block", "uniform"), default="block")
     args = parser.parse_args()
-    header = ["N", "E", *(k.__name__ for k in KINDS), "total", "bound", "max total/bound",
+    header = ["N", "graph", "E", "messages", "envelopes", "bound (full)", "max msgs/bound",
               "chain", "max chain", "ms/run"]
-    print(f"GHS on random geometric graphs, r = {COMM_RADIUS_M} m, side = 3*sqrt(N) m, "
-          f"{args.seeds} seeds per N (means unless marked max)\n")
+    print(f"GHS per step, {args.points} points, r = {COMM_RADIUS_M} m, {args.seeds} schedules "
+          f"per N (means unless marked max)\n")
     print("| " + " | ".join(header) + " |")
-    print("|" + "|".join("---:" for _ in header) + "|")
+    print("|" + "|".join("---:" if h != "graph" else "---" for h in header) + "|")
     for n in SIZES:
-        runs = [one_run(n, seed) for seed in range(args.seeds)]
-        print("| " + " | ".join(row(n, runs)) + " |")
-
+        pts = points(args.points, n)
+        full = disk_graph(pts, COMM_RADIUS_M)
+        edges = sum(map(len, full.values())) // 2
+        bound = 5 * n * math.log2(n) + 2 * edges
+        runs = {"full": [], "rng": []}
+        for seed in range(args.seeds):  # A/B interleaved: both graphs see the same load
+            for graph in runs:
+                runs[graph].append(one_run(pts, full, graph, seed))
+        for graph, rs in runs.items():
+            print("| " + " | ".join(row(n, graph, rs, bound)) + " |")
+        if len({tuple(r["tree"]) for rs in runs.values() for r in rs}) != 1:
+            print(f"| {n} | TREES DIFFER | | | | | | | | |")
 
 if __name__ == "__main__":
     main()
