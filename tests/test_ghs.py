@@ -20,9 +20,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from covtrack.common.geometry.mst import disk_graph
-from covtrack.common.protocol import ghs, ghs_messages
+from covtrack.common.protocol import ghs, ghs_messages, ghs_rng
 from covtrack.common.protocol.ghs import GhsNode, Outgoing, State, decode, encode
-from covtrack.common.protocol.ghs_rng import rng_links
 from tests.support import asyncnet
 from tests.support.asyncnet import Trace, run
 
@@ -164,7 +163,7 @@ def point_set(case: int) -> dict[int, tuple[float, float]]:
 
 def pruned(pts: dict[int, tuple[float, float]], full: Adj) -> Adj:
     """Every node's RNG links, each node deciding from its own links and neighbours' positions."""
-    return {i: rng_links(full[i], {j: pts[j] for j in full[i]}) for i in full}
+    return {i: ghs_rng.rng_links(full[i], {j: pts[j] for j in full[i]}) for i in full}
 
 
 @pytest.mark.parametrize("batch", range(4))
@@ -432,8 +431,8 @@ def test_property_a_seed_replays_its_run(adj, seed, schedule):
 
 # -- purity of the core -----------------------------------------------------------------------
 
-@pytest.mark.parametrize("module", [ghs, ghs_messages, asyncnet],
-                         ids=["ghs", "ghs_messages", "asyncnet"])
+@pytest.mark.parametrize("module", [ghs, ghs_messages, ghs_rng, asyncnet],
+                         ids=["ghs", "ghs_messages", "ghs_rng", "asyncnet"])
 def test_core_modules_do_no_io(module):
     tree = ast.parse(Path(module.__file__).read_text())
     imported = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import)
