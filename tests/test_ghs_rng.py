@@ -23,7 +23,7 @@ from covtrack.common.protocol.channel import Channel, passes
 from covtrack.common.protocol.ghs_messages import BATCH_MAX, decode_frame, encode_frames
 from covtrack.common.protocol.ghs_rng import linked_by, rng_links
 from covtrack.common.scenario.schema import FaultSpec
-from tests.test_ghs import ALL_KINDS, COMM_RADIUS_M, point_set, to_nx
+from tests.test_ghs import ALL_KINDS, COMM_RADIUS_M, check_all_schedules, point_set, to_nx
 
 Pts = dict[int, tuple[float, float]]
 
@@ -117,6 +117,14 @@ def test_best_effort_both_ends_decide_alike_with_the_channels_witness(case):
         g = agreed_graph(pts, channel, step)
         kept = local_rng(pts, g, linked_by(channel, step))
         check_pruning(pts, g, kept, f"point_set({case}), step {step}")
+
+
+@pytest.mark.parametrize("case", range(0, 60, 3))
+def test_best_effort_ghs_over_the_pruned_graph_gives_gs_tree(case):
+    pts, channel = point_set(case), lossy(case, 0.3)
+    g = agreed_graph(pts, channel)
+    check_all_schedules(local_rng(pts, g, linked_by(channel, 0)), f"best effort, case {case}",
+                        seed=case, reference=g)
 
 
 def test_best_effort_without_the_channels_witness_the_ends_disagree():
