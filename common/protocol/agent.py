@@ -23,10 +23,9 @@ model (``pipeline.listen``); when GHS halts the agent gathers Q(k) and the targe
 (``Info``, the saturation of ``common.protocol.convergecast``), then decides whether it is a
 boundary agent, covers (``pipeline.cover``), moves and reports what it knew in ``Done``.
 
-Messages of a later round are held until that round starts; messages of an earlier round (or of
-the current one once Done is sent) are counted as stale and dropped.  A ``StepStart`` of a new
-round for the same step (the supervisor redoes a step after a crash) rewinds the agent to where
-it stood when the step began, or to ``StepStart.pose`` if it (re)joined after a loss.
+Messages of a later round are held until it starts; those of an earlier round (or of the current
+one once Done is sent) are stale and dropped.  A ``StepStart`` of a new round for the same step
+(a step redone after a crash) rewinds the agent to where the step began, or to its ``pose``.
 """
 
 from __future__ import annotations
