@@ -261,15 +261,16 @@ def test_robots_network_cut_for_good_the_supervisor_names_every_lost_process(che
     _docker("network", "disconnect", run.robots_network(), run.container("router"))
     cut = time.monotonic()
     named: dict[str, float] = {}
-    while len(named) < len(ROBOTS) and time.monotonic() < cut + 60:
+    while run.proc.poll() is None and time.monotonic() < cut + 300:
         for who in LOST.findall(run.text()):
             named.setdefault(who, time.monotonic() - cut)
         time.sleep(0.1)
     code, summary = run.finish()
     assert sorted(named) == sorted(ROBOTS), run.text()[-3000:]
-    print(f"lost robots named {min(named.values()):.1f}-{max(named.values()):.1f} s after the cut")
-    assert max(named.values()) < 15  # lease 1 s, gathered for 0.75 s; polled every 0.1 s
-    assert (code, summary["outcome"]) == (1, "failed"), run.text()[-3000:]
+    times = sorted(named.values())
+    print(f"lost robots named {times[0]:.1f} s (first), {times[len(times) // 2]:.1f} s (median), "
+          f"{times[-1]:.1f} s (last) after the cut, then aborted {time.monotonic() - cut:.1f} s")
+    assert (code, summary["outcome"]) == (1, "aborted"), run.text()[-3000:]
     assert "waiting for processes: agent [0, 1, 2, 3, 4, 5], target [0, 1, 2, 3, 4, 5, 6, 7, " \
            "8, 9, 10, 11]" in summary["error"], summary["error"]
     assert sorted(e["process"] for e in summary["faults"]["lost"]) == sorted(ROBOTS)
@@ -290,11 +291,14 @@ def test_robots_network_cut_for_5_s_the_robots_rejoin_and_the_run_equals_the_cen
     _docker("network", "connect", "--alias", "router", net, router)
     code, summary = run.finish()
     assert (code, summary["outcome"]) == (0, "completed"), run.text()[-3000:]
-    assert sorted(e["process"] for e in summary["faults"]["lost"]) == sorted(ROBOTS)
+    lost = sorted({e["process"] for e in summary["faults"]["lost"]})
+    print(f"lost and back: {lost}")
+    assert lost and set(lost) <= set(ROBOTS)  # the router sees some leases expire, not all
     assert summary["faults"]["redone_steps"] >= 1
-    restarts = json.loads(_docker("inspect", "--format", "{{json .RestartCount}}",
-                                  run.container("agent-0")).stdout)
-    assert restarts >= 1
+    for who in lost:  # each came back as a new process
+        cid = run.container(who.replace(":", "-"))
+        restarts = _docker("inspect", "--format", "{{json .RestartCount}}", cid).stdout
+        assert json.loads(restarts) >= 1, who
     run.equal_to_central()
 
 

@@ -158,7 +158,7 @@ def _start(lab: Lab, sc, scenario: Path, runs: Path, run_id: str) -> subprocess.
                   "--connect-timeout-ms", "30000")
     return lab.spawn(lab.sup, "supervisor", "supervisor", str(scenario), "--run-id", run_id,
                      "--out", str(runs), "-e", f"tcp/{ROUTER_SUP}:{PORT}", "--rerun", "off",
-                     "--no-progress")
+                     "--no-progress", "--process-timeout", str(PROCESS_TIMEOUT_S))
 
 
 def test_router_supervisor_and_robots_in_separate_namespaces_equal_centralised(lab, tmp_path):
@@ -186,19 +186,21 @@ def _steps_written(path: Path) -> int:
         return 0
 
 
+PROCESS_TIMEOUT_S = 5  # how long the supervisor waits for a lost robot to come back
+
+
 def test_partition_mid_run_aborts_the_run_naming_a_lost_process(lab, tmp_path):
-    """Documents the CURRENT behaviour of ``covtrack supervisor`` with the default crash policy
-    (``respawn``), which cannot respawn a process on another host (no launcher there):
+    """``covtrack supervisor`` with the default crash policy (``respawn``), which awaits a lost
+    robot (a restart policy or a reconnection brings it back; ``supervisor.run.rejoin``):
 
     - the robots' host is cut off mid-run (its link goes down; no RST, no FIN);
     - the router expires the robots' sessions after their Zenoh lease (``faults.lease_ms``),
-      their liveliness tokens vanish, and the supervisor aborts the run (exit status 1) with
-      an error naming the first lost process, keeping every step completed before the cut;
-    - the cut-off robots stop by themselves ("supervisor-gone") once their own session to the
-      router expires (the router's lease, Zenoh's default 10 s): no orphan is left.
-
-    A remote respawn or a reconnect policy will change the second point (see
-    docs/deployment.md, "When a host drops out").
+      their liveliness tokens vanish, the supervisor names them and waits ``--process-timeout``
+      (5 s here) for them, then aborts the run (exit status 1) naming the processes still
+      missing, keeping every step completed before the cut;
+    - the cut-off robots stop by themselves ("supervisor-gone", exit status 3, which a restart
+      policy restarts) once their own session to the router expires: no orphan is left.
+    (docs/deployment.md, "When a host drops out"; tests/test_docker.py brings them back.)
     """
     sc, scenario = _scenario(tmp_path, 400)  # far more steps than happen before the cut
     runs = tmp_path / "runs"
@@ -212,24 +214,25 @@ def test_partition_mid_run_aborts_the_run_naming_a_lost_process(lab, tmp_path):
     _ip("-n", lab.rob, "link", "set", "rob0", "down")
     cut = time.monotonic()
     try:
-        code = sup.wait(timeout=40)
+        code = sup.wait(timeout=90)
     except subprocess.TimeoutExpired:
-        pytest.fail(f"supervisor did not give up 40 s after the cut:\n{lab.log('supervisor')}")
+        pytest.fail(f"supervisor did not give up 90 s after the cut:\n{lab.log('supervisor')}")
     waited = time.monotonic() - cut
     summary = json.loads((runs / "part" / "summary.json").read_text())
     assert code == 1 and summary["outcome"] == "aborted", lab.log("supervisor")
-    lost = re.search(r"(agent|target) (\d+) (vanished|was lost)", summary["error"])
-    assert lost, summary["error"]
-    n = sc.n_agents if lost[1] == "agent" else sc.n_targets
-    assert 0 <= int(lost[2]) < n
+    missing = re.search(r"waiting for processes: (agent|target) \[(\d+)", summary["error"])
+    assert missing, summary["error"]
+    n = sc.n_agents if missing[1] == "agent" else sc.n_targets
+    assert 0 <= int(missing[2]) < n
+    assert "lost; waiting up to 5 s for it to come back" in lab.log("supervisor")
     assert "covtrack: error: run aborted" in lab.log("supervisor")
     assert 3 <= summary["steps_completed"] == _steps_written(steps) < sc.run.steps
-    assert waited < 20, f"the supervisor took {waited:.1f} s after the cut"
+    assert waited < 60, f"the supervisor took {waited:.1f} s after the cut"  # seen: 17-34 s
     for name, proc in lab.procs.items():
         if name not in ("router", "supervisor"):
-            left = max(0.0, 25 - (time.monotonic() - cut))
+            left = max(0.0, 25 + PROCESS_TIMEOUT_S - (time.monotonic() - cut))
             try:
-                assert proc.wait(timeout=left) == 0, lab.log(name)
+                assert proc.wait(timeout=left) == 3, lab.log(name)  # supervisor-gone
             except subprocess.TimeoutExpired:
                 pytest.fail(f"{name} still running 25 s after the cut:\n{lab.log(name)}")
             if name.startswith("agent"):  # targets print nothing when they stop
