@@ -15,10 +15,17 @@ from dataclasses import dataclass, field
 
 from covtrack.common.control import trajectories as tj
 from covtrack.common.control.knowledge import record_rect, tree_knowledge
-from covtrack.common.control.lloyd import Params, believed_position, uses_network
-from covtrack.common.control.pipeline import act, cover, listen
+from covtrack.common.control.lloyd import (
+    Params,
+    believed_position,
+    coverages,
+    region_for,
+    uses_network,
+)
+from covtrack.common.control.pipeline import Sensed, act, cover, listen
 from covtrack.common.control.tracking import boundary_agents, bounding_rect
 from covtrack.common.geometry.mst import minimum_spanning_forest, tree_neighbours
+from covtrack.common.geometry.pairs import RadioPairs
 from covtrack.common.scenario.schema import Scenario
 from covtrack.common.types import Point
 
@@ -94,21 +101,37 @@ def step_record(k: int, agents: list[dict], targets: list[Point] | Mapping[int, 
     }
 
 
-def _candidates(belief: dict[int, Point], r: float):
-    """i -> ids that may be within r of agent i (a superset; ``heard_within`` decides).
+BATCH_MIN = 65  # from this many agents the radio, the tree and the cells are vectorised
 
-    All agents for small teams; a k-d tree query with a little slack above 64 agents, so the
-    radio model costs O(N log N) instead of O(N²) — the heard lists are the same.
+
+def _reliable(params: Params, st: State, belief: dict[int, Point], targets: list[Point]):
+    """(heard, tree, views, sensed) of step ``st.step`` with reliable delivery.
+
+    Small teams: every agent's ``listen`` and ``cover``, Kruskal's tree.  From ``BATCH_MIN``
+    agents the same numbers from arrays: the r-links of a k-d tree (``pairs.RadioPairs``), the
+    tree of their ranked weights and all cells in one pass (``lloyd.coverages``).
     """
-    ids = sorted(belief)
-    if len(ids) <= 64:
-        return lambda i: ids
-    from scipy.spatial import cKDTree
+    r, ids = params.comm_radius, sorted(belief)
+    if len(ids) < BATCH_MIN:
+        heard = {i: listen(belief[i], ((j, belief[j]) for j in ids if j != i), params)
+                 for i in ids}
+        tree = tree_neighbours(minimum_spanning_forest(belief, r))
+        views = _views(params, st.positions, belief, tree, targets)
+        return heard, tree, views, _cover_each(params, belief, heard, views)
+    pairs = RadioPairs.of(belief, r)
+    heard = dict(zip(ids, pairs.heard(belief), strict=True))
+    tree = tree_neighbours(pairs.forest())
+    views = _views(params, st.positions, belief, tree, targets)
+    qs = [region_for(params.method, params.area, views[i][0] if views[i][1] else None)
+          for i in ids]
+    covs = coverages([belief[i] for i in ids], pairs.cell_pairs(), qs,
+                     [views[i][2] for i in ids], params)
+    return heard, tree, views, {i: Sensed(belief[i], heard[i], views[i][1], c)
+                                for i, c in zip(ids, covs, strict=True)}
 
-    pts = [belief[i] for i in ids]
-    hits = cKDTree(pts).query_ball_point(pts, r * (1.0 + 1e-9) + 1e-9)
-    by_id = {i: [ids[n] for n in hit] for i, hit in zip(ids, hits, strict=True)}
-    return by_id.__getitem__
+
+def _cover_each(params: Params, belief, heard, views) -> dict:
+    return {i: cover(belief[i], heard[i], *views[i][:3], params) for i in sorted(belief)}
 
 
 def simulate_step(sc: Scenario, params: Params, st: State) -> tuple[dict, State]:
@@ -117,7 +140,8 @@ def simulate_step(sc: Scenario, params: Params, st: State) -> tuple[dict, State]
     Every agent hears the beacons from within r (``pipeline.listen``), the tree is Prim's MST
     of the r-disk graph of the beliefs, Q(k), the boundary agents and the targets come from the
     supervisor (service) or from each agent's tree (network, ``knowledge.tree_knowledge``),
-    every agent covers (``pipeline.cover``) and acts (``pipeline.act``).
+    every agent covers (``pipeline.cover``, or ``_reliable``'s batch) and acts
+    (``pipeline.act``).
     """
     k = st.step
     targets = target_positions(sc, k)
@@ -126,19 +150,12 @@ def simulate_step(sc: Scenario, params: Params, st: State) -> tuple[dict, State]
         from covtrack.common.besteffort import receive_all
 
         heard, tree, views, counts, memory = receive_all(params, st, belief, targets)
+        sensed = _cover_each(params, belief, heard, views)
     else:
-        near = _candidates(belief, params.comm_radius)
-        heard = {i: listen(belief[i], ((j, belief[j]) for j in near(i) if j != i), params)
-                 for i in sorted(belief)}
-        tree = tree_neighbours(minimum_spanning_forest(belief, params.comm_radius))
-        views = _views(params, st.positions, belief, tree, targets)
+        heard, tree, views, sensed = _reliable(params, st, belief, targets)
         counts, memory = {}, {}
-    outs = {}
-    for i in sorted(belief):
-        rect, boundary, known_targets, knowledge = views[i]
-        sensed = cover(belief[i], heard[i], rect, boundary, known_targets, params)
-        outs[i] = act(st.positions[i], st.headings.get(i, 0.0), sensed, tree.get(i, []), params,
-                      knowledge, counts.get(i))
+    outs = {i: act(st.positions[i], st.headings.get(i, 0.0), sensed[i], tree.get(i, []),
+                   params, views[i][3], counts.get(i)) for i in sorted(belief)}
     agents = [agent_record(i, **o.report()) for i, o in outs.items()]
     rect = (record_rect({a["id"]: a.get("rect") for a in agents}) if uses_network(params)
             else views[None])

@@ -109,6 +109,23 @@ def coverage(p: Point, heard, q: Rect | None, targets: list[Point], params: Para
     return Coverage(cell, centroid(cell, m))
 
 
+def coverages(beliefs: list[Point], pairs, qs: list[Rect | None], targets: list[list[Point]],
+              params: Params) -> list[Coverage]:
+    """``coverage`` of many agents at once, the same numbers (``batch_fan.limited_cells``).
+
+    ``pairs``: who knows whom (``batch_fan.known_pairs`` or ``pairs.RadioPairs.cell_pairs``);
+    ``qs``, ``targets``: each agent's Q and the targets it uses.  Imported here: only the
+    centralised step of a large team uses it, never an agent process.
+    """
+    from covtrack.common.geometry.batch_fan import limited_cells
+
+    cells, cents = limited_cells(beliefs, params.sensing_radius, qs, pairs, params.safety_radius)
+    if params.method == "importance":
+        cents = [centroid(c, gaussian_moments(c, list(t), params.sigma2))
+                 for c, t in zip(cells, targets, strict=True)]
+    return [Coverage(c, x) for c, x in zip(cells, cents, strict=True)]
+
+
 def next_position(
     p_true: Point, p_belief: Point, c: Point, partners: list[Point], heading: float,
     params: Params,

@@ -1,0 +1,208 @@
+"""Cao's loop for many cells at once: ``voronoi.limited_cell``'s clipping, vectorised over cells.
+
+The polygons of all cells are rows of padded arrays (x, y, edge tag, edge offset; ``n`` vertices
+per row).  Pass k clips every cell still running by its k-th nearest candidate, so a step of
+1000 cells is ~10–30 passes of numpy operations instead of ~8000 Python clips.
+
+Bit for bit the scalar code (``clipping.clip_clean``, ``voronoi.limited_cell``): every number is
+made by the same IEEE operations in the same order (a − b, a·b, a / b and sqrt are correctly
+rounded in numpy as in Python), comparisons are the same ones (``a <= tol``, ``d > stop``;
+``max``/``min`` of Python become ``where`` with Python's tie rule), and the distances come in
+from ``math.hypot`` (numpy's ``hypot`` differs from it in ~0.6 % of cases).  ``dedupe`` runs
+after every clip; the scalar code's ``clean`` shortcut skips it only where it would drop
+nothing.  ``tests/test_batch_cells.py`` checks the equality on random and degenerate teams.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from covtrack.common.geometry.clipping import EPS
+
+EDGE_AREA = -1  # as in voronoi (which imports this package's modules, not the other way)
+EDGE_FREE = -2
+STOP_SLACK = 1.0 + 1e-9  # voronoi._STOP_SLACK
+
+
+@dataclass
+class Rows:
+    """Convex polygons as padded rows: v[r, k] = (x, y, tag, offset) of vertex k of row r for
+    k < n[r]; tag and offset (NaN: none) belong to edge k (vertex k -> k + 1).  Tags are agent
+    ids or EDGE_*, exact as floats (|id| < 2**53)."""
+
+    v: np.ndarray  # (rows, width, 4)
+    n: np.ndarray  # (rows,)
+
+    def take(self, rows) -> Rows:
+        return Rows(self.v[rows], self.n[rows])
+
+    def width(self) -> int:
+        return self.v.shape[1]
+
+    def widen(self, w: int) -> Rows:
+        if w <= self.v.shape[1]:
+            return self
+        out = np.zeros((len(self.n), w, 4))
+        out[:, :self.v.shape[1]] = self.v
+        return Rows(out, self.n)
+
+    def put(self, rows, other: Rows) -> None:
+        self.v[rows, :other.v.shape[1]] = other.v
+        self.n[rows] = other.n
+
+    def valid(self) -> np.ndarray:
+        return np.arange(self.v.shape[1])[None, :] < self.n[:, None]
+
+
+def start_rows(centers: np.ndarray, radius: float, rects: list) -> Rows:
+    """``voronoi._start`` for every cell: Q relative to p_i, or the box just around B(p_i, s)."""
+    m = len(centers)
+    box = np.array([r is None for r in rects], dtype=bool)
+    if box.any() and not math.isfinite(radius):
+        raise ValueError("limited_cell: an infinite radius needs a bounding rectangle")
+    h = radius * 1.000001 if math.isfinite(radius) else 0.0
+    lim = np.array([(-h, h, -h, h) if r is None else r for r in rects], dtype=float)
+    lim = lim.reshape(m, 4)
+    ox = np.where(box, 0.0, centers[:, 0])
+    oy = np.where(box, 0.0, centers[:, 1])
+    x0, x1 = lim[:, 0] - ox, lim[:, 1] - ox
+    y0, y1 = lim[:, 2] - oy, lim[:, 3] - oy
+    v = np.empty((m, 4, 4))
+    v[:, :, 0] = np.stack([x0, x1, x1, x0], axis=1)
+    v[:, :, 1] = np.stack([y0, y0, y1, y1], axis=1)
+    v[:, :, 2] = np.where(box, EDGE_FREE, EDGE_AREA)[:, None]
+    v[:, :, 3] = np.nan
+    return Rows(v, np.full(m, 4, dtype=np.intp))
+
+
+def _next(n: np.ndarray, w: int) -> np.ndarray:
+    """Index of each vertex's successor (k + 1, or 0 after the last vertex of the row)."""
+    nb = np.arange(1, w + 1)[None, :]
+    return np.where(nb < n[:, None], nb, 0)
+
+
+def _succ(a: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """a[r, k + 1], with the row's vertex 0 after its last one (rows with n >= 1)."""
+    out = np.empty_like(a)
+    out[:, :-1] = a[:, 1:]
+    out[np.arange(len(n)), n - 1] = a[:, 0]
+    return out
+
+
+def reach(p: Rows, radius: float) -> np.ndarray:
+    """``voronoi._reach``: min(s, largest |vertex|) of each (non-empty) row."""
+    x, y = p.v[:, :, 0], p.v[:, :, 1]
+    far = np.sqrt(np.where(p.valid(), x * x + y * y, -np.inf).max(axis=1))
+    return np.where(far < radius, far, radius)  # Python's min(s, far)
+
+
+def _gather(m: int, w: int, parts) -> Rows:
+    """Rows of width w from (row, column, values) parts."""
+    v = np.zeros((m, w, 4))
+    for r, k, val in parts:
+        v[r, k] = val
+    return Rows(v, np.zeros(m, dtype=np.intp))
+
+
+def outside(p: Rows, nx, ny, c):
+    """Signed distances d of the vertices to the lines, their tolerance, and which rows have a
+    vertex with d > tol (the rows a clip changes; ``clip_clean`` returns the others as they are).
+    """
+    d = (nx[:, None] * p.v[:, :, 0] + ny[:, None] * p.v[:, :, 1]) - c[:, None]
+    tol = (EPS * (1.0 + np.abs(c)))[:, None]
+    return d, tol, (~(d <= tol) & p.valid()).any(axis=1)
+
+
+def clip_rows(p: Rows, d, tol, c, tag) -> Rows:
+    """``clipping.clip_clean`` of row r by the half-plane with distances d (``outside``) and
+    offset c[r]; the new edge gets tag[r].  Then ``dedupe_rows``."""
+    m, w, _ = p.v.shape
+    valid = p.valid()
+    db = _succ(d, p.n)
+    ina = (d <= tol) & valid
+    cut = ((ina & (db > tol)) | (~(d <= tol) & (db <= tol))) & valid
+    with np.errstate(divide="ignore", invalid="ignore"):  # u is used only where a cut is
+        u = (d / (d - db))[:, :, None]
+        pts = p.v[:, :, :2] + u * (_succ(p.v[:, :, :2], p.n) - p.v[:, :, :2])
+    new = np.stack([tag, c], axis=1)[:, None, :]
+    cv = np.concatenate([pts, np.where(ina[:, :, None], new, p.v[:, :, 2:])], axis=2)
+    cnt = ina.astype(np.intp) + cut
+    pos = np.cumsum(cnt, axis=1) - cnt
+    ra, ka = np.nonzero(ina)
+    rc, kc = np.nonzero(cut)
+    out = _gather(m, max(int(pos[:, -1].max() + cnt[:, -1].max()), 1), [
+        (ra, pos[ra, ka], p.v[ra, ka]), (rc, pos[rc, kc] + ina[rc, kc], cv[rc, kc])])
+    out.n = pos[:, -1] + cnt[:, -1]
+    return dedupe_rows(out)
+
+
+def dedupe_rows(p: Rows) -> Rows:
+    """``clipping.dedupe``: drop each vertex equal (to EPS) to its successor; < 3 left: empty."""
+    valid = p.valid()
+    xy = p.v[:, :, :2]
+    drop = (np.abs(xy - _succ(xy, p.n)) <= EPS).all(axis=2) & valid
+    if drop.any():
+        keep = valid & ~drop
+        pos = np.cumsum(keep, axis=1) - keep
+        r, k = np.nonzero(keep)
+        out = _gather(len(p.n), p.v.shape[1], [(r, pos[r, k], p.v[r, k])])
+        out.n = keep.sum(axis=1)
+        p = out
+    p.n = np.where(p.n < 3, 0, p.n)
+    return p
+
+
+def _short_edges(p: Rows) -> np.ndarray:
+    """Rows with a zero-length edge (which ``dedupe`` would drop)."""
+    xy = p.v[:, :, :2]
+    return ((np.abs(xy - _succ(xy, p.n)) <= EPS).all(axis=2) & p.valid()).any(axis=1)
+
+
+def cao_rows(centers: np.ndarray, radius: float, rects: list, pairs, safety: float):
+    """``voronoi.limited_cell``'s loop for every cell: (final Rows, candidates used per cell).
+
+    ``pairs`` = (owner, other, qx, qy, d): cell ``owner`` knows agent id ``other`` at
+    (qx, qy) relative to its centre, d = math.hypot(qx, qy); any order.  A row is clipped
+    only where the half-plane cuts it, or before its first dedupe (``clean`` of the scalar loop).
+    """
+    owner, other, qx, qy, d = pairs
+    m = len(centers)
+    final = start_rows(centers, radius, rects)
+    stop = 2.0 * (reach(final, radius) + safety)
+    sel = np.flatnonzero(~(d > stop[owner] * STOP_SLACK))
+    sel = sel[np.lexsort((other[sel], d[sel], owner[sel]))]
+    ncand = np.bincount(owner[sel], minlength=m)
+    first = np.cumsum(ncand) - ncand
+    used = np.zeros(m, dtype=np.intp)
+    live = np.flatnonzero(ncand > 0)
+    cur, stop, k = final.take(live), stop[live], 0
+    dirty = _short_edges(cur)
+    while len(live):
+        idx = sel[first[live] + k]
+        go = ~(d[idx] > stop)
+        used[live[go]] += 1
+        j = np.flatnonzero(go & ~(d[idx] <= EPS))  # a coincident agent has no bisector
+        ij, dj = idx[j], d[idx[j]]
+        off = 0.5 * dj - safety
+        off = np.where(0.0 > off, 0.0, off)
+        sub = cur.take(j)
+        dist, tol, cuts = outside(sub, qx[ij] / dj, qy[ij] / dj, off)
+        ch = np.flatnonzero(cuts | dirty[j])
+        if len(ch):
+            new = clip_rows(sub.take(ch), dist[ch], tol[ch], off[ch], other[ij[ch]] * 1.0)
+            jc = j[ch]
+            cur = cur.widen(new.width())
+            cur.put(jc, new)
+            dirty[jc] = False
+            with np.errstate(invalid="ignore"):
+                stop[jc] = np.where(new.n > 0, 2.0 * (reach(new, radius) + safety), stop[jc])
+        k += 1
+        done = ~go | (cur.n == 0) | (k >= ncand[live])
+        if done.any():
+            final = final.widen(cur.width())
+            final.put(live[done], cur.take(done))
+            live, cur, stop, dirty = live[~done], cur.take(~done), stop[~done], dirty[~done]
+    return final, used

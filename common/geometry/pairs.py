@@ -1,0 +1,86 @@
+"""The r-disk graph of a large team as arrays: the radio model and the MST of the centralised step.
+
+One k-d tree query gives the candidate pairs (a superset); each pair's distance is
+``math.hypot`` of the coordinate differences — the number ``lloyd.heard_within``,
+``mst.edge_weight`` and ``voronoi._candidates`` compute for it (hypot of negated differences is
+the same bit for bit) — and the exact ``d <= r`` test keeps the links.  From them:
+
+- ``RadioPairs.heard``: what every agent hears (``pipeline.listen``), as dicts in id order;
+- ``RadioPairs.forest``: ``mst.minimum_spanning_forest``, edge for edge.  The link weights
+  (distance, min id, max id) are a strict total order; their ranks (1..E) are handed to scipy's
+  ``minimum_spanning_tree``, so the forest is the unique one of those weights, whatever
+  algorithm scipy runs;
+- the pairs as ``batch_fan.limited_cells`` takes them (relative coordinates and distances).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def exact_hypot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """math.hypot elementwise (numpy's hypot rounds differently in ~0.6 % of cases)."""
+    return np.array(list(map(math.hypot, x.tolist(), y.tolist())), dtype=float)
+
+
+@dataclass(frozen=True)
+class RadioPairs:
+    """Directed links (owner, other) with distance <= r, sorted by owner then other (index
+    order = id order: ``ids`` ascending); qx, qy = p_other − p_owner, d = math.hypot(qx, qy)."""
+
+    ids: list[int]
+    owner: np.ndarray
+    other: np.ndarray
+    qx: np.ndarray
+    qy: np.ndarray
+    d: np.ndarray
+
+    @classmethod
+    def of(cls, positions: dict[int, tuple[float, float]], r: float) -> RadioPairs:
+        from scipy.spatial import cKDTree
+
+        ids = sorted(positions)
+        pts = np.array([positions[i] for i in ids], dtype=float).reshape(-1, 2)
+        ab = cKDTree(pts).query_pairs(r * (1.0 + 1e-9) + 1e-9, output_type="ndarray")
+        a, b = ab[:, 0], ab[:, 1]
+        qx, qy = pts[b, 0] - pts[a, 0], pts[b, 1] - pts[a, 1]
+        d = exact_hypot(qx, qy)
+        k = d <= r
+        a, b, qx, qy, d = a[k], b[k], qx[k], qy[k], d[k]
+        owner, other = np.concatenate([a, b]), np.concatenate([b, a])
+        o = np.argsort(owner * len(ids) + other)  # keys are unique
+        qx, qy = np.concatenate([qx, -qx])[o], np.concatenate([qy, -qy])[o]
+        return cls(ids, owner[o], other[o], qx, qy, np.concatenate([d, d])[o])
+
+    def heard(self, beliefs: dict[int, tuple[float, float]]) -> list[dict]:
+        """For each agent (in id order): {id: belief} of the agents it hears, in id order."""
+        ids = self.ids
+        other = self.other.tolist()
+        oid = [ids[x] for x in other]
+        opos = [beliefs[i] for i in oid]
+        ends = np.cumsum(np.bincount(self.owner, minlength=len(ids))).tolist()
+        return [dict(zip(oid[a:b], opos[a:b], strict=True))
+                for a, b in zip([0, *ends[:-1]], ends, strict=True)]
+
+    def cell_pairs(self):
+        """(owner index, other id, qx, qy, d): ``batch_fan.limited_cells``' pairs."""
+        ids = np.asarray(self.ids, dtype=np.int64)
+        return self.owner, ids[self.other], self.qx, self.qy, self.d
+
+    def forest(self) -> list[tuple[int, int]]:
+        """``mst.minimum_spanning_forest`` of the same positions and r: sorted (i, j), i < j."""
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import minimum_spanning_tree
+
+        m = len(self.ids)
+        k = np.flatnonzero(self.owner < self.other)
+        a, b, d = self.owner[k], self.other[k], self.d[k]
+        rank = np.empty(len(k))
+        rank[np.lexsort((b, a, d))] = np.arange(1.0, len(k) + 1.0)
+        tree = minimum_spanning_tree(coo_matrix((rank, (a, b)), shape=(m, m)).tocsr()).tocoo()
+        ids = self.ids
+        return sorted((ids[min(i, j)], ids[max(i, j)])
+                      for i, j in zip(tree.row.tolist(), tree.col.tolist(), strict=True))
