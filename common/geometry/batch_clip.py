@@ -100,11 +100,11 @@ def reach(p: Rows, radius: float) -> np.ndarray:
 
 
 def _gather(m: int, w: int, parts) -> Rows:
-    """Rows of width w from (row, column, values) parts."""
-    v = np.zeros((m, w, 4))
-    for r, k, val in parts:
-        v[r, k] = val
-    return Rows(v, np.zeros(m, dtype=np.intp))
+    """Rows of width w from (flat index row * w + column, values) parts."""
+    v = np.zeros((m * w, 4))
+    for at, val in parts:
+        v[at] = val
+    return Rows(v.reshape(m, w, 4), np.zeros(m, dtype=np.intp))
 
 
 def outside(p: Rows, nx, ny, c):
@@ -124,18 +124,22 @@ def clip_rows(p: Rows, d, tol, c, tag) -> Rows:
     db = _succ(d, p.n)
     ina = (d <= tol) & valid
     cut = ((ina & (db > tol)) | (~(d <= tol) & (db <= tol))) & valid
-    with np.errstate(divide="ignore", invalid="ignore"):  # u is used only where a cut is
-        u = (d / (d - db))[:, :, None]
-        pts = p.v[:, :, :2] + u * (_succ(p.v[:, :, :2], p.n) - p.v[:, :, :2])
-    new = np.stack([tag, c], axis=1)[:, None, :]
-    cv = np.concatenate([pts, np.where(ina[:, :, None], new, p.v[:, :, 2:])], axis=2)
     cnt = ina.astype(np.intp) + cut
     pos = np.cumsum(cnt, axis=1) - cnt
-    ra, ka = np.nonzero(ina)
-    rc, kc = np.nonzero(cut)
-    out = _gather(m, max(int(pos[:, -1].max() + cnt[:, -1].max()), 1), [
-        (ra, pos[ra, ka], p.v[ra, ka]), (rc, pos[rc, kc] + ina[rc, kc], cv[rc, kc])])
-    out.n = pos[:, -1] + cnt[:, -1]
+    n = pos[:, -1] + cnt[:, -1]
+    w2 = max(int(n.max()), 1)
+    vf, df, posf = p.v.reshape(-1, 4), d.ravel(), pos.ravel()
+    fa, fc = np.flatnonzero(ina), np.flatnonzero(cut)  # edge fc crosses the line: a cut point
+    rc = fc // w
+    kb = fc + 1
+    kb = np.where(kb - rc * w < p.n[rc], kb, rc * w)
+    da, a, b = df[fc], vf[fc], vf[kb]
+    u = (da / (da - df[kb]))[:, None]
+    inside = ina.ravel()[fc]
+    new = np.where(inside[:, None], np.stack([tag[rc], c[rc]], axis=1), a[:, 2:])
+    cv = np.concatenate([a[:, :2] + u * (b[:, :2] - a[:, :2]), new], axis=1)
+    out = _gather(m, w2, [((fa // w) * w2 + posf[fa], vf[fa]), (rc * w2 + posf[fc] + inside, cv)])
+    out.n = n
     return dedupe_rows(out)
 
 
@@ -147,8 +151,9 @@ def dedupe_rows(p: Rows) -> Rows:
     if drop.any():
         keep = valid & ~drop
         pos = np.cumsum(keep, axis=1) - keep
-        r, k = np.nonzero(keep)
-        out = _gather(len(p.n), p.v.shape[1], [(r, pos[r, k], p.v[r, k])])
+        m, w = keep.shape
+        f = np.flatnonzero(keep)
+        out = _gather(m, w, [((f // w) * w + pos.ravel()[f], p.v.reshape(-1, 4)[f])])
         out.n = keep.sum(axis=1)
         p = out
     p.n = np.where(p.n < 3, 0, p.n)
@@ -159,6 +164,21 @@ def _short_edges(p: Rows) -> np.ndarray:
     """Rows with a zero-length edge (which ``dedupe`` would drop)."""
     xy = p.v[:, :, :2]
     return ((np.abs(xy - _succ(xy, p.n)) <= EPS).all(axis=2) & p.valid()).any(axis=1)
+
+
+def _by_distance(owner, other, d, sel):
+    """sel sorted by (owner, d, other), as ``np.lexsort`` would, but ~2x faster: one sort of
+    d for its dense ranks, then one sort of an exact integer key (owner, rank of d, other)."""
+    ds = d[sel]
+    o = np.argsort(ds)
+    new = np.ones(len(o), dtype=bool)
+    new[1:] = ds[o][1:] != ds[o][:-1]
+    rank = np.empty(len(o), dtype=np.int64)
+    rank[o] = np.cumsum(new) - 1
+    nd, no = int(rank.max(initial=0)) + 1, int(other.max(initial=0)) + 1
+    if other.min(initial=0) < 0 or (int(owner.max(initial=0)) + 1) * nd * no >= 2**62:
+        return sel[np.lexsort((other[sel], ds, owner[sel]))]
+    return sel[np.argsort((owner[sel] * nd + rank) * no + other[sel])]
 
 
 def cao_rows(centers: np.ndarray, radius: float, rects: list, pairs, safety: float):
@@ -172,8 +192,7 @@ def cao_rows(centers: np.ndarray, radius: float, rects: list, pairs, safety: flo
     m = len(centers)
     final = start_rows(centers, radius, rects)
     stop = 2.0 * (reach(final, radius) + safety)
-    sel = np.flatnonzero(~(d > stop[owner] * STOP_SLACK))
-    sel = sel[np.lexsort((other[sel], d[sel], owner[sel]))]
+    sel = _by_distance(owner, other, d, np.flatnonzero(~(d > stop[owner] * STOP_SLACK)))
     ncand = np.bincount(owner[sel], minlength=m)
     first = np.cumsum(ncand) - ncand
     used = np.zeros(m, dtype=np.intp)
