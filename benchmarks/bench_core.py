@@ -6,7 +6,7 @@ Prints Markdown tables (no assertions; docs/performance.md holds a real run):
    and I/O not) for the fictitious-boundaries strategy: the base scenario, and N = 6, 16, 100,
    1000 agents on a grid 2 m apart (s = 3 m, r = 6 m) with the 3 x 4 target formation beside
    them.  Median and p95 of wall time, and the median thread CPU time (steadier on a loaded
-   machine).  Targets: base scenario <= 2 ms/step, N = 1000 <= 200 ms/step.
+   machine).  Targets: base scenario <= 2 ms/step, N = 1000 <= 40 ms/step (issue 12).
 2. The importance strategy (base scenario, 6 agents, 12 targets): per-step time, and per cell
    the time of ``common.geometry.density.gaussian_moments`` and its centroid error against a
    brute-force fine grid (anti-aliased cell, log-sum-exp density), for several Gauss–Legendre node
@@ -16,7 +16,10 @@ Prints Markdown tables (no assertions; docs/performance.md holds a real run):
    implementation before its clipping was optimised) and with the current ones, runs interleaved
    so both see the same machine load; ratios and limited_cell's share of the step CPU time.
 
-    .venv/bin/python -m benchmarks.bench_core [--quick] [--ab]
+4. ``--against REV``: the step table of this code and of git revision REV, in alternating
+   subprocesses (``benchmarks/core_ab.py``), with the ratios.
+
+    .venv/bin/python -m benchmarks.bench_core [--quick] [--ab | --against REV]
 """
 
 from __future__ import annotations
@@ -77,18 +80,34 @@ def p95(xs: list[float]) -> float:
     return float(np.percentile(xs, 95))
 
 
-def step_table(quick: bool) -> list[str]:
-    rows = ["| case | agents | steps timed | median ms | p95 ms | CPU median ms | target ms |",
-            "|---|---:|---:|---:|---:|---:|---:|"]
+def step_runs(quick: bool) -> list[tuple[str, int, list[float], list[float], float | None]]:
+    """(case, agents, wall ms, CPU ms, target ms) of every case of the step table."""
     base = load(BASE)
     wall, cpu = time_steps(base, base.run.steps - 1)
-    rows.append(_row("base.toml (boundaries)", 6, wall, cpu, 2.0))
+    runs = [("base.toml (boundaries)", 6, wall, cpu, 2.0)]
     plan = [(6, 60), (16, 60), (100, 20), (1000, 8)]
     for n, steps in plan:
         steps = max(3, steps // 4) if quick else steps
         wall, cpu = time_steps(grid_scenario(n, steps + 1), steps)
-        rows.append(_row("grid, boundaries", n, wall, cpu, 200.0 if n == 1000 else None))
-    return rows
+        runs.append(("grid, boundaries", n, wall, cpu, 40.0 if n == 1000 else None))
+    return runs
+
+
+def step_table(quick: bool) -> list[str]:
+    rows = ["| case | agents | steps timed | median ms | p95 ms | CPU median ms | target ms |",
+            "|---|---:|---:|---:|---:|---:|---:|"]
+    return rows + [_row(*run) for run in step_runs(quick)]
+
+
+def step_json(quick: bool) -> str:
+    """The step table's medians as JSON (``--table-json``, for ``core_ab``)."""
+    import json
+
+    import covtrack.common
+
+    cases = [{"case": c, "n": n, "wall": statistics.median(w), "cpu": statistics.median(u)}
+             for c, n, w, u, _ in step_runs(quick)]
+    return json.dumps({"package": covtrack.common.__file__, "cases": cases})
 
 
 def _row(case, n, wall, cpu, target) -> str:
@@ -240,7 +259,19 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="fewer steps and cells (a smoke run)")
     ap.add_argument("--ab", action="store_true",
                     help="only the A/B of limited_cell: reference implementation vs current")
+    ap.add_argument("--against", metavar="REV",
+                    help="only the step table, A/B against git revision REV (ABBA runs)")
+    ap.add_argument("--table-json", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.table_json:
+        print(step_json(args.quick))
+        return
+    if args.against:
+        from benchmarks.core_ab import ab_against
+
+        print(f"### simulate_step A/B against {args.against} (medians of 4 runs each, ABBA)\n")
+        print("\n".join(ab_against(args.against, args.quick)))
+        return
     if args.ab:
         print("### limited_cell A/B (medians of 7 interleaved runs)\n")
         print("\n".join(ab_table(args.quick)))

@@ -67,7 +67,7 @@ def agent_record(i, pos, centroid, goal, cell, voronoi, mst, boundary, heading=N
     rec = {
         "id": i, "pos": list(pos), "centroid": list(centroid), "goal": list(goal),
         "voronoi": list(voronoi), "mst": list(mst), "boundary": bool(boundary),
-        "cell": [list(v) for v in cell],
+        "cell": list(map(list, cell)),
     }
     if heading is not None:
         rec["heading"] = heading

@@ -24,7 +24,7 @@ from covtrack.common.geometry.batch_fan import known_pairs, limited_cells
 from covtrack.common.geometry.density import centroid, uniform_moments
 from covtrack.common.geometry.mst import disk_graph, prim
 from covtrack.common.geometry.pairs import RadioPairs
-from covtrack.common.geometry.voronoi import limited_cell
+from covtrack.common.geometry.voronoi import limited_cell, outline
 from covtrack.common.scenario.schema import from_dict
 from tests.test_mst import networkx_forest
 from tests.test_voronoi import configuration
@@ -37,16 +37,18 @@ def _frozen(cell) -> tuple:
 
 
 def _check_team(pts, s, rects, safety, known=None) -> Counter:
-    """Every cell of the batch equals the scalar cell, and so does its uniform centroid."""
+    """Every cell of the batch equals the scalar cell, and so do its uniform centroid and its
+    outline."""
     pts = [(float(x), float(y)) for x, y in pts]
     if known is None:
         known = [[(j, q) for j, q in enumerate(pts) if j != i] for i in range(len(pts))]
-    cells, cents = limited_cells(pts, s, rects, known_pairs(pts, known), safety)
+    cells, cents, shapes = limited_cells(pts, s, rects, known_pairs(pts, known), safety)
     stats: Counter = Counter()
     for i, p in enumerate(pts):
         ref = limited_cell(p, s, known[i], rects[i], safety)
         assert _frozen(cells[i]) == _frozen(ref), i
         assert cents[i] == centroid(ref, uniform_moments(ref.pieces, s)), i
+        assert list(shapes[i]) == outline(ref), i
         stats["cells"] += 1
         stats["arcs"] += any(pc.kind == "sec" for pc in ref.pieces)
         stats["empty"] += not ref.polygon

@@ -66,13 +66,14 @@ class Params:
 class Coverage:
     cell: Cell
     centroid: Point
+    shape: tuple[Point, ...] | None = None  # outline(cell), when made with the cell (batch)
 
     @property
     def voronoi(self) -> tuple[int, ...]:
         return self.cell.neighbours
 
     def outline(self) -> list[Point]:
-        return outline(self.cell)
+        return outline(self.cell) if self.shape is None else list(self.shape)
 
 
 def believed_position(p: Point, params: Params, step: int, agent_id: int) -> Point:
@@ -119,11 +120,12 @@ def coverages(beliefs: list[Point], pairs, qs: list[Rect | None], targets: list[
     """
     from covtrack.common.geometry.batch_fan import limited_cells
 
-    cells, cents = limited_cells(beliefs, params.sensing_radius, qs, pairs, params.safety_radius)
+    cells, cents, shapes = limited_cells(beliefs, params.sensing_radius, qs, pairs,
+                                         params.safety_radius)
     if params.method == "importance":
         cents = [centroid(c, gaussian_moments(c, list(t), params.sigma2))
                  for c, t in zip(cells, targets, strict=True)]
-    return [Coverage(c, x) for c, x in zip(cells, cents, strict=True)]
+    return list(map(Coverage, cells, cents, shapes))
 
 
 def next_position(

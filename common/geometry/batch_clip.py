@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from covtrack.common.geometry.clipping import EPS
+from covtrack.common.geometry.pairs import lex_order
 
 EDGE_AREA = -1  # as in voronoi (which imports this package's modules, not the other way)
 EDGE_FREE = -2
@@ -166,21 +167,6 @@ def _short_edges(p: Rows) -> np.ndarray:
     return ((np.abs(xy - _succ(xy, p.n)) <= EPS).all(axis=2) & p.valid()).any(axis=1)
 
 
-def _by_distance(owner, other, d, sel):
-    """sel sorted by (owner, d, other), as ``np.lexsort`` would, but ~2x faster: one sort of
-    d for its dense ranks, then one sort of an exact integer key (owner, rank of d, other)."""
-    ds = d[sel]
-    o = np.argsort(ds)
-    new = np.ones(len(o), dtype=bool)
-    new[1:] = ds[o][1:] != ds[o][:-1]
-    rank = np.empty(len(o), dtype=np.int64)
-    rank[o] = np.cumsum(new) - 1
-    nd, no = int(rank.max(initial=0)) + 1, int(other.max(initial=0)) + 1
-    if other.min(initial=0) < 0 or (int(owner.max(initial=0)) + 1) * nd * no >= 2**62:
-        return sel[np.lexsort((other[sel], ds, owner[sel]))]
-    return sel[np.argsort((owner[sel] * nd + rank) * no + other[sel])]
-
-
 def cao_rows(centers: np.ndarray, radius: float, rects: list, pairs, safety: float):
     """``voronoi.limited_cell``'s loop for every cell: (final Rows, candidates used per cell).
 
@@ -192,7 +178,8 @@ def cao_rows(centers: np.ndarray, radius: float, rects: list, pairs, safety: flo
     m = len(centers)
     final = start_rows(centers, radius, rects)
     stop = 2.0 * (reach(final, radius) + safety)
-    sel = _by_distance(owner, other, d, np.flatnonzero(~(d > stop[owner] * STOP_SLACK)))
+    sel = np.flatnonzero(~(d > stop[owner] * STOP_SLACK))
+    sel = sel[lex_order(owner[sel], d[sel], other[sel])]  # each cell's candidates, nearest first
     ncand = np.bincount(owner[sel], minlength=m)
     first = np.cumsum(ncand) - ncand
     used = np.zeros(m, dtype=np.intp)

@@ -12,6 +12,7 @@ agent process, and small teams, use the scalar code (``tests/test_batch_cells.py
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import numpy as np
 
@@ -113,7 +114,8 @@ def _pieces(flat, m: int) -> list[tuple[Piece, ...]]:
     kinds = ["sec" if x else "tri" for x in sec.tolist()]
     a = zip(ax.tolist(), ay.tolist(), strict=True)
     b = zip(bx.tolist(), by.tolist(), strict=True)
-    pcs = list(map(Piece._make, zip(kinds, a, b, tag.tolist(), ang.tolist(), strict=True)))
+    make = partial(tuple.__new__, Piece)  # Piece._make without its length check
+    pcs = list(map(make, zip(kinds, a, b, tag.tolist(), ang.tolist(), strict=True)))
     return _split(pcs, row, m)
 
 
@@ -151,6 +153,25 @@ def _uniform_sums(flat, m: int, s: float):
     return out
 
 
+def _outlines(flat, m: int, centers: np.ndarray, s: float, step: float) -> list[tuple]:
+    """``voronoi.outline`` of every row: a triangle piece gives its first vertex, a sector n
+    points a0 + angle·t/n (t < n, n = max(1, ceil(angle / step))) on the circle."""
+    row, sec, ax, ay, _, _, _, ang = flat
+    n = np.where(sec, np.maximum(1.0, np.ceil(ang / step)), 1.0).astype(np.intp)
+    q = np.repeat(np.arange(len(row)), n)  # the piece of each outline point
+    t = np.arange(len(q)) - (np.cumsum(n) - n)[q]
+    x, y = ax[q], ay[q]
+    arc = np.flatnonzero(sec[q])
+    if len(arc):
+        qa = q[arc]
+        a0 = np.array(list(map(math.atan2, ay[qa].tolist(), ax[qa].tolist())), dtype=float)
+        th = (a0 + ang[qa] * t[arc] / n[qa]).tolist()
+        x[arc] = s * np.array(list(map(math.cos, th)), dtype=float)
+        y[arc] = s * np.array(list(map(math.sin, th)), dtype=float)
+    x, y = centers[row[q], 0] + x, centers[row[q], 1] + y
+    return _split(list(zip(x.tolist(), y.tolist(), strict=True)), row[q], m)
+
+
 def known_pairs(centers: list, known: list[list]):
     """(owner, other id, qx, qy, d) of cell i knowing each (id, position) of ``known[i]``, with
     the numbers ``voronoi._candidates`` makes: q − p_i and math.hypot of it."""
@@ -162,9 +183,11 @@ def known_pairs(centers: list, known: list[list]):
     return owner, other, qx, qy, _hypot(qx, qy)
 
 
-def limited_cells(centers: list, radius: float, rects: list, pairs, safety: float = 0.0):
-    """(cells, uniform centroids): for each i, ``voronoi.limited_cell(centers[i], radius,
-    known_i, rects[i], safety)`` and ``density.centroid(cell, uniform_moments(...))``.
+def limited_cells(centers: list, radius: float, rects: list, pairs, safety: float = 0.0,
+                  arc_step: float = 2.0 * math.pi / 64):
+    """(cells, uniform centroids, outlines): for each i, ``voronoi.limited_cell(centers[i],
+    radius, known_i, rects[i], safety)``, ``density.centroid(cell, uniform_moments(...))`` and
+    ``voronoi.outline(cell, arc_step)`` (as a tuple).
 
     ``pairs``: ``known_pairs(centers, known)``, or the same arrays from elsewhere (e.g. the
     radio model's k-d tree pairs, ``common.geometry.pairs``).
@@ -183,4 +206,4 @@ def limited_cells(centers: list, radius: float, rects: list, pairs, safety: floa
     cy = np.where(pos, arr[:, 1] + my / np.where(pos, mass, 1.0), arr[:, 1])
     cents = [c if not ok else xy for c, ok, xy in zip(
         centers, pos.tolist(), zip(cx.tolist(), cy.tolist(), strict=True), strict=True)]
-    return cells, cents
+    return cells, cents, _outlines(flat, m, arr, radius, arc_step)

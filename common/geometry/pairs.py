@@ -26,6 +26,34 @@ def exact_hypot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.array(list(map(math.hypot, x.tolist(), y.tolist())), dtype=float)
 
 
+def _dense_rank(x: np.ndarray) -> np.ndarray:
+    """0, 1, 2, … by value (equal values, -0.0 and 0.0 included, share a rank)."""
+    o = np.argsort(x)
+    new = np.ones(len(o), dtype=np.int64)
+    new[1:] = x[o][1:] != x[o][:-1]
+    rank = np.empty(len(o), dtype=np.int64)
+    rank[o] = np.cumsum(new) - 1
+    return rank
+
+
+def lex_order(*keys: np.ndarray) -> np.ndarray:
+    """``np.lexsort(keys[::-1])`` (first key first) for keys whose rows are unique, ~2x faster:
+    float keys become their dense ranks, all keys one exact int64 key, sorted once (unique
+    keys: one order, whatever the sort's stability).  lexsort when it would not fit 62 bits."""
+    ints = [_dense_rank(k) if k.dtype.kind == "f" else k.astype(np.int64) for k in keys]
+    size = 1
+    for k in ints:
+        if len(k) and k.min() < 0:
+            return np.lexsort(keys[::-1])
+        size *= int(k.max(initial=0)) + 1
+    if size >= 2**62:
+        return np.lexsort(keys[::-1])
+    key = np.zeros(len(keys[0]), dtype=np.int64)
+    for k in ints:
+        key = key * (int(k.max(initial=0)) + 1) + k
+    return np.argsort(key)
+
+
 @dataclass(frozen=True)
 class RadioPairs:
     """Directed links (owner, other) with distance <= r, sorted by owner then other (index
@@ -59,8 +87,8 @@ class RadioPairs:
         """For each agent (in id order): {id: belief} of the agents it hears, in id order."""
         ids = self.ids
         other = self.other.tolist()
-        oid = [ids[x] for x in other]
-        opos = [beliefs[i] for i in oid]
+        oid = other if ids == list(range(len(ids))) else list(map(ids.__getitem__, other))
+        opos = list(map([beliefs[i] for i in ids].__getitem__, other))
         ends = np.cumsum(np.bincount(self.owner, minlength=len(ids))).tolist()
         return [dict(zip(oid[a:b], opos[a:b], strict=True))
                 for a, b in zip([0, *ends[:-1]], ends, strict=True)]
@@ -79,7 +107,7 @@ class RadioPairs:
         k = np.flatnonzero(self.owner < self.other)
         a, b, d = self.owner[k], self.other[k], self.d[k]
         rank = np.empty(len(k))
-        rank[np.lexsort((b, a, d))] = np.arange(1.0, len(k) + 1.0)
+        rank[lex_order(d, a, b)] = np.arange(1.0, len(k) + 1.0)
         tree = minimum_spanning_tree(coo_matrix((rank, (a, b)), shape=(m, m)).tocsr()).tocoo()
         ids = self.ids
         return sorted((ids[min(i, j)], ids[max(i, j)])

@@ -211,6 +211,7 @@ def outline(cell: Cell, arc_step_rad: float = 2.0 * math.pi / 64) -> list[Point]
     """W_i's boundary as an absolute CCW vertex list (arcs sampled every ``arc_step_rad``)."""
     cx, cy = cell.center
     pts: list[Point] = []
+    cos, sin = math.cos, math.sin
     for pc in cell.pieces:
         if pc.kind == "tri":
             pts.append((cx + pc.a[0], cy + pc.a[1]))
@@ -218,8 +219,8 @@ def outline(cell: Cell, arc_step_rad: float = 2.0 * math.pi / 64) -> list[Point]
         n = max(1, math.ceil(pc.angle / arc_step_rad))
         a0 = math.atan2(pc.a[1], pc.a[0])
         r, angle = cell.radius, pc.angle
-        for th in [a0 + angle * t / n for t in range(n)]:
-            pts.append((cx + r * math.cos(th), cy + r * math.sin(th)))
+        pts.extend([(cx + r * cos(th), cy + r * sin(th))
+                    for th in [a0 + angle * t / n for t in range(n)]])
     return pts
 
 
