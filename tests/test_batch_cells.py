@@ -36,17 +36,19 @@ def _frozen(cell) -> tuple:
             cell.candidates_used)
 
 
-def _check_team(pts, s, rects, safety, known=None) -> Counter:
+def _check_team(pts, s, rects, safety, known=None, deferred=False) -> Counter:
     """Every cell of the batch equals the scalar cell, and so do its uniform centroid and its
-    outline."""
+    outline (``deferred``: cells that make their polygon and pieces when read)."""
     pts = [(float(x), float(y)) for x, y in pts]
     if known is None:
         known = [[(j, q) for j, q in enumerate(pts) if j != i] for i in range(len(pts))]
-    cells, cents, shapes = limited_cells(pts, s, rects, known_pairs(pts, known), safety)
+    cells, cents, shapes = limited_cells(pts, s, rects, known_pairs(pts, known), safety,
+                                         deferred=deferred)
     stats: Counter = Counter()
     for i, p in enumerate(pts):
         ref = limited_cell(p, s, known[i], rects[i], safety)
         assert _frozen(cells[i]) == _frozen(ref), i
+        assert cells[i] == ref and hash(cells[i]) == hash(ref)
         assert cents[i] == centroid(ref, uniform_moments(ref.pieces, s)), i
         assert list(shapes[i]) == outline(ref), i
         stats["cells"] += 1
@@ -62,21 +64,24 @@ def test_batch_cells_equal_the_scalar_cells_on_random_teams():
     stats: Counter = Counter()
 
     @settings(max_examples=150, deadline=None, derandomize=True, database=None)
-    @given(configuration(), st.sampled_from([0.0, 0.05, 0.3]), st.booleans(), st.booleans())
-    def check(cfg, safety, unbounded, mixed):
+    @given(configuration(), st.sampled_from([0.0, 0.05, 0.3]), st.booleans(), st.booleans(),
+           st.booleans())
+    def check(cfg, safety, unbounded, mixed, deferred):
         pts, s, rect = cfg
         s = math.inf if unbounded and rect is not None else s
         rects = [None if mixed and i % 2 and math.isfinite(s) else rect for i in range(len(pts))]
-        stats.update(_check_team(pts, s, rects, safety))
+        stats.update(_check_team(pts, s, rects, safety, deferred=deferred))
+        stats["deferred"] += deferred
 
     check()
     assert stats["cells"] >= 900 and stats["neighbours"] >= 1800, stats
-    assert stats["arcs"] >= 200, stats
+    assert stats["arcs"] >= 200 and 30 <= stats["deferred"] <= 120, stats
 
 
+@pytest.mark.parametrize("deferred", [False, True])
 @pytest.mark.parametrize("case", ["collinear", "coincident", "tangent", "alone", "thin_rect",
                                   "far", "duplicate_rows", "safety_overlap"])
-def test_batch_cells_equal_the_scalar_cells_on_degenerate_teams(case):
+def test_batch_cells_equal_the_scalar_cells_on_degenerate_teams(case, deferred):
     s, rects, safety, known = 3.0, None, 0.0, None
     if case == "collinear":  # exactly on a line: parallel bisectors, unbounded strips
         pts = [(1.5 * k, 0.0) for k in range(9)]
@@ -97,12 +102,28 @@ def test_batch_cells_equal_the_scalar_cells_on_degenerate_teams(case):
     else:  # r_saf larger than half the distance: the cell touches p_i
         pts, safety = [(0.0, 0.0), (0.4, 0.0), (0.0, 0.5), (3.0, 3.0)], 0.3
     rects = rects or [None] * len(pts)
-    stats = _check_team(pts, s, rects, safety, known)
+    stats = _check_team(pts, s, rects, safety, known, deferred)
     assert stats["cells"] == len(pts)
     if case == "thin_rect":
         assert stats["empty"] == len(pts)  # the degenerate Q really empties every cell
     if case == "tangent":
         assert stats["neighbours"] == 0 and stats["arcs"] == len(pts)
+
+
+def test_a_cell_is_immutable_and_deferred_cells_are_made_once():
+    pts = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.5)]
+    known = [[(j, q) for j, q in enumerate(pts) if j != i] for i in range(3)]
+    calls = Counter()
+    cells, _, _ = limited_cells(pts, 3.0, [None] * 3, known_pairs(pts, known), deferred=True)
+    cell = cells[0]
+    source = cell._source
+    object.__setattr__(cell, "_source", lambda: (calls.update(["made"]), source())[1])
+    assert cell.pieces is cell.pieces and cell.polygon == limited_cell(pts[0], 3.0,
+                                                                      known[0]).polygon
+    assert calls["made"] == 1
+    with pytest.raises(AttributeError):
+        cell.radius = 1.0
+    assert "neighbours=(1, 2)" in repr(cell)
 
 
 def _positions(kind: str, n: int, rng) -> dict[int, tuple[float, float]]:

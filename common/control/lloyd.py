@@ -120,9 +120,10 @@ def coverages(beliefs: list[Point], pairs, qs: list[Rect | None], targets: list[
     """
     from covtrack.common.geometry.batch_fan import limited_cells
 
+    importance = params.method == "importance"  # reads every cell's pieces: made at once
     cells, cents, shapes = limited_cells(beliefs, params.sensing_radius, qs, pairs,
-                                         params.safety_radius)
-    if params.method == "importance":
+                                         params.safety_radius, deferred=not importance)
+    if importance:
         cents = [centroid(c, gaussian_moments(c, list(t), params.sigma2))
                  for c, t in zip(cells, targets, strict=True)]
     return list(map(Coverage, cells, cents, shapes))

@@ -188,23 +188,21 @@ def cao_rows(centers: np.ndarray, radius: float, rects: list, pairs, safety: flo
     dirty = _short_edges(cur)
     while len(live):
         idx = sel[first[live] + k]
-        go = ~(d[idx] > stop)
+        dk = d[idx]
+        go = ~(dk > stop)
         used[live[go]] += 1
-        j = np.flatnonzero(go & ~(d[idx] <= EPS))  # a coincident agent has no bisector
-        ij, dj = idx[j], d[idx[j]]
-        off = 0.5 * dj - safety
-        off = np.where(0.0 > off, 0.0, off)
-        sub = cur.take(j)
-        dist, tol, cuts = outside(sub, qx[ij] / dj, qy[ij] / dj, off)
-        ch = np.flatnonzero(cuts | dirty[j])
-        if len(ch):
-            new = clip_rows(sub.take(ch), dist[ch], tol[ch], off[ch], other[ij[ch]] * 1.0)
-            jc = j[ch]
+        with np.errstate(divide="ignore", invalid="ignore"):  # coincident: no bisector
+            off = 0.5 * dk - safety
+            off = np.where(0.0 > off, 0.0, off)
+            dist, tol, cuts = outside(cur, qx[idx] / dk, qy[idx] / dk, off)
+        j = np.flatnonzero(go & ~(dk <= EPS) & (cuts | dirty))
+        if len(j):
+            new = clip_rows(cur.take(j), dist[j], tol[j], off[j], other[idx[j]] * 1.0)
             cur = cur.widen(new.width())
-            cur.put(jc, new)
-            dirty[jc] = False
+            cur.put(j, new)
+            dirty[j] = False
             with np.errstate(invalid="ignore"):
-                stop[jc] = np.where(new.n > 0, 2.0 * (reach(new, radius) + safety), stop[jc])
+                stop[j] = np.where(new.n > 0, 2.0 * (reach(new, radius) + safety), stop[j])
         k += 1
         done = ~go | (cur.n == 0) | (k >= ncand[live])
         if done.any():

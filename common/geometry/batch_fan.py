@@ -183,23 +183,43 @@ def known_pairs(centers: list, known: list[list]):
     return owner, other, qx, qy, _hypot(qx, qy)
 
 
+class _Bodies:
+    """The (polygon, tags, pieces) of the batch's deferred cells, one row at a time."""
+
+    def __init__(self, rows: Rows, flat) -> None:
+        self.rows, self.flat = rows, flat
+        ends = np.cumsum(np.bincount(flat[0], minlength=len(rows.n)))
+        self.bounds = np.stack([ends - np.bincount(flat[0], minlength=len(rows.n)), ends], 1)
+
+    def body(self, i: int):
+        a, b = self.bounds[i].tolist()
+        one = (np.zeros(b - a, dtype=np.intp), *(x[a:b] for x in self.flat[1:]))
+        polys, tags = _polygons(self.rows.take([i]))
+        return polys[0], tags[0], _pieces(one, 1)[0]
+
+
 def limited_cells(centers: list, radius: float, rects: list, pairs, safety: float = 0.0,
-                  arc_step: float = 2.0 * math.pi / 64):
+                  arc_step: float = 2.0 * math.pi / 64, deferred: bool = False):
     """(cells, uniform centroids, outlines): for each i, ``voronoi.limited_cell(centers[i],
     radius, known_i, rects[i], safety)``, ``density.centroid(cell, uniform_moments(...))`` and
     ``voronoi.outline(cell, arc_step)`` (as a tuple).
 
     ``pairs``: ``known_pairs(centers, known)``, or the same arrays from elsewhere (e.g. the
-    radio model's k-d tree pairs, ``common.geometry.pairs``).
+    radio model's k-d tree pairs, ``common.geometry.pairs``).  ``deferred``: the cells make
+    their polygon, tags and pieces when first read (``cell.Cell.deferred``).
     """
     m = len(centers)
     arr = np.asarray(centers, dtype=float).reshape(m, 2)
     rows, used = cao_rows(arr, radius, rects, pairs, safety)
     flat = _flat_pieces(rows, radius)
-    polys, tags = _polygons(rows)
-    cells = [Cell(c, radius, pg, tg, pc, nb, u) for c, pg, tg, pc, nb, u in zip(
-        centers, polys, tags, _pieces(flat, m), _neighbours(flat, m), used.tolist(),
-        strict=True)]
+    nbrs, used = _neighbours(flat, m), used.tolist()
+    if deferred:
+        body = _Bodies(rows, flat).body
+        cells = [Cell.deferred(c, radius, nb, u, partial(body, i))
+                 for i, (c, nb, u) in enumerate(zip(centers, nbrs, used, strict=True))]
+    else:
+        polys, tags = _polygons(rows)
+        cells = list(map(Cell, centers, [radius] * m, polys, tags, _pieces(flat, m), nbrs, used))
     mass, mx, my = _uniform_sums(flat, m, radius)
     pos = mass > 0.0
     cx = np.where(pos, arr[:, 0] + mx / np.where(pos, mass, 1.0), arr[:, 0])

@@ -24,9 +24,8 @@ absolute coordinates.  Edge tags: agent ids ≥ 0, ``EDGE_AREA`` for the area / 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import NamedTuple
 
+from covtrack.common.geometry.cell import Cell, Piece
 from covtrack.common.geometry.clipping import EPS as _EPS
 from covtrack.common.geometry.clipping import clip, clip_clean, rect_polygon
 from covtrack.common.types import Point
@@ -38,32 +37,6 @@ EDGE_AREA = -1
 EDGE_FREE = -2
 LENGTH_TOL = 1e-9  # a bisector edge shorter than this (m) does not make a Voronoi neighbour
 _STOP_SLACK = 1.0 + 1e-9  # R may grow by rounding (cut points ~1 ulp past a vertex), not more
-
-
-class Piece(NamedTuple):
-    """One fan piece of W_i, relative to p_i: a triangle (0, a, b) or a sector of the disk.
-
-    A named tuple (immutable, like ``Cell``): a cell has several and they are built 5x faster.
-    """
-
-    kind: str  # "tri" | "sec"
-    a: Point  # tri: first vertex; sec: start point on the circle
-    b: Point  # tri: second vertex; sec: end point on the circle
-    tag: int  # tri: edge tag; sec: EDGE_FREE
-    angle: float = 0.0  # sec: counter-clockwise opening angle in (0, 2π]
-
-
-@dataclass(frozen=True, slots=True)
-class Cell:
-    """The limited Voronoi cell of one agent."""
-
-    center: Point  # p_i (absolute)
-    radius: float  # sensing radius s (math.inf: no disk)
-    polygon: tuple[Point, ...]  # V_i ∩ Q (or ∩ free box), CCW, relative to p_i
-    tags: tuple[int, ...]  # tags[k] belongs to edge polygon[k] -> polygon[k+1]
-    pieces: tuple[Piece, ...]  # fan of W_i = polygon ∩ B(0, s)
-    neighbours: tuple[int, ...]  # Voronoi neighbours whose bisector bounds W_i
-    candidates_used: int  # how many known agents Cao's criterion examined
 
 
 def _reach(poly: list[Point], s: float) -> float:
