@@ -117,14 +117,15 @@ def outside(p: Rows, nx, ny, c):
     return d, tol, (~(d <= tol) & p.valid()).any(axis=1)
 
 
-def clip_rows(p: Rows, d, tol, c, tag) -> Rows:
+def clip_rows(p: Rows, d, tol, c, tag, clean) -> Rows:
     """``clipping.clip_clean`` of row r by the half-plane with distances d (``outside``) and
-    offset c[r]; the new edge gets tag[r].  Then ``dedupe_rows``."""
+    offset c[r]; the new edge gets tag[r].  ``clean`` rows (no zero-length edge) are deduped
+    only if an edge at a new vertex is short (``short_edge_at``), the others always."""
     m, w, _ = p.v.shape
     valid = p.valid()
     db = _succ(d, p.n)
     ina = (d <= tol) & valid
-    cut = ((ina & (db > tol)) | (~(d <= tol) & (db <= tol))) & valid
+    cut = np.where(ina, db > tol, db <= tol) & valid
     cnt = ina.astype(np.intp) + cut
     pos = np.cumsum(cnt, axis=1) - cnt
     n = pos[:, -1] + cnt[:, -1]
@@ -139,9 +140,27 @@ def clip_rows(p: Rows, d, tol, c, tag) -> Rows:
     inside = ina.ravel()[fc]
     new = np.where(inside[:, None], np.stack([tag[rc], c[rc]], axis=1), a[:, 2:])
     cv = np.concatenate([a[:, :2] + u * (b[:, :2] - a[:, :2]), new], axis=1)
-    out = _gather(m, w2, [((fa // w) * w2 + posf[fa], vf[fa]), (rc * w2 + posf[fc] + inside, cv)])
+    at = posf[fc] + inside  # where the cut points go in their rows
+    out = _gather(m, w2, [((fa // w) * w2 + posf[fa], vf[fa]), (rc * w2 + at, cv)])
     out.n = n
-    return dedupe_rows(out)
+    redo = ~clean | (n < 3)
+    redo[rc[_short_at(out, rc, at)]] = True
+    if redo.all():
+        return dedupe_rows(out)
+    if redo.any():
+        i = np.flatnonzero(redo)
+        out.put(i, dedupe_rows(out.take(i)))
+    return out
+
+
+def _short_at(p: Rows, r, k) -> np.ndarray:
+    """Whether the edge ending or starting at vertex k of row r is zero-length (to EPS)."""
+    n = p.n[r]
+    xy = p.v[:, :, :2]
+    here = xy[r, k]
+    before, after = xy[r, np.where(k > 0, k - 1, n - 1)], xy[r, np.where(k + 1 < n, k + 1, 0)]
+    return ((np.abs(before - here) <= EPS).all(axis=1)
+            | (np.abs(here - after) <= EPS).all(axis=1))
 
 
 def dedupe_rows(p: Rows) -> Rows:
@@ -197,7 +216,8 @@ def cao_rows(centers: np.ndarray, radius: float, rects: list, pairs, safety: flo
             dist, tol, cuts = outside(cur, qx[idx] / dk, qy[idx] / dk, off)
         j = np.flatnonzero(go & ~(dk <= EPS) & (cuts | dirty))
         if len(j):
-            new = clip_rows(cur.take(j), dist[j], tol[j], off[j], other[idx[j]] * 1.0)
+            new = clip_rows(cur.take(j), dist[j], tol[j], off[j], other[idx[j]] * 1.0,
+                            ~dirty[j])
             cur = cur.widen(new.width())
             cur.put(j, new)
             dirty[j] = False
