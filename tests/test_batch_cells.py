@@ -23,7 +23,7 @@ from covtrack.common.control.lloyd import Params, heard_within
 from covtrack.common.geometry.batch_fan import known_pairs, limited_cells
 from covtrack.common.geometry.density import centroid, uniform_moments
 from covtrack.common.geometry.mst import disk_graph, prim
-from covtrack.common.geometry.pairs import RadioPairs
+from covtrack.common.geometry.pairs import RadioPairs, lex_order, nearest_first
 from covtrack.common.geometry.voronoi import limited_cell, outline
 from covtrack.common.scenario.schema import from_dict
 from tests.test_mst import networkx_forest
@@ -78,31 +78,43 @@ def test_batch_cells_equal_the_scalar_cells_on_random_teams():
     assert stats["arcs"] >= 200 and 30 <= stats["deferred"] <= 120, stats
 
 
+def _lattice_known(pts, order):
+    return [[(j, pts[j]) for j in order if j != i] for i in range(len(pts))]
+
+
+_PTS5 = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0), (0.5, 0.5)]
+_PTS12 = [(2.0 * (k % 4), 2.0 * (k // 4)) for k in range(12)]
+# case: (points, Q per agent or None, r_saf, known lists or None: all the others)
+DEGENERATE = {
+    # exactly on a line: parallel bisectors, unbounded strips
+    "collinear": ([(1.5 * k, 0.0) for k in range(9)], None, 0.0, None),
+    # d = 0: no bisector, still counted as examined
+    "coincident": ([(0.0, 0.0), (0.0, 0.0), (1.0, 0.5), (1.0, 0.5), (-2.0, 1.0)], None, 0.0,
+                   None),
+    # a lattice 2s apart: every bisector touches the disk only
+    "tangent": ([(6.0 * i, 6.0 * j) for i in range(4) for j in range(4)], None, 0.0, None),
+    # nobody within reach: the whole disk
+    "alone": ([(0.0, 0.0), (50.0, 0.0), (0.0, 50.0)], None, 0.0, None),
+    # Q of zero height: cut down to nothing at the first clip
+    "thin_rect": ([(float(k), 0.0) for k in range(6)], [(0.0, 5.0, 0.0, 0.0)] * 6, 0.0, None),
+    # candidates known but all beyond 2R: none examined after the first
+    "far": ([(0.0, 0.0), (0.5, 0.0), (5.9, 0.0), (-5.9, 0.3)], None, 0.0, None),
+    # cells with different known sets (a partial radio)
+    "duplicate_rows": (_PTS5, None, 0.0, [[(j, _PTS5[j]) for j in range(5) if j != i
+                                             and (i + j) % 3] for i in range(5)]),
+    # r_saf larger than half the distance: the cell touches p_i
+    "safety_overlap": ([(0.0, 0.0), (0.4, 0.0), (0.0, 0.5), (3.0, 3.0)], None, 0.3, None),
+    # known lists in no order, equal distances (a lattice): the ids decide
+    "unsorted": (_PTS12, None, 0.0, _lattice_known(_PTS12, (7, 3, 11, 0, 5, 9, 1, 10, 2, 6,
+                                                           8, 4))),
+}
+
+
 @pytest.mark.parametrize("deferred", [False, True])
-@pytest.mark.parametrize("case", ["collinear", "coincident", "tangent", "alone", "thin_rect",
-                                  "far", "duplicate_rows", "safety_overlap"])
+@pytest.mark.parametrize("case", sorted(DEGENERATE))
 def test_batch_cells_equal_the_scalar_cells_on_degenerate_teams(case, deferred):
-    s, rects, safety, known = 3.0, None, 0.0, None
-    if case == "collinear":  # exactly on a line: parallel bisectors, unbounded strips
-        pts = [(1.5 * k, 0.0) for k in range(9)]
-    elif case == "coincident":  # d = 0: no bisector, still counted as examined
-        pts = [(0.0, 0.0), (0.0, 0.0), (1.0, 0.5), (1.0, 0.5), (-2.0, 1.0)]
-    elif case == "tangent":  # a lattice 2s apart: every bisector touches the disk only
-        pts = [(6.0 * i, 6.0 * j) for i in range(4) for j in range(4)]
-    elif case == "alone":  # nobody within reach: the whole disk
-        pts = [(0.0, 0.0), (50.0, 0.0), (0.0, 50.0)]
-    elif case == "thin_rect":  # Q of zero height: cut down to nothing at the first clip
-        pts = [(float(k), 0.0) for k in range(6)]
-        rects = [(0.0, 5.0, 0.0, 0.0)] * 6
-    elif case == "far":  # candidates known but all beyond 2R: none examined after the first
-        pts = [(0.0, 0.0), (0.5, 0.0), (5.9, 0.0), (-5.9, 0.3)]
-    elif case == "duplicate_rows":  # cells with different known sets (a partial radio)
-        pts = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0), (0.5, 0.5)]
-        known = [[(j, pts[j]) for j in range(5) if j != i and (i + j) % 3] for i in range(5)]
-    else:  # r_saf larger than half the distance: the cell touches p_i
-        pts, safety = [(0.0, 0.0), (0.4, 0.0), (0.0, 0.5), (3.0, 3.0)], 0.3
-    rects = rects or [None] * len(pts)
-    stats = _check_team(pts, s, rects, safety, known, deferred)
+    pts, rects, safety, known = DEGENERATE[case]
+    stats = _check_team(pts, 3.0, rects or [None] * len(pts), safety, known, deferred)
     assert stats["cells"] == len(pts)
     if case == "thin_rect":
         assert stats["empty"] == len(pts)  # the degenerate Q really empties every cell
@@ -124,6 +136,22 @@ def test_a_cell_is_immutable_and_deferred_cells_are_made_once():
     with pytest.raises(AttributeError):
         cell.radius = 1.0
     assert "neighbours=(1, 2)" in repr(cell)
+
+
+def test_the_integer_key_sorts_order_as_lexsort():
+    rng = np.random.default_rng(5)
+    for n in (0, 1, 50, 3000):
+        owner = np.sort(rng.integers(0, 40, n))
+        other = rng.integers(0, 100, n)
+        d = rng.choice([0.0, -0.0, 1.5, 2.0, math.sqrt(2.0), 3.0], n)  # many ties
+        keep = np.unique(owner * 1000 + other, return_index=True)[1]  # (owner, other) unique
+        owner, other, d = owner[keep], other[keep], d[keep]
+        want = np.lexsort((other, d, owner))
+        assert (lex_order(owner, d, other) == want).all()
+        assert (nearest_first(owner, d, other) == want).all()  # sorted input: the fast path
+        shuffled = rng.permutation(len(owner))
+        o, dd, ot = owner[shuffled], d[shuffled], other[shuffled]
+        assert (nearest_first(o, dd, ot) == np.lexsort((ot, dd, o))).all()
 
 
 def _positions(kind: str, n: int, rng) -> dict[int, tuple[float, float]]:

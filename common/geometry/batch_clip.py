@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from covtrack.common.geometry.clipping import EPS
-from covtrack.common.geometry.pairs import lex_order
+from covtrack.common.geometry.pairs import nearest_first
 
 EDGE_AREA = -1  # as in voronoi (which imports this package's modules, not the other way)
 EDGE_FREE = -2
@@ -198,7 +198,7 @@ def cao_rows(centers: np.ndarray, radius: float, rects: list, pairs, safety: flo
     final = start_rows(centers, radius, rects)
     stop = 2.0 * (reach(final, radius) + safety)
     sel = np.flatnonzero(~(d > stop[owner] * STOP_SLACK))
-    sel = sel[lex_order(owner[sel], d[sel], other[sel])]  # each cell's candidates, nearest first
+    sel = sel[nearest_first(owner[sel], d[sel], other[sel])]  # each cell's candidates
     ncand = np.bincount(owner[sel], minlength=m)
     first = np.cumsum(ncand) - ncand
     used = np.zeros(m, dtype=np.intp)

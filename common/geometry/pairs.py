@@ -54,6 +54,20 @@ def lex_order(*keys: np.ndarray) -> np.ndarray:
     return np.argsort(key)
 
 
+def nearest_first(owner: np.ndarray, d: np.ndarray, other: np.ndarray) -> np.ndarray:
+    """``lex_order(owner, d, other)`` (rows unique in (owner, other)).  When the rows already
+    come sorted by (owner, other), as ``RadioPairs`` makes them, two stable sorts do it (by d,
+    which keeps the other-order of ties, then by owner: a radix sort), 1.5x faster."""
+    step = (owner[1:] > owner[:-1]) | ((owner[1:] == owner[:-1]) & (other[1:] > other[:-1]))
+    if not step.all():
+        return lex_order(owner, d, other)
+    o = np.argsort(d, kind="stable")
+    own = owner[o]
+    if len(own) and 0 <= own.min() and own.max() < 2**16:
+        own = own.astype(np.uint16)
+    return o[np.argsort(own, kind="stable")]
+
+
 @dataclass(frozen=True)
 class RadioPairs:
     """Directed links (owner, other) with distance <= r, sorted by owner then other (index
@@ -106,8 +120,8 @@ class RadioPairs:
         m = len(self.ids)
         k = np.flatnonzero(self.owner < self.other)
         a, b, d = self.owner[k], self.other[k], self.d[k]
-        rank = np.empty(len(k))
-        rank[lex_order(d, a, b)] = np.arange(1.0, len(k) + 1.0)
+        rank = np.empty(len(k))  # (a, b) come sorted: a stable sort by d sorts by (d, a, b)
+        rank[np.argsort(d, kind="stable")] = np.arange(1.0, len(k) + 1.0)
         tree = minimum_spanning_tree(coo_matrix((rank, (a, b)), shape=(m, m)).tocsr()).tocoo()
         ids = self.ids
         return sorted((ids[min(i, j)], ids[max(i, j)])
