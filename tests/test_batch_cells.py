@@ -158,9 +158,9 @@ def _positions(kind: str, n: int, rng) -> dict[int, tuple[float, float]]:
     if kind == "lattice":  # every link ties with many others: the ids decide the tree
         g = math.ceil(math.sqrt(n))
         return {i: (2.0 * (i % g), 2.0 * (i // g)) for i in range(n)}
-    if kind == "clusters":  # several components: a forest
+    if kind == "clusters":  # several components: a forest; ids with gaps (agents gone)
         c = rng.uniform(-40, 40, (4, 2))
-        return {i: tuple(map(float, c[i % 4] + rng.uniform(-4, 4, 2))) for i in range(n)}
+        return {3 * i + 1: tuple(map(float, c[i % 4] + rng.uniform(-4, 4, 2))) for i in range(n)}
     return {i: tuple(map(float, rng.uniform(-15, 15, 2))) for i in range(n)}
 
 
@@ -200,19 +200,26 @@ def _team(n: int, **over) -> dict:
     {"tracking__method": "importance", "tracking__area": [-5.0, 40.0, -5.0, 25.0]},
     {"tracking__method": "static", "tracking__area": [-5.0, 30.0, -5.0, 25.0]},
     {"tracking__information": "network"},
-], ids=["boundaries", "noise_safety", "importance", "static", "network"])
+    {"agents__kinematics": "unicycle", "gaps": True},
+], ids=["boundaries", "noise_safety", "importance", "static", "network", "unicycle_gaps"])
 def test_simulate_step_batch_equals_the_per_agent_step(over, monkeypatch):
-    """Whole step records (cells, centroids, goals, tree, Q) with and without the batch."""
+    """Whole step records (cells, centroids, goals, tree, Q) with and without the batch;
+    ``gaps``: every 7th agent is gone (ids are not 0..N-1)."""
+    over = dict(over)
+    gaps = over.pop("gaps", False)
     sc = from_dict(_team(81, **over))
     params = Params.from_scenario(sc)
     runs, batch = [], centralized.BATCH_MIN
-    assert len(sc.agents.positions) >= batch
+    assert len(sc.agents.positions) - gaps * 12 >= batch
     for batch_min in (batch, 10**9):
         monkeypatch.setattr(centralized, "BATCH_MIN", batch_min)
         state, recs = initial_state(sc), []
+        if gaps:
+            state.positions = {i: p for i, p in state.positions.items() if i % 7 != 3}
         for _ in range(3):
             rec, state = simulate_step(sc, params, state)
             recs.append(rec)
         runs.append(recs)
     assert runs[0] == runs[1]
-    assert sum(len(a["voronoi"]) for a in runs[0][-1]["agents"]) >= 3 * 81  # the cells do meet
+    n = len(runs[0][-1]["agents"])
+    assert sum(len(a["voronoi"]) for a in runs[0][-1]["agents"]) >= 3 * n  # the cells do meet
