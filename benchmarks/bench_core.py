@@ -15,6 +15,8 @@ Prints Markdown tables (no assertions; docs/performance.md holds a real run):
 3. ``--ab``: the step with the reference cells (tests/support/voronoi_reference.py, the
    implementation before its clipping was optimised) and with the current ones, runs interleaved
    so both see the same machine load; ratios and limited_cell's share of the step CPU time.
+   Both run the per-agent step at every N (``centralized.BATCH_MIN`` is lifted: the batch of
+   large teams does not call ``limited_cell``).
 
 4. ``--against REV``: the step table of this code and of git revision REV, in alternating
    subprocesses (``benchmarks/core_ab.py``), with the ratios.
@@ -32,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from covtrack.common import centralized
 from covtrack.common.centralized import initial_state, simulate_step, target_positions
 from covtrack.common.control import lloyd
 from covtrack.common.control.lloyd import Params, believed_position, heard_within
@@ -215,6 +218,7 @@ def _ab_run(sc: Scenario, steps: int, impl) -> tuple[float, float, float]:
     """Median wall, CPU and limited_cell-CPU [ms] per step with ``impl.limited_cell``."""
     acc: list[float] = []
     lloyd.limited_cell = _timed(impl.limited_cell, acc)
+    batch_min, centralized.BATCH_MIN = centralized.BATCH_MIN, 10**9  # per-cell code at every N
     try:
         params, state = Params.from_scenario(sc), initial_state(sc)
         _, state = simulate_step(sc, params, state)
@@ -228,6 +232,7 @@ def _ab_run(sc: Scenario, steps: int, impl) -> tuple[float, float, float]:
             cells.append(sum(acc) * 1e3)
     finally:
         lloyd.limited_cell = voronoi.limited_cell
+        centralized.BATCH_MIN = batch_min
     return statistics.median(wall), statistics.median(cpu), statistics.median(cells)
 
 
