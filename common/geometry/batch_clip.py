@@ -22,10 +22,8 @@ import numpy as np
 
 from covtrack.common.geometry.clipping import EPS
 from covtrack.common.geometry.pairs import nearest_first
-
-EDGE_AREA = -1  # as in voronoi (which imports this package's modules, not the other way)
-EDGE_FREE = -2
-STOP_SLACK = 1.0 + 1e-9  # voronoi._STOP_SLACK
+from covtrack.common.geometry.voronoi import _STOP_SLACK as STOP_SLACK
+from covtrack.common.geometry.voronoi import EDGE_AREA, EDGE_FREE
 
 
 @dataclass

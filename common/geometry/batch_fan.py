@@ -16,9 +16,9 @@ from functools import partial
 
 import numpy as np
 
-from covtrack.common.geometry.batch_clip import EDGE_FREE, EPS, Rows, _next, cao_rows
+from covtrack.common.geometry.batch_clip import EPS, Rows, _next, cao_rows
 from covtrack.common.geometry.pairs import exact_hypot as _hypot
-from covtrack.common.geometry.voronoi import LENGTH_TOL, Cell, Piece
+from covtrack.common.geometry.voronoi import EDGE_FREE, LENGTH_TOL, Cell, Piece
 
 TWO_PI = 2.0 * math.pi
 
