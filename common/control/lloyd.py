@@ -66,13 +66,14 @@ class Params:
 class Coverage:
     cell: Cell
     centroid: Point
+    shape: tuple[Point, ...] | None = None  # outline(cell), when made with the cell (batch)
 
     @property
     def voronoi(self) -> tuple[int, ...]:
         return self.cell.neighbours
 
     def outline(self) -> list[Point]:
-        return outline(self.cell)
+        return outline(self.cell) if self.shape is None else list(self.shape)
 
 
 def believed_position(p: Point, params: Params, step: int, agent_id: int) -> Point:
@@ -107,6 +108,25 @@ def coverage(p: Point, heard, q: Rect | None, targets: list[Point], params: Para
     else:
         m = uniform_moments(cell.pieces, params.sensing_radius)
     return Coverage(cell, centroid(cell, m))
+
+
+def coverages(beliefs: list[Point], pairs, qs: list[Rect | None], targets: list[list[Point]],
+              params: Params) -> list[Coverage]:
+    """``coverage`` of many agents at once, the same numbers (``batch_fan.limited_cells``).
+
+    ``pairs``: who knows whom (``batch_fan.known_pairs`` or ``pairs.RadioPairs.cell_pairs``);
+    ``qs``, ``targets``: each agent's Q and the targets it uses.  Imported here: only the
+    centralised step of a large team uses it, never an agent process.
+    """
+    from covtrack.common.geometry.batch_fan import limited_cells
+
+    importance = params.method == "importance"  # reads every cell's pieces: made at once
+    cells, cents, shapes = limited_cells(beliefs, params.sensing_radius, qs, pairs,
+                                         params.safety_radius, deferred=not importance)
+    if importance:
+        cents = [centroid(c, gaussian_moments(c, list(t), params.sigma2))
+                 for c, t in zip(cells, targets, strict=True)]
+    return list(map(Coverage, cells, cents, shapes))
 
 
 def next_position(
