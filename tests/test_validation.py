@@ -204,6 +204,8 @@ SUPERVISOR_CASES = [
      "--connect-timeout-ms: must be a finite number > 0 and <= 86400000, got 0"),
     (["--run-id", "ok", "--connect-timeout-ms", "-1"], "--connect-timeout-ms: must be"),
     (["--run-id", "ok", "--lease-ms", "0"], "--lease-ms: must be in [100, 3600000], got 0"),
+    (["--run-id", "ok", "--process-timeout", "nan"],
+     "--process-timeout: must be a finite number > 0 and <= 86400, got nan"),
 ]
 
 
