@@ -79,6 +79,7 @@ class Bus:
         self._wake_pub: zenoh.Publisher | None = None
         self._wake_lock = threading.Lock()
         self._wake_token = os.urandom(16)
+        self._had_router = bool(session.info.routers_zid())  # a client's: it is connected
 
     def __enter__(self) -> "Bus":
         return self
@@ -107,7 +108,8 @@ class Bus:
         has (its process's liveliness token was seen) can still be unknown here for a moment,
         most often for the first message to a new process.  So a put waits (up to
         ``MATCH_WAIT_S``) until the publisher matches; if nobody subscribes by then, the message
-        goes out anyway and ``unmatched`` is counted.
+        goes out anyway and ``unmatched`` is counted.  A client that has lost its router does
+        not wait: nobody can match until it is back (the put is dropped, as Zenoh drops it).
         """
         payload = messages.encode(msg)
         publisher = self._publishers.get(key)
@@ -119,16 +121,21 @@ class Bus:
                 express=False,
             )
             self._publishers[key] = publisher
-        if not publisher.matching_status.matching and not self._await_match(publisher):
+        if not publisher.matching_status.matching and not self._await_match(publisher,
+                                                                             self._connected):
             self._count("unmatched")
         publisher.put(payload)
         self._count(f"sent.{msg.KIND}")
 
+    def _connected(self) -> bool:
+        """False only for a client that had a router and has none now (an outage)."""
+        return not self._had_router or bool(self.session.info.routers_zid())
+
     @staticmethod
-    def _await_match(publisher: zenoh.Publisher) -> bool:
+    def _await_match(publisher: zenoh.Publisher, connected=lambda: True) -> bool:
         deadline = time.monotonic() + MATCH_WAIT_S
         pause = 0.0005
-        while time.monotonic() < deadline:
+        while time.monotonic() < deadline and connected():
             time.sleep(pause)
             if publisher.matching_status.matching:
                 return True

@@ -17,6 +17,13 @@ from collections.abc import Callable
 
 STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT)
 
+# How long a process waits for a vanished peer to come back before it counts it as gone: a
+# robot for its supervisor's token, the supervisor for its connection to the router.  A pause of
+# a few seconds (Ctrl-Z then ``fg``, a stalled VM) makes the tokens vanish after the Zenoh lease
+# and come back on reconnection; a death seen otherwise (an exit seen by waitpid, a parent gone)
+# is acted on at once.  docs/faults.md, "Pauses and the loss of the router or the supervisor".
+OUTAGE_S = 10.0
+
 
 def record_stop_signals() -> tuple[list[int], Callable[[], None]]:
     """Append each SIGTERM / SIGINT to a list; return it and a function restoring the old handlers.

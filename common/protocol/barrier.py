@@ -12,15 +12,14 @@ whole formation); DONES — ``StepStart(k)`` to every live agent with the agents
 links it with (``common.protocol.medium``), ``Rect(k)`` to the boundary agents only,
 ``StepPrepare(k+1)`` asked for now, every ``Done(k)`` awaited.  A lost process aborts the
 attempt; losses within ``gather_s`` are recovered together (GATHERING), in a round never reused;
-``respawn`` waits for the process back (WAITING), ``drop`` goes on without it.  Message by message:
-docs/architecture.md.
+``respawn`` waits for the process back (WAITING), ``drop`` goes on without it; losses that were
+the shell's own outage (its router connection gone) are forgiven (``on_outage_over``).
+Message by message: docs/architecture.md.
 """
 
 from __future__ import annotations
 
 from collections import Counter
-from dataclasses import dataclass, field
-from enum import Enum
 
 from covtrack.common.centralized import agent_record, step_record
 from covtrack.common.control.knowledge import record_rect
@@ -37,35 +36,13 @@ from covtrack.common.protocol.actions import (
     Started,
     Wait,
 )
+from covtrack.common.protocol.barrier_state import Events, Phase, Timeouts
 from covtrack.common.protocol.dissemination import start_messages
 from covtrack.common.protocol.link import round_of
 from covtrack.common.scenario.schema import Scenario
 from covtrack.common.types import Addr, Point
 
-
-@dataclass
-class Timeouts:
-    """Seconds the shell waits: for processes to appear, for one phase of a step, for more
-    processes to vanish after a first one (one host going down takes all its processes)."""
-
-    startup_s: float = 60.0
-    step_s: float = 60.0
-    gather_s: float = 0.5
-
-
-@dataclass
-class Events:
-    lost: list[dict] = field(default_factory=list)  # {"process": "agent:3", "time": at}
-    dropped: list[dict] = field(default_factory=list)  # {"process": "agent:3", "step": k}
-    redone_steps: int = 0
-
-
-class Phase(Enum):
-    WAITING = "waiting for processes"
-    TARGETS = "waiting for TargetPos"
-    DONES = "waiting for Done"
-    GATHERING = "gathering lost processes"
-    ENDED = "ended"
+__all__ = ["Barrier", "Events", "Phase", "Timeouts"]
 
 
 class Barrier:
@@ -89,6 +66,7 @@ class Barrier:
         self.early: dict[int, list[tuple[Addr, m.Message]]] = {}  # of a prepared later round
         self.got: dict[int, m.Message] = {}  # TargetPos or Done of the current phase, by id
         self.lost: list[Addr] = []
+        self.gather_mark = 0  # len(events.lost) when the gathering under way began
         self.tpos: dict[int, Point] = {}
         self.rect, self.boundary = None, ()
 
@@ -248,7 +226,19 @@ class Barrier:
             self.lost += whos
             return []
         self.lost, self.phase = list(whos), Phase.GATHERING
+        self.gather_mark = len(self.events.lost) - len(whos)  # the events of this gathering
         return [Wait(self.timeouts.gather_s)]
+
+    def on_outage_over(self) -> list[Action]:
+        """The shell's connection to the router is back after an outage: the losses gathered
+        meanwhile were the outage's (every token vanished with the connection), so nobody is
+        blamed or respawned; the step under way is redone at the next attempt once every
+        process is present again (their sessions reconnect by themselves)."""
+        if self.phase is not Phase.GATHERING:
+            return []
+        del self.events.lost[self.gather_mark:]
+        self.lost = []
+        return self._recover()
 
     def _silent(self, at: float) -> list[Action]:
         """The deadline passed with TargetPos or Done missing: their senders count as lost."""
@@ -265,8 +255,10 @@ class Barrier:
         return self._recover()
 
     def _recover(self) -> list[Action]:
-        """Recover every gathered loss together; the step is redone at the next attempt."""
-        k, lost = self.step, self.lost
+        """Recover every gathered loss together; the step is redone at the next attempt.
+        A process whose token is back by now (its session reconnected) is not replaced."""
+        k = self.step
+        lost = [w for w in self.lost if w[1] not in self.alive.get(w[0], ())]
         out: list[Action] = [Forget(who) for who in lost]
         # rounds that carried messages to or from a lost process are never reused; the next
         # step's round may have been prepared already, so that step starts one attempt later
@@ -277,7 +269,7 @@ class Barrier:
         if self.pending >= self.first + self.max_attempts:
             return out + self._end(f"step {k} failed {self.max_attempts} times")
         if self.policy == "respawn":
-            if not self.can_respawn:
+            if lost and not self.can_respawn:
                 kind, pid = lost[0]
                 return out + self._end(f"{kind} {pid} was lost and this supervisor cannot "
                                        "respawn it")

@@ -9,6 +9,13 @@ fault-injection hook once StepStart(k) is out, and writes each completed step
 (``supervisor.output.recorder``) — step k-1 while the agents work on step k, so the metrics, the
 run directory and Rerun stay off the critical path — with its message counts.
 The step protocol is described message by message in docs/architecture.md.
+
+Liveness (docs/faults.md, "Pauses and the loss of the router or the supervisor"): losses that
+come with the loss of this process's own connection to the router are an outage, not crashes:
+it waits up to ``OUTAGE_S`` for the connection, blaming and respawning nobody, then the step is
+redone (``Barrier.on_outage_over``); a router whose exit the launcher saw aborts the run at once
+(``Hooks.watchdog``).  A deadline counts only time this process was watching: a stall of its own
+(SIGSTOP, a long write) longer than ``STALL_S`` moves the deadline on by as much.
 """
 
 from __future__ import annotations
@@ -30,15 +37,17 @@ from covtrack.common.protocol.actions import (
     Started,
     Wait,
 )
-from covtrack.common.protocol.barrier import Barrier, Events, Timeouts
+from covtrack.common.protocol.barrier import Barrier, Events, Phase, Timeouts
 from covtrack.common.scenario.schema import Scenario
 from covtrack.common.types import Addr
 from covtrack.runtime.bus import Presence
+from covtrack.runtime.lifetime import OUTAGE_S
 from covtrack.runtime.transport import Delivery, Transport
 from covtrack.supervisor.output.recorder import Recorder
 
 # the transport's counters of what it dropped unused: undecodable, not a frame, not on its link
 REJECTED = ("rejected", "rejected.payload", "rejected.kind", "rejected.link")
+STALL_S = 1.0  # a gap this long between two looks at the clock: this process was not running
 
 
 class RunAborted(RuntimeError):
@@ -65,6 +74,9 @@ class Supervisor:
                            positions=positions, headings=headings)
         self.events: Events = self.bar.events
         self.deadline: float | None = None  # time.monotonic() of the barrier's Wait
+        self.link_up = _router_link(tr)
+        self.outage_since: float | None = None  # time.monotonic() the router connection went
+        self._tick = time.monotonic()
         self.began = self.ended = False
         self.completed, self.record = first_step - 1, None
         self.t_step = time.perf_counter()  # when the step under way began
@@ -99,15 +111,41 @@ class Supervisor:
             if self.ended:
                 raise RunAborted(f"the run has ended ({self.bar.status()})")
             self.hooks.watchdog()
-            now = time.monotonic()
+            now = self._clock()
             if self.deadline is not None and now >= self.deadline:
                 self.deadline = None
-                self._apply(self.bar.on_timeout(time.time()))
+                self._apply(self._deadline_passed(now))
                 continue
             left = 0.2 if self.deadline is None else min(0.2, self.deadline - now)
             item = self.tr.get(timeout=left)
             if item is not None:
                 self._apply(self._feed(item))
+
+    def _clock(self) -> float:
+        """time.monotonic(); a stall of this process moves the deadline on by its length."""
+        now = time.monotonic()
+        if now - self._tick > STALL_S and self.deadline is not None:
+            self.deadline += now - self._tick
+        self._tick = now
+        return now
+
+    def _deadline_passed(self, now: float) -> list[Action]:
+        """The barrier's Wait is over; unless the losses it gathered came with the loss of the
+        connection to the router (an outage): then that is waited for, up to OUTAGE_S."""
+        if self.outage_since is None:
+            if self.bar.phase is not Phase.GATHERING or self.link_up():
+                return self.bar.on_timeout(time.time())
+            self.outage_since = now
+            self._event("WARN", "lost the connection to the router; waiting for it")
+        if self.link_up():
+            self._event("INFO", f"the router is back after {now - self.outage_since:.1f} s; "
+                        "the step is redone")
+            self.outage_since = None
+            return self.bar.on_outage_over()
+        if now - self.outage_since >= OUTAGE_S:
+            raise RunAborted(f"lost the router: no connection to it for {OUTAGE_S:g} s")
+        self.deadline = now + 0.1
+        return []
 
     def _feed(self, item: Delivery | Presence) -> list[Action]:
         if isinstance(item, Presence):
@@ -138,6 +176,7 @@ class Supervisor:
         if a.who[0] == "agent":
             self.prev_counters.pop(a.who[1], None)  # the new process counts from zero
         where = "" if a.start is None else f" at ({a.start[0]:.3f}, {a.start[1]:.3f})"
+        self.hooks.watchdog()  # never respawn against a dead router
         self._event("INFO", f"{a.who[0]}:{a.who[1]} respawned{where}; the step is redone")
         self.hooks.respawn(a.who, a.start, a.heading)
 
@@ -199,9 +238,21 @@ class Supervisor:
                 "rects_sent": len(boundary)}
 
     def stop(self, reason: str, step: int) -> None:
-        """End the run: write the last completed step, then tell every process to stop."""
+        """End the run: write the last completed step, then tell every process to stop
+        (unless the router is gone: nobody would hear it, and each send would wait for a
+        subscriber; the processes stop by themselves, or the launcher stops them)."""
         self.flush()
-        self._apply(self.bar.stop(reason, step))
+        actions = self.bar.stop(reason, step)
+        if self.link_up():
+            self._apply(actions)
+
+
+def _router_link(tr: Transport) -> Callable[[], bool]:
+    """Whether ``tr``'s session (a Zenoh client) is connected to its router now."""
+    session = getattr(getattr(tr, "bus", None), "session", None)
+    if session is None:
+        return lambda: True
+    return lambda: bool(session.info.routers_zid())
 
 
 def _tally(delta: dict, sent: dict, totals: dict, exclude_done: bool) -> None:

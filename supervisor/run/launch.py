@@ -23,6 +23,7 @@ import contextlib
 import os
 import random
 import re
+import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -100,7 +101,16 @@ class Launch:
             for who in victims:
                 self.fleet.kill(f"{who[0]}-{who[1]}")
 
-        return Hooks(watchdog=self.fleet.check, respawn=self.respawn, during_step=during_step)
+        return Hooks(watchdog=self.watchdog, respawn=self.respawn, during_step=during_step)
+
+    def watchdog(self) -> None:
+        """RunAborted if the run's router exited (any exit: a router never ends by itself
+        during a run; a signal is a crash, named), or a child exited on its own."""
+        router = self.fleet.children.get("router")
+        code = None if router is None else router.proc.poll()
+        if code is not None:
+            raise RunAborted(f"router crashed: {exit_text(code)} (log {router.log})")
+        self.fleet.check()
 
 
 def run_distributed(sc: Scenario, out: Path, run_id: str, *, connect: str | None = None,
@@ -165,6 +175,16 @@ def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeo
     summary = rec.finish(end.outcome, extra, error=end.error)
     end.interrupted(summary, out)
     return summary
+
+
+def exit_text(code: int) -> str:
+    """``killed by SIGKILL`` for a signal death (Popen's negative status), else the status."""
+    if code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exited with status {code}"
 
 
 def _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions, headings,

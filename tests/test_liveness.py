@@ -1,0 +1,146 @@
+"""Loss of the router, pauses of the router and of the supervisor — real processes.
+
+A router killed with SIGKILL (as the OOM killer does) is seen by the launcher's waitpid and
+named ("router crashed: killed by SIGKILL") within seconds, and no robot is respawned against
+it.  A pause (SIGSTOP, then SIGCONT 5 s later: Ctrl-Z then ``fg``) of the router or of the
+supervisor is an outage, not a crash: the run goes on and equals the centralised run
+(docs/faults.md, "Pauses and the loss of the router or the supervisor").
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+import covtrack.supervisor.run.distributed as distributed
+import covtrack.supervisor.run.launch as launch
+from covtrack.common.scenario.schema import load
+from covtrack.runtime.router import free_port
+from covtrack.supervisor.output.compare import compare_runs
+from covtrack.supervisor.output.rundir import read_steps
+from covtrack.supervisor.run.central import run_centralized
+from covtrack.supervisor.run.launch import run_distributed
+from tests.support.procs import ProcessWatch
+
+pytestmark = pytest.mark.integration
+ROOT = Path(__file__).resolve().parents[1]
+CLI = [sys.executable, "-m", "covtrack"]
+PAUSE_S = 5.0
+
+
+def _base(steps: int):
+    return load("scenarios/base.toml", [f"run.steps={steps}"])
+
+
+def _equals_central(sc, run: Path, tmp_path: Path) -> None:
+    run_centralized(sc, tmp_path / "central", rerun="off", progress=False)
+    assert compare_runs(run, tmp_path / "central") == []
+
+
+def _router_pid(fleet) -> int:
+    return fleet.children["router"].proc.pid
+
+
+@pytest.fixture
+def at_step(monkeypatch):
+    """``at_step(k, act)``: ``act(launch)`` runs once, when StepStart(k) is out."""
+    acted: list[float] = []
+
+    def install(k: int, act) -> list[float]:
+        real = launch.Launch.hooks
+
+        def hooks(self):
+            def during_step(step: int) -> None:
+                if step == k and not acted:
+                    act(self)
+                    acted.append(time.monotonic())
+
+            return dataclasses.replace(real(self), during_step=during_step)
+
+        monkeypatch.setattr(launch.Launch, "hooks", hooks)
+        return acted
+
+    return install
+
+
+def test_a_router_killed_mid_run_is_named_at_once_and_nothing_is_respawned(
+        tmp_path, at_step, monkeypatch):
+    acted = at_step(4, lambda ln: os.kill(_router_pid(ln.fleet), signal.SIGKILL))
+    stopped: list[float] = []
+    real_stop = distributed.Supervisor.stop
+
+    def stop(self, reason, step):
+        stopped.append(time.monotonic())
+        real_stop(self, reason, step)
+
+    monkeypatch.setattr(distributed.Supervisor, "stop", stop)
+    run_id = "rkill" + str(free_port())
+    with ProcessWatch() as procs:
+        summary = run_distributed(_base(30), tmp_path / "d", run_id, rerun="off",
+                                  progress=False)
+    assert summary["outcome"] == "aborted"
+    assert summary["error"].startswith("router crashed: killed by SIGKILL (log "), summary
+    assert summary["stopped_at_step"] in (4, 5)  # the step under way when the router died
+    detection = stopped[0] - acted[0]
+    assert 0 <= detection < 3.0, detection
+    assert summary["processes"] == 19  # router, 6 agents, 12 targets: nobody respawned
+    assert len(procs.started_with("agent", run_id)) == 6
+    procs.assert_none_alive(grace_s=10)
+
+
+@pytest.mark.slow
+def test_a_router_paused_for_five_seconds_is_waited_for(tmp_path, at_step):
+    def pause(ln) -> None:
+        pid = _router_pid(ln.fleet)
+        os.kill(pid, signal.SIGSTOP)
+        threading.Timer(PAUSE_S, os.kill, (pid, signal.SIGCONT)).start()
+
+    acted = at_step(4, pause)
+    sc = _base(12)
+    with ProcessWatch() as procs:
+        summary = run_distributed(sc, tmp_path / "d", "rpause" + str(free_port()),
+                                  rerun="off", progress=False)
+    assert acted and summary["outcome"] == "completed", summary["error"]
+    assert summary["processes"] == 19 and summary["faults"]["lost"] == []
+    assert summary["faults"]["redone_steps"] >= 1  # the step the outage cut was redone
+    procs.assert_none_alive(grace_s=10)
+    _equals_central(sc, tmp_path / "d", tmp_path)
+
+
+def _recorded(run: Path) -> int:
+    return len(read_steps(run)) if (run / "steps.jsonl").exists() else 0
+
+
+@pytest.mark.slow
+def test_a_supervisor_paused_for_five_seconds_goes_on(tmp_path):
+    sc, run_id = _base(20), "spause" + str(free_port())
+    run = tmp_path / run_id
+    cmd = [*CLI, "run", "scenarios/base.toml", "--set", "run.steps=20", "--out", str(tmp_path),
+           "--run-id", run_id, "--rerun", "off", "--no-progress"]
+    with ProcessWatch() as procs:
+        p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                             text=True, start_new_session=True)
+        try:
+            deadline = time.monotonic() + 90
+            while _recorded(run) < 4 and time.monotonic() < deadline and p.poll() is None:
+                time.sleep(0.02)
+            p.send_signal(signal.SIGSTOP)
+            time.sleep(PAUSE_S)
+            p.send_signal(signal.SIGCONT)
+            _, err = p.communicate(timeout=120)
+        finally:
+            procs.kill_survivors()
+    summary = json.loads((run / "summary.json").read_text())
+    assert (p.returncode, summary["outcome"]) == (0, "completed"), err
+    assert summary["processes"] == 19
+    assert len(procs.started_with("agent", run_id)) == 6  # nobody respawned
+    _equals_central(sc, run, tmp_path)
