@@ -1,14 +1,23 @@
-"""interrupts_deferred: a signal that lands while a step is written takes effect after it."""
+"""Interrupts: a signal that lands while a step is written takes effect after it
+(``interrupts_deferred``); a Ctrl-C at any point of a distributed run's life, or two of them,
+stops it promptly with a true summary, exit status 130 and no child left (the real command line;
+the times from signal to exit are printed, see ``pytest -s``)."""
 
 from __future__ import annotations
 
+import json
+import os
 import signal
+import subprocess
+import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
 from covtrack.supervisor.output.interrupts import interrupts_deferred
+from tests.support.procs import ProcessWatch, default_sigint
 
 
 class OtherThread:
@@ -79,3 +88,112 @@ def test_nothing_is_delivered_without_a_signal(sigint_default):
     with interrupts_deferred():
         pass
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+# -- a Ctrl-C at any point of a distributed run's life, through the real command line ---------
+ROOT = Path(__file__).resolve().parents[1]
+CLI = [sys.executable, "-m", "covtrack"]
+# seconds after covtrack's imports began (Zenoh's library is mapped: Python's own start-up, which
+# no program can handle a signal in, is over): the imports, the checks, the router and the
+# robots starting, the supervisor connecting, the first steps (a base run starts in 1-3 s)
+DELAYS = (0.0, 0.4, 0.8, 1.2, 1.7, 2.4)
+QUICK = ("0.0s", "1.2s", "step1")  # the default test run's points; every point: make test-slow
+EXIT_BOUND_S = 10.0  # generous: the times measured are printed (pytest -s), not asserted
+
+
+def _steps(run: Path) -> int:
+    try:
+        return len((run / "steps.jsonl").read_text().splitlines())
+    except FileNotFoundError:
+        return 0
+
+
+def _importing(pid: int) -> bool:
+    """Whether process ``pid`` has loaded Zenoh's library (covtrack's imports are under way)."""
+    try:
+        return "zenoh" in Path(f"/proc/{pid}/maps").read_text()
+    except OSError:
+        return False
+
+
+def _interrupt(tmp_path: Path, when, steps: int = 500, second_after: float | None = None):
+    """Start ``covtrack run`` (base, ``steps`` steps), SIGINT it once ``when(run, t)`` holds (t:
+    seconds since the start), and a second time ``second_after`` s later; returns (status,
+    stderr, run directory, seconds from the first signal to the exit)."""
+    run_id = f"int{os.getpid()}x{time.monotonic_ns()}"
+    run = tmp_path / run_id
+    cmd = [*CLI, "run", "scenarios/base.toml", "--set", f"run.steps={steps}", "--out",
+           str(tmp_path), "--run-id", run_id, "--rerun", "off", "--no-progress"]
+    with ProcessWatch(interval=0.05) as procs:
+        p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                             text=True, preexec_fn=default_sigint)
+        try:
+            while not _importing(p.pid) and p.poll() is None:
+                time.sleep(0.002)
+            t0 = time.monotonic()
+            while not when(run, time.monotonic() - t0) and p.poll() is None:
+                time.sleep(0.005)
+            sent = time.monotonic()
+            p.send_signal(signal.SIGINT)
+            if second_after is not None:
+                time.sleep(second_after)
+                p.send_signal(signal.SIGINT)
+            _, err = p.communicate(timeout=60)
+            took = time.monotonic() - sent
+        finally:
+            procs.kill_survivors()
+        procs.stop()
+        procs.assert_none_alive(grace_s=5.0)
+    return p.returncode, err, run, took
+
+
+def _check_interrupted(code: int, err: str, run: Path, took: float) -> None:
+    assert "Traceback" not in err and err.count("\n") == 1, err
+    assert code == 130, err
+    assert took < EXIT_BOUND_S, took
+    if not run.exists():  # interrupted before the run directory was made: nothing written
+        assert err == "covtrack: interrupted\n"
+        return
+    summary = json.loads((run / "summary.json").read_text())
+    assert (summary["outcome"], summary["error"]) == ("interrupted", "interrupted by the user")
+    assert summary["steps_completed"] == summary["stopped_at_step"] == _steps(run)
+    assert err == f"covtrack: run interrupted at step {_steps(run)}\n"
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("point", [
+    pytest.param(name, marks=() if name in QUICK else pytest.mark.slow)
+    for name in [f"{d}s" for d in DELAYS] + ["step1", "step6"]])
+def test_a_sigint_at_any_point_stops_a_distributed_run(tmp_path, point):
+    if point.endswith("s"):
+        delay = float(point[:-1])
+        when = lambda run, t: t >= delay  # noqa: E731
+    else:
+        n = int(point[4:])
+        when = lambda run, t: _steps(run) >= n  # noqa: E731
+    code, err, run, took = _interrupt(tmp_path, when)
+    print(f"\nSIGINT at {point}: exit {code} {took:.3f} s after the signal")
+    _check_interrupted(code, err, run, took)
+
+
+@pytest.mark.integration
+@pytest.mark.slow
+def test_a_sigint_during_shutdown_still_ends_cleanly(tmp_path):
+    """The last step is written, the run is ending (Stop, children, summary): a Ctrl-C now
+    ends it interrupted, or it completed just before; either way it tells the truth."""
+    code, err, run, took = _interrupt(tmp_path, lambda run, t: _steps(run) >= 3, steps=3)
+    print(f"\nSIGINT at shutdown: exit {code} {took:.3f} s after the signal")
+    summary = json.loads((run / "summary.json").read_text())
+    if code == 0:
+        assert (summary["outcome"], err) == ("completed", "")
+    else:
+        _check_interrupted(code, err, run, took)
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("gap_s", [pytest.param(0.0, marks=pytest.mark.slow), 0.15])
+def test_ctrl_c_twice_gives_a_summary_and_no_traceback(tmp_path, gap_s):
+    code, err, run, took = _interrupt(tmp_path, lambda run, t: _steps(run) >= 2,
+                                      second_after=gap_s)
+    print(f"\nSIGINT twice, {gap_s} s apart: exit {code} {took:.3f} s after the first")
+    _check_interrupted(code, err, run, took)

@@ -172,13 +172,18 @@ class Recorder:
                error: str | None = None) -> dict:
         """Close the recording, draw the plots, write summary.json; return the summary.
 
+        An interrupted run draws no plots (they take seconds; a Ctrl-C asks to stop now): a
+        warning says how to draw them.
+
         A plot or recording that cannot be finished is a warning, not a lost summary.  If
         summary.json itself cannot be written, RunWriteError says so and how the run ended.
         """
         warnings = self._warnings()
         _finish_quietly(self.sink.close, "the Rerun recording", warnings)
         plots = []
-        if self._plotter is not None and self.records:
+        if outcome == "interrupted" and self._plotter is not None and self.records:
+            warnings.append(f"plots not drawn (interrupted): covtrack plot {self.path}")
+        elif self._plotter is not None and self.records:
             plots = _finish_quietly(lambda: self._plotter(
                 self.path, self.records, self.rows, self.params_summary), "plots", warnings)
         last = self.rows[-1] if self.rows else {}

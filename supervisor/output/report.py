@@ -70,6 +70,8 @@ def end_lines(summary: dict, out: Path) -> list[str]:
     plots = [out / "plots" / p for p in summary.get("plots") or []]
     if plots:
         lines.append("plots: " + " ".join(_shown(p) for p in plots))
+    elif summary.get("outcome") == "interrupted" and summary.get("steps_completed"):
+        lines.append(f"plots: not drawn (interrupted); covtrack plot {_shown(out)} draws them")
     rrd = out / "recording.rrd"
     if rrd.is_file() and rrd.stat().st_size > 0:
         lines.append(f"open the recording: {rerun_command()} {_shown(rrd)}"

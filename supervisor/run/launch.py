@@ -39,10 +39,12 @@ from covtrack.common.protocol.topics import check_run_id
 from covtrack.common.scenario.schema import Scenario
 from covtrack.common.types import SUPERVISOR
 from covtrack.runtime.access import Admission, Credentials, admission, client_auth
+from covtrack.runtime.lifetime import exit_text, interruptible, quiet_interrupts
 from covtrack.runtime.lowlatency import cpu_latency_request
 from covtrack.runtime.router import free_port
 from covtrack.runtime.session import apply_zenoh_config_file, client_config
 from covtrack.runtime.transport import open_transport
+from covtrack.supervisor.output.interrupts import interrupts_deferred
 from covtrack.supervisor.output.progress import Progress
 from covtrack.supervisor.output.recorder import Recorder, describe, run_outcome
 from covtrack.supervisor.output.rundir import RunLock
@@ -147,14 +149,17 @@ def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeo
                      resume_from, zenoh_config_file, low_latency, connect_timeout_ms,
                      lock, adm: Admission) -> dict:
     params = Params.from_scenario(sc)
-    rec = Recorder(out, sc, params, "distributed", rerun=rerun, rerun_url=rerun_url,
-                   resume=resume_from is not None, lock=lock)
+    with interrupts_deferred(deliver=False) as noted:  # a run directory, then its summary
+        rec = Recorder(out, sc, params, "distributed", rerun=rerun, rerun_url=rerun_url,
+                       resume=resume_from is not None, lock=lock)
     fleet = Fleet(out / "logs")
     first, positions, headings = (resume_from or (0, None, None))[:3]
     startup = events = None
     t0 = time.perf_counter()
     with run_outcome() as end:
         try:
+            if noted:
+                raise KeyboardInterrupt
             fleet.logs.mkdir(exist_ok=True)
             launch = _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions,
                              headings, adm)
@@ -165,26 +170,29 @@ def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeo
                 credentials=adm.credentials(SUPERVISOR))
             if error is not None:
                 end.abort(error)
-        finally:
-            fleet.shutdown()
+        finally:  # a further Ctrl-C kills the children at once, and the summary is written
+            restore = quiet_interrupts(lambda: _kill_all(fleet))
+            hurry = isinstance(sys.exc_info()[1], KeyboardInterrupt)
+            fleet.shutdown(grace_s=1.0 if hurry else 5.0)
     extra = {"run_id": run_id, "startup_s": startup,
              "processes": len(fleet.children) + len(fleet.retired),
              "total_wall_s": time.perf_counter() - t0, "low_latency": low_latency,
              "access": adm.mode,
              "faults": _fault_summary(sc, events)}
-    summary = rec.finish(end.outcome, extra, error=end.error)
+    try:
+        summary = rec.finish(end.outcome, extra, error=end.error)
+    finally:
+        restore()
     end.interrupted(summary, out)
     return summary
 
 
-def exit_text(code: int) -> str:
-    """``killed by SIGKILL`` for a signal death (Popen's negative status), else the status."""
-    if code < 0:
-        try:
-            return f"killed by {signal.Signals(-code).name}"
-        except ValueError:
-            return f"killed by signal {-code}"
-    return f"exited with status {code}"
+def _kill_all(fleet: Fleet) -> None:
+    """SIGKILL every child not reaped yet (signals only: it runs inside a signal handler)."""
+    for c in [*fleet.children.values(), *fleet.retired]:
+        if c.proc.returncode is None:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(c.proc.pid, signal.SIGKILL)
 
 
 def _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions, headings,
@@ -241,7 +249,7 @@ def supervise(sc, params, rec, run_id, connect, hooks=None, timeouts=None, progr
     """
     t0 = time.perf_counter() if t0 is None else t0
     cfg = session_config(sc, connect, connect_timeout_ms, zenoh_config_file, credentials)
-    with open_transport(cfg, run_id, ("supervisor", 0), sc) as tr:
+    with interruptible(open_transport(cfg, run_id, ("supervisor", 0), sc)) as tr:
         sup = Supervisor(tr, sc, params, rec, timeouts=timeouts, hooks=hooks,
                          positions=positions, headings=headings, first_step=first_step)
         bar = Progress(sc.run.steps - first_step, "steps", enabled=progress)
