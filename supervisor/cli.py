@@ -163,6 +163,10 @@ def cmd_resume(args) -> int:
     from covtrack.supervisor.run.resume import resume
 
     sigterm_as_interrupt()  # stop like Ctrl-C, as `covtrack run`: the children shut down
+    if args.rerun == "connect":
+        from covtrack.supervisor.preflight import viewer
+
+        viewer(None)  # a viewer at Rerun's default address, or nothing starts
     low_latency_line(args.low_latency)
     summary = resume(Path(args.run_dir), rerun=args.rerun, progress=not args.no_progress,
                      low_latency=args.low_latency)

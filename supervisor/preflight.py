@@ -76,6 +76,18 @@ def run_flags(args) -> None:
     readable_file("--zenoh-config", args.zenoh_config)
     if args.rerun_connect is not None and args.rerun != "connect":
         raise UsageError(f"--rerun-connect: needs --rerun connect, got --rerun {args.rerun}")
+    if args.rerun == "connect":
+        viewer(args.rerun_connect)
+
+
+def viewer(url: str | None) -> None:
+    """``--rerun connect``: a viewer must be listening (else the run is not started)."""
+    from covtrack.supervisor.output.viewer import DEFAULT_VIEWER_URL, viewer_unreachable
+
+    why = viewer_unreachable(url)
+    if why is not None:
+        raise UsageError(f"--rerun connect: no Rerun viewer at {url or DEFAULT_VIEWER_URL} "
+                         f"({why}); start one (`rerun`) or choose another --rerun mode")
 
 
 def supervisor_flags(args) -> None:
@@ -85,6 +97,8 @@ def supervisor_flags(args) -> None:
     timeout("--connect-timeout-ms", args.connect_timeout_ms, 1e-3)
     single_endpoint("--connect", args.connect)
     readable_file("--zenoh-config", args.zenoh_config)
+    if args.rerun == "connect":
+        viewer(None)
     out_dir(Path(args.out), Path(args.out) / args.run_id)
 
 

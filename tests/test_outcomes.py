@@ -137,12 +137,23 @@ def test_a_run_the_barrier_gives_up_is_aborted(tmp_path):
     (["--connect", "garbage"], "--connect 'garbage': Endpoints must be of the form"),
     (["--zenoh-config", "missing.json5"], "missing.json5"),
     (["--run-id", "bad id"], "bad id"),
+    (["--rerun", "connect", "--rerun-connect", "rerun+http://127.0.0.1:1/proxy"],
+     "--rerun connect: no Rerun viewer at rerun+http://127.0.0.1:1/proxy (Connection refused)"),
 ])
 def test_a_bad_input_is_refused_with_status_2_and_no_run_directory(tmp_path, args, says):
     res = _cli(*DIST, "--out", str(tmp_path / "runs"), *(["--run-id", "x"] if "--run-id"
                                                           not in args else []), *args)
     assert res.returncode == 2
     assert _one_line(res.stderr).startswith("covtrack: error: ") and says in res.stderr
+    assert not (tmp_path / "runs").exists()
+
+
+def test_a_centralised_run_with_no_viewer_to_connect_to_is_refused_at_once(tmp_path):
+    res = _cli(*CENTRAL, "--rerun", "connect", "--rerun-connect", "rerun+http://127.0.0.1:1",
+               "--out", str(tmp_path / "runs"), "--run-id", "v", timeout=30)
+    assert res.returncode == 2
+    assert _one_line(res.stderr).startswith(
+        "covtrack: error: --rerun connect: no Rerun viewer at rerun+http://127.0.0.1:1 (")
     assert not (tmp_path / "runs").exists()
 
 

@@ -109,6 +109,30 @@ class Tty(io.StringIO):
         return True
 
 
+def test_an_unfinished_bar_on_a_terminal_leaves_no_half_line_before_an_error():
+    clock, out = Clock(), Tty()
+    bar = Progress(10, "steps", stream=out, clock=clock)
+    clock.t += 1.0
+    bar.update()  # 1/10: drawn, the line not ended
+    assert not out.getvalue().endswith("\n")
+    bar.end()
+    out.write("covtrack: error: run failed at step 1: ...\n")
+    lines = out.getvalue().split("\n")
+    assert lines[-2] == "covtrack: error: run failed at step 1: ..."
+    assert "1/10 steps" in lines[-3]  # the bar stays, on its own line
+    bar.end()  # once only
+    assert out.getvalue().endswith("...\n")
+
+
+def test_ending_a_bar_off_a_terminal_or_after_the_last_step_writes_nothing():
+    for stream, steps in ((io.StringIO(), 10), (Tty(), 1)):
+        bar = Progress(steps, "steps", stream=stream, clock=Clock())
+        bar.update()
+        before = stream.getvalue()
+        bar.end()
+        assert stream.getvalue() == before
+
+
 def test_on_a_terminal_the_bar_is_redrawn_in_place_over_the_whole_previous_line():
     clock, out = Clock(), Tty()
     bar = Progress(3, "steps", stream=out, clock=clock)

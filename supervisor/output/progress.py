@@ -38,6 +38,7 @@ class Progress:
         self.times: deque[float] = deque(maxlen=recent)
         self._last_draw = -1e300
         self._width = 0  # of the line drawn last (a terminal)
+        self._open = False  # a bar is drawn on a terminal line not ended yet
 
     def ready(self, seconds: float | None = None, what: str = "start-up") -> None:
         """Start-up is over (it took ``seconds``, default: since this bar was made): one line,
@@ -66,6 +67,15 @@ class Progress:
             line, self._width = "\r" + line, len(line)
         self.stream.write(line + end)
         self.stream.flush()
+        self._open = self.tty and not end
+
+    def end(self) -> None:
+        """End the terminal line a bar was drawn on (it is kept), so that whatever is written
+        next (an error, the summary) starts on a line of its own; a no-op otherwise."""
+        if self._open:
+            self.stream.write("\n")
+            self.stream.flush()
+            self._open = False
 
     def line(self, now: float, note: str = "") -> str:
         """The bar as drawn at time ``now``."""

@@ -284,8 +284,10 @@ class RerunSink:
         """Flush everything and disconnect the sink (the file is complete afterwards)."""
         if self._rec is None:
             return
-        self._rec.flush()
-        self._rec.disconnect()
+        try:  # a file is flushed whole; a viewer that went away is not waited for forever
+            self._rec.flush() if self.mode == "file" else self._rec.flush(timeout_sec=10.0)
+        finally:
+            self._rec.disconnect()
         self._rec = None
 
     def __enter__(self) -> RerunSink:

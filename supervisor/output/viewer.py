@@ -37,3 +37,32 @@ def view(run_dir: str | Path, *, env: Mapping[str, str] | None = None) -> int:
         return 1
     subprocess.Popen([*_rerun_command(), str(rrd)], start_new_session=True)
     return 0
+
+
+DEFAULT_VIEWER_URL = "rerun+http://127.0.0.1:9876/proxy"  # Rerun's own default for connect
+
+
+def viewer_unreachable(url: str | None, timeout_s: float = 1.0) -> str | None:
+    """Why ``--rerun connect`` could not reach a viewer at ``url`` (None: Rerun's default),
+    in a few words; None if something accepts connections there.
+
+    Checked before a run starts (``supervisor.preflight``): without a viewer the run would go
+    on and then hang in the recording's last flush, so it is refused instead (exit 2).
+    """
+    from urllib.parse import urlsplit
+
+    url = url or DEFAULT_VIEWER_URL
+    parts = urlsplit(url.removeprefix("rerun+"))
+    try:
+        host, port = parts.hostname, parts.port or 9876
+    except ValueError as exc:
+        return f"not a viewer URL ({exc})"
+    if parts.scheme not in ("http", "https") or not host:
+        return "not a viewer URL such as " + DEFAULT_VIEWER_URL
+    import socket
+
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s):
+            return None
+    except OSError as exc:
+        return exc.strerror or type(exc).__name__

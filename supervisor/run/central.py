@@ -25,12 +25,15 @@ def run_centralized(sc: Scenario, out: Path, *, rerun: str | None = None, progre
     rec = Recorder(out, sc, params, "centralized", rerun=rerun, rerun_url=rerun_url)
     bar = Progress(sc.run.steps, "steps", enabled=progress)
     with run_outcome() as end:
-        state = initial_state(sc)
-        for _ in range(sc.run.steps):
-            t0 = time.perf_counter()
-            record, state = simulate_step(sc, params, state)
-            rec.step(record, {}, t0)
-            bar.update()
+        try:
+            state = initial_state(sc)
+            for _ in range(sc.run.steps):
+                t0 = time.perf_counter()
+                record, state = simulate_step(sc, params, state)
+                rec.step(record, {}, t0)
+                bar.update()
+        finally:
+            bar.end()  # an error message starts on a line of its own
     summary = rec.finish(end.outcome, error=end.error)
     end.interrupted(summary, out)
     return summary

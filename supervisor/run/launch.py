@@ -272,6 +272,8 @@ def supervise(sc, params, rec, run_id, connect, hooks=None, timeouts=None, progr
         except Exception as exc:  # e.g. the disk full: the robots are told, then it goes on
             _stop_quietly(sup, f"failed: {describe(exc)}", step)
             raise
+        finally:
+            bar.end()  # an error message starts on a line of its own
 
 
 def _stop_quietly(sup: Supervisor, reason: str, step: int) -> None:
