@@ -23,13 +23,17 @@ import pytest
 
 import covtrack.supervisor.run.distributed as distributed
 import covtrack.supervisor.run.launch as launch
+from covtrack.common.protocol.actions import Advance, Forget, Respawn, Wait
+from covtrack.common.protocol.link import round_of
 from covtrack.common.scenario.schema import load
+from covtrack.runtime.lifetime import exit_text, interruptible, quiet_interrupts
 from covtrack.runtime.router import free_port
 from covtrack.supervisor.output.compare import compare_runs
 from covtrack.supervisor.output.rundir import read_steps
 from covtrack.supervisor.run.central import run_centralized
 from covtrack.supervisor.run.launch import run_distributed
 from tests.support.procs import ProcessWatch
+from tests.test_barrier import AGENTS, TARGETS, barrier, ready, target_pos
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parents[1]
@@ -144,3 +148,96 @@ def test_a_supervisor_paused_for_five_seconds_goes_on(tmp_path):
     assert summary["processes"] == 19
     assert len(procs.started_with("agent", run_id)) == 6  # nobody respawned
     _equals_central(sc, run, tmp_path)
+
+
+# -- the pure parts: the barrier forgives an outage, the lifetime helpers ---------------------
+
+
+def test_an_outage_blames_and_respawns_nobody_and_redoes_the_step():
+    bar = barrier()
+    ready(bar)
+    target_pos(bar, round_of(0, 0), 0)
+    bar.on_lost(("agent", 0), at=1.0)  # every token vanishes with the router's connection
+    for who in AGENTS[1:] + TARGETS:
+        assert bar.on_lost(who, at=1.1) == []
+    for who in AGENTS + TARGETS[:1]:
+        bar.on_alive(who)  # the sessions reconnect
+    assert bar.on_outage_over() == [Wait(60.0)]  # target 1 is not back yet
+    assert bar.events.lost == [] and bar.events.dropped == []
+    out = bar.on_alive(TARGETS[1])
+    assert out[0] == Advance(round_of(0, 1))  # the step redone at its next attempt
+    assert not any(isinstance(a, Respawn | Forget) for a in out)
+
+
+def test_a_loss_that_is_back_before_the_recovery_is_not_replaced():
+    bar = barrier()
+    ready(bar)
+    bar.on_lost(("agent", 0), at=1.0)
+    bar.on_lost(("agent", 2), at=1.0)
+    bar.on_alive(("agent", 0))  # its session reconnected within the gathering
+    assert bar.on_timeout(at=2.0) == [Forget(("agent", 2)),
+                                      Respawn(("agent", 2), (6.0, 0.0), 0.0), Wait(60.0)]
+    assert [e["process"] for e in bar.events.lost] == ["agent:0", "agent:2"]  # told, still
+
+
+def test_an_outage_over_outside_a_gathering_does_nothing():
+    bar = barrier()
+    ready(bar)
+    assert bar.on_outage_over() == []
+
+
+def test_exit_text_names_the_signal():
+    assert exit_text(-9) == "killed by SIGKILL"
+    assert exit_text(-15) == "killed by SIGTERM"
+    assert exit_text(0) == "exited with status 0"
+    assert exit_text(3) == "exited with status 3"
+
+
+class Blocking:
+    """A context manager whose enter blocks (as zenoh.open waiting for its router)."""
+
+    def __init__(self, seconds: float):
+        self.seconds, self.entered, self.exited = seconds, False, threading.Event()
+
+    def __enter__(self):
+        time.sleep(self.seconds)
+        self.entered = True
+        return self
+
+    def __exit__(self, *exc):
+        self.exited.set()
+
+
+def test_interruptible_gives_the_value_and_exits_the_context():
+    cm = Blocking(0.05)
+    with interruptible(cm) as value:
+        assert value is cm and cm.entered and not cm.exited.is_set()
+    assert cm.exited.is_set()
+
+
+def test_an_interrupt_during_a_blocking_enter_is_raised_and_the_late_context_is_exited():
+    cm = Blocking(0.5)
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGINT)).start()
+        with pytest.raises(KeyboardInterrupt), interruptible(cm):
+            pytest.fail("the body must not run")
+        assert not cm.entered  # raised while the enter still blocked
+    finally:
+        signal.signal(signal.SIGINT, old)
+    assert cm.exited.wait(5.0)  # the helper thread exits it once it is entered
+
+
+def test_quiet_interrupts_call_hurry_instead_of_raising():
+    hurried = []
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        restore = quiet_interrupts(lambda: hurried.append(1))
+        os.kill(os.getpid(), signal.SIGINT)
+        os.kill(os.getpid(), signal.SIGTERM)
+        signal.getsignal(signal.SIGINT)  # a bytecode boundary: the handlers have run
+        restore()
+        assert hurried == [1, 1]
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, old)

@@ -139,6 +139,8 @@ def test_a_run_the_barrier_gives_up_is_aborted(tmp_path):
     (["--run-id", "bad id"], "bad id"),
     (["--rerun", "connect", "--rerun-connect", "rerun+http://127.0.0.1:1/proxy"],
      "--rerun connect: no Rerun viewer at rerun+http://127.0.0.1:1/proxy (Connection refused)"),
+    (["--rerun", "connect", "--rerun-connect", "garbage"],
+     "--rerun connect: no Rerun viewer at garbage (not a viewer URL such as "),
 ])
 def test_a_bad_input_is_refused_with_status_2_and_no_run_directory(tmp_path, args, says):
     res = _cli(*DIST, "--out", str(tmp_path / "runs"), *(["--run-id", "x"] if "--run-id"
