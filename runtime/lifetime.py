@@ -25,6 +25,9 @@ STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT)
 # and come back on reconnection; a death seen otherwise (an exit seen by waitpid, a parent gone)
 # is acted on at once.  docs/faults.md, "Pauses and the loss of the router or the supervisor".
 OUTAGE_S = 10.0
+# A robot waits longer for its supervisor than the supervisor waits for the router, so that after
+# an outage too long to wait out the supervisor, which knows more, ends the run and names why.
+ROBOT_GRACE_S = OUTAGE_S + 5.0
 
 
 def record_stop_signals() -> tuple[list[int], Callable[[], None]]:

@@ -3,7 +3,7 @@
 One loop owns the process's state: it takes each delivered message from the transport and hands
 it to ``handle``.  It returns why it stopped: ``"stop"`` (the supervisor's Stop),
 ``"supervisor-gone"`` (its liveliness token vanished after having been seen and did not come
-back within ``OUTAGE_S``, so no orphan outlives its supervisor, and a paused supervisor or
+back within ``ROBOT_GRACE_S``, so no orphan outlives its supervisor, and a paused supervisor or
 router is waited for), ``"orphaned"`` (the parent process that started it died) or
 ``"signal"`` (SIGTERM / SIGINT).
 """
@@ -16,12 +16,12 @@ from collections.abc import Callable
 from covtrack.common.protocol import messages as m
 from covtrack.common.types import SUPERVISOR
 from covtrack.runtime.bus import Presence
-from covtrack.runtime.lifetime import OUTAGE_S, parent_gone, record_stop_signals
+from covtrack.runtime.lifetime import ROBOT_GRACE_S, parent_gone, record_stop_signals
 from covtrack.runtime.transport import Delivery, Transport
 
 
 def serve(tr: Transport, handle: Callable[[Delivery], None], poll_s: float = 0.2,
-          parent: int | None = None, grace_s: float = OUTAGE_S) -> str:
+          parent: int | None = None, grace_s: float = ROBOT_GRACE_S) -> str:
     """Hand every delivery to ``handle`` until a stop; return why (see the module docstring).
 
     ``parent``: the pid of the process that started this one, checked every ``poll_s``.  The

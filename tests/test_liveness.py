@@ -120,6 +120,24 @@ def test_a_router_paused_for_five_seconds_is_waited_for(tmp_path, at_step):
     _equals_central(sc, tmp_path / "d", tmp_path)
 
 
+@pytest.mark.slow
+def test_a_router_this_run_did_not_start_is_waited_for_then_the_run_aborts(tmp_path, at_step):
+    """No waitpid can see another's router die: its loss is an outage of OUTAGE_S (10 s)."""
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    router = subprocess.Popen([*CLI, "router", "-l", ep], cwd=ROOT,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    acted = at_step(3, lambda ln: router.kill())
+    try:
+        summary = run_distributed(_base(30), tmp_path / "d", "xkill" + str(free_port()),
+                                  connect=ep, rerun="off", progress=False)
+    finally:
+        router.kill()
+        router.wait()
+    assert acted and summary["outcome"] == "aborted"
+    assert summary["error"] == "lost the router: no connection to it for 10 s"
+    assert summary["processes"] == 18 and summary["faults"]["lost"] == []
+
+
 def _recorded(run: Path) -> int:
     return len(read_steps(run)) if (run / "steps.jsonl").exists() else 0
 

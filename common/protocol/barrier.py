@@ -236,9 +236,13 @@ class Barrier:
         process is present again (their sessions reconnect by themselves)."""
         if self.phase is not Phase.GATHERING:
             return []
+        self.forgive_gathered()
+        return self._recover()
+
+    def forgive_gathered(self) -> None:
+        """The losses of the gathering under way were an outage's: no process is told lost."""
         del self.events.lost[self.gather_mark:]
         self.lost = []
-        return self._recover()
 
     def _silent(self, at: float) -> list[Action]:
         """The deadline passed with TargetPos or Done missing: their senders count as lost."""

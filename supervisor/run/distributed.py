@@ -143,6 +143,7 @@ class Supervisor:
             self.outage_since = None
             return self.bar.on_outage_over()
         if now - self.outage_since >= OUTAGE_S:
+            self.bar.forgive_gathered()  # the router was lost, not each process
             raise RunAborted(f"lost the router: no connection to it for {OUTAGE_S:g} s")
         self.deadline = now + 0.1
         return []
