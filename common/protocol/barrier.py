@@ -117,11 +117,13 @@ class Barrier:
         return self._progress()
 
     def stop(self, reason: str, step: int) -> list[Action]:
-        """Tell every live process the run ends after ``step`` (``reason`` is logged)."""
+        """Tell every live process the run ends after ``step`` (``reason`` is logged); one
+        whose token is gone is not waited for (each send to it would wait for a subscriber)."""
         self.phase = Phase.ENDED
         rnd, msg = round_of(step + 1, 0), m.Stop(max(0, step), reason[:200])
-        return ([Send(("agent", i), msg, rnd) for i in sorted(self.positions)]
-                + [Send(("target", t), msg, rnd) for t in sorted(self.targets)])
+        agents, targets = self.alive["agent"], self.alive["target"]
+        return ([Send(("agent", i), msg, rnd) for i in sorted(self.positions) if i in agents]
+                + [Send(("target", t), msg, rnd) for t in sorted(self.targets) if t in targets])
 
     def status(self) -> str:
         """One line: what the barrier waits for (for logs and error messages)."""
