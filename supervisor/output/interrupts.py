@@ -14,7 +14,7 @@ from contextlib import contextmanager
 
 
 @contextmanager
-def interrupts_deferred(deliver: bool = True) -> Iterator[list[int]]:
+def interrupts_deferred() -> Iterator[None]:
     """Hold SIGINT and SIGTERM back (main thread only) while a step is written and counted.
 
     Without it a Ctrl-C landing in the ``fsync`` after a record was written whole would cut
@@ -22,12 +22,9 @@ def interrupts_deferred(deliver: bool = True) -> Iterator[list[int]]:
     in this thread is not enough: the process has other threads (Zenoh's, the alarm), the kernel
     may deliver the signal to one of them, and Python then runs its handler in the main thread
     anyway.  So the handlers themselves are swapped for one that only notes the signal, and the
-    noted signal is handed to the original handler once the step is written.
-
-    It yields the list of signals noted; ``deliver=False`` leaves them there for the caller to
-    act on (e.g. inside its own ``try``), instead of handing the first one over at the end."""
+    noted signal is handed to the original handler once the step is written."""
     if threading.current_thread() is not threading.main_thread():
-        yield []
+        yield
         return
     sigs = (signal.SIGINT, signal.SIGTERM)
     noted: list[int] = []
@@ -35,12 +32,12 @@ def interrupts_deferred(deliver: bool = True) -> Iterator[list[int]]:
                 for sig in sigs}
     old = signal.pthread_sigmask(signal.SIG_BLOCK, set(sigs))
     try:
-        yield noted
+        yield
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, old)  # one blocked here arrives now: noted
         for sig, handler in handlers.items():
             signal.signal(sig, handler)
-        if noted and deliver:
+        if noted:
             _deliver(noted[0], handlers[noted[0]])
 
 

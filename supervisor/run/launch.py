@@ -23,7 +23,6 @@ import contextlib
 import os
 import random
 import re
-import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -44,12 +43,12 @@ from covtrack.runtime.lowlatency import cpu_latency_request
 from covtrack.runtime.router import free_port
 from covtrack.runtime.session import apply_zenoh_config_file, client_config
 from covtrack.runtime.transport import open_transport
-from covtrack.supervisor.output.interrupts import interrupts_deferred
 from covtrack.supervisor.output.progress import Progress
 from covtrack.supervisor.output.recorder import Recorder, describe, run_outcome
 from covtrack.supervisor.output.rundir import RunLock
 from covtrack.supervisor.run.distributed import Hooks, RunAborted, Supervisor, Timeouts
 from covtrack.supervisor.run.fleet import Child, Fleet  # noqa: F401  (Child: re-exported)
+from covtrack.supervisor.run.whole import interrupts_noted, kill_all, preload, spawn
 
 PY = [sys.executable, "-m", "covtrack"]
 
@@ -79,7 +78,7 @@ class Launch:
         if start is not None:
             argv += [f"--start={start[0]!r},{start[1]!r}", f"--heading={heading!r}"]
         cred = self.admission.credentials((kind, pid))
-        self.fleet.spawn(f"{kind}-{pid}", argv, None if cred is None else cred.to_json())
+        spawn(self.fleet, f"{kind}-{pid}", argv, None if cred is None else cred.to_json())
 
     def respawn(self, who, start, heading) -> None:
         self.fleet.kill(f"{who[0]}-{who[1]}")  # a hung process is still there
@@ -149,7 +148,8 @@ def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeo
                      resume_from, zenoh_config_file, low_latency, connect_timeout_ms,
                      lock, adm: Admission) -> dict:
     params = Params.from_scenario(sc)
-    with interrupts_deferred(deliver=False) as noted:  # a run directory, then its summary
+    preload(rerun)
+    with interrupts_noted() as noted:  # a run directory, then its summary
         rec = Recorder(out, sc, params, "distributed", rerun=rerun, rerun_url=rerun_url,
                        resume=resume_from is not None, lock=lock)
     fleet = Fleet(out / "logs")
@@ -171,7 +171,7 @@ def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeo
             if error is not None:
                 end.abort(error)
         finally:  # a further Ctrl-C kills the children at once, and the summary is written
-            restore = quiet_interrupts(lambda: _kill_all(fleet))
+            restore = quiet_interrupts(lambda: kill_all(fleet))
             hurry = isinstance(sys.exc_info()[1], KeyboardInterrupt)
             fleet.shutdown(grace_s=1.0 if hurry else 5.0)
     extra = {"run_id": run_id, "startup_s": startup,
@@ -187,23 +187,15 @@ def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeo
     return summary
 
 
-def _kill_all(fleet: Fleet) -> None:
-    """SIGKILL every child not reaped yet (signals only: it runs inside a signal handler)."""
-    for c in [*fleet.children.values(), *fleet.retired]:
-        if c.proc.returncode is None:
-            with contextlib.suppress(ProcessLookupError, PermissionError):
-                os.killpg(c.proc.pid, signal.SIGKILL)
-
-
 def _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions, headings,
             adm: Admission) -> Launch:
     """Start the router (unless ``connect`` names one), every agent and every target."""
     if connect is None:
         connect = f"tcp/127.0.0.1:{free_port()}"
         extra_args = [f"--zenoh-config={zenoh_config_file}"] if zenoh_config_file else []
-        fleet.spawn("router", [*PY, "router", "--listen", connect,
-                               "--parent", str(os.getpid()), *extra_args],
-                    None if adm.access is None else adm.access.to_json())
+        spawn(fleet, "router", [*PY, "router", "--listen", connect,
+                                "--parent", str(os.getpid()), *extra_args],
+              None if adm.access is None else adm.access.to_json())
     launch = Launch(sc, run_id, out / "scenario.toml", connect, fleet, zenoh_config_file, adm)
     for i in range(sc.n_agents) if positions is None else sorted(positions):
         launch.spawn("agent", i, None if positions is None else positions[i],
