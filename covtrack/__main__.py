@@ -1,7 +1,7 @@
-"""``python -m covtrack …`` is ``covtrack …``."""
+"""``python -m covtrack …`` is ``covtrack …`` (``covtrack.entry``)."""
 
 import sys
 
-from covtrack.supervisor.cli import main
+from covtrack.entry import main
 
 sys.exit(main())

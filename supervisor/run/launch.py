@@ -38,6 +38,7 @@ from covtrack.common.protocol.topics import check_run_id
 from covtrack.common.scenario.schema import Scenario
 from covtrack.common.types import SUPERVISOR
 from covtrack.runtime.access import Admission, Credentials, admission, client_auth
+from covtrack.runtime.lifetime import exit_text, interruptible, quiet_interrupts
 from covtrack.runtime.lowlatency import cpu_latency_request
 from covtrack.runtime.router import free_port
 from covtrack.runtime.session import apply_zenoh_config_file, client_config
@@ -47,6 +48,7 @@ from covtrack.supervisor.output.recorder import Recorder, describe, run_outcome
 from covtrack.supervisor.output.rundir import RunLock
 from covtrack.supervisor.run.distributed import Hooks, RunAborted, Supervisor, Timeouts
 from covtrack.supervisor.run.fleet import Child, Fleet  # noqa: F401  (Child: re-exported)
+from covtrack.supervisor.run.whole import interrupts_noted, kill_all, preload, spawn
 
 PY = [sys.executable, "-m", "covtrack"]
 
@@ -76,7 +78,7 @@ class Launch:
         if start is not None:
             argv += [f"--start={start[0]!r},{start[1]!r}", f"--heading={heading!r}"]
         cred = self.admission.credentials((kind, pid))
-        self.fleet.spawn(f"{kind}-{pid}", argv, None if cred is None else cred.to_json())
+        spawn(self.fleet, f"{kind}-{pid}", argv, None if cred is None else cred.to_json())
 
     def respawn(self, who, start, heading) -> None:
         """A new process for ``who``, as the scenario starts it: its first StepStart carries the
@@ -102,7 +104,16 @@ class Launch:
             for who in victims:
                 self.fleet.kill(f"{who[0]}-{who[1]}")
 
-        return Hooks(watchdog=self.fleet.check, respawn=self.respawn, during_step=during_step)
+        return Hooks(watchdog=self.watchdog, respawn=self.respawn, during_step=during_step)
+
+    def watchdog(self) -> None:
+        """RunAborted if the run's router exited (any exit: a router never ends by itself
+        during a run; a signal is a crash, named), or a child exited on its own."""
+        router = self.fleet.children.get("router")
+        code = None if router is None else router.proc.poll()
+        if code is not None:
+            raise RunAborted(f"router crashed: {exit_text(code)} (log {router.log})")
+        self.fleet.check()
 
 
 def run_distributed(sc: Scenario, out: Path, run_id: str, *, connect: str | None = None,
@@ -139,14 +150,18 @@ def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeo
                      resume_from, zenoh_config_file, low_latency, connect_timeout_ms,
                      lock, adm: Admission) -> dict:
     params = Params.from_scenario(sc)
-    rec = Recorder(out, sc, params, "distributed", rerun=rerun, rerun_url=rerun_url,
-                   resume=resume_from is not None, lock=lock)
+    preload(rerun)
+    with interrupts_noted() as noted:  # a run directory, then its summary
+        rec = Recorder(out, sc, params, "distributed", rerun=rerun, rerun_url=rerun_url,
+                       resume=resume_from is not None, lock=lock)
     fleet = Fleet(out / "logs")
     first, positions, headings = (resume_from or (0, None, None))[:3]
     startup = events = None
     t0 = time.perf_counter()
     with run_outcome() as end:
         try:
+            if noted:
+                raise KeyboardInterrupt
             fleet.logs.mkdir(exist_ok=True)
             launch = _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions,
                              headings, adm)
@@ -157,14 +172,19 @@ def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeo
                 credentials=adm.credentials(SUPERVISOR))
             if error is not None:
                 end.abort(error)
-        finally:
-            fleet.shutdown()
+        finally:  # a further Ctrl-C kills the children at once, and the summary is written
+            restore = quiet_interrupts(lambda: kill_all(fleet))
+            hurry = isinstance(sys.exc_info()[1], KeyboardInterrupt)
+            fleet.shutdown(grace_s=1.0 if hurry else 5.0)
     extra = {"run_id": run_id, "startup_s": startup,
              "processes": len(fleet.children) + len(fleet.retired),
              "total_wall_s": time.perf_counter() - t0, "low_latency": low_latency,
              "access": adm.mode,
              "faults": fault_summary(sc, events)}
-    summary = rec.finish(end.outcome, extra, error=end.error)
+    try:
+        summary = rec.finish(end.outcome, extra, error=end.error)
+    finally:
+        restore()
     end.interrupted(summary, out)
     return summary
 
@@ -175,9 +195,9 @@ def _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions, headi
     if connect is None:
         connect = f"tcp/127.0.0.1:{free_port()}"
         extra_args = [f"--zenoh-config={zenoh_config_file}"] if zenoh_config_file else []
-        fleet.spawn("router", [*PY, "router", "--listen", connect,
-                               "--parent", str(os.getpid()), *extra_args],
-                    None if adm.access is None else adm.access.to_json())
+        spawn(fleet, "router", [*PY, "router", "--listen", connect,
+                                "--parent", str(os.getpid()), *extra_args],
+              None if adm.access is None else adm.access.to_json())
     launch = Launch(sc, run_id, out / "scenario.toml", connect, fleet, zenoh_config_file, adm)
     for i in range(sc.n_agents) if positions is None else sorted(positions):
         launch.spawn("agent", i, None if positions is None else positions[i],
@@ -223,7 +243,7 @@ def supervise(sc, params, rec, run_id, connect, hooks=None, timeouts=None, progr
     """
     t0 = time.perf_counter() if t0 is None else t0
     cfg = session_config(sc, connect, connect_timeout_ms, zenoh_config_file, credentials)
-    with open_transport(cfg, run_id, ("supervisor", 0), sc) as tr:
+    with interruptible(open_transport(cfg, run_id, ("supervisor", 0), sc)) as tr:
         sup = Supervisor(tr, sc, params, rec, timeouts=timeouts, hooks=hooks,
                          positions=positions, headings=headings, first_step=first_step)
         bar = Progress(sc.run.steps - first_step, "steps", enabled=progress)
@@ -246,6 +266,8 @@ def supervise(sc, params, rec, run_id, connect, hooks=None, timeouts=None, progr
         except Exception as exc:  # e.g. the disk full: the robots are told, then it goes on
             _stop_quietly(sup, f"failed: {describe(exc)}", step)
             raise
+        finally:
+            bar.end()  # an error message starts on a line of its own
 
 
 def _stop_quietly(sup: Supervisor, reason: str, step: int) -> None:
