@@ -1,7 +1,9 @@
 """The child processes of one run (``supervisor.run.launch``): start, watch, kill, shut down.
 
-Children are started with ``subprocess`` in their own process groups (never fork after a Zenoh
-session is open), their output going to ``RUN_DIR/logs/<name>.log``.  A child's credentials
+Children are started in their own process groups, their output going to
+``RUN_DIR/logs/<name>.log``: ``covtrack ...`` processes are forked by the run's fork server
+(``supervisor.run.forkserver``, which never opens a Zenoh session), or started with
+``subprocess`` as new interpreters when ``COVTRACK_LAUNCHER=spawn``.  A child's credentials
 (``runtime.access``) are handed over in a pipe it inherits, so they appear neither on a command
 line (``ps``) nor in its environment nor in a file.
 """
@@ -12,18 +14,20 @@ import contextlib
 import os
 import signal
 import subprocess
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from covtrack.runtime.access import handover
 from covtrack.supervisor.run.distributed import RunAborted
+from covtrack.supervisor.run.forkserver import ForkError, Forked, ForkServer, launcher
 
 
 @dataclass
 class Child:
     name: str
-    proc: subprocess.Popen
+    proc: subprocess.Popen | Forked
     log: Path
 
 
@@ -34,6 +38,8 @@ class Fleet:
     logs: Path
     children: dict[str, Child] = field(default_factory=dict)
     retired: list[Child] = field(default_factory=list)
+    launcher: str = field(default_factory=launcher)  # "fork" or "spawn" (COVTRACK_LAUNCHER)
+    server: ForkServer | None = None
 
     def spawn(self, name: str, argv: list[str], credentials: str | None = None) -> Child:
         """Start ``argv``; ``credentials`` (``runtime.access``) reach the child through an
@@ -42,10 +48,14 @@ class Fleet:
         fd = None if credentials is None else handover(credentials)
         extra = [] if fd is None else [f"--credentials-fd={fd}"]
         try:
-            with open(log, "ab") as out:
-                proc = subprocess.Popen([*argv, *extra], stdout=out, stderr=subprocess.STDOUT,
-                                        stdin=subprocess.DEVNULL, start_new_session=True,
-                                        pass_fds=() if fd is None else (fd,))
+            if self._forks(argv):
+                proc = self.server.spawn(argv, log, fd)  # it adds --credentials-fd itself
+            else:
+                with open(log, "ab") as out:
+                    proc = subprocess.Popen([*argv, *extra], stdout=out,
+                                            stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                            start_new_session=True,
+                                            pass_fds=() if fd is None else (fd,))
         finally:
             if fd is not None:
                 os.close(fd)  # the child holds its own copy; it reads it once
@@ -53,6 +63,19 @@ class Fleet:
             self.retired.append(self.children[name])
         child = self.children[name] = Child(name, proc, log)
         return child
+
+    def _forks(self, argv: list[str]) -> bool:
+        """Whether ``argv`` (``python -m covtrack ...``) goes to the fork server, started on
+        first use; without PR_SET_CHILD_SUBREAPER the fleet falls back to spawning."""
+        if self.launcher != "fork" or argv[:3] != [sys.executable, "-m", "covtrack"]:
+            return False
+        if self.server is None:
+            try:
+                self.server = ForkServer(self.logs / "forkserver.log")
+            except ForkError:
+                self.launcher = "spawn"
+                return False
+        return True
 
     def check(self) -> None:
         """Raise RunAborted if a child exited on its own (naming it and its log)."""
@@ -81,9 +104,11 @@ class Fleet:
             except subprocess.TimeoutExpired:
                 _signal(c.proc, signal.SIGKILL)
                 c.proc.wait()
+        if self.server is not None:
+            self.server.close(grace_s)
 
 
-def _signal(proc: subprocess.Popen, sig: int) -> None:
+def _signal(proc: subprocess.Popen | Forked, sig: int) -> None:
     with contextlib.suppress(ProcessLookupError):
         os.killpg(proc.pid, sig)
 
