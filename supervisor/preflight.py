@@ -6,8 +6,9 @@ exits with status 2) naming the flag or file and the value.  Checked here: the r
 (``common.protocol.topics.check_run_id``; empty is an error), the timeouts (finite, > 0, at most
 a day), ``--out`` (a directory, or one that can be created, and writable; not a finished run),
 the number of processes of a local distributed run (at most ``MAX_LOCAL_PROCESSES`` agents +
-targets, and what the machine allows: ``RLIMIT_NPROC`` and the cgroup's ``pids.max``).  The
-scenario's own numbers are checked by ``common.scenario.validate``.
+targets, and what the machine allows: ``RLIMIT_NPROC`` and the cgroup's ``pids.max``), the
+environment's ``COVTRACK_LAUNCHER`` (``fork`` or ``spawn``).  The scenario's own numbers are
+checked by ``common.scenario.validate``.
 """
 
 from __future__ import annotations
@@ -74,8 +75,19 @@ def run_flags(args) -> None:
     timeout("--connect-timeout-ms", args.connect_timeout_ms, 1e-3)
     single_endpoint("--connect", args.connect)
     readable_file("--zenoh-config", args.zenoh_config)
+    launcher()
     if args.rerun_connect is not None and args.rerun != "connect":
         raise UsageError(f"--rerun-connect: needs --rerun connect, got --rerun {args.rerun}")
+
+
+def launcher() -> None:
+    """``COVTRACK_LAUNCHER`` (how a local run starts its processes) is ``fork`` or ``spawn``."""
+    from covtrack.supervisor.run.forkserver import launcher as chosen
+
+    try:
+        chosen()
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def supervisor_flags(args) -> None:
@@ -155,17 +167,18 @@ def _user_tasks(uid: int) -> int:
     return total
 
 
-def _cgroup_pids() -> tuple[str, int, int] | None:
+def _cgroup_pids(cgroup: Path = Path("/proc/self/cgroup"),
+                 root: Path = Path("/sys/fs/cgroup")) -> tuple[str, int, int] | None:
     """``(path of pids.max, limit, pids.current)`` of this process's cgroup (v2 or v1)."""
     try:
-        lines = Path("/proc/self/cgroup").read_text().splitlines()
+        lines = cgroup.read_text().splitlines()
     except OSError:
         return None
     for line in lines:
         _n, controllers, rel = line.split(":", 2)
         if controllers not in ("", "pids"):
             continue
-        base = Path("/sys/fs/cgroup") / ("pids" if controllers == "pids" else "")
+        base = root / ("pids" if controllers == "pids" else "")
         folder = base / rel.lstrip("/")
         try:
             text = (folder / "pids.max").read_text().strip()

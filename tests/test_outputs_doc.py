@@ -148,4 +148,5 @@ def test_the_documented_files_are_written(runs):
             assert (run / name).stat().st_size > 0, f"{mode}: {name}"
     assert not (runs["centralized"] / "logs").exists()
     logs = sorted(p.name for p in (runs["distributed"] / "logs").iterdir())
-    assert logs == ["agent-0.log", "agent-1.log", "router.log", "target-0.log", "target-1.log"]
+    assert logs == ["agent-0.log", "agent-1.log", "forkserver.log", "router.log", "target-0.log",
+                    "target-1.log"]

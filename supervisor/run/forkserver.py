@@ -30,7 +30,6 @@ import ctypes
 import gc
 import json
 import os
-import select
 import socket
 import subprocess
 import sys
