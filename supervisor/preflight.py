@@ -82,7 +82,7 @@ def run_flags(args) -> None:
 
 def launcher() -> None:
     """``COVTRACK_LAUNCHER`` (how a local run starts its processes) is ``fork`` or ``spawn``."""
-    from covtrack.supervisor.run.forkserver import launcher as chosen
+    from covtrack.supervisor.run.forkclient import launcher as chosen
 
     try:
         chosen()

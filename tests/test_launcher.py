@@ -24,7 +24,7 @@ from covtrack.supervisor import preflight
 from covtrack.supervisor.cli import main
 from covtrack.supervisor.run.distributed import RunAborted
 from covtrack.supervisor.run.fleet import Fleet
-from covtrack.supervisor.run.forkserver import Forked
+from covtrack.supervisor.run.forkclient import Forked
 from tests.support.procs import ProcessWatch
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from covtrack.runtime.access import handover
 from covtrack.supervisor.run.distributed import RunAborted
-from covtrack.supervisor.run.forkserver import Forked, ForkError, ForkServer, launcher
+from covtrack.supervisor.run.forkclient import Forked, ForkError, ForkServer, launcher
 
 
 @dataclass

@@ -2,9 +2,10 @@
 
 ``covtrack run`` used to start every process as a new interpreter (``python -m covtrack agent
 ...``), each importing numpy, zenoh and covtrack again: ~0.3 s of CPU and ~40 MB per process,
-115 of them one after the other on two cores at N = 100.  Instead, :class:`ForkServer` starts
-one process (``python -m covtrack.supervisor.run.forkserver``) that imports what the robots
-need once and opens no Zenoh session; for every robot it is sent the robot's command line, its
+115 of them one after the other on two cores at N = 100.  Instead,
+``supervisor.run.forkclient.ForkServer`` starts one process (``python -m
+covtrack.supervisor.run.forkserver``) that imports what the robots need once and opens no Zenoh
+session; for every robot it is sent the robot's command line, its
 log file and its credentials' pipe (``SCM_RIGHTS`` over a socket pair only the supervisor holds)
 and forks twice:
 
@@ -31,134 +32,15 @@ import gc
 import json
 import os
 import socket
-import subprocess
 import sys
 import time
 import traceback
 
+from covtrack.supervisor.run.forkclient import MAX_MSG
+
 PRELOAD = ("covtrack.supervisor.cli", "covtrack.agent.main", "covtrack.target.main",
            "covtrack.runtime.router")
-PR_SET_CHILD_SUBREAPER = 36
-TITLE_ROOM = 4096  # bytes of command line a forked robot can show in /proc/PID/cmdline
-MAX_MSG = 1 << 20
-LAUNCHERS = ("fork", "spawn")
-_subreapers = 0  # ForkServers of this process that need it to stay a subreaper
 
-
-class ForkError(OSError):
-    """The fork server could not start a process (its reason, e.g. a process limit)."""
-
-
-def launcher() -> str:
-    """``COVTRACK_LAUNCHER``: ``fork`` (the default on Linux) or ``spawn``."""
-    value = os.environ.get("COVTRACK_LAUNCHER", "fork" if sys.platform == "linux" else "spawn")
-    if value not in LAUNCHERS:
-        raise ValueError(f"COVTRACK_LAUNCHER: must be fork or spawn, got {value!r}")
-    return value
-
-
-class Forked:
-    """A robot started by the fork server: ``pid``, ``poll`` and ``wait`` as ``Popen``'s."""
-
-    def __init__(self, pid: int, args: list[str]):
-        self.pid, self.args, self.returncode = pid, args, None
-
-    def poll(self) -> int | None:
-        if self.returncode is None:
-            try:
-                pid, status = os.waitpid(self.pid, os.WNOHANG)
-            except ChildProcessError:  # reaped elsewhere: gone, status unknown
-                self.returncode = -1
-                return self.returncode
-            if pid:
-                self.returncode = os.waitstatus_to_exitcode(status)
-        return self.returncode
-
-    def wait(self, timeout: float | None = None) -> int:
-        deadline = None if timeout is None else time.monotonic() + timeout
-        pause = 0.001
-        while self.poll() is None:
-            if deadline is not None and time.monotonic() >= deadline:
-                raise subprocess.TimeoutExpired(self.args, timeout)
-            time.sleep(pause if deadline is None else min(pause, max(0.0, deadline -
-                                                                     time.monotonic())))
-            pause = min(pause * 2, 0.05)
-        return self.returncode
-
-
-class ForkServer:
-    """The supervisor's end: start the server, ask it for processes, stop it."""
-
-    def __init__(self, log_path):
-        if not _subreaper(True):
-            raise ForkError("prctl(PR_SET_CHILD_SUBREAPER) is not available")
-        global _subreapers
-        _subreapers += 1
-        self._open = True
-        ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
-        self.sock = ours
-        argv = [sys.executable, "-m", "covtrack.supervisor.run.forkserver",
-                f"--fd={theirs.fileno()}", f"--parent={os.getpid()}", "-" * TITLE_ROOM]
-        try:
-            with open(log_path, "ab") as out:
-                self.proc = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT,
-                                             stdin=subprocess.DEVNULL, start_new_session=True,
-                                             pass_fds=(theirs.fileno(),))
-        except BaseException:
-            self.close()
-            raise
-        finally:
-            theirs.close()
-        self.log = log_path
-
-    def spawn(self, argv: list[str], log_path, credentials_fd: int | None = None) -> Forked:
-        """Start ``argv`` (``python -m covtrack ...``), output appended to ``log_path``;
-        ``credentials_fd``: a pipe the robot reads as ``--credentials-fd``."""
-        with open(log_path, "ab") as out:
-            fds = [out.fileno()] + ([] if credentials_fd is None else [credentials_fd])
-            request = json.dumps({"argv": argv, "credentials": credentials_fd is not None})
-            try:
-                socket.send_fds(self.sock, [request.encode()], fds)
-                reply = self.sock.recv(MAX_MSG)
-            except OSError as exc:
-                raise ForkError(f"the fork server is gone ({exc.strerror}; log {self.log})"
-                                ) from None
-        if not reply:
-            raise ForkError(f"the fork server is gone (log {self.log})")
-        answer = json.loads(reply)
-        if "error" in answer:
-            raise ForkError(answer["error"])
-        return Forked(answer["pid"], argv)
-
-    def close(self, grace_s: float = 5.0) -> None:
-        """Stop the server (it exits when its socket closes) and end the subreaper role."""
-        global _subreapers
-        if not self._open:
-            return
-        self._open = False
-        self.sock.close()
-        proc = getattr(self, "proc", None)
-        if proc is not None:
-            try:
-                proc.wait(timeout=grace_s)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-        _subreapers -= 1
-        if _subreapers == 0:
-            _subreaper(False)
-
-
-def _subreaper(on: bool) -> bool:
-    """Make this process the child subreaper of its descendants (Linux >= 3.4), or stop."""
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        return libc.prctl(PR_SET_CHILD_SUBREAPER, int(on), 0, 0, 0) == 0
-    except (OSError, AttributeError):
-        return False
-
-
-# ---- the server's end -------------------------------------------------------------------------
 
 def serve(fd: int, parent: int) -> None:
     """Import the robots' modules, then fork one robot per request until the socket closes."""
