@@ -24,7 +24,7 @@ from covtrack.supervisor import preflight
 from covtrack.supervisor.cli import main
 from covtrack.supervisor.run.distributed import RunAborted
 from covtrack.supervisor.run.fleet import Fleet
-from covtrack.supervisor.run.forkclient import Forked
+from covtrack.supervisor.run.forkclient import Forked, ForkError
 from tests.support.procs import ProcessWatch
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -211,3 +211,23 @@ def test_the_real_limits_are_read_without_error():
     for name, limit, used in preflight._limits():
         assert isinstance(name, str) and limit > 0 and used >= 0
 
+
+
+@pytest.mark.integration
+def test_a_dead_fork_server_fails_the_run_naming_the_process(tmp_path, monkeypatch):
+    monkeypatch.setenv("COVTRACK_LAUNCHER", "fork")
+    fleet = Fleet(tmp_path)
+    try:
+        fleet.spawn("agent-0", _agent(timeout_ms=2000))
+        fleet.server.proc.kill()
+        fleet.server.proc.wait()
+        try:
+            child = fleet.spawn("agent-1", _agent(1))
+        except ForkError as exc:
+            assert "the fork server is gone" in str(exc)
+        else:
+            assert child.proc.poll() == 127 and child.proc.pid is None
+            with pytest.raises(RunAborted, match="agent-1 exited with status 127"):
+                fleet.check()
+    finally:
+        fleet.shutdown()

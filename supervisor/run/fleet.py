@@ -110,7 +110,13 @@ class Fleet:
 
 def _signal(proc: subprocess.Popen | Forked, sig: int) -> None:
     with contextlib.suppress(ProcessLookupError):
-        os.killpg(proc.pid, sig)
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:  # a forked robot that has not called setsid yet
+            if isinstance(proc, Forked):
+                os.kill(proc.pid, sig)
+            else:
+                raise
 
 
 def _tail(path: Path, lines: int = 3) -> str:

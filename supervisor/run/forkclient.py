@@ -8,6 +8,7 @@ as a fork server of it is open: :class:`Forked` then waits for it and reads its 
 
 from __future__ import annotations
 
+import collections
 import ctypes
 import json
 import os
@@ -36,13 +37,22 @@ class ForkError(OSError):
 
 
 class Forked:
-    """A robot started by the fork server: ``pid``, ``poll`` and ``wait`` as ``Popen``'s."""
+    """A robot started by the fork server: ``pid``, ``poll`` and ``wait`` as ``Popen``'s.
 
-    def __init__(self, pid: int, args: list[str]):
-        self.pid, self.args, self.returncode = pid, args, None
+    Requests are pipelined: the pid is read from the server's answer when first needed.  A
+    process the server could not start has exited with status 127 (the reason is in its log)."""
+
+    def __init__(self, args: list[str], server: ForkServer):
+        self.args, self.returncode, self._pid, self._server = args, None, None, server
+
+    @property
+    def pid(self) -> int | None:
+        if self._pid is None and self.returncode is None:
+            self._server.resolve(self)
+        return self._pid
 
     def poll(self) -> int | None:
-        if self.returncode is None:
+        if self.returncode is None and self.pid is not None:
             try:
                 pid, status = os.waitpid(self.pid, os.WNOHANG)
             except ChildProcessError:  # reaped elsewhere: gone, status unknown
@@ -72,7 +82,7 @@ class ForkServer:
             raise ForkError("prctl(PR_SET_CHILD_SUBREAPER) is not available")
         global _subreapers
         _subreapers += 1
-        self._open = True
+        self._open, self.log, self._pending = True, log_path, collections.deque()
         ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         self.sock = ours
         argv = [sys.executable, "-m", "covtrack.supervisor.run.forkserver",
@@ -87,26 +97,45 @@ class ForkServer:
             raise
         finally:
             theirs.close()
-        self.log = log_path
 
     def spawn(self, argv: list[str], log_path, credentials_fd: int | None = None) -> Forked:
-        """Start ``argv`` (``python -m covtrack ...``), output appended to ``log_path``;
-        ``credentials_fd``: a pipe the robot reads as ``--credentials-fd``."""
+        """Ask for ``argv`` (``python -m covtrack ...``), output appended to ``log_path``;
+        ``credentials_fd``: a pipe the robot reads as ``--credentials-fd``.  Returns at once
+        (the descriptors travel with the request; the caller may close its copies)."""
+        while self._pending and self._answer(block=False):
+            pass  # read the answers already there: the server never waits on a full socket
         with open(log_path, "ab") as out:
             fds = [out.fileno()] + ([] if credentials_fd is None else [credentials_fd])
             request = json.dumps({"argv": argv, "credentials": credentials_fd is not None})
             try:
                 socket.send_fds(self.sock, [request.encode()], fds)
-                reply = self.sock.recv(MAX_MSG)
             except OSError as exc:
                 raise ForkError(f"the fork server is gone ({exc.strerror}; log {self.log})"
                                 ) from None
-        if not reply:
-            raise ForkError(f"the fork server is gone (log {self.log})")
-        answer = json.loads(reply)
-        if "error" in answer:
-            raise ForkError(answer["error"])
-        return Forked(answer["pid"], argv)
+        child = Forked(argv, self)
+        self._pending.append(child)
+        return child
+
+    def resolve(self, child: Forked) -> None:
+        """Read answers until ``child``'s."""
+        while child in self._pending:
+            self._answer(block=True)
+
+    def _answer(self, block: bool) -> bool:
+        """Take the next answer (False: none there yet, when not blocking)."""
+        try:
+            reply = self.sock.recv(MAX_MSG, 0 if block else socket.MSG_DONTWAIT)
+        except BlockingIOError:
+            return False
+        except OSError:
+            reply = b""
+        child = self._pending.popleft()
+        answer = json.loads(reply) if reply else {"error": "the fork server is gone"}
+        if "pid" in answer:
+            child._pid = answer["pid"]
+        else:
+            child.returncode = 127  # like a shell's command that could not start
+        return True
 
     def close(self, grace_s: float = 5.0) -> None:
         """Stop the server (it exits when its socket closes) and end the subreaper role."""

@@ -27,6 +27,7 @@ as new interpreters again (docs/performance.md, "Swarm scale").
 from __future__ import annotations
 
 import atexit
+import contextlib
 import ctypes
 import gc
 import json
@@ -63,6 +64,8 @@ def serve(fd: int, parent: int) -> None:
             answer = {"pid": _launch(json.loads(msg), fds, sock)}
         except OSError as exc:
             answer = {"error": f"cannot start a process: {exc}"}
+            with contextlib.suppress(OSError, IndexError):  # the reason, where the run looks
+                os.write(fds[0], f"covtrack: error: {answer['error']}\n".encode())
         finally:
             for f in fds:
                 os.close(f)
@@ -70,8 +73,9 @@ def serve(fd: int, parent: int) -> None:
 
 
 def _launch(request: dict, fds: list[int], sock: socket.socket) -> int:
-    """Fork twice: the robot's pid, once it leads its own session and its first parent has
-    exited (so that it is re-parented to the supervisor and ``killpg(pid)`` reaches it)."""
+    """Fork twice: the robot's pid, once its first parent has exited (so that it is
+    re-parented to the supervisor).  Until it has called ``setsid`` its process group is not
+    its own: ``supervisor.run.fleet`` then signals the pid itself."""
     read, write = os.pipe()
     try:
         mid = os.fork()
@@ -79,33 +83,34 @@ def _launch(request: dict, fds: list[int], sock: socket.socket) -> int:
         os.close(read)
         os.close(write)
         raise
-    if mid == 0:  # the intermediate: fork the robot and exit
+    if mid == 0:  # the intermediate: fork the robot, say its pid, exit
         try:
             os.close(read)
             me = os.getpid()
-            if os.fork() == 0:
-                _robot(request, fds, sock, me, write)
+            pid = os.fork()
+            if pid == 0:
+                os.close(write)
+                _robot(request, fds, sock, me)
+            os.write(write, str(pid).encode())
         except OSError as exc:
             os.write(write, f"error: fork: {exc}".encode())
         finally:
             os._exit(0)
     os.close(write)
     with os.fdopen(read, "rb") as f:
-        text = f.read().decode()  # until the robot (after setsid) and the intermediate close it
-    os.waitpid(mid, 0)
+        text = f.read().decode()
+    os.waitpid(mid, 0)  # now the robot is the supervisor's child
     if not text.isdigit():
         raise OSError(text.removeprefix("error: ") or "the new process died at once")
     return int(text)
 
 
-def _robot(request: dict, fds: list[int], sock: socket.socket, mid: int, report: int) -> None:
+def _robot(request: dict, fds: list[int], sock: socket.socket, mid: int) -> None:
     """The robot process: its own session, log and descriptors, then ``covtrack ...``."""
     code = 1
     try:
         sock.close()
         os.setsid()
-        os.write(report, str(os.getpid()).encode())
-        os.close(report)
         log = fds[0]
         null = os.open(os.devnull, os.O_RDONLY)
         os.dup2(null, 0)
