@@ -110,29 +110,30 @@ def distributed(sc, tmp: Path, launcher: str) -> dict:
     out = tmp / run_id
     try:
         summary = launch.run_distributed(sc, out, run_id, rerun="off", progress=True,
-                                         timeouts=Timeouts(step_s=300))
+                                         timeouts=Timeouts(startup_s=300, step_s=300))
     finally:
         launch.Launch.hooks = real_hooks
         os.environ.pop("COVTRACK_LAUNCHER")
-    rows = read_metrics(out)
-    kinds = [k for k in rows[0] if k.startswith("msgs_") and rows[0][k] >= 0]
+    rows = read_metrics(out) if summary["outcome"] == "completed" else []
+    kinds = [k for k in (rows or [{}])[0] if k.startswith("msgs_") and rows[0][k] >= 0]
     return {"out": out, "outcome": summary["outcome"], "startup": summary["startup_s"],
-            "med": statistics.median(r["step_wall_ms"] for r in rows[1:]),
+            "med": statistics.median(r["step_wall_ms"] for r in rows[1:]) if rows else math.nan,
             "msgs": {k[5:]: statistics.mean(r[k] for r in rows[1:]) for k in kinds},
             "pss": sample[0] if sample else (math.nan, 0), "processes": summary["processes"]}
 
 
-def case(n: int, steps: int, tmp: Path, ab: bool) -> dict:
+def case(n: int, steps: int, tmp: Path, ab: bool, spawn_first: bool = False) -> dict:
+    """One size: fork (all steps), spawn (``AB_STEPS``, in the order given), centralised."""
     sc = scenario(n, steps)
-    say(f"N = {n}: {sc.n_agents + sc.n_targets + 2} processes, {steps} steps, fork ...")
-    fork = distributed(sc, tmp, "fork")
-    say(f"N = {n}: fork run {fork['outcome']}, start-up {fork['startup']:.2f} s, "
-        f"{fork['med']:.0f} ms/step")
-    spawn = None
-    if ab:
-        say(f"N = {n}: spawn, {AB_STEPS} steps ...")
-        spawn = distributed(scenario(n, AB_STEPS), tmp, "spawn")
-        say(f"N = {n}: spawn run {spawn['outcome']}, start-up {spawn['startup']:.2f} s")
+    runs: dict[str, dict | None] = {"fork": None, "spawn": None}
+    order = ["spawn", "fork"] if spawn_first else ["fork", "spawn"]
+    for launcher in order if ab else ["fork"]:
+        k = steps if launcher == "fork" else AB_STEPS
+        say(f"N = {n}: {sc.n_agents + sc.n_targets + 2} processes, {k} steps, {launcher} ...")
+        r = runs[launcher] = distributed(scenario(n, k), tmp, launcher)
+        say(f"N = {n}: {launcher} run {r['outcome']}, start-up {r['startup']:.2f} s, "
+            f"{r['med']:.0f} ms/step")
+    fork, spawn = runs["fork"], runs["spawn"]
     say(f"N = {n}: centralised ...")
     run_centralized(sc, tmp / f"c{n}", rerun="off", progress=False)
     cms = statistics.median(r["step_wall_ms"] for r in read_metrics(tmp / f"c{n}")[1:])
@@ -168,12 +169,12 @@ def print_tables(rows: list[dict]) -> None:
     ab = [r for r in rows if r["spawn"] is not None]
     if ab:
         print("\nLauncher, before (spawn) / after (fork), the same minutes:\n")
-        print("| agents | start-up s spawn | start-up s fork | fork / spawn | PSS GB spawn "
-              "| PSS GB fork | fork / spawn |")
-        print("|---|---|---|---|---|---|---|")
+        print("| agents | outcome spawn | start-up s spawn | start-up s fork | fork / spawn "
+              "| PSS GB spawn | PSS GB fork | fork / spawn |")
+        print("|---|---|---|---|---|---|---|---|")
         for r in ab:
             s, f = r["spawn"], r["fork"]
-            print(f"| {r['n']} | {s['startup']:.2f} | {f['startup']:.2f} | "
+            print(f"| {r['n']} | {s['outcome']} | {s['startup']:.2f} | {f['startup']:.2f} | "
                   f"{f['startup'] / s['startup']:.2f} | {s['pss'][0] / 1024:.2f} | "
                   f"{f['pss'][0] / 1024:.2f} | {f['pss'][0] / s['pss'][0]:.2f} |")
 
@@ -219,8 +220,9 @@ def main() -> None:
     say(f"load: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for n in sizes:
-            rows.append(case(n, STEPS.get(n, 10), Path(tmp), not args.no_ab and n <= 100))
+        for i, n in enumerate(sizes):  # the launchers' order alternates (ABBA)
+            rows.append(case(n, STEPS.get(n, 10), Path(tmp), not args.no_ab and n <= 100,
+                             spawn_first=i % 2 == 1))
     say(f"load: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}")
     print_tables(rows)
     if args.figure:
