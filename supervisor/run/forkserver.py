@@ -39,8 +39,12 @@ import traceback
 
 from covtrack.supervisor.run.forkclient import MAX_MSG
 
+# What the robots run, and scipy.spatial: every robot of a run of more than 64 agents imports it
+# when it loads the scenario (the connectivity check's k-d tree, common.geometry.mst), ~0.3 s of
+# CPU and ~25 MB each; imported here it is shared (it also brings scipy.special, which the
+# importance functions use)
 PRELOAD = ("covtrack.supervisor.cli", "covtrack.agent.main", "covtrack.target.main",
-           "covtrack.runtime.router")
+           "covtrack.runtime.router", "scipy.spatial")
 
 
 def serve(fd: int, parent: int) -> None:
