@@ -231,3 +231,24 @@ def test_a_dead_fork_server_fails_the_run_naming_the_process(tmp_path, monkeypat
                 fleet.check()
     finally:
         fleet.shutdown()
+
+
+@pytest.mark.integration
+def test_a_hung_fork_server_fails_the_pending_processes(tmp_path, monkeypatch):
+    from covtrack.supervisor.run import forkclient
+
+    monkeypatch.setenv("COVTRACK_LAUNCHER", "fork")
+    fleet = Fleet(tmp_path)
+    with ProcessWatch() as procs:
+        try:
+            fleet.spawn("agent-0", _agent(timeout_ms=1000)).proc.wait(timeout=30)  # it is up
+            monkeypatch.setattr(forkclient, "ANSWER_TIMEOUT_S", 0.5)
+            os.kill(fleet.server.proc.pid, signal.SIGSTOP)
+            first = fleet.spawn("agent-1", _agent(1, timeout_ms=1000)).proc
+            second = fleet.spawn("agent-2", _agent(2, timeout_ms=1000)).proc
+            assert (first.poll(), second.poll()) == (127, 127)
+            assert first.pid is None and second.pid is None
+        finally:
+            os.kill(fleet.server.proc.pid, signal.SIGCONT)
+            fleet.shutdown()
+        procs.assert_none_alive(grace_s=15.0)  # what it forked late gives up on its own

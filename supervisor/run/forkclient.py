@@ -9,15 +9,18 @@ as a fork server of it is open: :class:`Forked` then waits for it and reads its 
 from __future__ import annotations
 
 import collections
+import contextlib
 import ctypes
 import json
 import os
+import select
 import socket
 import subprocess
 import sys
 import time
 
 MAX_MSG = 1 << 20
+ANSWER_TIMEOUT_S = 60.0  # a fork takes milliseconds; a server silent this long is taken as hung
 PR_SET_CHILD_SUBREAPER = 36
 TITLE_ROOM = 4096  # bytes of command line a forked robot can show in /proc/PID/cmdline
 LAUNCHERS = ("fork", "spawn")
@@ -122,15 +125,25 @@ class ForkServer:
             self._answer(block=True)
 
     def _answer(self, block: bool) -> bool:
-        """Take the next answer (False: none there yet, when not blocking)."""
+        """Take the next answer (False: none there yet, when not blocking).  A server that is
+        gone, or silent for ANSWER_TIMEOUT_S, fails every pending request."""
         try:
-            reply = self.sock.recv(MAX_MSG, 0 if block else socket.MSG_DONTWAIT)
+            if block and not select.select([self.sock], [], [], ANSWER_TIMEOUT_S)[0]:
+                reply = b""
+            else:
+                reply = self.sock.recv(MAX_MSG, 0 if block else socket.MSG_DONTWAIT)
         except BlockingIOError:
             return False
         except OSError:
             reply = b""
+        if not reply:
+            while self._pending:
+                self._pending.popleft().returncode = 127
+            with contextlib.suppress(OSError):  # a late answer must not be taken for another's
+                self.sock.shutdown(socket.SHUT_RDWR)
+            return True
         child = self._pending.popleft()
-        answer = json.loads(reply) if reply else {"error": "the fork server is gone"}
+        answer = json.loads(reply)
         if "pid" in answer:
             child._pid = answer["pid"]
         else:
