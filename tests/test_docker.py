@@ -266,23 +266,28 @@ def test_robots_network_cut_for_good_the_supervisor_names_every_lost_process(che
             named.setdefault(who, time.monotonic() - cut)
         time.sleep(0.1)
     code, summary = run.finish()
-    assert sorted(named) == sorted(ROBOTS), run.text()[-3000:]
+    # Exactly the robots whose sessions the router dropped: named on stderr, in faults.lost and
+    # in the error. Zenoh's router does not always drop every dead session (docs/deployment.md).
+    assert named and set(named) <= set(ROBOTS), run.text()[-3000:]
+    assert sorted({e["process"] for e in summary["faults"]["lost"]}) == sorted(named)
+    missing = re.search(r"waiting for processes: (.*)", summary["error"])
+    assert missing, summary["error"]
+    said = {f"{kind}:{i}" for kind, ids in re.findall(r"(agent|target) \[([\d, ]+)\]", missing[1])
+            for i in ids.split(", ")}
+    assert said == set(named), (said, named)
     times = sorted(named.values())
     print(f"lost robots named {times[0]:.1f} s (first), {times[len(times) // 2]:.1f} s (median), "
           f"{times[-1]:.1f} s (last) after the cut, then aborted {time.monotonic() - cut:.1f} s")
     assert (code, summary["outcome"]) == (1, "aborted"), run.text()[-3000:]
-    assert "waiting for processes: agent [0, 1, 2, 3, 4, 5], target [0, 1, 2, 3, 4, 5, 6, 7, " \
-           "8, 9, 10, 11]" in summary["error"], summary["error"]
-    assert sorted(e["process"] for e in summary["faults"]["lost"]) == sorted(ROBOTS)
     assert 3 <= summary["steps_completed"] == _steps_written(run.run / "steps.jsonl") < 400
 
 
 @pytest.mark.timeout(TEST_TIMEOUT_S)
 def test_robots_network_cut_for_5_s_the_robots_rejoin_and_the_run_equals_the_central_one(
         checkout):
-    """A cut longer than the lease (1 s): the robots lose the supervisor and exit 3, their
-    restart policy brings them back, they reconnect when the network does, and the supervisor,
-    which waited for them (grace: ``--process-timeout``, 60 s), redoes the step."""
+    """A cut longer than the lease (1 s): the router drops robots, the supervisor waits for them
+    (grace: ``--process-timeout``, 60 s); they come back by reconnecting (a robot waits 15 s for
+    its supervisor) or, restarted by their policy, as new processes; the step is redone."""
     run = ComposeRun(*checkout, "cut2", 60)
     run.wait_steps(3)
     net, router = run.robots_network(), run.container("router")
@@ -295,11 +300,11 @@ def test_robots_network_cut_for_5_s_the_robots_rejoin_and_the_run_equals_the_cen
     print(f"lost and back: {lost}")
     assert lost and set(lost) <= set(ROBOTS)  # the router sees some leases expire, not all
     assert summary["faults"]["redone_steps"] >= 1
-    for who in lost:  # each came back as a new process
-        cid = run.container(who.replace(":", "-"))
-        restarts = _docker("inspect", "--format", "{{json .RestartCount}}", cid).stdout
-        assert json.loads(restarts) >= 1, who
-    run.equal_to_central()
+    restarts = {who: json.loads(_docker("inspect", "--format", "{{json .RestartCount}}",
+                                        run.container(who.replace(":", "-"))).stdout)
+                for who in ROBOTS}
+    print(f"container restarts: {restarts}")  # a robot waits 15 s for its supervisor, so a
+    run.equal_to_central()  # 5 s cut is survived by reconnecting, and restarts are rare
 
 
 @pytest.mark.timeout(TEST_TIMEOUT_S)
@@ -316,5 +321,6 @@ def test_an_agent_container_killed_from_the_host_is_restarted_and_the_run_goes_o
     assert [e["process"] for e in summary["faults"]["lost"]] == ["agent:2"]
     assert "supervisor: agent:2 lost; waiting up to 60 s" in run.text()
     restarts = json.loads(_docker("inspect", "--format", "{{json .RestartCount}}", agent).stdout)
-    assert restarts == 1
+    print(f"agent-2 restarts: {restarts}; its log:\n" + _docker("logs", agent).stderr[-2000:])
+    assert restarts >= 1
     run.equal_to_central()

@@ -25,7 +25,7 @@ boundary agent, covers (``pipeline.cover``), moves and reports what it knew in `
 
 Messages of a later round are held until it starts; those of an earlier round (or of the current
 one once Done is sent) are stale and dropped.  A ``StepStart`` of a new round for the same step
-(a step redone after a crash) rewinds the agent to where the step began, or to its ``pose``.
+(a step redone after a crash) rewinds the agent to where the step began; ``pose`` overrides it.
 """
 
 from __future__ import annotations
@@ -134,11 +134,11 @@ class AgentProtocol:
         return self._progress()
 
     def _on_start(self, rnd: int, msg: m.StepStart) -> list[Send]:
-        if msg.pose is not None:  # (re)joined after a loss: the world says where it stands
-            self.pos, self.heading = (msg.pose[0], msg.pose[1]), msg.pose[2]
-        elif msg.step == self.step:  # the step is redone: rewind to where it began
+        if msg.step == self.step:  # the step is redone: rewind to where it began
             self.pos, self.heading, self.memory = self._at_start
-        self.counters["redone"] += msg.step == self.step
+            self.counters["redone"] += 1
+        if msg.pose is not None:  # where the world says it stands (its localisation)
+            self.pos, self.heading = (msg.pose[0], msg.pose[1]), msg.pose[2]
         self._at_start = (self.pos, self.heading, self.memory)
         self._reset()
         self.round, self.step, self.start, self.finished = rnd, msg.step, msg, False

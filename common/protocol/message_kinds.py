@@ -69,9 +69,10 @@ class StepStart:
     ``in_range``: the live agents the radio medium links this agent with at this step
     (``common.protocol.medium``, a superset of those within r), to which it sends its beacon and
     whose beacons it waits for; a subset of ``live``, so each agent gets its own StepStart.
-    ``pose``: ``(x, y, heading)`` at the start of the step, only for an agent process that
-    (re)joined after a loss (respawned, restarted by a restart policy, reconnected): the world
-    tells a restarted robot where it stands, as its localisation would.
+    ``pose``: ``(x, y, heading)`` of this agent at the start of the step, as the world (the
+    robot's localisation) has it: the goal and heading of its last ``Done``.  A process that
+    (re)joined after a loss (respawned, restarted by a restart policy, replaced by a new process
+    the router did not see go) so starts from where the robot stands, not from the scenario.
     """
 
     KIND: ClassVar[str] = "StepStart"

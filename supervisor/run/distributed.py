@@ -84,7 +84,6 @@ class Supervisor:
         self.unwritten: tuple | None = None  # the last completed step, written during the next
         self.prev_counters: dict[int, dict[str, int]] = {}
         self.prev_own: dict[str, int] = {}
-        self.rejoining: dict[int, tuple[float, float, float]] = {}  # agent -> StepStart.pose
         self._do = {Send: self._send, Advance: lambda a: self.tr.advance(a.round),
                     Forget: lambda a: self.tr.endpoint.forget_peer(a.who),
                     Wait: self._wait, Respawn: self._respawn, Started: self._started,
@@ -171,8 +170,10 @@ class Supervisor:
     # -- the barrier's actions --------------------------------------------------------------
     def _send(self, a: Send) -> None:
         msg = a.msg
-        if isinstance(msg, m.StepStart) and a.dst[0] == "agent" and a.dst[1] in self.rejoining:
-            msg = dataclasses.replace(msg, pose=self.rejoining[a.dst[1]])
+        if isinstance(msg, m.StepStart) and a.dst[0] == "agent":  # the world's pose of it
+            i = a.dst[1]
+            msg = dataclasses.replace(msg, pose=(*self.bar.positions[i],
+                                                 self.bar.headings.get(i, 0.0)))
         self.tr.send(a.round, a.dst, msg)
 
     def _wait(self, a: Wait) -> None:
@@ -181,8 +182,6 @@ class Supervisor:
     def _respawn(self, a: Respawn) -> None:
         if a.who[0] == "agent":
             self.prev_counters.pop(a.who[1], None)  # the new process counts from zero
-            if a.start is not None:  # told where it stands with the step's StepStart
-                self.rejoining[a.who[1]] = (*a.start, a.heading)
         where = "" if a.start is None else f" at ({a.start[0]:.3f}, {a.start[1]:.3f})"
         self.hooks.watchdog()  # never respawn against a dead router
         self._event("INFO", f"{a.who[0]}:{a.who[1]} respawned{where}; the step is redone")
@@ -197,7 +196,6 @@ class Supervisor:
         counts = self._message_counts(a.done, set(a.boundary))
         self.unwritten = (a.record, counts, self.t_step, t_end)
         self.t_step, self.completed, self.record = t_end, a.step, a.record
-        self.rejoining.clear()  # their Done came: they know where they stand
 
     def _end(self, a: End) -> None:
         self.ended = True
