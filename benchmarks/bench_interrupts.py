@@ -23,30 +23,18 @@ import tempfile
 import time
 from pathlib import Path
 
-from tests.support.procs import ProcessWatch, default_sigint
+from tests.support.procs import ProcessWatch, default_sigint, importing_zenoh, steps_written
 
 ROOT = Path(__file__).resolve().parents[1]
 POINTS = ("0.0s", "0.4s", "0.8s", "1.2s", "1.7s", "2.4s", "step1", "step6")
 
 
-def _steps(run: Path) -> int:
-    try:
-        return len((run / "steps.jsonl").read_text().splitlines())
-    except FileNotFoundError:
-        return 0
-
-
-def _importing(pid: int) -> bool:
-    try:
-        return "zenoh" in Path(f"/proc/{pid}/maps").read_text()
-    except OSError:
-        return False
 
 
 def _due(point: str, run: Path, since: float) -> bool:
     if point.endswith("s"):
         return time.monotonic() - since >= float(point[:-1])
-    return _steps(run) >= int(point[4:])
+    return steps_written(run) >= int(point[4:])
 
 
 def one(point: str, out: Path) -> tuple[float, float, int]:
@@ -58,7 +46,7 @@ def one(point: str, out: Path) -> tuple[float, float, int]:
     with ProcessWatch(interval=0.02) as procs:
         p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL,
                              stderr=subprocess.DEVNULL, preexec_fn=default_sigint)
-        while not _importing(p.pid) and p.poll() is None:
+        while not importing_zenoh(p.pid) and p.poll() is None:
             time.sleep(0.002)
         since = time.monotonic()
         while not _due(point, out / run_id, since) and p.poll() is None:

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from covtrack.supervisor.output.interrupts import interrupts_deferred
-from tests.support.procs import ProcessWatch, default_sigint
+from tests.support.procs import ProcessWatch, default_sigint, importing_zenoh, steps_written
 
 
 class OtherThread:
@@ -101,19 +101,6 @@ QUICK = ("0.0s", "1.2s", "step1")  # the default test run's points; every point:
 EXIT_BOUND_S = 10.0  # generous: the times measured are printed (pytest -s), not asserted
 
 
-def _steps(run: Path) -> int:
-    try:
-        return len((run / "steps.jsonl").read_text().splitlines())
-    except FileNotFoundError:
-        return 0
-
-
-def _importing(pid: int) -> bool:
-    """Whether process ``pid`` has loaded Zenoh's library (covtrack's imports are under way)."""
-    try:
-        return "zenoh" in Path(f"/proc/{pid}/maps").read_text()
-    except OSError:
-        return False
 
 
 def _interrupt(tmp_path: Path, when, steps: int = 500, second_after: float | None = None):
@@ -128,7 +115,7 @@ def _interrupt(tmp_path: Path, when, steps: int = 500, second_after: float | Non
         p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                              text=True, preexec_fn=default_sigint)
         try:
-            while not _importing(p.pid) and p.poll() is None:
+            while not importing_zenoh(p.pid) and p.poll() is None:
                 time.sleep(0.002)
             t0 = time.monotonic()
             while not when(run, time.monotonic() - t0) and p.poll() is None:
@@ -156,8 +143,8 @@ def _check_interrupted(code: int, err: str, run: Path, took: float) -> None:
         return
     summary = json.loads((run / "summary.json").read_text())
     assert (summary["outcome"], summary["error"]) == ("interrupted", "interrupted by the user")
-    assert summary["steps_completed"] == summary["stopped_at_step"] == _steps(run)
-    assert err == f"covtrack: run interrupted at step {_steps(run)}\n"
+    assert summary["steps_completed"] == summary["stopped_at_step"] == steps_written(run)
+    assert err == f"covtrack: run interrupted at step {steps_written(run)}\n"
 
 
 @pytest.mark.integration
@@ -170,7 +157,7 @@ def test_a_sigint_at_any_point_stops_a_distributed_run(tmp_path, point):
         when = lambda run, t: t >= delay  # noqa: E731
     else:
         n = int(point[4:])
-        when = lambda run, t: _steps(run) >= n  # noqa: E731
+        when = lambda run, t: steps_written(run) >= n  # noqa: E731
     code, err, run, took = _interrupt(tmp_path, when)
     print(f"\nSIGINT at {point}: exit {code} {took:.3f} s after the signal")
     _check_interrupted(code, err, run, took)
@@ -181,7 +168,7 @@ def test_a_sigint_at_any_point_stops_a_distributed_run(tmp_path, point):
 def test_a_sigint_during_shutdown_still_ends_cleanly(tmp_path):
     """The last step is written, the run is ending (Stop, children, summary): a Ctrl-C now
     ends it interrupted, or it completed just before; either way it tells the truth."""
-    code, err, run, took = _interrupt(tmp_path, lambda run, t: _steps(run) >= 3, steps=3)
+    code, err, run, took = _interrupt(tmp_path, lambda run, t: steps_written(run) >= 3, steps=3)
     print(f"\nSIGINT at shutdown: exit {code} {took:.3f} s after the signal")
     summary = json.loads((run / "summary.json").read_text())
     if code == 0:
@@ -193,7 +180,7 @@ def test_a_sigint_during_shutdown_still_ends_cleanly(tmp_path):
 @pytest.mark.integration
 @pytest.mark.parametrize("gap_s", [pytest.param(0.0, marks=pytest.mark.slow), 0.15])
 def test_ctrl_c_twice_gives_a_summary_and_no_traceback(tmp_path, gap_s):
-    code, err, run, took = _interrupt(tmp_path, lambda run, t: _steps(run) >= 2,
+    code, err, run, took = _interrupt(tmp_path, lambda run, t: steps_written(run) >= 2,
                                       second_after=gap_s)
     print(f"\nSIGINT twice, {gap_s} s apart: exit {code} {took:.3f} s after the first")
     _check_interrupted(code, err, run, took)

@@ -160,3 +160,19 @@ def default_sigint() -> None:
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def steps_written(run: Path) -> int:
+    """Lines in ``run/steps.jsonl`` (0 before it exists)."""
+    try:
+        return len((run / "steps.jsonl").read_text().splitlines())
+    except FileNotFoundError:
+        return 0
+
+
+def importing_zenoh(pid: int) -> bool:
+    """Whether process ``pid`` has loaded Zenoh's library (covtrack's imports are under way)."""
+    try:
+        return "zenoh" in Path(f"/proc/{pid}/maps").read_text()
+    except OSError:
+        return False
