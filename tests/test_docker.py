@@ -248,7 +248,7 @@ class ComposeRun:
 
 
 ROBOTS = [f"agent:{i}" for i in range(6)] + [f"target:{t}" for t in range(12)]
-LOST = re.compile(r"supervisor: ((?:agent|target):\d+) lost; waiting up to")
+LOST = re.compile(r"supervisor: ((?:agent|target):\d+) lost at step \d+; waiting up to")
 
 
 @pytest.mark.timeout(TEST_TIMEOUT_S)
@@ -319,7 +319,7 @@ def test_an_agent_container_killed_from_the_host_is_restarted_and_the_run_goes_o
     code, summary = run.finish()
     assert (code, summary["outcome"]) == (0, "completed"), run.text()[-3000:]
     assert [e["process"] for e in summary["faults"]["lost"]] == ["agent:2"]
-    assert "supervisor: agent:2 lost; waiting up to 60 s" in run.text()
+    assert re.search(r"supervisor: agent:2 lost at step \d+; waiting up to 60 s", run.text())
     restarts = json.loads(_docker("inspect", "--format", "{{json .RestartCount}}", agent).stdout)
     print(f"agent-2 restarts: {restarts}; its log:\n" + _docker("logs", agent).stderr[-2000:])
     assert restarts >= 1

@@ -224,7 +224,8 @@ def test_partition_mid_run_aborts_the_run_naming_a_lost_process(lab, tmp_path):
     assert missing, summary["error"]
     n = sc.n_agents if missing[1] == "agent" else sc.n_targets
     assert 0 <= int(missing[2]) < n
-    assert "lost; waiting up to 5 s for it to come back" in lab.log("supervisor")
+    assert re.search(r"lost at step \d+; waiting up to 5 s for it to come back",
+                     lab.log("supervisor"))
     assert "covtrack: error: run aborted" in lab.log("supervisor")
     assert 3 <= summary["steps_completed"] == _steps_written(steps) < sc.run.steps
     assert waited < 60, f"the supervisor took {waited:.1f} s after the cut"  # seen: 17-34 s

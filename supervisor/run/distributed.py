@@ -62,6 +62,7 @@ class Hooks:
     watchdog: Callable[[], None] = lambda: None
     respawn: Callable[[Addr, tuple[float, float] | None, float], None] | None = None
     during_step: Callable[[int], None] = lambda k: None  # scheduled kills (fault injection)
+    lost: Callable[[Addr, int], None] = lambda who, k: None  # a process lost during step k
 
 
 class Supervisor:
@@ -84,6 +85,7 @@ class Supervisor:
         self.unwritten: tuple | None = None  # the last completed step, written during the next
         self.prev_counters: dict[int, dict[str, int]] = {}
         self.prev_own: dict[str, int] = {}
+        self.reported = 0  # events.lost told to hooks.lost
         self._do = {Send: self._send, Advance: lambda a: self.tr.advance(a.round),
                     Forget: lambda a: self.tr.endpoint.forget_peer(a.who),
                     Wait: self._wait, Respawn: self._respawn, Started: self._started,
@@ -135,7 +137,7 @@ class Supervisor:
         connection to the router (an outage): then that is waited for, up to OUTAGE_S."""
         if self.outage_since is None:
             if self.bar.phase is not Phase.GATHERING or self.link_up():
-                return self.bar.on_timeout(time.time())
+                return self._report_losses(self.bar.on_timeout(time.time()))
             self.outage_since = now
             self._event("WARN", "lost the connection to the router; waiting for it")
         if self.link_up():
@@ -158,6 +160,15 @@ class Supervisor:
                 self._event("WARN", f"{who[0]}:{who[1]} lost (its liveliness token vanished)")
             return self.bar.on_lost(who, time.time())
         return self.bar.handle(item.src, item.round, item.msg)
+
+    def _report_losses(self, out: list[Action]) -> list[Action]:
+        """Tell the hook of each process the barrier now counts lost (once a gathering is over,
+        so that the losses of an outage, forgiven, are never told); returns ``out``."""
+        for e in self.events.lost[self.reported:]:
+            kind, pid = e["process"].split(":")
+            self.hooks.lost((kind, int(pid)), self.completed + 1)
+        self.reported = len(self.events.lost)
+        return out
 
     def _event(self, level: str, text: str) -> None:
         """A text event on the recording's step timeline, at the step under way."""

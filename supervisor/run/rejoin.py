@@ -3,7 +3,8 @@
 The supervisor alone starts no process, so it cannot respawn one; whoever runs the robots can
 (compose's restart policy, systemd), and a robot cut off for longer than its lease comes back by
 reconnecting.  So with ``faults.policy = "respawn"`` a lost robot is *awaited*: the supervisor
-names it on stderr, waits up to ``--process-timeout`` seconds for its liveliness token, and
+names it on stderr once the losses of that moment are gathered, waits up to
+``--process-timeout`` seconds for its liveliness token, and
 redoes the step with it; the rejoined agent is told where it stands (``StepStart.pose``).  A
 robot that does not come back in time ends the run, naming every process still missing.
 
@@ -22,11 +23,13 @@ from covtrack.supervisor.run.distributed import Hooks
 
 
 def rejoin_hooks(wait_s: float) -> Hooks:
-    def awaited(who, start, heading) -> None:
-        print(f"supervisor: {who[0]}:{who[1]} lost; waiting up to {wait_s:g} s for it to come "
-              "back (its restart policy, a reconnection)", file=sys.stderr, flush=True)
+    """Name each lost robot the moment it is lost; "respawning" it is waiting for it."""
+    def lost(who, step: int) -> None:
+        print(f"supervisor: {who[0]}:{who[1]} lost at step {step}; waiting up to {wait_s:g} s "
+              "for it to come back (its restart policy, a reconnection)", file=sys.stderr,
+              flush=True)
 
-    return Hooks(respawn=awaited)
+    return Hooks(respawn=lambda who, start, heading: None, lost=lost)
 
 
 def rejoin_timeouts(sc: Scenario, wait_s: float) -> Timeouts:
