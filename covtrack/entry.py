@@ -3,7 +3,8 @@
 ``supervisor.cli`` is imported here, inside a guard: a Ctrl-C while Python imports covtrack (a
 second or more on a loaded machine) ends in one line and exit status 130, not a traceback. An
 interrupted command exits without the interpreter's teardown (~0.4 s of dropping Zenoh's
-objects), once its output is flushed: everything is written and every child is gone by then.
+objects), once its output is flushed (``_exit_now``): everything is written and every child is
+gone by then.
 """
 
 import os
@@ -15,10 +16,18 @@ def main() -> int:
         from covtrack.supervisor.cli import main as cli_main
     except KeyboardInterrupt:  # nothing has started yet
         print("covtrack: interrupted", file=sys.stderr)
-        return 130
+        _exit_now(130)
     code = cli_main()
     if code == 130:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)
+        _exit_now(code)
     return code
+
+
+def _exit_now(code: int) -> None:
+    """Flush and exit without the interpreter's teardown.  Also the only sure way to exit 130
+    after a Ctrl-C during the imports: a KeyboardInterrupt that crossed code run by the C API
+    (an extension module's import) leaves CPython's "unhandled KeyboardInterrupt" flag set even
+    once caught, and the interpreter then kills itself with SIGINT at exit (status -2, seen)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

@@ -32,7 +32,7 @@ from covtrack.supervisor.run.central import run_centralized
 from covtrack.supervisor.run.distributed import Timeouts
 
 pytestmark = pytest.mark.integration
-STEPS = 40  # about 4 s of steps to attack in
+STEPS = 120  # 3 s or more of steps to attack in (a base step takes ~25 ms, more under load)
 SUP = ("supervisor", 0)
 
 
