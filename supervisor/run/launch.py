@@ -72,17 +72,15 @@ class Launch:
     zenoh_config_file: str | None = None
     admission: Admission = Admission("open")
 
-    def spawn(self, kind: str, pid: int, start=None, heading: float = 0.0) -> None:
+    def spawn(self, kind: str, pid: int) -> None:
+        """A process for ``who`` as the scenario starts it; an agent's first StepStart tells it
+        where it stands (``StepStart.pose``), so a respawned or resumed one needs no more."""
         argv = child_argv(kind, self.run_id, pid, self.scenario, self.connect,
                           self.sc.faults.lease_ms, self.zenoh_config_file)
-        if start is not None:
-            argv += [f"--start={start[0]!r},{start[1]!r}", f"--heading={heading!r}"]
         cred = self.admission.credentials((kind, pid))
         spawn(self.fleet, f"{kind}-{pid}", argv, None if cred is None else cred.to_json())
 
     def respawn(self, who, start, heading) -> None:
-        """A new process for ``who``, as the scenario starts it: its first StepStart carries the
-        pose to start from (``StepStart.pose``), as for a process a restart policy brings back."""
         self.fleet.kill(f"{who[0]}-{who[1]}")  # a hung process is still there
         self.spawn(who[0], who[1])
 
@@ -163,8 +161,7 @@ def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeo
             if noted:
                 raise KeyboardInterrupt
             fleet.logs.mkdir(exist_ok=True)
-            launch = _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions,
-                             headings, adm)
+            launch = _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions, adm)
             startup, error, events = supervise(
                 sc, params, rec, run_id, launch.connect, launch.hooks(), timeouts, progress, t0,
                 first_step=first, positions=positions, headings=headings,
@@ -189,7 +186,7 @@ def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeo
     return summary
 
 
-def _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions, headings,
+def _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions,
             adm: Admission) -> Launch:
     """Start the router (unless ``connect`` names one), every agent and every target."""
     if connect is None:
@@ -200,8 +197,7 @@ def _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions, headi
               None if adm.access is None else adm.access.to_json())
     launch = Launch(sc, run_id, out / "scenario.toml", connect, fleet, zenoh_config_file, adm)
     for i in range(sc.n_agents) if positions is None else sorted(positions):
-        launch.spawn("agent", i, None if positions is None else positions[i],
-                     0.0 if headings is None else headings.get(i, 0.0))
+        launch.spawn("agent", i)
     for t in range(sc.n_targets):
         launch.spawn("target", t)
     return launch
