@@ -29,6 +29,7 @@ from covtrack.common.protocol.link import Addr, Endpoint, FaultModel, Injector, 
 from covtrack.common.protocol.messages import PROTOCOL_TYPES
 from covtrack.runtime.bus import Bus, Presence
 from covtrack.runtime.session import open_session
+from covtrack.runtime.trace import tracer
 
 
 @dataclass(frozen=True, slots=True)
@@ -54,11 +55,14 @@ class Transport:
         self.limits = {"n_agents": n_agents, "n_targets": n_targets}
         self.counters: Counter[str] = Counter()
         self._ready: deque[Delivery | Presence] = deque()
+        self.trace = tracer(me)
         bus.subscribe(topics.inbox_all(bus.run_id, me[0], me[1]))
 
     def send(self, rnd: int, dst: Addr, msg: messages.Message) -> None:
         fr = self.endpoint.send(rnd, dst, messages.encode(msg), self.clock())
         self.counters[f"sent.{msg.KIND}"] += 1
+        if self.trace:
+            self.trace.add("S", rnd, msg.KIND, dst)
         self._publish(fr)
 
     def _publish(self, fr) -> None:
@@ -95,6 +99,8 @@ class Transport:
             self.counters["rejected.payload"] += 1
             return
         self.counters[f"recv.{msg.KIND}"] += 1
+        if self.trace:
+            self.trace.add("R", rnd, msg.KIND, src)
         self._ready.append(Delivery(rnd, src, msg))
 
     def _wait_s(self, now: float, deadline: float) -> float:
@@ -157,4 +163,8 @@ def open_transport(zenoh_config, run_id: str, me: Addr, sc) -> Iterator[Transpor
         tr = Transport(bus, me, model_from_spec(sc.faults), **limits)
         bus.watch_alive()
         bus.declare_alive(*me)
-        yield tr
+        try:
+            yield tr
+        finally:
+            if tr.trace:
+                tr.trace.flush()
