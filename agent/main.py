@@ -32,7 +32,7 @@ class AgentConfig:
 
 def main(cfg: AgentConfig, zenoh_config) -> str:
     """Run agent ``cfg.agent_id`` until the run stops; returns why it stopped."""
-    sc = load(cfg.scenario)
+    sc = load(cfg.scenario, check_layout=False)  # the supervisor checked the layout
     params = Params.from_scenario(sc)
     start = cfg.start or tuple(sc.agents.positions[cfg.agent_id])
     proto = AgentProtocol(cfg.agent_id, start, params, cfg.start_heading)

@@ -25,7 +25,7 @@ class TargetConfig:
 
 def main(cfg: TargetConfig, zenoh_config) -> str:
     """Run target ``cfg.target_id`` until the run stops; returns why it stopped."""
-    sc = load(cfg.scenario)
+    sc = load(cfg.scenario, check_layout=False)  # the supervisor checked the layout
     try:
         proto = TargetProtocol.from_scenario(sc, cfg.target_id)
     except ValueError as exc:

@@ -168,3 +168,57 @@ def test_common_reads_no_clock_opens_no_socket_and_never_prints():
 ])
 def test_the_source_check_catches_each_kind(source, why):
     assert why in impurities(source)
+
+
+_ROBOT_START = """
+import json, sys
+from covtrack.runtime.session import client_config
+kind, path = sys.argv[1], sys.argv[2]
+if kind == "agent":
+    from covtrack.agent.main import AgentConfig as Config, main
+else:
+    from covtrack.target.main import TargetConfig as Config, main
+try:  # the scenario is loaded, then the session fails to connect: nobody listens on port 1
+    main(Config("purity", 0, path), client_config(["tcp/127.0.0.1:1"], timeout_ms=300))
+except ConnectionError:
+    pass
+print(json.dumps(sorted(sys.modules)))
+"""
+
+
+def _started_robot_loads(kind: str, path: Path) -> set[str]:
+    res = subprocess.run([sys.executable, "-c", _ROBOT_START, kind, str(path)],
+                         capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert res.returncode == 0, res.stderr[-2000:]
+    return set(json.loads(res.stdout.splitlines()[-1]))
+
+
+@pytest.mark.parametrize("kind", ["agent", "target"])
+def test_a_robot_of_a_large_team_loads_no_scipy(kind, tmp_path):
+    """Above 64 agents the start layout's connectivity check builds a k-d tree (scipy.spatial);
+    that check is the supervisor's, so a robot process that loads its scenario does not."""
+    from covtrack.common.scenario.schema import load
+
+    path = tmp_path / "team.toml"
+    text = (ROOT / "scenarios/base.toml").read_text()
+    start = text.index("positions = ")
+    text = text[:start] + "count = 100\nlayout_spacing_m = 2.5\n" + \
+        text[text.index("\n", start) + 1:]
+    path.write_text(text)
+    assert load(path).n_agents == 100  # a valid, connected team
+    names = _started_robot_loads(kind, path)
+    assert "covtrack.common.scenario.schema" in names  # the scenario was loaded
+    assert not any(n == "scipy" or n.startswith("scipy.") for n in names)
+
+
+def test_the_supervisors_load_of_a_large_team_uses_the_k_d_tree(tmp_path):
+    """The probe above can fail: the full check (``load``) does load scipy.spatial."""
+    text = (ROOT / "scenarios/base.toml").read_text()
+    start = text.index("positions = ")
+    (tmp_path / "team.toml").write_text(text[:start] + "count = 100\nlayout_spacing_m = 2.5\n"
+                                        + text[text.index("\n", start) + 1:])
+    code = ("import sys; from covtrack.common.scenario.schema import load; "
+            f"load({str(tmp_path / 'team.toml')!r}); print('scipy.spatial' in sys.modules)")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, cwd=ROOT)
+    assert res.stdout.strip() == "True", res.stderr[-2000:]

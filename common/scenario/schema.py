@@ -156,12 +156,17 @@ class _File:
     targets: TargetSpec | None = None
 
 
-def load(path: str | Path, overrides: list[str] | None = None) -> Scenario:
-    """Read, override (``key.path=value``), validate and build a scenario."""
+def load(path: str | Path, overrides: list[str] | None = None, *,
+         check_layout: bool = True) -> Scenario:
+    """Read, override (``key.path=value``), validate and build a scenario.
+
+    ``check_layout=False`` (the robot processes) skips the one check that is the supervisor's:
+    that the start layout's r-disk graph is connected (above 64 agents it is built with
+    scipy's k-d tree, ~0.3 s and ~25 MB in every robot that would import it)."""
     raw = read_toml(path)
     for item in overrides or []:
         apply_override(raw, item, str(path))
-    return from_dict(raw, str(path))
+    return from_dict(raw, str(path), check_layout=check_layout)
 
 
 def apply_override(raw: dict, item: str, src: str) -> None:
@@ -185,14 +190,14 @@ def apply_override(raw: dict, item: str, src: str) -> None:
     node[parts[-1]] = value
 
 
-def from_dict(raw: dict, src: str = "<memory>") -> Scenario:
+def from_dict(raw: dict, src: str = "<memory>", *, check_layout: bool = True) -> Scenario:
     """Check and convert the TOML data ``raw`` (``common.scenario.tables``), lay out the agents
     and run the semantic checks (``common.scenario.validate``)."""
     f = Reader(src, REQUIRED_CHOICES).build(_File, raw)
     sc = Scenario(f.run, _layout(f.agents, src), f.tracking, f.targets, src, f.faults)
     from covtrack.common.scenario.validate import validate
 
-    validate(sc)
+    validate(sc, check_layout=check_layout)
     return sc
 
 

@@ -97,7 +97,7 @@ def check_bounds(obj, table: str, src: str, high_only: bool = False) -> None:
                     raise ScenarioError(f"{src}: {where}: {problem}, got {shown}")
 
 
-def validate(sc: Scenario) -> None:
+def validate(sc: Scenario, *, check_layout: bool = True) -> None:
     src = sc.source
     _check_run(sc, src)
     _check_agents(sc, src)
@@ -105,7 +105,8 @@ def validate(sc: Scenario) -> None:
     if sc.targets is not None:
         _check_targets(sc.targets, src)
     _check_faults(sc, src)
-    _check_connected(sc, src)
+    if check_layout:
+        _check_connected(sc, src)
 
 
 def _check_targets(t, src: str) -> None:

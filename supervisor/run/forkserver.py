@@ -39,12 +39,12 @@ import traceback
 
 from covtrack.supervisor.run.forkclient import MAX_MSG
 
-# What the robots run, and scipy.spatial: every robot of a run of more than 64 agents imports it
-# when it loads the scenario (the connectivity check's k-d tree, common.geometry.mst), ~0.3 s of
-# CPU and ~25 MB each; imported here it is shared (it also brings scipy.special, which the
-# importance functions use)
+# What the robots run, and scipy.special: an agent with importance functions imports it at its
+# first centroid (~0.25 s of CPU, common.geometry.density); imported here it is shared.  No
+# robot imports scipy.spatial (the layout's k-d tree check is the supervisor's: schema.load's
+# check_layout), which took the server another ~0.2 s.
 PRELOAD = ("covtrack.supervisor.cli", "covtrack.agent.main", "covtrack.target.main",
-           "covtrack.runtime.router", "scipy.spatial")
+           "covtrack.runtime.router", "scipy.special")
 
 
 def serve(fd: int, parent: int) -> None:
