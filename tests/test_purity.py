@@ -193,18 +193,23 @@ def _started_robot_loads(kind: str, path: Path) -> set[str]:
     return set(json.loads(res.stdout.splitlines()[-1]))
 
 
+def _team_of_100(tmp_path: Path) -> Path:
+    """The base scenario with 100 agents laid out 2.5 m apart (connected at r = 6 m)."""
+    text = (ROOT / "scenarios/base.toml").read_text()
+    start = text.index("positions = ")
+    path = tmp_path / "team.toml"
+    path.write_text(text[:start] + "count = 100\nlayout_spacing_m = 2.5\n"
+                    + text[text.index("\n", start) + 1:])
+    return path
+
+
 @pytest.mark.parametrize("kind", ["agent", "target"])
 def test_a_robot_of_a_large_team_loads_no_scipy(kind, tmp_path):
     """Above 64 agents the start layout's connectivity check builds a k-d tree (scipy.spatial);
     that check is the supervisor's, so a robot process that loads its scenario does not."""
     from covtrack.common.scenario.schema import load
 
-    path = tmp_path / "team.toml"
-    text = (ROOT / "scenarios/base.toml").read_text()
-    start = text.index("positions = ")
-    text = text[:start] + "count = 100\nlayout_spacing_m = 2.5\n" + \
-        text[text.index("\n", start) + 1:]
-    path.write_text(text)
+    path = _team_of_100(tmp_path)
     assert load(path).n_agents == 100  # a valid, connected team
     names = _started_robot_loads(kind, path)
     assert "covtrack.common.scenario.schema" in names  # the scenario was loaded
@@ -213,12 +218,8 @@ def test_a_robot_of_a_large_team_loads_no_scipy(kind, tmp_path):
 
 def test_the_supervisors_load_of_a_large_team_uses_the_k_d_tree(tmp_path):
     """The probe above can fail: the full check (``load``) does load scipy.spatial."""
-    text = (ROOT / "scenarios/base.toml").read_text()
-    start = text.index("positions = ")
-    (tmp_path / "team.toml").write_text(text[:start] + "count = 100\nlayout_spacing_m = 2.5\n"
-                                        + text[text.index("\n", start) + 1:])
     code = ("import sys; from covtrack.common.scenario.schema import load; "
-            f"load({str(tmp_path / 'team.toml')!r}); print('scipy.spatial' in sys.modules)")
+            f"load({str(_team_of_100(tmp_path))!r}); print('scipy.spatial' in sys.modules)")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120, cwd=ROOT)
     assert res.stdout.strip() == "True", res.stderr[-2000:]
