@@ -80,6 +80,9 @@ class Bus:
         self._wake_lock = threading.Lock()
         self._wake_token = os.urandom(16)
         self._had_router = bool(session.info.routers_zid())  # a client's: it is connected
+        self._watching = False  # liveliness watched: vanished tokens bump the epoch
+        self._epoch = 0  # bumped whenever a token of the run vanishes
+        self._matched: dict[str, int] = {}  # key -> the epoch its publisher last matched in
 
     def __enter__(self) -> "Bus":
         return self
@@ -110,8 +113,18 @@ class Bus:
         ``MATCH_WAIT_S``) until the publisher matches; if nobody subscribes by then, the message
         goes out anyway and ``unmatched`` is counted.  A client that has lost its router does
         not wait: nobody can match until it is back (the put is dropped, as Zenoh drops it).
+
+        Asking for the match costs ~20 µs (the session walks its tables), so a Bus that
+        watches liveliness asks once per key until a process's token vanishes (a crash, a
+        respawn, the router lost): a subscriber goes only with its process, whose token goes
+        with it, so until then a key that matched still does.
         """
         payload = messages.encode(msg)
+        epoch = self._epoch
+        if self._matched.get(key) == epoch:
+            self._publishers[key].put(payload)
+            self._count(f"sent.{msg.KIND}")
+            return
         publisher = self._publishers.get(key)
         if publisher is None:
             publisher = self.session.declare_publisher(
@@ -121,8 +134,10 @@ class Bus:
                 express=False,
             )
             self._publishers[key] = publisher
-        if not publisher.matching_status.matching and not self._await_match(publisher,
-                                                                             self._connected):
+        if publisher.matching_status.matching or self._await_match(publisher, self._connected):
+            if self._watching:
+                self._matched[key] = epoch
+        else:
             self._count("unmatched")
         publisher.put(payload)
         self._count(f"sent.{msg.KIND}")
@@ -198,6 +213,7 @@ class Bus:
     def watch_alive(self) -> None:
         """Queue a Presence for every token of the run: those already there, then each change."""
         self._ensure_channel()
+        self._watching = True
         self._entities.append(
             self.session.liveliness().declare_subscriber(
                 topics.alive_all(self.run_id), self._on_alive, history=True
@@ -212,7 +228,10 @@ class Bus:
             self.last_reject = str(exc)
             self._count("rejected")
             return
-        self._local.append((key, Presence(kind, pid, sample.kind == zenoh.SampleKind.PUT)))
+        alive = sample.kind == zenoh.SampleKind.PUT
+        if not alive:
+            self._epoch += 1  # every match is asked again (runs in Zenoh's thread, under the GIL)
+        self._local.append((key, Presence(kind, pid, alive)))
         self._wake()
 
     def get(self, timeout: float) -> tuple[str, Message | Presence] | None:
