@@ -3,12 +3,14 @@
 ``covtrack run scenarios/base.toml --delivery best-effort --loss 0.2 --fault-seed 1`` and the
 same with ``--centralized`` give equal runs (``covtrack compare`` exits 0), though beacons were
 lost: the channel is a pure function both runners evaluate, and the link layer underneath still
-retransmits what its own 20 % loss drops.  The in-memory harness covers many schedules and
-importance functions (``tests/test_besteffort.py``).
+retransmits what its own 20 % loss drops; the same for the importance functions.  Without
+``--delivery`` (reliable, the default) a run with 20 % loss equals the loss-free run.  The
+in-memory harness covers many schedules (``tests/test_besteffort.py``).
 """
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -28,6 +30,18 @@ FLAGS = ["--delivery", "best-effort", "--loss", "0.2", "--fault-seed", "1", "--s
 
 def _covtrack(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=300, cwd=ROOT)
+
+
+def _run(tmp_path: Path, name: str, scenario: str, *flags: str) -> Path:
+    done = _covtrack("run", scenario, *flags, "--out", str(tmp_path), "--rerun", "off",
+                     "--no-progress", "--run-id", name)
+    assert done.returncode == 0, done.stderr
+    return tmp_path / name
+
+
+def _equal(a: Path, b: Path) -> None:
+    same = _covtrack("compare", str(a), str(b))
+    assert same.returncode == 0, same.stdout + same.stderr
 
 
 def test_best_effort_distributed_equals_centralised_from_the_command_line(tmp_path):
@@ -50,3 +64,26 @@ def test_best_effort_distributed_equals_centralised_from_the_command_line(tmp_pa
         pos = {a["id"]: tuple(a["pos"]) for a in rec["agents"]}
         pairs = sum(map(len, in_range(pos, params, rec["step"]).values()))
         assert row["msgs_AgentPos"] + row["beacons_missing"] == pairs, rec["step"]
+
+
+def test_importance_best_effort_distributed_equals_centralised(tmp_path):
+    dist = _run(tmp_path, "dist", "scenarios/importance.toml", *FLAGS)
+    cent = _run(tmp_path, "cent", "scenarios/importance.toml", *FLAGS, "--centralized")
+    _equal(dist, cent)
+    rows = read_metrics(dist)
+    assert sum(r["beacons_missing"] for r in rows) > 0
+    reliable = _run(tmp_path, "reliable", "scenarios/importance.toml", "--set", "run.steps=20",
+                    "--centralized")
+    assert max(r["divergence_m"] for r in rows) > 0.1  # the loss did change the run
+    assert _covtrack("compare", str(dist), str(reliable)).returncode != 0
+
+
+def test_without_delivery_a_lossy_run_equals_the_loss_free_run(tmp_path):
+    lossy = _run(tmp_path, "lossy", "scenarios/base.toml", "--loss", "0.2", "--fault-seed", "1",
+                 "--set", "run.steps=20")
+    clean = _run(tmp_path, "clean", "scenarios/base.toml", "--set", "run.steps=20",
+                 "--centralized")
+    _equal(lossy, clean)
+    rows = read_metrics(lossy)
+    assert sum(r["msgs_lost"] for r in rows) > 0  # frames were lost, and recovered
+    assert all(math.isnan(r["beacons_missing"]) for r in rows)
