@@ -1,9 +1,10 @@
-"""Integration: a best-effort run over Zenoh equals its centralised run (one real run).
+"""Integration: best-effort runs over Zenoh equal their centralised runs (real runs).
 
 ``covtrack run scenarios/base.toml --delivery best-effort --loss 0.2 --fault-seed 1`` and the
 same with ``--centralized`` give equal runs (``covtrack compare`` exits 0), though beacons were
 lost: the channel is a pure function both runners evaluate, and the link layer underneath still
-retransmits what its own 20 % loss drops; the same for the importance functions.  Without
+retransmits what its own 20 % loss drops; the same for the importance functions and
+the network information model (``tracking.information = "network"``).  Without
 ``--delivery`` (reliable, the default) a run with 20 % loss equals the loss-free run.  The
 in-memory harness covers many schedules (``tests/test_besteffort.py``).
 """
@@ -66,13 +67,17 @@ def test_best_effort_distributed_equals_centralised_from_the_command_line(tmp_pa
         assert row["msgs_AgentPos"] + row["beacons_missing"] == pairs, rec["step"]
 
 
-def test_importance_best_effort_distributed_equals_centralised(tmp_path):
-    dist = _run(tmp_path, "dist", "scenarios/importance.toml", *FLAGS)
-    cent = _run(tmp_path, "cent", "scenarios/importance.toml", *FLAGS, "--centralized")
+@pytest.mark.parametrize("scenario, extra", [
+    ("importance", []), ("base", ["--set", 'tracking.information="network"'])],
+    ids=["importance", "network"])
+def test_other_strategies_best_effort_distributed_equal_centralised(tmp_path, scenario, extra):
+    name = f"scenarios/{scenario}.toml"
+    dist = _run(tmp_path, "dist", name, *FLAGS, *extra)
+    cent = _run(tmp_path, "cent", name, *FLAGS, *extra, "--centralized")
     _equal(dist, cent)
     rows = read_metrics(dist)
     assert sum(r["beacons_missing"] for r in rows) > 0
-    reliable = _run(tmp_path, "reliable", "scenarios/importance.toml", "--set", "run.steps=20",
+    reliable = _run(tmp_path, "reliable", name, "--set", "run.steps=20", *extra,
                     "--centralized")
     assert max(r["divergence_m"] for r in rows) > 0.1  # the loss did change the run
     assert _covtrack("compare", str(dist), str(reliable)).returncode != 0
