@@ -213,3 +213,17 @@ def test_divergence_column_is_the_distance_to_the_reliable_run(tmp_path):
     assert got == pytest.approx(want, abs=1e-12) and max(got) > 0.1
     plain = read_metrics(tmp_path / "reliable")
     assert all(math.isnan(r["divergence_m"]) for r in plain)
+
+
+def test_metrics_plot_has_the_true_connectivity_panel_from_metrics_csv_flags():
+    from covtrack.supervisor.output.figure_series import metrics_figure
+
+    rows = [{"step": str(k), "connected": ("true", "false")[k % 3 == 2],
+             "divergence_m": str(0.5 * k), "max_tree_link_ratio": "nan"} for k in range(9)]
+    fig = metrics_figure(rows)
+    axes = {ax.get_ylabel(): ax for ax in fig.axes if ax.axison}
+    assert set(axes) == {"true r-disk graph connected", "distance to the reliable run [m]"}
+    line = axes["true r-disk graph connected"].lines[0]
+    assert list(line.get_ydata()) == [0.0 if k % 3 == 2 else 1.0 for k in range(9)]
+    typed = metrics_figure([{"step": 0, "connected": True}, {"step": 1, "connected": False}])
+    assert list(typed.axes[0].lines[0].get_ydata()) == [1.0, 0.0]

@@ -4,7 +4,9 @@
   and unit as the y-label (``common.metrics``: H = Σ_i ∫_{V_i∩Q} min(|q−p_i|², s²) φ(q) dq is a
   squared distance integrated over an area, m²·m² = m⁴ with φ unit-free (φ = 1, or the importance
   function Σ_j exp(−|q−o_j|²/(2σ²))); distances in m; counts unit-free with integer ticks); the
-  targets-covered panel spans 0 to the number of targets, with that number drawn dashed.
+  targets-covered panel spans 0 to the number of targets, with that number drawn dashed; the
+  ``connected`` panel (the true r-disk graph of the true positions, the paper's guarantee) is a
+  no / yes step line.
 - ``plot_sweep``: one curve per parameter value (the parametric studies, Tardós et al. 2018,
   Figs. 9-14), with an optional band per curve (mean ± sd over a sweep's replicates).
 """
@@ -31,6 +33,7 @@ PLOT_METRICS = {
     "sum_dist_to_center": "sum of distances to O [m]",
     "mean_dist_to_center": "mean distance to O [m]",
     "targets_covered": "targets covered",
+    "connected": "true r-disk graph connected",
     "mst_length": "MST length [m]",
     "min_agent_spacing": "min agent spacing [m]",
     "max_tree_link_ratio": "longest tree link / r",
@@ -39,6 +42,11 @@ PLOT_METRICS = {
     "divergence_m": "distance to the reliable run [m]",
 }
 COUNT_METRICS = frozenset({"targets_covered", "beacons_missing", "beacons_stale"})
+FLAGS = {True: 1.0, False: 0.0, "true": 1.0, "false": 0.0}  # ``connected``, as typed or as read
+
+
+def _number(v) -> float:
+    return FLAGS[v] if isinstance(v, bool | str) and v in FLAGS else float(v)
 
 
 def _series(rows: list[dict], name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -46,7 +54,7 @@ def _series(rows: list[dict], name: str) -> tuple[np.ndarray, np.ndarray]:
     xs, ys = [], []
     for n, row in enumerate(rows):
         try:
-            y = float(row[name])
+            y = _number(row[name])
         except (KeyError, TypeError, ValueError):
             continue
         if math.isfinite(y):
@@ -61,6 +69,9 @@ def _panel(ax, m: str, x: np.ndarray, y: np.ndarray, n_targets: int | None) -> N
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     if m in COUNT_METRICS:
         ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    if m == "connected":  # a flag: 0 / 1 only (the paper's guarantee is 1 at every step)
+        ax.set_yticks([0.0, 1.0], ["no", "yes"])
+        ax.set_ylim(-0.15, 1.15)
     if m == "targets_covered" and n_targets:
         ax.axhline(n_targets, color=TARGET_GRAY, ls="--", lw=0.8)
         ax.set_ylim(-0.05 * n_targets, 1.08 * n_targets)
