@@ -14,6 +14,10 @@ Q(k) (the rectangle of the fictitious boundaries, or the fixed area).
   believe and received, so it can break), ``mst_length``, ``min_agent_spacing``.
 - ``max_tree_link_ratio``: the longest link of the tree the agents kept (the record's MST edges)
   measured between true positions, over r: above 1 a tree link is broken; ``nan`` without links.
+- ``tree_components``: the components of the forest the agents kept (the record's MST edges over
+  its agents): 1 when it spans the team.  Above 1 nothing holds the parts together for a step
+  (best effort: links whose beacons were lost are not in the graph GHS sees), so the true graph
+  may split although every kept link holds (``max_tree_link_ratio`` ≤ 1).
 - ``beacons_missing`` / ``beacons_stale``: best-effort delivery, over all agents, the beacons of
   the radio range that did not arrive, and those replaced by a stale copy (``nan`` when
   delivery is reliable).
@@ -143,6 +147,15 @@ def max_tree_link_ratio(view: View) -> float:
     links = [math.hypot(p[i][0] - p[j][0], p[i][1] - p[j][1]) for i, j in view.tree_edges
              if i in p and j in p]
     return max(links) / view.comm_radius if links else math.nan
+
+
+@metric
+def tree_components(view: View) -> float:
+    adj: dict[int, dict] = {i: {} for i in view.positions}
+    for i, j in view.tree_edges:
+        if i in adj and j in adj:
+            adj[i][j] = adj[j][i] = None
+    return float(len(components(adj)))
 
 
 @metric

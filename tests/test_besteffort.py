@@ -227,3 +227,23 @@ def test_metrics_plot_has_the_true_connectivity_panel_from_metrics_csv_flags():
     assert list(line.get_ydata()) == [0.0 if k % 3 == 2 else 1.0 for k in range(9)]
     typed = metrics_figure([{"step": 0, "connected": True}, {"step": 1, "connected": False}])
     assert list(typed.axes[0].lines[0].get_ydata()) == [1.0, 0.0]
+
+
+def test_tree_components_counts_the_parts_of_the_kept_forest(tmp_path):
+    from covtrack.common.metrics import View, tree_components
+    from covtrack.supervisor.output.rundir import read_metrics, read_steps
+    from covtrack.supervisor.run.central import run_centralized
+
+    pos = {i: (float(i), 0.0) for i in range(4)}
+    def parts(edges):
+        return tree_components(View(pos, [], None, 3.0, 6.0, "boundaries", 1.0, edges))
+    assert [parts(()), parts(((0, 1), (2, 3))), parts(((0, 1), (1, 2), (2, 3)))] == [4, 2, 1]
+    assert parts(((0, 1), (1, 9))) == 3  # an edge to an agent not in the step is ignored
+    # with best effort the kept forest splits (a forest: parts = agents - edges) while the
+    # true graph of this compact team stays connected
+    run_centralized(load("scenarios/base.toml", ["run.steps=12", *BE]), tmp_path / "r",
+                    rerun="off", progress=False)
+    rows, recs = read_metrics(tmp_path / "r"), read_steps(tmp_path / "r")
+    assert [r["tree_components"] for r in rows] == [
+        len(rec["agents"]) - len(rec["mst_edges"]) for rec in recs]
+    assert max(r["tree_components"] for r in rows) > 1 and all(r["connected"] for r in rows)

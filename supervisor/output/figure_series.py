@@ -37,11 +37,13 @@ PLOT_METRICS = {
     "mst_length": "MST length [m]",
     "min_agent_spacing": "min agent spacing [m]",
     "max_tree_link_ratio": "longest tree link / r",
+    "tree_components": "parts of the kept tree",
     "beacons_missing": "beacons missing",
     "beacons_stale": "stale beacons used",
     "divergence_m": "distance to the reliable run [m]",
 }
-COUNT_METRICS = frozenset({"targets_covered", "beacons_missing", "beacons_stale"})
+COUNT_METRICS = frozenset({"targets_covered", "tree_components", "beacons_missing",
+                           "beacons_stale"})
 FLAGS = {True: 1.0, False: 0.0, "true": 1.0, "false": 0.0}  # ``connected``, as typed or as read
 
 

@@ -50,8 +50,8 @@ METRIC_GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {
         "transport per step",
         ("msgs_acks", "msgs_retransmitted", "msgs_lost", "msgs_stale", "msgs_rejected"),
     ),
-    "delivery": ("best-effort delivery", ("max_tree_link_ratio", "beacons_missing",
-                                          "beacons_stale")),
+    "delivery": ("best-effort delivery", ("max_tree_link_ratio", "tree_components",
+                                          "beacons_missing", "beacons_stale")),
     "timing": ("step wall time (ms)", ("step_wall_ms",)),
     "other": ("other metrics", ()),
 }

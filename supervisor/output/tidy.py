@@ -19,7 +19,8 @@ from collections.abc import Iterable, Iterator
 
 from covtrack.common.metrics import View, targets_covered
 
-INT_COLUMNS = frozenset({"step", "targets_covered", "boundary_agents"})  # and rects_*, msgs_*
+# and rects_*, msgs_*
+INT_COLUMNS = frozenset({"step", "targets_covered", "boundary_agents", "tree_components"})
 BOOL_COLUMNS = frozenset({"connected"})
 POSITION_COLUMNS = ("step", "kind", "id", "x", "y", "centroid_x", "centroid_y", "goal_x",
                     "goal_y", "boundary", "n_voronoi", "n_mst", "heading", "covered")
