@@ -119,6 +119,9 @@ def test_distributed_best_effort_equals_centralised_any_schedule(name, extra):
 def test_same_seed_same_run_and_loss_changes_it():
     sc = load("scenarios/base.toml", ["run.steps=12", *BE])
     assert central(sc) == central(sc)
+    once, again = System(sc, 0).run(), System(sc, 7).run()  # two schedules of the protocol
+    assert_same_run(once, [again[k] for k in sorted(again)], tol=0.0)
+    assert sum(a["beacons_missing"] for r in once.values() for a in r["agents"]) > 0
     other = central(load("scenarios/base.toml", ["run.steps=12", *BE, "faults.seed=2"]))
     reliable = central(load("scenarios/base.toml", ["run.steps=12"]))
     assert np.abs(_positions(central(sc)) - _positions(other)).max() > 0.1
