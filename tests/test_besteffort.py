@@ -250,3 +250,15 @@ def test_tree_components_counts_the_parts_of_the_kept_forest(tmp_path):
     assert [r["tree_components"] for r in rows] == [
         len(rec["agents"]) - len(rec["mst_edges"]) for rec in recs]
     assert max(r["tree_components"] for r in rows) > 1 and all(r["connected"] for r in rows)
+
+
+def test_a_constant_count_panel_has_whole_ticks():
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from covtrack.supervisor.output.figure_series import metrics_figure
+
+    fig = metrics_figure([{"step": k, "beacons_stale": 0.0} for k in range(5)])
+    FigureCanvasAgg(fig).draw()
+    ax = fig.axes[0]
+    lo, hi = ax.get_ylim()
+    assert all(t == int(t) for t in ax.get_yticks() if lo <= t <= hi) and lo < 0.0 < hi

@@ -71,6 +71,8 @@ def _panel(ax, m: str, x: np.ndarray, y: np.ndarray, n_targets: int | None) -> N
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     if m in COUNT_METRICS:
         ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+        if len(y) and y.min() == y.max():  # a constant count: whole ticks around it
+            ax.set_ylim(y.min() - 1.0, y.max() + 1.0)
     if m == "connected":  # a flag: 0 / 1 only (the paper's guarantee is 1 at every step)
         ax.set_yticks([0.0, 1.0], ["no", "yes"])
         ax.set_ylim(-0.15, 1.15)
