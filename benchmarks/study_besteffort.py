@@ -28,7 +28,7 @@ Per run, from its per-step ``metrics.csv`` columns:
 - ``divergence``: mean over steps of ``divergence_m`` (the mean over agents of
   |p_i(k) best effort - p_i(k) reliable|) [m].
 
-By default the script simulates the grids itself (the centralised step function, ~2 min on 2
+By default the script simulates the grids itself (the centralised step function, ~1 min on 2
 cores); with ``--sweeps DIR`` it reads ``DIR/<grid>/sweep_steps.csv`` written by
 ``covtrack sweep <grid>`` (the same numbers: tests/test_besteffort_study.py).  Prints one table
 row per grid point with mean ± sample sd over the seeds and writes ``<grid>.png``
