@@ -262,3 +262,17 @@ def test_a_constant_count_panel_has_whole_ticks():
     ax = fig.axes[0]
     lo, hi = ax.get_ylim()
     assert all(t == int(t) for t in ax.get_yticks() if lo <= t <= hi) and lo < 0.0 < hi
+
+
+def test_distributed_equals_centralised_when_the_true_graph_splits():
+    """Two targets separating at 20 % loss: the team disconnects (docs/robustness.md), and the
+    protocol still gives the centralised run under three schedules."""
+    from covtrack.common.geometry.mst import components
+
+    sc = load("scenarios/separating.toml", ["run.steps=24", *BE])
+    ref = central(sc)
+    parts = [len(components(disk_graph({a["id"]: tuple(a["pos"]) for a in r["agents"]}, 6.0)))
+             for r in ref]
+    assert parts[0] == 1 and max(parts) > 1
+    for seed in range(3):
+        assert_same_run(System(sc, seed).run(), ref)
