@@ -119,6 +119,9 @@ def test_distributed_best_effort_equals_centralised_any_schedule(name, extra):
 def test_same_seed_same_run_and_loss_changes_it():
     sc = load("scenarios/base.toml", ["run.steps=12", *BE])
     assert central(sc) == central(sc)
+    once, again = System(sc, 0).run(), System(sc, 7).run()  # two schedules of the protocol
+    assert_same_run(once, [again[k] for k in sorted(again)], tol=0.0)
+    assert sum(a["beacons_missing"] for r in once.values() for a in r["agents"]) > 0
     other = central(load("scenarios/base.toml", ["run.steps=12", *BE, "faults.seed=2"]))
     reliable = central(load("scenarios/base.toml", ["run.steps=12"]))
     assert np.abs(_positions(central(sc)) - _positions(other)).max() > 0.1
@@ -213,3 +216,63 @@ def test_divergence_column_is_the_distance_to_the_reliable_run(tmp_path):
     assert got == pytest.approx(want, abs=1e-12) and max(got) > 0.1
     plain = read_metrics(tmp_path / "reliable")
     assert all(math.isnan(r["divergence_m"]) for r in plain)
+
+
+def test_metrics_plot_has_the_true_connectivity_panel_from_metrics_csv_flags():
+    from covtrack.supervisor.output.figure_series import metrics_figure
+
+    rows = [{"step": str(k), "connected": ("true", "false")[k % 3 == 2],
+             "divergence_m": str(0.5 * k), "max_tree_link_ratio": "nan"} for k in range(9)]
+    fig = metrics_figure(rows)
+    axes = {ax.get_ylabel(): ax for ax in fig.axes if ax.axison}
+    assert set(axes) == {"true r-disk graph connected", "distance to the reliable run [m]"}
+    line = axes["true r-disk graph connected"].lines[0]
+    assert list(line.get_ydata()) == [0.0 if k % 3 == 2 else 1.0 for k in range(9)]
+    typed = metrics_figure([{"step": 0, "connected": True}, {"step": 1, "connected": False}])
+    assert list(typed.axes[0].lines[0].get_ydata()) == [1.0, 0.0]
+
+
+def test_tree_components_counts_the_parts_of_the_kept_forest(tmp_path):
+    from covtrack.common.metrics import View, tree_components
+    from covtrack.supervisor.output.rundir import read_metrics, read_steps
+    from covtrack.supervisor.run.central import run_centralized
+
+    pos = {i: (float(i), 0.0) for i in range(4)}
+    def parts(edges):
+        return tree_components(View(pos, [], None, 3.0, 6.0, "boundaries", 1.0, edges))
+    assert [parts(()), parts(((0, 1), (2, 3))), parts(((0, 1), (1, 2), (2, 3)))] == [4, 2, 1]
+    assert parts(((0, 1), (1, 9))) == 3  # an edge to an agent not in the step is ignored
+    # with best effort the kept forest splits (a forest: parts = agents - edges) while the
+    # true graph of this compact team stays connected
+    run_centralized(load("scenarios/base.toml", ["run.steps=12", *BE]), tmp_path / "r",
+                    rerun="off", progress=False)
+    rows, recs = read_metrics(tmp_path / "r"), read_steps(tmp_path / "r")
+    assert [r["tree_components"] for r in rows] == [
+        len(rec["agents"]) - len(rec["mst_edges"]) for rec in recs]
+    assert max(r["tree_components"] for r in rows) > 1 and all(r["connected"] for r in rows)
+
+
+def test_a_constant_count_panel_has_whole_ticks():
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from covtrack.supervisor.output.figure_series import metrics_figure
+
+    fig = metrics_figure([{"step": k, "beacons_stale": 0.0} for k in range(5)])
+    FigureCanvasAgg(fig).draw()
+    ax = fig.axes[0]
+    lo, hi = ax.get_ylim()
+    assert all(t == int(t) for t in ax.get_yticks() if lo <= t <= hi) and lo < 0.0 < hi
+
+
+def test_distributed_equals_centralised_when_the_true_graph_splits():
+    """Two targets separating at 20 % loss: the team disconnects (docs/robustness.md), and the
+    protocol still gives the centralised run under three schedules."""
+    from covtrack.common.geometry.mst import components
+
+    sc = load("scenarios/separating.toml", ["run.steps=24", *BE])
+    ref = central(sc)
+    parts = [len(components(disk_graph({a["id"]: tuple(a["pos"]) for a in r["agents"]}, 6.0)))
+             for r in ref]
+    assert parts[0] == 1 and max(parts) > 1
+    for seed in range(3):
+        assert_same_run(System(sc, seed).run(), ref)
