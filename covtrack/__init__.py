@@ -12,13 +12,12 @@ try:
 except PackageNotFoundError:  # a source tree that was never installed
     __version__ = "0+unknown"
 
-_API = ("simulate", "open_run", "sweep", "Run")
+_API = ("simulate", "open_run", "sweep", "plot", "Run")
 
 
 def __getattr__(name: str):
-    """``covtrack.simulate``, ``open_run``, ``sweep`` and ``Run``, imported on first use: a
-    robot process that imports
-    ``covtrack.agent`` does not pay for the API's imports."""
+    """``covtrack.simulate``, ``open_run``, ``sweep``, ``plot`` and ``Run``, imported on first
+    use: a robot process that imports ``covtrack.agent`` does not pay for the API's imports."""
     if name in _API:
         from covtrack import api
 

@@ -7,8 +7,10 @@
     run.records()                  # positions.csv: one dict per (step, robot)
     run.positions_table()["x"]     # the same table as columns (numpy arrays)
     run.to_pandas()                # {"metrics": DataFrame, "positions": DataFrame} (needs pandas)
+    run.plot(formats="png,pdf")    # its figures again, into run.path / "plots"
     again = covtrack.open_run(run.path)
     study = covtrack.sweep("scenarios/sweeps/velocity.toml", seeds=[0, 1], steps=20)
+    covtrack.plot(study["path"], formats="svg")   # a sweep's curves and layouts again
 
 ``simulate`` goes through the same runner functions as ``covtrack run`` (``execute`` below is
 what the CLI calls too), so an API run and a CLI run of one scenario write the same run
@@ -105,6 +107,15 @@ def sweep(sweep_file: str | Path, *, out: str | Path = "runs/sweeps", seeds=None
     return {**summary, "path": str(Path(out) / sw.name)}
 
 
+def plot(run_or_sweep: str | Path | Run, formats: str | Iterable[str] = "png") -> list[Path]:
+    """Draw a run's figures (or a sweep folder's curves and layouts) again into its own folder,
+    as ``covtrack plot RUN_OR_SWEEP --format ...``; the paths written, PNG first per figure.
+    ``formats``: ``"png,pdf,svg"`` or a list; PNG is always written."""
+    from covtrack.supervisor.output.figures_cli import replot
+
+    return replot(run_or_sweep.path if isinstance(run_or_sweep, Run) else run_or_sweep, formats)
+
+
 def open_run(path: str | Path) -> Run:
     """The run directory ``path`` as a ``Run`` (ScenarioError naming the file if it is not one)."""
     from covtrack.supervisor.output.rundir import read_metrics, read_steps
@@ -187,9 +198,23 @@ class Run:
                 for c in POSITION_COLUMNS}
 
     def to_pandas(self) -> dict:
-        """``{"metrics": DataFrame, "positions": DataFrame}``; needs pandas."""
+        """``{"metrics": DataFrame, "positions": DataFrame}``; needs pandas.  The columns have
+        the types of docs/outputs.md: int64 / bool / float64 metrics; in the positions, int64
+        ``step`` and ``id``, pandas' nullable ``Int64`` and ``boolean`` for the agent-only
+        counts and flags (``<NA>`` on a target's row), float64 (NaN where empty) for the
+        coordinates and ``heading``."""
         try:
             import pandas as pd
         except ImportError:
             raise ImportError("Run.to_pandas needs pandas: pip install pandas") from None
-        return {"metrics": pd.DataFrame(self.rows), "positions": pd.DataFrame(self.records())}
+        from covtrack.supervisor.output.tidy import POSITION_COLUMNS, POSITION_TYPES
+
+        nullable = {int: "Int64", bool: "boolean", float: "float64", str: "str"}
+        dtypes = {c: nullable[POSITION_TYPES.get(c, float)] for c in POSITION_COLUMNS}
+        positions = pd.DataFrame(self.records(), columns=list(POSITION_COLUMNS))
+        positions = positions.astype(dtypes | {"step": "int64", "id": "int64"})
+        return {"metrics": pd.DataFrame(self.rows), "positions": positions}
+
+    def plot(self, formats: str | Iterable[str] = "png") -> list[Path]:
+        """``covtrack.plot(self, formats)``: this run's figures again, into ``plots/``."""
+        return plot(self, formats)

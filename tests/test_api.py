@@ -95,3 +95,42 @@ def test_api_sweep_runs_the_cases_a_run_with_their_overrides_repeats(tmp_path):
     assert compare_runs(Path(s["path"]) / case["run_dir"], again.path, tol=0.0) == []
     other = Path(s["path"]) / s["cases"][0]["run_dir"]
     assert compare_runs(other, again.path) != []  # the seed matters: the noise differs
+
+
+def test_to_pandas_gives_the_documented_column_types(api_run):
+    pd = pytest.importorskip("pandas")
+    frames = api_run.to_pandas()
+    m, p = frames["metrics"], frames["positions"]
+    assert len(m) == 6 and len(p) == 6 * (6 + 12)
+    assert m["step"].dtype == "int64" and m["targets_covered"].dtype == "int64"
+    assert m["connected"].dtype == bool and m["cost_H"].dtype == "float64"
+    assert (p["step"].dtype, p["id"].dtype) == ("int64", "int64")
+    assert str(p["boundary"].dtype) == "boolean" and str(p["covered"].dtype) == "boolean"
+    assert str(p["n_voronoi"].dtype) == "Int64" and p["heading"].dtype == "float64"
+    targets, agents = p[p["kind"] == "target"], p[p["kind"] == "agent"]
+    assert targets["boundary"].isna().all() and agents["covered"].isna().all()
+    assert not agents["n_mst"].isna().any() and agents["centroid_x"].notna().all()
+    per_step = targets.groupby("step")["covered"].sum().astype(int).tolist()
+    assert per_step == m["targets_covered"].tolist()  # the table agrees with metrics.csv
+    assert isinstance(pd.read_csv(api_run.path / "positions.csv"), pd.DataFrame)
+
+
+def test_to_pandas_without_pandas_says_how_to_get_it(api_run, monkeypatch):
+    monkeypatch.setitem(sys.modules, "pandas", None)  # import pandas now raises ImportError
+    with pytest.raises(ImportError, match="pip install pandas"):
+        api_run.to_pandas()
+
+
+def test_plot_draws_a_runs_figures_again_in_the_formats_asked(api_run):
+    plots = api_run.path / "plots"
+    for f in plots.iterdir():
+        f.unlink()
+    written = covtrack.plot(api_run.path, formats="svg")
+    assert [p.name for p in written] == ["final_layout.png", "final_layout.svg",
+                                         "trajectories.png", "trajectories.svg",
+                                         "metrics.png", "metrics.svg"]
+    assert sorted(p.name for p in plots.iterdir()) == sorted(p.name for p in written)
+    assert api_run.plot() == [plots / "final_layout.png", plots / "trajectories.png",
+                              plots / "metrics.png"]
+    with pytest.raises(ValueError, match="unknown format 'gif'"):
+        covtrack.plot(api_run, formats="gif")
