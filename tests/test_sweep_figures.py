@@ -36,7 +36,7 @@ def test_one_panel_per_case_with_shared_limits_and_coverage_titles(tmp_path):
     fig = sweep_layouts_figure(cases, "targets' x")
     panels = [ax for ax in fig.axes if ax.axison]
     assert [ax.get_title() for ax in panels] == [
-        "near: 2 of 2 covered", "far: 1 of 2 covered", "farther: 1 of 2 covered"]
+        "near\n2 of 2 covered", "far\n1 of 2 covered", "farther\n1 of 2 covered"]
     assert len({ax.get_xlim() for ax in panels}) == 1 and len({ax.get_ylim() for ax in panels}) == 1
     marked = [[ln for ln in ax.lines if ln.get_gid() == UNCOVERED_GID] for ax in panels]
     assert [len(m) for m in marked] == [0, 1, 1]
@@ -45,6 +45,30 @@ def test_one_panel_per_case_with_shared_limits_and_coverage_titles(tmp_path):
     assert fig.get_suptitle() == "targets' x"
     out = plot_sweep_layouts(tmp_path / "out" / "layouts.png", cases, formats=("pdf",))
     assert [p.name for p in out] == ["layouts.png", "layouts.pdf"]
+
+
+@pytest.mark.parametrize("n, shape", [(2, (1, 2)), (3, (1, 3)), (4, (2, 2)), (5, (2, 3)),
+                                      (7, (3, 3)), (8, (3, 3))])
+def test_the_panels_fill_their_rows_evenly(tmp_path, n, shape):
+    cases = [(f"case {k}", case_dir(tmp_path, f"c{k}", 3.5)) for k in range(n)]  # a tall view
+    fig = sweep_layouts_figure(cases)
+    rows, cols = fig.axes[0].get_subplotspec().get_gridspec().get_geometry()
+    assert (rows, cols) == shape
+    assert sum(ax.axison for ax in fig.axes) == n  # the unused slots are hidden
+
+
+def test_sweep_curves_keep_their_legend_off_the_axes():
+    from covtrack.supervisor.output.figure_series import sweep_figure
+
+    series = {f"v = {v}": [10.0 - k * v for k in range(5)] for v in (0.25, 0.5)}
+    fig = sweep_figure(series, "sum d [m]", "t", values=[0.25, 0.5],
+                       spread={"v = 0.25": [0.5] * 5})
+    (ax,) = fig.axes
+    assert ax.get_legend() is None and len(fig.legends) == 1
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == list(series)
+    fig.draw_without_rendering()  # the constrained layout places the legend
+    legend_box = fig.legends[0].get_window_extent()
+    assert legend_box.x0 >= ax.get_window_extent().x1  # beside the axes, not over them
 
 
 def test_sweep_layouts_need_a_case(tmp_path):

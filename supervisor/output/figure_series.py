@@ -124,11 +124,11 @@ def sweep_figure(series: dict[str, list[float]], ylabel: str, title: str, *,
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(alpha=0.3)
-    if len(series) > 8:  # a grid: beside the axes, in columns, never over the curves
-        fig.set_size_inches(WIDTH_IN * 0.75 + 1.6 * (1 + (len(series) - 1) // 12), 3.2)
-        fig.legend(loc="outside right upper", fontsize="x-small", ncol=1 + (len(series) - 1) // 12)
-    elif series:
-        ax.legend(fontsize="small" if len(series) > 6 else None)
+    if series:  # beside the axes, in columns of up to 12, never over the curves and bands
+        ncol = 1 + (len(series) - 1) // 12
+        fig.set_size_inches(WIDTH_IN * 0.75 + 1.6 * ncol, 3.2)
+        fig.legend(loc="outside right upper", ncol=ncol,
+                   fontsize="x-small" if len(series) > 8 else None)
     return fig
 
 

@@ -42,16 +42,16 @@ def _last_step(run_dir: Path) -> tuple[dict, dict]:
 def _grid(n: int, lims: tuple) -> tuple[int, int, float]:
     """(rows, columns, panel height in inches) for ``n`` panels of the view ``lims``."""
     dx, dy = lims[1] - lims[0], lims[3] - lims[2]
-    ncols = min(n, 2 if dy < 0.6 * dx else 3)
-    nrows = math.ceil(n / ncols)
-    return nrows, ncols, (WIDTH_IN / ncols - 0.5) * dy / max(dx, 1e-9) + 0.45
+    nrows = math.ceil(n / min(n, 2 if dy < 0.6 * dx else 3))
+    ncols = math.ceil(n / nrows)  # balanced: 4 panels are 2 x 2, not 3 + 1
+    return nrows, ncols, (WIDTH_IN / ncols - 0.5) * dy / max(dx, 1e-9) + 0.6
 
 
 def _panel(ax, label: str, rec: dict, params: dict, lims: tuple) -> int:
     """One case's last step; the number of its uncovered targets."""
     uncovered = draw_layout(ax, rec, params, lims)
     covered = sum(covered_mask(rec, params))
-    ax.set_title(f"{label}: {covered} of {len(rec['targets'])} covered", fontsize=8)
+    ax.set_title(f"{label}\n{covered} of {len(rec['targets'])} covered", fontsize=8)
     ax.set_xlim(lims[0], lims[1])
     ax.set_ylim(lims[2], lims[3])
     ax.set_aspect("equal", adjustable="box")
