@@ -340,12 +340,47 @@ def test_a_distributed_run_with_a_kill_records_the_loss_and_the_respawn(tmp_path
            "--set", "run.steps=4", "--kill", "agent:2@step:1", "--rerun", "file",
            "--no-progress", "--no-low-latency", "--out", str(tmp_path), "--run-id", "k"]
     subprocess.run(cmd, check=True, capture_output=True, timeout=240)
-    faults = columns(tmp_path / "k" / "recording.rrd", "/events/faults")
+    rrd = tmp_path / "k" / "recording.rrd"
+    faults = columns(rrd, "/events/faults")
     texts = [t for (t,) in faults["TextLog:text"]]
     assert texts[0] == "agent:2 lost (its liveliness token vanished)", texts
     assert texts[1].startswith("agent:2 respawned at (") and texts[1].endswith("the step is redone")
     assert faults["step"][:2] == [1, 1]
     assert [lv for (lv,) in faults["TextLog:level"]][:2] == ["WARN", "INFO"]
+    # the same real recording: one entity per agent and target at every step, step pinned
+    steps = temporal_steps(rrd)
+    assert {p for p in steps if p.count("/") == 3 and p.startswith("/world/")} == (
+        {f"/world/agents/{i}" for i in range(6)} | {f"/world/targets/{t}" for t in range(12)})
+    assert all(steps[f"/world/agents/{i}"] == {0, 1, 2, 3} for i in range(6))
+    assert len(columns(rrd, "/world/agents/2")["Points2D:positions"]) == 4  # the respawned one
+    assert blueprint_rows(rrd)["/time_panel"]["TimePanelBlueprint:timeline"] == [["step"]]
+    assert "/events/run" not in steps  # it completed: no end event
+
+
+def test_dropped_processes_and_an_unfinished_end_are_events(tmp_path):
+    """What the supervisor knows only at the end: the processes dropped, how the run ended."""
+    from covtrack.common.centralized import initial_state, simulate_step
+    from covtrack.common.control.lloyd import Params
+    from covtrack.common.scenario.schema import load
+    from covtrack.supervisor.output.recorder import Recorder
+
+    root = Path(__file__).resolve().parents[1]
+    sc = load(root / "scenarios" / "base.toml", ["run.steps=3"])
+    params = Params.from_scenario(sc)
+    rec = Recorder(tmp_path / "r", sc, params, "distributed", rerun="file")
+    state = initial_state(sc)
+    for _ in range(2):
+        record, state = simulate_step(sc, params, state)
+        rec.step(record, {}, 0.0)
+    rec.finish("aborted", {"faults": {"dropped": [{"process": "agent:5", "step": 1}]}},
+               error="step 2 did not complete within 60 s")
+    rrd = tmp_path / "r" / "recording.rrd"
+    faults, run = columns(rrd, "/events/faults"), columns(rrd, "/events/run")
+    assert faults["step"] == [1] and faults["TextLog:level"] == [["WARN"]]
+    assert faults["TextLog:text"] == [["agent:5 dropped: the run goes on without it "
+                                       "(policy drop)"]]
+    assert run["step"] == [2] and run["TextLog:level"] == [["ERROR"]]
+    assert run["TextLog:text"] == [["run aborted at step 2: step 2 did not complete within 60 s"]]
 
 
 def test_network_model_shows_who_heard_which_target_and_the_unknown_ones(tmp_path):

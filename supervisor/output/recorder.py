@@ -179,6 +179,7 @@ class Recorder:
         summary.json itself cannot be written, RunWriteError says so and how the run ended.
         """
         warnings = self._warnings()
+        self._log_end(outcome, error, (extra or {}).get("faults") or {})
         _finish_quietly(self.sink.close, "the Rerun recording", warnings)
         plots = []
         if outcome == "interrupted" and self._plotter is not None and self.records:
@@ -203,6 +204,17 @@ class Recorder:
             how = f"the run {outcome}" + (f": {error}" if error else "")
             raise RunWriteError(f"{exc} ({how})") from exc
         return summary
+
+    def _log_end(self, outcome: str, error: str | None, faults: dict) -> None:
+        """Text events of the recording known only now: each process the run went on without
+        (policy drop, at its step) and, unless it completed, how the run ended."""
+        for d in faults.get("dropped") or []:
+            self.sink.log_event(int(d["step"]), "WARN", f"{d['process']} dropped: the run goes "
+                                "on without it (policy drop)", kind="faults")
+        if outcome != "completed":
+            level = "WARN" if outcome == "interrupted" else "ERROR"
+            self.sink.log_event(self._next_step(), level, f"run {outcome} at step "
+                                f"{self._next_step()}: {error}", kind="run")
 
     def _next_step(self) -> int:
         """The step under way when the run stopped: the one after the last recorded."""
