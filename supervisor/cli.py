@@ -262,6 +262,7 @@ COMMANDS = {"run": cmd_run, "scenarios": shipped.cmd_scenarios, "compare": cmd_c
 
 
 def main(argv: list[str] | None = None) -> int:
+    from covtrack.supervisor.output.report import stdout_gone
     from covtrack.supervisor.output.rundir import RunWriteError
 
     args = build_parser().parse_args(argv)
@@ -282,6 +283,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"covtrack: error: {exc.filename}: no such file", file=sys.stderr)
         return 2
     except (ConnectionError, ValueError, LowLatencyUnavailable) as exc:
+        if isinstance(exc, BrokenPipeError) and stdout_gone():  # `covtrack compare A B | head`
+            return 141  # as a shell reports a command ended by SIGPIPE, and no error line
         print(f"covtrack: error: {exc}", file=sys.stderr)
         return 2
 

@@ -28,6 +28,18 @@ def test_version_prints_the_installed_version():
     assert res.stdout == f"covtrack {importlib.metadata.version('covtrack')}\n"
 
 
+def test_output_into_a_closed_pipe_ends_quietly_with_status_141():
+    """``covtrack scenarios | head -1``: the reader gone is no error line (it was one, exit 2)."""
+    import os
+
+    r, w = os.pipe()
+    os.close(r)  # no reader from the start: the first write fails with EPIPE
+    res = subprocess.run([*CLI, "scenarios"], stdout=w, stderr=subprocess.PIPE, text=True,
+                         timeout=120)
+    os.close(w)
+    assert (res.returncode, res.stderr) == (141, "")
+
+
 def test_fault_flags_are_the_fault_fields_and_become_set_items():
     assert [f.flag for f in FAULT_FIELDS] == ["--loss", "--latency-ms", "--jitter-ms",
                                               "--duplicate", "--reorder"]

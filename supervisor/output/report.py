@@ -63,6 +63,23 @@ def rerun_command() -> str:
     return "rerun" if on_path and os.path.samefile(on_path, exe) else _shown(exe)
 
 
+def stdout_gone() -> bool:
+    """True if stdout is a pipe whose reader has gone (poll says POLLERR); stdout then points
+    at /dev/null, so the interpreter's last flush raises nothing more."""
+    import select
+
+    try:
+        fd = sys.stdout.fileno()
+        poller = select.poll()
+        poller.register(fd, select.POLLOUT)
+        gone = any(ev & select.POLLERR for _, ev in poller.poll(0))
+    except (AttributeError, OSError, ValueError):  # no real file descriptor (a test's capture)
+        return False
+    if gone:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), fd)
+    return gone
+
+
 def end_lines(summary: dict, out: Path) -> list[str]:
     """Every line after the outcome line."""
     out = Path(out)
