@@ -4,6 +4,7 @@ against steps.jsonl, and positions.csv made consistent again when a run is resum
 from __future__ import annotations
 
 import csv
+import json
 import math
 from pathlib import Path
 
@@ -48,6 +49,21 @@ def test_metrics_cells_are_written_as_their_types(run):
     assert m["cost_H"].dtype == float and m["step"].tolist() == [0, 1, 2, 3, 4]
     assert run.summary["final"]["connected"] is True
     assert isinstance(run.summary["final"]["targets_covered"], int)
+
+
+def _strict(text: str):
+    """json.loads that refuses NaN / Infinity, as JSON (RFC 8259) and JavaScript do."""
+    def refuse(name):
+        raise ValueError(f"not JSON: {name}")
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_summary_json_is_strict_json_with_null_for_undefined_values(run):
+    summary = _strict((run.path / "summary.json").read_text())
+    assert summary["final"]["divergence_m"] is None  # reliable delivery: nan in metrics.csv
+    assert summary["final"]["beacons_missing"] is None  # no network model
+    assert [c["divergence_m"] for c in _cells(run.path / "metrics.csv")] == ["nan"] * 5
+    assert isinstance(summary["final"]["cost_H"], float)
 
 
 def test_positions_csv_is_steps_jsonl_in_long_form(run):

@@ -28,7 +28,7 @@ from covtrack.common.metrics import REGISTRY
 from covtrack.common.protocol.messages import PROTOCOL_TYPES
 from covtrack.common.scenario import schema as scn
 from covtrack.supervisor.output.readers import read_metrics, read_steps  # noqa: F401 - re-exported
-from covtrack.supervisor.output.tidy import POSITION_COLUMNS, csv_line
+from covtrack.supervisor.output.tidy import POSITION_COLUMNS, csv_line, strict_json
 
 MESSAGE_KINDS = tuple(t.KIND for t in PROTOCOL_TYPES)
 COLUMNS = ("step", *REGISTRY, "divergence_m", "boundary_agents", "rects_sent", "rects_received",
@@ -242,7 +242,8 @@ class RunDir:
             out = LineFile(tmp)
             try:
                 out.cut(0)
-                out.write(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+                out.write(json.dumps(strict_json(summary), indent=2, sort_keys=True,
+                                     allow_nan=False) + "\n")
             finally:
                 out.close()
             tmp.replace(path)

@@ -46,6 +46,18 @@ def typed(row: dict) -> dict:
     return out
 
 
+def strict_json(obj):
+    """``obj`` with every float that is not finite (nan, inf) as None: ``json.dumps`` of it
+    with ``allow_nan=False`` is strict JSON, which every JSON reader takes (NaN is not JSON)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: strict_json(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [strict_json(v) for v in obj]
+    return obj
+
+
 def cell(v) -> str:
     """A CSV cell: ``true`` / ``false``, an integer, a float (``nan``), empty for None."""
     if v is None:

@@ -22,6 +22,7 @@ import sys
 from pathlib import Path
 
 from covtrack.common.scenario.schema import Scenario, ScenarioError
+from covtrack.supervisor.output.tidy import strict_json
 from covtrack.supervisor.study.sweep_cases import (  # noqa: F401 - the sweep's public interface
     Case,
     block_layout,
@@ -154,7 +155,8 @@ def run_sweep(sw: Sweep, out_root: Path, *, workers: int | None = None,
     if extra:
         summary.update(_limit(sw, out, extra, lresults))
     summary["wall_time_s"] = time.perf_counter() - t0
-    (out / "sweep.json").write_text(json.dumps(summary, indent=2) + "\n")
+    (out / "sweep.json").write_text(json.dumps(strict_json(summary), indent=2, allow_nan=False)
+                                    + "\n")
     return summary
 
 
