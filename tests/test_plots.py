@@ -17,7 +17,12 @@ from matplotlib.ticker import MaxNLocator
 from covtrack.common.metrics import View, targets_covered
 from covtrack.common.scenario import schema as scn
 from covtrack.supervisor.output.figure_series import metrics_figure
-from covtrack.supervisor.output.figure_style import MARGIN, UNCOVERED_GID, parse_formats
+from covtrack.supervisor.output.figure_style import (
+    MARGIN,
+    UNCOVERED_GID,
+    paper_style,
+    parse_formats,
+)
 from covtrack.supervisor.output.figure_titles import headline, run_title
 from covtrack.supervisor.output.plots import (
     layout_figure,
@@ -175,10 +180,35 @@ def test_title_names_the_scenario_its_parameters_and_the_changed_keys(tmp_path):
         "changed from base.toml: agents.sensing_radius_m = 2.5, run.steps = 5",
     ]
     fig = layout_figure(synthetic_run(n_steps=2)[-1], params, title)
-    assert fig.axes[0].get_title() == title + "\nfinal layout, step 1"
+    assert (fig.get_suptitle(), fig.axes[0].get_title()) == (title, "final layout, step 1")
     traj = trajectories_figure(synthetic_run(n_steps=3), params, title)
-    assert traj.axes[0].get_title() == title + "\ntrajectories, steps 0-2"
+    assert (traj.get_suptitle(), traj.axes[0].get_title()) == (title, "trajectories, steps 0-2")
     assert metrics_figure(metric_rows(3), params, title).get_suptitle() == title
+
+
+def test_a_long_title_is_wrapped_and_clear_of_the_legend_and_the_page_edge(tmp_path):
+    """A sweep case's title (a long name, three changed keys) ran into the legend on the right."""
+    run = run_dir_from(tmp_path, ["run.name='velocity-02_0p35_seed1'", "run.seed=1",
+                                  "agents.noise_std_m=0.1",
+                                  "targets.motion.velocity_m_per_step=[0.35, 0.0]"])
+    title = run_title(run, BASE_PARAMS)
+    assert title.splitlines() == [
+        "velocity-02_0p35_seed1: boundaries, N = 6 agents, 12 targets, s = 3 m,", "r = 6 m",
+        "changed from base.toml: agents.noise_std_m = 0.1, run.seed = 1,",
+        "targets.motion.velocity_m_per_step = [0.35, 0]"]  # broken after commas, <= 76 chars
+    assert metrics_figure(metric_rows(3), BASE_PARAMS, title).get_suptitle() == title
+    tall = synthetic_run(n_steps=2)[-1]  # a legend on the right
+    wide = dict(tall, targets=[{"id": 0, "pos": [30.0, 0.0]}])  # a legend below
+    with paper_style():  # as plot_layout and plot_trajectories draw them
+        figs = [layout_figure(tall, BASE_PARAMS, title), layout_figure(wide, BASE_PARAMS, title),
+                trajectories_figure(synthetic_run(n_steps=3), BASE_PARAMS, title)]
+        for fig in figs:
+            fig.draw_without_rendering()
+    for fig in figs:
+        text = fig._suptitle.get_window_extent()
+        assert fig.bbox.x0 <= text.x0 and text.x1 <= fig.bbox.x1, (text, fig.bbox)
+        assert not text.overlaps(fig.legends[0].get_window_extent())
+        assert not text.overlaps(fig.axes[0].title.get_window_extent())
 
 
 def test_title_without_changes_unknown_base_or_reduced_s(tmp_path):

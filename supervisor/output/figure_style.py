@@ -30,6 +30,7 @@ MARGIN = 0.04
 PAPER_RC = {
     "font.size": 9,
     "axes.titlesize": 9,
+    "figure.titlesize": 10,
     "axes.labelsize": 9,
     "xtick.labelsize": 8,
     "ytick.labelsize": 8,
@@ -112,11 +113,12 @@ def map_figure(lims: tuple[float, float, float, float], legend_rows: int) -> tup
 
 
 def add_legend(fig: Figure, handles: list, below: bool) -> None:
-    """The legend outside the axes: below in up to 4 columns, or on the right in one."""
+    """The legend outside the axes: below in up to 4 columns, or on the right in one (centred
+    on the height, clear of a figure title at the top)."""
     if below:
         fig.legend(handles=handles, loc="outside lower center", ncol=min(4, len(handles)))
     else:
-        fig.legend(handles=handles, loc="outside right upper")
+        fig.legend(handles=handles, loc="outside right center")
 
 
 def covered_mask(record: dict, params: dict) -> list[bool]:

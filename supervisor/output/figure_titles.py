@@ -15,7 +15,6 @@ run gives no line or a wrong one; nothing else is guessed.
 from __future__ import annotations
 
 import re
-import textwrap
 import tomllib
 from pathlib import Path
 
@@ -24,6 +23,7 @@ from covtrack.common.scenario import schema as scn
 SOURCE_LINE = re.compile(r"^# covtrack scenario, .*\(from (?P<src>.+)\)\s*$")
 MAX_CHANGES = 6
 LONG_VALUE = 24
+WIDTH = 76  # [characters] of a title line
 
 
 def headline(name: str | None, params: dict) -> str:
@@ -105,7 +105,7 @@ def _show(v) -> str:
 
 
 def changes_line(run_dir: Path | None) -> str | None:
-    """``changed from scenarios/base.toml: run.steps = 5`` (wrapped), or None if unknown."""
+    """``changed from scenarios/base.toml: run.steps = 5``, or None if unknown."""
     found = changes_from_base(run_dir) if run_dir is not None else None
     if found is None:
         return None
@@ -115,11 +115,26 @@ def changes_line(run_dir: Path | None) -> str | None:
     items = [f"{k} = {_show(v)}" for k, v in list(diff.items())[:MAX_CHANGES]]
     if len(diff) > MAX_CHANGES:
         items.append(f"+{len(diff) - MAX_CHANGES} more")
-    return textwrap.fill(f"changed from {Path(src).name}: " + ", ".join(items), width=100)
+    return f"changed from {Path(src).name}: " + ", ".join(items)
 
 
 def run_title(run_dir: Path | None, params: dict) -> str:
-    """The headline and, when knowable, the changes line."""
+    """The headline and, when knowable, the changes line, each wrapped at ``WIDTH`` characters
+    (a figure's width: 7 in at 10.8 pt, a suptitle)."""
     name = scenario_name(run_dir) if run_dir is not None else None
     lines = [headline(name, params), changes_line(run_dir)]
-    return "\n".join(line for line in lines if line)
+    return "\n".join(_wrap(line) for line in lines if line)
+
+
+def _wrap(line: str, width: int = WIDTH) -> str:
+    """``line`` broken after its commas (not those inside ``[...]``) only, so that no line
+    ends inside ``r = 6 m`` or ``[0.35, 0]``."""
+    out: list[str] = []
+    for part in re.split(r", (?![^\[]*\])", line):
+        if out and len(out[-1]) + 2 + len(part) <= width:
+            out[-1] += ", " + part
+        else:
+            if out:
+                out[-1] += ","
+            out.append(part)
+    return "\n".join(out)

@@ -155,13 +155,19 @@ def legend_handles(record: dict, params: dict, uncovered: int) -> list[Line2D]:
     return handles
 
 
-def finish_map(ax, lims: tuple, title: str) -> None:
+def finish_map(ax, lims: tuple, what: str, fig: Figure | None = None,
+               run: str | None = None) -> None:
+    """Limits, equal axes, labels; ``what`` the figure shows as the axes' title and the run's
+    title (``figure_titles.run_title``) above the whole figure, so that a long one is not held
+    to the axes' width (it ran into a legend on the right)."""
     ax.set_xlim(lims[0], lims[1])
     ax.set_ylim(lims[2], lims[3])
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(title)
+    ax.set_title(what)
+    if fig is not None and run:
+        fig.suptitle(run)
 
 
 def draw_layout(ax, record: dict, params: dict, lims: tuple) -> int:
@@ -178,8 +184,7 @@ def layout_figure(record: dict, params: dict, title: str | None = None) -> Figur
     fig, below = map_figure(lims, legend_rows=9)
     ax = fig.add_subplot()
     uncovered = draw_layout(ax, record, params, lims)
-    head = f"{title}\n" if title else ""
-    finish_map(ax, lims, f"{head}final layout, step {record['step']}")
+    finish_map(ax, lims, f"final layout, step {record['step']}", fig, title)
     add_legend(fig, legend_handles(record, params, uncovered), below)
     return fig
 
@@ -252,8 +257,8 @@ def trajectories_figure(records: list[dict], params: dict, title: str | None = N
     handles += [Line2D([], [], marker="o", mfc="none", mec="k", ls="", label="start"),
                 Line2D([], [], marker="o", color="k", ls="", label="end")]
     _draw_box(ax, params.get("area"), "--")
-    head = f"{title}\n" if title else ""
-    finish_map(ax, lims, f"{head}trajectories, steps {records[0]['step']}-{records[-1]['step']}")
+    finish_map(ax, lims, f"trajectories, steps {records[0]['step']}-{records[-1]['step']}", fig,
+               title)
     add_legend(fig, handles, below)
     return fig
 
