@@ -19,6 +19,8 @@ from covtrack.common.scenario import schema as scn
 from covtrack.supervisor.output.figure_series import metrics_figure
 from covtrack.supervisor.output.figure_style import (
     MARGIN,
+    TARGET_GRAY,
+    TREE_GRAY,
     UNCOVERED_GID,
     paper_style,
     parse_formats,
@@ -127,6 +129,20 @@ def test_final_layout_shows_the_paper_colours(tmp_path):
     assert count((215, 30, 30)) > 100  # red agents
     assert count((0, 170, 0)) > 100  # green fictitious rectangle
     assert count((30, 80, 220)) > 100  # blue coverage regions
+
+
+def test_importance_levels_stay_light_enough_to_show_the_targets_and_the_tree():
+    """φ's darkest level was near black under gray targets and gray tree links (invisible)."""
+    rec = synthetic_run(n_steps=1)[0]
+    fig = layout_figure(rec, dict(PARAMS, method="importance", density_sigma2=0.25))
+    ax = fig.axes[0]
+    (levels,) = [c for c in ax.collections if hasattr(c, "levels")]
+    darkest = levels.cmap(levels.norm(levels.levels[-1]))
+    assert min(darkest[:3]) > 0.3  # a mid gray at most (rgb in 0..1; black is 0)
+    tree = [ln for ln in ax.lines if ln.get_color() == TREE_GRAY]
+    assert tree and all(ln.get_path_effects() for ln in tree)  # edged in white
+    targets = [ln for ln in ax.lines if ln.get_color() == TARGET_GRAY]
+    assert targets and all(ln.get_markeredgecolor() == "white" for ln in targets)
 
 
 def test_static_area_without_targets_or_metrics(tmp_path):

@@ -25,6 +25,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Polygon, Rectangle
+from matplotlib.patheffects import Normal, Stroke
 
 from covtrack.supervisor.output.figure_series import (
     COUNT_METRICS,
@@ -81,11 +82,14 @@ def _draw_importance(ax, record: dict, params: dict, lims: tuple) -> None:
     d2 = (gx[..., None] - targets[:, 0]) ** 2 + (gy[..., None] - targets[:, 1]) ** 2
     phi = np.exp(-d2 / two_sigma2).sum(axis=-1)
     levels = np.linspace(0.05, max(phi.max(), 0.1), 8)
-    ax.contourf(gx, gy, phi, levels=levels, cmap="Greys", alpha=0.6, zorder=0)
+    ax.contourf(gx, gy, phi, levels=levels, cmap="Greys", vmin=0.0, vmax=1.6 * levels[-1],
+                alpha=0.6, zorder=0)  # at most a mid gray: the targets and tree stay visible
 
 
-def _draw_agents(ax, record: dict, s: float) -> None:
-    """Coverage regions, sensing disks, tree links, agents and centroids."""
+def _draw_agents(ax, record: dict, s: float, halo: bool = False) -> None:
+    """Coverage regions, sensing disks, tree links, agents and centroids; ``halo``: the links
+    edged in white (over the gray levels of φ)."""
+    effects = [Stroke(linewidth=2.8, foreground="white"), Normal()] if halo else None
     agents = record["agents"]
     for a in agents:
         if len(a.get("cell") or []) >= 3:
@@ -98,7 +102,7 @@ def _draw_agents(ax, record: dict, s: float) -> None:
     for i, j in record.get("mst_edges", []):
         if i in where and j in where:
             (x0, y0), (x1, y1) = where[i], where[j]
-            ax.plot([x0, x1], [y0, y1], color=TREE_GRAY, lw=1.4, zorder=3)
+            ax.plot([x0, x1], [y0, y1], color=TREE_GRAY, lw=1.4, zorder=3, path_effects=effects)
     pos, cen = _xy(agents), _xy(agents, "centroid")
     ax.plot(cen[:, 0], cen[:, 1], "x", color=CELL_BLUE, ms=4, zorder=4)
     ax.plot(pos[:, 0], pos[:, 1], "o", color=AGENT_RED, mec="k", mew=0.5, ms=5, zorder=5)
@@ -123,7 +127,8 @@ def _draw_targets(ax, record: dict, params: dict) -> int:
     """Covered targets as gray dots, uncovered ones as orange crosses; the number uncovered."""
     tg = _xy(record["targets"])
     covered = np.asarray(covered_mask(record, params), dtype=bool)
-    ax.plot(tg[covered, 0], tg[covered, 1], "o", color=TARGET_GRAY, ms=4, zorder=4)
+    ax.plot(tg[covered, 0], tg[covered, 1], "o", color=TARGET_GRAY, mec="white", mew=0.6, ms=4.5,
+            zorder=4)  # the white edge: seen on φ's gray levels too
     if (~covered).any():
         ax.plot(tg[~covered, 0], tg[~covered, 1], zorder=6, **UNCOVERED_STYLE)
     return int((~covered).sum())
@@ -173,7 +178,8 @@ def finish_map(ax, lims: tuple, what: str, fig: Figure | None = None,
 def draw_layout(ax, record: dict, params: dict, lims: tuple) -> int:
     """Everything of one step on ``ax`` (φ, cells, disks, tree, Q(k), targets); # uncovered."""
     _draw_importance(ax, record, params, lims)
-    _draw_agents(ax, record, float(params["sensing_radius_m"]))
+    _draw_agents(ax, record, float(params["sensing_radius_m"]),
+                 halo=params.get("method") == "importance")
     _draw_frame(ax, record, params)
     return _draw_targets(ax, record, params)
 
