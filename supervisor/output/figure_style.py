@@ -98,16 +98,19 @@ def box_corners(box) -> np.ndarray:
     return np.asarray([[box[0], box[2]], [box[1], box[3]]], dtype=np.float64)
 
 
-def map_figure(lims: tuple[float, float, float, float], legend_rows: int) -> tuple[Figure, bool]:
+def map_figure(lims: tuple[float, float, float, float], legend_rows: int,
+               title_lines: int = 0) -> tuple[Figure, bool]:
     """A figure for an equal-aspect x-y map of ``lims``; True if the legend goes below it.
 
     Wide views (height < 0.6 width) put the legend below in columns, the others on the right;
-    the height follows the view's aspect (2.4 to 7.5 in) so little of the page is left blank.
+    the height follows the view's aspect (2.4 to 7.5 in) so little of the page is left blank,
+    plus room for a figure title of ``title_lines`` lines (else the axes, held to their aspect,
+    leave it none and it touches the axes' title).
     """
     dx, dy = lims[1] - lims[0], lims[3] - lims[2]
     below = dy < 0.6 * dx
     axes_w = WIDTH_IN - (0.7 if below else 2.2)
-    extra = 1.0 + (0.18 * (legend_rows // 4 + 1) if below else 0.0)
+    extra = 1.0 + 0.1 * title_lines + (0.18 * (legend_rows // 4 + 1) if below else 0.0)
     height = float(np.clip(axes_w * dy / max(dx, 1e-9) + extra, 2.4, 7.5))
     return Figure(figsize=(WIDTH_IN, height), layout="constrained"), below
 

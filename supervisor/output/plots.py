@@ -187,7 +187,7 @@ def draw_layout(ax, record: dict, params: dict, lims: tuple) -> int:
 def layout_figure(record: dict, params: dict, title: str | None = None) -> Figure:
     """One step drawn as in the paper's figures; equal axes, tight limits."""
     lims = tight_limits(layout_points(record, params))
-    fig, below = map_figure(lims, legend_rows=9)
+    fig, below = map_figure(lims, legend_rows=9, title_lines=len((title or "").splitlines()))
     ax = fig.add_subplot()
     uncovered = draw_layout(ax, record, params, lims)
     finish_map(ax, lims, f"final layout, step {record['step']}", fig, title)
@@ -257,7 +257,8 @@ def trajectories_figure(records: list[dict], params: dict, title: str | None = N
     """Agent paths (solid) and target paths (dashed); hollow start, filled end markers."""
     lims = tight_limits(trajectory_points(records, params))
     n_agents = len({a["id"] for rec in records for a in rec["agents"]})
-    fig, below = map_figure(lims, legend_rows=min(n_agents, 10) + 4)
+    fig, below = map_figure(lims, legend_rows=min(n_agents, 10) + 4,
+                            title_lines=len((title or "").splitlines()))
     ax = fig.add_subplot()
     handles = _draw_target_paths(ax, records, params) + _draw_agent_paths(ax, records)
     handles += [Line2D([], [], marker="o", mfc="none", mec="k", ls="", label="start"),
