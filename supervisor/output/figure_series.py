@@ -74,7 +74,7 @@ def metrics_figure(rows: list[dict], params: dict | None = None,
     present = [m for m, (x, _) in series.items() if len(x)]
     ncols = 2 if len(present) > 1 else 1
     nrows = max(1, math.ceil(len(present) / ncols))
-    fig = Figure(figsize=(WIDTH_IN, 0.4 + 1.8 * nrows), layout="constrained")
+    fig = Figure(figsize=(WIDTH_IN, 0.5 + 1.95 * nrows), layout="constrained")  # room for a label
     axes = fig.subplots(nrows, ncols, squeeze=False)
     n_targets = (params or {}).get("n_targets")
     for n, m in enumerate(present):
