@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 from matplotlib.collections import PolyCollection
 
+from covtrack.supervisor.output import sweep_figures
 from covtrack.supervisor.output.figure_series import sweep_figure
 from covtrack.supervisor.output.figure_style import paper_style
 from covtrack.supervisor.output.rundir import read_metrics
@@ -111,11 +112,29 @@ def test_the_figure_draws_the_mean_and_a_band_of_one_sd_per_point(grid):
                                                          abs=1e-12)
     assert list(args["styles"].values()) == ["-", "--", "-", "--"]
     assert args["values"] == [0.2, 0.2, 0.4, 0.4]
+    assert list(args["panels"].values()) == [
+        ("sensing_radius_m = 2.5", "v = 0.2"), ("sensing_radius_m = 3.0", "v = 0.2"),
+        ("sensing_radius_m = 2.5", "v = 0.4"), ("sensing_radius_m = 3.0", "v = 0.4")]
     with paper_style():
         fig = sweep_figure(ylabel="d", title="t", **args)
-    bands = [c for c in fig.axes[0].collections if isinstance(c, PolyCollection)]
-    assert len(bands) == 4  # one band per grid point
+    panels = [ax for ax in fig.axes if ax.axison]  # one per value of the second key
+    assert [ax.get_title() for ax in panels] == ["sensing_radius_m = 2.5", "sensing_radius_m = 3.0"]
+    bands = [[c for c in ax.collections if isinstance(c, PolyCollection)] for ax in panels]
+    assert [len(b) for b in bands] == [2, 2]  # one band per grid point, in its panel
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["v = 0.2", "v = 0.4"]
+    assert fig.get_suptitle() == "t" and panels[0].get_ylabel() == "d"
     assert (out / "grid.png").stat().st_size > 5000
+
+
+def test_a_two_key_grid_lays_its_final_layouts_out_as_the_grid(grid, monkeypatch):
+    sw, out, _ = grid
+    shapes = []
+    real = sweep_figures.sweep_layouts_figure
+    monkeypatch.setattr(sweep_figures, "sweep_layouts_figure",
+                        lambda cases, title=None, shape=None: shapes.append(shape) or real(
+                            cases, title, shape))
+    sweep_outputs.figures(sw, out, sweep.expand(sw))
+    assert shapes == [(2, 2)]  # rows: the first key's values, columns: the second's
 
 
 def test_mean_sd_of_ragged_runs():

@@ -99,36 +99,74 @@ def plot_metrics(out_png: Path, rows: list[dict], params: dict | None = None, *,
         return save(metrics_figure(rows, params, title), out_png, formats)
 
 
+def _curve(ax, ys, sd, color, style: str, label: str) -> None:
+    """One curve and, where ``sd`` is finite, its band of ± sd."""
+    x, y = np.arange(len(ys)), np.asarray(ys, dtype=float)
+    ax.plot(x, y, style, color=color, lw=1.3, label=label)
+    if sd is not None and np.isfinite(sd).any():
+        sd = np.asarray(sd, dtype=float)
+        ax.fill_between(x, y - sd, y + sd, color=color, alpha=0.2, lw=0)
+
+
+def _axes_style(ax, ylabel: str | None) -> None:
+    ax.set_xlabel("step")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    if ylabel:
+        ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+
+
 def sweep_figure(series: dict[str, list[float]], ylabel: str, title: str, *,
                  values: list | None = None, spread: dict[str, list[float]] | None = None,
-                 styles: dict[str, str] | None = None) -> Figure:
+                 styles: dict[str, str] | None = None,
+                 panels: dict[str, tuple[str, str]] | None = None) -> Figure:
     """One curve per parameter value (key = legend label), the step on x.
 
     ``values``: the swept values, one per series in order; numbers get a sequential colormap
     (``figure_style.sweep_colors``), else (or without them) tab10 colours.  ``spread``: per
     label, a standard deviation per step, drawn as a band of ± that around the curve (NaN: no
     band there).  ``styles``: per label, a matplotlib line style (a grid's second key).
+    ``panels``: per label, (panel title, curve label): a grid drawn as one panel per value of
+    its other keys (``styles`` unused), so that the bands of 18 curves do not pile up in one.
     """
     colors = sweep_colors(list(values) if values is not None else list(series))
+    if panels:
+        return _panels_figure(series, ylabel, title, colors, spread or {}, panels)
     fig = Figure(figsize=(WIDTH_IN * 0.75, 3.2), layout="constrained")
     ax = fig.add_subplot()
     for (label, ys), color in zip(series.items(), colors, strict=True):
-        x, y = np.arange(len(ys)), np.asarray(ys, dtype=float)
-        ax.plot(x, y, (styles or {}).get(label, "-"), color=color, lw=1.3, label=str(label))
-        sd = (spread or {}).get(label)
-        if sd is not None and np.isfinite(sd).any():
-            sd = np.asarray(sd, dtype=float)
-            ax.fill_between(x, y - sd, y + sd, color=color, alpha=0.2, lw=0)
-    ax.set_xlabel("step")
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_ylabel(ylabel)
+        _curve(ax, ys, (spread or {}).get(label), color, (styles or {}).get(label, "-"),
+               str(label))
+    _axes_style(ax, ylabel)
     ax.set_title(title)
-    ax.grid(alpha=0.3)
     if series:  # beside the axes, in columns of up to 12, never over the curves and bands
         ncol = 1 + (len(series) - 1) // 12
         fig.set_size_inches(WIDTH_IN * 0.75 + 1.6 * ncol, 3.2)
         fig.legend(loc="outside right upper", ncol=ncol,
                    fontsize="x-small" if len(series) > 8 else None)
+    return fig
+
+
+def _panels_figure(series: dict, ylabel: str, title: str, colors: list, spread: dict,
+                   panels: dict[str, tuple[str, str]]) -> Figure:
+    """``sweep_figure`` with ``panels``: up to 3 panels a row, shared axes, one legend."""
+    order = list(dict.fromkeys(panels[label][0] for label in series))
+    ncols = min(3, len(order))
+    nrows = math.ceil(len(order) / ncols)
+    fig = Figure(figsize=(WIDTH_IN + 1.4, 0.7 + 2.4 * nrows), layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False, sharex=True, sharey=True)
+    for (label, ys), color in zip(series.items(), colors, strict=True):
+        head, curve = panels[label]
+        _curve(axes.flat[order.index(head)], ys, spread.get(label), color, "-", curve)
+    for n, ax in enumerate(axes.flat):
+        if n >= len(order):
+            ax.set_axis_off()
+            continue
+        ax.set_title(order[n], fontsize=8)
+        _axes_style(ax, ylabel if n % ncols == 0 else None)
+    fig.suptitle(title)
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside right upper")
     return fig
 
 

@@ -39,11 +39,15 @@ def _last_step(run_dir: Path) -> tuple[dict, dict]:
     return steps[-1], summary["params"]
 
 
-def _grid(n: int, lims: tuple) -> tuple[int, int, float]:
-    """(rows, columns, panel height in inches) for ``n`` panels of the view ``lims``."""
+def _grid(n: int, lims: tuple, shape: tuple[int, int] | None = None) -> tuple[int, int, float]:
+    """(rows, columns, panel height in inches) for ``n`` panels of the view ``lims``; ``shape``
+    (rows, columns) if given and it holds them."""
     dx, dy = lims[1] - lims[0], lims[3] - lims[2]
-    nrows = math.ceil(n / min(n, 2 if dy < 0.6 * dx else 3))
-    ncols = math.ceil(n / nrows)  # balanced: 4 panels are 2 x 2, not 3 + 1
+    if shape is not None and shape[0] * shape[1] >= n:
+        nrows, ncols = shape
+    else:
+        nrows = math.ceil(n / min(n, 2 if dy < 0.6 * dx else 3))
+        ncols = math.ceil(n / nrows)  # balanced: 4 panels are 2 x 2, not 3 + 1
     return nrows, ncols, (WIDTH_IN / ncols - 0.5) * dy / max(dx, 1e-9) + 0.6
 
 
@@ -68,13 +72,15 @@ def _shared_legend(fig: Figure, rec: dict, params: dict, uncovered: int) -> None
     add_legend(fig, handles, below=True)
 
 
-def sweep_layouts_figure(cases: list[tuple[str, Path]], title: str | None = None) -> Figure:
-    """The panels of ``plot_sweep_layouts``."""
+def sweep_layouts_figure(cases: list[tuple[str, Path]], title: str | None = None,
+                         shape: tuple[int, int] | None = None) -> Figure:
+    """The panels of ``plot_sweep_layouts``; ``shape``: (rows, columns), e.g. a two-key grid's
+    (values of the first key, values of the second), row by row."""
     if not cases:
         raise ValueError("no sweep case to plot")
     data = [(label, *_last_step(Path(run_dir))) for label, run_dir in cases]
     lims = tight_limits(np.vstack([layout_points(rec, p) for _, rec, p in data]))
-    nrows, ncols, panel_h = _grid(len(data), lims)
+    nrows, ncols, panel_h = _grid(len(data), lims, shape)
     fig = Figure(figsize=(WIDTH_IN, min(9.0, nrows * panel_h + 0.8)), layout="constrained")
     axes = fig.subplots(nrows, ncols, squeeze=False, sharex=True, sharey=True)
     uncovered = [_panel(ax, *case, lims) for ax, case in zip(axes.flat, data, strict=False)]
@@ -95,7 +101,8 @@ def sweep_layouts_figure(cases: list[tuple[str, Path]], title: str | None = None
 
 
 def plot_sweep_layouts(out_png: str | Path, cases: list[tuple[str, Path]],
-                       title: str | None = None, *, formats=("png",)) -> list[Path]:
+                       title: str | None = None, *, formats=("png",),
+                       shape: tuple[int, int] | None = None) -> list[Path]:
     """Write ``sweep_layouts_figure`` as ``out_png`` (and the extra formats beside it)."""
     with paper_style():
-        return save(sweep_layouts_figure(cases, title), out_png, formats)
+        return save(sweep_layouts_figure(cases, title, shape), out_png, formats)

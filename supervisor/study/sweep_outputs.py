@@ -24,7 +24,7 @@ from pathlib import Path
 from covtrack.supervisor.output.readers import read_metrics
 from covtrack.supervisor.output.tidy import csv_line
 from covtrack.supervisor.study.sweep_cases import Case
-from covtrack.supervisor.study.sweep_spec import Sweep
+from covtrack.supervisor.study.sweep_spec import Sweep, label
 
 SETTLE_TOL = 0.05  # steps to settle: the metric stays within 5% of its final value
 COLUMNS = ("case", "value", "final_cost_H", "final_sum_dist_to_center",
@@ -173,7 +173,17 @@ def curves(sw: Sweep, cases: list[Case], out: Path, metric: str) -> dict:
         if second:
             styles[first.label] = ("-", "--", ":", "-.")[second.index(first.values[1]) % 4]
     return {"series": series, "spread": spread if sw.seeds else None, "values": values,
-            "styles": styles or None}
+            "styles": styles or None,
+            "panels": {g[0].label: _panel(sw, g[0].values) for g in points.values()}
+            if second else None}
+
+
+def _panel(sw: Sweep, values: tuple) -> tuple[str, str]:
+    """(panel title, curve label) of a grid point: its other keys' legends, its first key's."""
+    def part(n: int) -> str:
+        return label(sw.axes[n].legend, values[n], sw.source, f"vary[{n}].legend")
+
+    return ", ".join(part(n) for n in range(1, len(values))), part(0)
 
 
 def figures(sw: Sweep, out: Path, cases: list[Case], formats=("png",)) -> list[str]:
@@ -197,9 +207,12 @@ def figures(sw: Sweep, out: Path, cases: list[Case], formats=("png",)) -> list[s
         if c.point not in firsts and (out / c.slug / "summary.json").exists():
             seed = f" (seed {c.seed})" if sw.seeds else ""
             firsts[c.point] = (c.label + seed, out / c.slug)
-    if firsts:
+    grid = (len(sw.axes) == 2 and len(sw.axes[1].values) <= 4
+            and len(firsts) == len(sw.axes[0].values) * len(sw.axes[1].values))
+    if firsts:  # a two-key grid: a row per value of the first key, a column per the second's
+        shape = (len(sw.axes[0].values), len(sw.axes[1].values)) if grid else None
         written += [plot_sweep_layouts(out / f"{sw.name}_layouts.png", list(firsts.values()),
-                                       sw.title, formats=formats)[0].name]
+                                       sw.title, formats=formats, shape=shape)[0].name]
     return written
 
 
