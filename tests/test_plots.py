@@ -209,7 +209,7 @@ def test_a_long_title_is_wrapped_and_clear_of_the_legend_and_the_page_edge(tmp_p
                                   "targets.motion.velocity_m_per_step=[0.35, 0.0]"])
     title = run_title(run, BASE_PARAMS)
     assert title.splitlines() == [
-        "velocity-02_0p35_seed1: boundaries, N = 6 agents, 12 targets, s = 3 m,", "r = 6 m",
+        "velocity-02_0p35_seed1:", "boundaries, N = 6 agents, 12 targets, s = 3 m, r = 6 m",
         "changed from base.toml: agents.noise_std_m = 0.1, run.seed = 1,",
         "targets.motion.velocity_m_per_step = [0.35, 0]"]  # broken after commas, <= 76 chars
     assert metrics_figure(metric_rows(3), BASE_PARAMS, title).get_suptitle() == title
@@ -275,7 +275,7 @@ def test_metric_panels_have_y_labels_with_units_and_integer_count_ticks():
     fig = metrics_figure(rows, dict(PARAMS, n_targets=3))
     FigureCanvasAgg(fig).draw()
     axes = {ax.get_ylabel(): ax for ax in fig.axes if ax.axison}
-    assert set(axes) == {"cost H [m⁴]", "sum of distances to O [m]", "mean distance to O [m]",
+    assert set(axes) == {"cost H [m⁴]", "Σ distances to O [m]", "mean distance to O [m]",
                          "targets covered", "MST length [m]", "min agent spacing [m]"}
     assert all(ax.get_title() == "" for ax in fig.axes)
     count = axes["targets covered"]

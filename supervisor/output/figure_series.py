@@ -28,7 +28,7 @@ from covtrack.supervisor.output.figure_style import (
 
 PLOT_METRICS = {
     "cost_H": "cost H [m⁴]",
-    "sum_dist_to_center": "sum of distances to O [m]",
+    "sum_dist_to_center": "Σ distances to O [m]",  # short: a panel is under 2 in high
     "mean_dist_to_center": "mean distance to O [m]",
     "targets_covered": "targets covered",
     "mst_length": "MST length [m]",

@@ -122,7 +122,10 @@ def run_title(run_dir: Path | None, params: dict) -> str:
     """The headline and, when knowable, the changes line, each wrapped at ``WIDTH`` characters
     (a figure's width: 7 in at 10.8 pt, a suptitle)."""
     name = scenario_name(run_dir) if run_dir is not None else None
-    lines = [headline(name, params), changes_line(run_dir)]
+    head = headline(name, params)
+    if name and len(head) > WIDTH:  # a long name (a sweep case's) on a line of its own
+        head = f"{name}:\n{head[len(name) + 2:]}"
+    lines = [*head.splitlines(), changes_line(run_dir)]
     return "\n".join(_wrap(line) for line in lines if line)
 
 
