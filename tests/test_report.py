@@ -37,6 +37,24 @@ def test_startup_is_a_line_of_its_own_and_not_in_the_step_time():
                          "46.0 ms/step (median of 3)")  # the median of the last 3: 0.2 ignored
 
 
+def test_off_a_terminal_the_first_bar_waits_for_more_than_the_slow_first_step():
+    """make run's log showed '1/60 steps ... ETA 20.3 s, 344.7 ms/step (median of 1)' for a run
+    that ended 2 s later: the first step is slow, its line alone gave a wrong ETA."""
+    clock, out = Clock(), io.StringIO()
+    bar = Progress(100, "steps", stream=out, clock=clock)
+    bar.ready(1.0)
+    for dt in [0.35] + [0.03] * 99:
+        clock.t += dt
+        bar.update()
+    lines = out.getvalue().splitlines()
+    assert lines[0] == "start-up: 1.0 s"
+    assert not any(line.startswith("[") and " 1/100 " in line for line in lines)
+    first = next(line for line in lines if line.startswith("["))
+    # 2 s after ready: 0.35 + 55 x 0.03 s, step 56; 44 steps left x 30 ms = 1.3 s
+    assert first.startswith("[################..............] 56/100 steps  2.0 s, ")
+    assert first.endswith("ETA 1.3 s, 30.0 ms/step (median of 10)"), first
+
+
 def test_elapsed_and_eta_from_the_recent_median():
     clock = Clock()
     bar = Progress(100, "steps", stream=io.StringIO(), clock=clock)

@@ -5,7 +5,9 @@
 Start-up is kept apart from the steps: ``ready(seconds)`` prints it on a line of its own (a
 distributed run: until every process is present) and the steps are timed from then on.  The
 bar shows the steps' elapsed time, an ETA and the recent step time: the median of the last
-``recent`` steps, so neither start-up nor one slow step weighs on it for long.  No progress
+``recent`` steps, so neither start-up nor one slow step weighs on it for long.  On a terminal
+the bar is redrawn at most every 0.1 s; elsewhere (a log) a line is written at most every 2 s,
+the first one 2 s after start-up, and the last one always.  No progress
 library is used, and robot processes never import this module (the supervisor draws it).
 """
 
@@ -46,6 +48,8 @@ class Progress:
         now = self.clock()
         took = now - self.t0 if seconds is None else seconds
         self.t_steps = self._prev = now
+        self._last_draw = now  # off a terminal the first bar comes 2 s on, not after step 1
+        # (whose time, the first tree and the robots' first work, made an ETA 10x too long)
         if self.enabled:
             self.stream.write(f"{what}: {duration(took)}\n")
             self.stream.flush()
