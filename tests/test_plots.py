@@ -17,7 +17,14 @@ from matplotlib.ticker import MaxNLocator
 from covtrack.common.metrics import View, targets_covered
 from covtrack.common.scenario import schema as scn
 from covtrack.supervisor.output.figure_series import metrics_figure
-from covtrack.supervisor.output.figure_style import MARGIN, UNCOVERED_GID, parse_formats
+from covtrack.supervisor.output.figure_style import (
+    MARGIN,
+    TARGET_GRAY,
+    TREE_GRAY,
+    UNCOVERED_GID,
+    paper_style,
+    parse_formats,
+)
 from covtrack.supervisor.output.figure_titles import headline, run_title
 from covtrack.supervisor.output.plots import (
     layout_figure,
@@ -124,6 +131,20 @@ def test_final_layout_shows_the_paper_colours(tmp_path):
     assert count((30, 80, 220)) > 100  # blue coverage regions
 
 
+def test_importance_levels_stay_light_enough_to_show_the_targets_and_the_tree():
+    """φ's darkest level was near black under gray targets and gray tree links (invisible)."""
+    rec = synthetic_run(n_steps=1)[0]
+    fig = layout_figure(rec, dict(PARAMS, method="importance", density_sigma2=0.25))
+    ax = fig.axes[0]
+    (levels,) = [c for c in ax.collections if hasattr(c, "levels")]
+    darkest = levels.cmap(levels.norm(levels.levels[-1]))
+    assert min(darkest[:3]) > 0.3  # a mid gray at most (rgb in 0..1; black is 0)
+    tree = [ln for ln in ax.lines if ln.get_color() == TREE_GRAY]
+    assert tree and all(ln.get_path_effects() for ln in tree)  # edged in white
+    targets = [ln for ln in ax.lines if ln.get_color() == TARGET_GRAY]
+    assert targets and all(ln.get_markeredgecolor() == "white" for ln in targets)
+
+
 def test_static_area_without_targets_or_metrics(tmp_path):
     records = synthetic_run(n_steps=3, n_targets=0)
     for rec in records:
@@ -175,10 +196,35 @@ def test_title_names_the_scenario_its_parameters_and_the_changed_keys(tmp_path):
         "changed from base.toml: agents.sensing_radius_m = 2.5, run.steps = 5",
     ]
     fig = layout_figure(synthetic_run(n_steps=2)[-1], params, title)
-    assert fig.axes[0].get_title() == title + "\nfinal layout, step 1"
+    assert (fig.get_suptitle(), fig.axes[0].get_title()) == (title, "final layout, step 1")
     traj = trajectories_figure(synthetic_run(n_steps=3), params, title)
-    assert traj.axes[0].get_title() == title + "\ntrajectories, steps 0-2"
+    assert (traj.get_suptitle(), traj.axes[0].get_title()) == (title, "trajectories, steps 0-2")
     assert metrics_figure(metric_rows(3), params, title).get_suptitle() == title
+
+
+def test_a_long_title_is_wrapped_and_clear_of_the_legend_and_the_page_edge(tmp_path):
+    """A sweep case's title (a long name, three changed keys) ran into the legend on the right."""
+    run = run_dir_from(tmp_path, ["run.name='velocity-02_0p35_seed1'", "run.seed=1",
+                                  "agents.noise_std_m=0.1",
+                                  "targets.motion.velocity_m_per_step=[0.35, 0.0]"])
+    title = run_title(run, BASE_PARAMS)
+    assert title.splitlines() == [
+        "velocity-02_0p35_seed1:", "boundaries, N = 6 agents, 12 targets, s = 3 m, r = 6 m",
+        "changed from base.toml: agents.noise_std_m = 0.1, run.seed = 1,",
+        "targets.motion.velocity_m_per_step = [0.35, 0]"]  # broken after commas, <= 76 chars
+    assert metrics_figure(metric_rows(3), BASE_PARAMS, title).get_suptitle() == title
+    tall = synthetic_run(n_steps=2)[-1]  # a legend on the right
+    wide = dict(tall, targets=[{"id": 0, "pos": [30.0, 0.0]}])  # a legend below
+    with paper_style():  # as plot_layout and plot_trajectories draw them
+        figs = [layout_figure(tall, BASE_PARAMS, title), layout_figure(wide, BASE_PARAMS, title),
+                trajectories_figure(synthetic_run(n_steps=3), BASE_PARAMS, title)]
+        for fig in figs:
+            fig.draw_without_rendering()
+    for fig in figs:
+        text = fig._suptitle.get_window_extent()
+        assert fig.bbox.x0 <= text.x0 and text.x1 <= fig.bbox.x1, (text, fig.bbox)
+        assert not text.overlaps(fig.legends[0].get_window_extent())
+        assert not text.overlaps(fig.axes[0].title.get_window_extent())
 
 
 def test_title_without_changes_unknown_base_or_reduced_s(tmp_path):
@@ -229,7 +275,7 @@ def test_metric_panels_have_y_labels_with_units_and_integer_count_ticks():
     fig = metrics_figure(rows, dict(PARAMS, n_targets=3))
     FigureCanvasAgg(fig).draw()
     axes = {ax.get_ylabel(): ax for ax in fig.axes if ax.axison}
-    assert set(axes) == {"cost H [m⁴]", "sum of distances to O [m]", "mean distance to O [m]",
+    assert set(axes) == {"cost H [m⁴]", "Σ distances to O [m]", "mean distance to O [m]",
                          "targets covered", "MST length [m]", "min agent spacing [m]"}
     assert all(ax.get_title() == "" for ax in fig.axes)
     count = axes["targets covered"]
