@@ -108,7 +108,7 @@ def sweep(sweep_file: str | Path, *, out: str | Path = "runs/sweeps", seeds=None
 
 
 def plot(run_or_sweep: str | Path | Run, formats: str | Iterable[str] = "png") -> list[Path]:
-    """Draw a run's figures (or a sweep folder's curves and layouts) again into its own folder,
+    """Draw a run's figures (or a sweep folder's curves and layouts) again into its ``plots/``,
     as ``covtrack plot RUN_OR_SWEEP --format ...``; the paths written, PNG first per figure.
     ``formats``: ``"png,pdf,svg"`` or a list; PNG is always written."""
     from covtrack.supervisor.output.figures_cli import replot

@@ -8,8 +8,8 @@ that wait this test lost 2 of 40 messages on the reference machine.
 from __future__ import annotations
 
 import subprocess
-import time
 import sys
+import time
 
 import pytest
 

@@ -308,17 +308,18 @@ def test_add_parser_wires_the_sweep_subcommand():
     assert args.out == "runs/sweeps" and not args.no_progress
 
 
-def test_covtrack_plot_remakes_a_sweeps_figures_in_its_folder(tiny):
+def test_covtrack_plot_remakes_a_sweeps_figures_in_its_plots_folder(tiny):
     from covtrack.supervisor.output.figures_cli import replot
 
     sw, out, summary = tiny
-    for name in summary["figures"]:
-        (out / name).unlink()
+    before = {name: (out / name).read_bytes() for name in summary["figures"]}
     written = replot(out, "png,svg")
-    assert sorted(p.name for p in written) == sorted(summary["figures"])
+    assert written == [out / "plots" / name for name in summary["figures"]]
     for name in summary["figures"]:
-        assert (out / name).read_bytes()[:8] == PNG_MAGIC
-        assert (out / name).with_suffix(".svg").read_text().lstrip().startswith("<?xml")
+        assert (out / "plots" / name).read_bytes()[:8] == PNG_MAGIC
+        svg = (out / "plots" / name).with_suffix(".svg")
+        assert svg.read_text().lstrip().startswith("<?xml")
+        assert (out / name).read_bytes() == before[name]  # the sweep's own are left alone
 
 
 def test_covtrack_plot_names_a_sweep_whose_file_is_gone(tiny, tmp_path):

@@ -1,7 +1,8 @@
 """``covtrack plot RUN_OR_SWEEP [--format png,pdf,svg]``: re-make a finished run's figures.
 
 A sweep's folder (it holds ``sweep.json``) gets its curves and layouts figures again, drawn from
-its cases' run directories (``sweep_outputs.replot_sweep``).
+its cases' run directories into the sweep's own ``plots/`` (``sweep_outputs.replot_sweep``;
+the figures ``covtrack sweep`` wrote beside ``sweep.json`` are left as they are).
 
 The figures are drawn again from what the run directory holds (``steps.jsonl``, ``metrics.csv``,
 summary.json's ``params``, ``scenario.toml`` for the title) into that run's own ``plots/``,
@@ -21,7 +22,7 @@ from covtrack.common.scenario.schema import ScenarioError
 
 def add_parser(sub) -> None:
     p = sub.add_parser("plot", help="re-make a finished run's figures into RUN_DIR/plots/, "
-                                    "or a sweep's into its folder")
+                                    "or a sweep's into SWEEP_DIR/plots/")
     p.add_argument("run_dir", metavar="RUN_OR_SWEEP",
                    help="a run directory (runs/<run_id>) or a sweep's folder "
                         "(runs/sweeps/<name>)")

@@ -186,9 +186,11 @@ def _panel(sw: Sweep, values: tuple) -> tuple[str, str]:
     return ", ".join(part(n) for n in range(1, len(values))), part(0)
 
 
-def figures(sw: Sweep, out: Path, cases: list[Case], formats=("png",)) -> list[str]:
-    """The metric figures and the layouts figure; the names of the PNGs written (the other
-    ``formats`` beside them)."""
+def figures(sw: Sweep, out: Path, cases: list[Case], formats=("png",),
+            dest: Path | None = None) -> list[str]:
+    """The metric figures and the layouts figure of the sweep in ``out``, written into
+    ``dest`` (default ``out``); the names of the PNGs written (the other ``formats`` beside)."""
+    dest = out if dest is None else dest
     from covtrack.supervisor.output.plots import PLOT_METRICS, plot_sweep
     from covtrack.supervisor.output.sweep_figures import plot_sweep_layouts
 
@@ -197,7 +199,7 @@ def figures(sw: Sweep, out: Path, cases: list[Case], formats=("png",)) -> list[s
         title += (f"\nmean ± sd over {len(sw.seeds)} seeds of {' and '.join(sw.seed_keys)}")
     written = []
     for n, metric in enumerate((sw.metric, *sw.extra_metrics)):
-        png = out / (f"{sw.name}.png" if n == 0 else f"{sw.name}_{metric}.png")
+        png = dest / (f"{sw.name}.png" if n == 0 else f"{sw.name}_{metric}.png")
         ylabel = sw.ylabel if n == 0 else PLOT_METRICS.get(metric, metric)
         plot_sweep(png, ylabel=ylabel, title=title, formats=formats,
                    **curves(sw, cases, out, metric))
@@ -211,14 +213,16 @@ def figures(sw: Sweep, out: Path, cases: list[Case], formats=("png",)) -> list[s
             and len(firsts) == len(sw.axes[0].values) * len(sw.axes[1].values))
     if firsts:  # a two-key grid: a row per value of the first key, a column per the second's
         shape = (len(sw.axes[0].values), len(sw.axes[1].values)) if grid else None
-        written += [plot_sweep_layouts(out / f"{sw.name}_layouts.png", list(firsts.values()),
+        written += [plot_sweep_layouts(dest / f"{sw.name}_layouts.png", list(firsts.values()),
                                        sw.title, formats=formats, shape=shape)[0].name]
     return written
 
 
 def replot_sweep(out: Path, formats=("png",)) -> list[Path]:
-    """Draw a finished sweep's figures again (``covtrack plot SWEEP_DIR``) from its run
-    directories, with the sweep file, steps, ``--set`` items and seeds sweep.json records."""
+    """Draw a finished sweep's figures again (``covtrack plot SWEEP_DIR``) into its ``plots/``
+    from its run directories, with the sweep file, steps, ``--set`` items and seeds sweep.json
+    records.  The figures ``covtrack sweep`` wrote (sweep.json's ``figures``) stay as they
+    are."""
     import json
 
     from covtrack.common.scenario.schema import ScenarioError
@@ -233,4 +237,6 @@ def replot_sweep(out: Path, formats=("png",)) -> list[Path]:
     reps = meta.get("replicates")
     sw = load_sweep(src, meta["steps"], tuple(meta.get("sets", ())),
                     tuple(reps["seeds"]) if reps else None)
-    return [out / name for name in figures(sw, out, expand(sw), formats)]
+    dest = out / "plots"
+    dest.mkdir(exist_ok=True)
+    return [dest / name for name in figures(sw, out, expand(sw), formats, dest)]
