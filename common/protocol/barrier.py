@@ -6,14 +6,15 @@ token that appears / vanishes, ``on_timeout`` when the deadline of the last ``Wa
 ``start()`` once, ``stop()`` at the end.  Each returns a list of ``common.protocol.actions``.
 
 One step k, attempt a, in round ``round_of(k, a)`` (phases ``Phase``): TARGETS —
-``StepPrepare(k, live)`` to the live targets, every ``TargetPos(k)`` awaited, then Q(k) and the
-boundary agents (``centralized.step_rect``; the supervisor plays the aerial team that sees the
-whole formation); DONES — ``StepStart(k)`` to every live agent with the agents the radio medium
-links it with (``common.protocol.medium``), ``Rect(k)`` to the boundary agents only,
-``StepPrepare(k+1)`` asked for now, every ``Done(k)`` awaited.  A lost process aborts the
-attempt; losses within ``gather_s`` are recovered together (GATHERING), in a round never reused;
-``respawn`` waits for the process back (WAITING), ``drop`` goes on without it; losses that were
-the shell's own outage (its router connection gone) are forgiven (``on_outage_over``).
+``StepPrepare(k, live)`` to the live targets (``live`` empty in the network information model),
+every ``TargetPos(k)`` awaited, then Q(k) and the boundary agents (``centralized.step_rect``;
+the supervisor plays the aerial team that sees the whole formation); DONES — ``StepStart(k)``
+to every live agent with the agents the radio medium links it with (``common.protocol.medium``),
+``Rect(k)`` to the boundary agents only, ``StepPrepare(k+1)`` asked for now, every ``Done(k)``
+awaited.  A lost process aborts the attempt; losses within ``gather_s`` are recovered together
+(GATHERING), in a round never reused; ``respawn`` waits for the process back (WAITING), ``drop``
+goes on without it; losses that were the shell's own outage (its router connection gone) are
+forgiven (``on_outage_over``).
 Message by message: docs/architecture.md.
 """
 
@@ -163,7 +164,8 @@ class Barrier:
     def _prepare(self, k: int, rnd: int) -> list[Action]:
         """Ask every live target for its position at step k (round ``rnd``)."""
         self.prepared.add(rnd)
-        ask = m.StepPrepare(k, tuple(sorted(self.positions)))
+        live = () if uses_network(self.params) else tuple(sorted(self.positions))
+        ask = m.StepPrepare(k, live)  # network model: the targets reply to the supervisor only
         return [Send(("target", t), ask, rnd) for t in sorted(self.targets)]
 
     def _take(self, src: Addr, msg: m.Message) -> bool:

@@ -7,9 +7,11 @@ boundary agents only; with importance functions the targets send their positions
 
 Network model (``tracking.information = "network"``): the supervisor only simulates the radio
 medium.  ``StepStart(k)`` names no boundary agent and, as ``targets``, the targets within the
-agent's radio range (``medium.target_range``); ``TargetRange(k, agents)`` tells each target the
-agents its radio reaches, and the target sends them its position.  No ``Rect``: the agents
-gather Q(k) over their tree (``common.protocol.convergecast``).
+agent's radio range (``medium.target_range``) and, as ``live``, only the agent and those its
+radio reaches (no roster of the team: the agent hears of nobody else); ``TargetRange(k,
+agents)`` tells each target the agents its radio reaches, and the target sends them its
+position.  No ``Rect``: the agents gather Q(k) over their tree
+(``common.protocol.convergecast``).
 
 In both, ``StepStart.in_range`` is the radio medium's agent links (``medium.in_range``).  With
 best-effort delivery a ``Rect`` the channel drops is not sent (``common.protocol.channel``).
@@ -36,7 +38,8 @@ def start_messages(params: Params, positions: Mapping[int, Point], targets: Mapp
     if uses_network(params):
         heard, listeners = target_range(positions, targets, params, k)
         out: list[tuple[Addr, m.Message]] = [
-            (("agent", i), m.StepStart(k, (), live, heard[i], reach[i])) for i in live]
+            (("agent", i), m.StepStart(k, (), tuple(sorted((i, *reach[i]))), heard[i], reach[i]))
+            for i in live]
         out += [(("target", t), m.TargetRange(k, agents))
                 for t, agents in listeners.items() if agents]
         return None, (), out
