@@ -364,6 +364,21 @@ def test_network_model_shows_who_heard_which_target_and_the_unknown_ones(tmp_pat
     unknown = columns(path, "/world/unknown_targets")["Points2D:positions"]  # float32 in rerun
     assert np.allclose([np.asarray(p) for p in unknown],
                        [[rec["targets"][2]["pos"]] for rec in records])
+    labels = columns(path, "/world/known_by")["Points2D:labels"]
+    assert labels == [["t0: a0-a3", "t1: a0-a3"]] * 3  # every agent's tree knew 0 and 1
     plain = tmp_path / "service.rrd"
     write_run(plain, synthetic_run(n_steps=3))
     assert "/world/heard" not in temporal_steps(plain)  # the service model logs none of it
+
+
+def test_network_model_names_the_agents_that_knew_each_target(tmp_path):
+    records = synthetic_run(n_steps=2, n_agents=5)
+    for rec in records:  # two trees: agents 0, 1, 3 knew target 0, agents 2, 4 knew 0 and 2
+        for a in rec["agents"]:
+            a["heard_targets"] = []
+            a["known_targets"] = [0] if a["id"] in (0, 1, 3) else [0, 2]
+    write_run(tmp_path / "recording.rrd", records)
+    known = columns(tmp_path / "recording.rrd", "/world/known_by")
+    assert known["Points2D:labels"] == [["t0: a0-a4", "t2: a2, a4"]] * 2
+    assert np.allclose([np.asarray(p) for p in known["Points2D:positions"]],
+                       [[rec["targets"][0]["pos"], rec["targets"][2]["pos"]] for rec in records])

@@ -224,9 +224,10 @@ def make_blueprint() -> rrb.Blueprint:
     return rrb.Blueprint(layout, time, collapse_panels=True)
 
 
-KNOWLEDGE_PATHS = ("world/heard", "world/unknown_targets")
+KNOWLEDGE_PATHS = ("world/heard", "world/unknown_targets", "world/known_by")
 """Network information model: the radio links agent -> target heard this step (thin, light
-blue), and the targets no agent's tree knew (large red rings)."""
+blue), the targets no agent's tree knew (large red rings), and on each known target a label
+naming the agents whose tree knew it (``t3: a0-a5``; two trees, two lists)."""
 
 
 def knowledge_styles() -> dict[str, object]:
@@ -234,7 +235,20 @@ def knowledge_styles() -> dict[str, object]:
     return {"world/heard": rr.LineStrips2D.from_fields(colors=[LIGHT_BLUE],
                                                        radii=[rr.Radius.ui_points(0.75)]),
             "world/unknown_targets": rr.Points2D.from_fields(colors=[RED],
-                                                             radii=[rr.Radius.ui_points(7.0)])}
+                                                             radii=[rr.Radius.ui_points(7.0)]),
+            "world/known_by": rr.Points2D.from_fields(colors=[LIGHT_BLUE],
+                                                      radii=[rr.Radius.ui_points(2.0)])}
+
+
+def id_ranges(ids) -> str:
+    """``[0, 1, 2, 5]`` -> ``"a0-a2, a5"``."""
+    out, ids = [], sorted(ids)
+    for n, i in enumerate(ids):
+        if n and i == ids[n - 1] + 1:
+            out[-1][1] = i
+        else:
+            out.append([i, i])
+    return ", ".join(f"a{a}" if a == b else f"a{a}-a{b}" for a, b in out)
 
 
 def knowledge_entities(record: dict) -> list[tuple[str, object]]:
@@ -245,9 +259,13 @@ def knowledge_entities(record: dict) -> list[tuple[str, object]]:
     where = {t["id"]: t["pos"] for t in record.get("targets", [])}
     links = [[a["pos"], where[t]] for a in agents for t in a.get("heard_targets", ())
              if t in where]
-    known = {t for a in agents for t in a.get("known_targets", ())}
-    unknown = [where[t] for t in sorted(where) if t not in known]
+    by = {t: [a["id"] for a in agents if t in a.get("known_targets", ())] for t in sorted(where)}
+    unknown = [where[t] for t in by if not by[t]]
+    known = [t for t in by if by[t]]
     return [("world/heard", rr.LineStrips2D.from_fields(
                 strips=np.asarray(links, dtype=np.float64).reshape(-1, 2, 2))),
             ("world/unknown_targets", rr.Points2D.from_fields(
-                positions=np.asarray(unknown, dtype=np.float64).reshape(-1, 2)))]
+                positions=np.asarray(unknown, dtype=np.float64).reshape(-1, 2))),
+            ("world/known_by", rr.Points2D.from_fields(
+                positions=np.asarray([where[t] for t in known], dtype=np.float64).reshape(-1, 2),
+                labels=[f"t{t}: {id_ranges(by[t])}" for t in known]))]
