@@ -7,16 +7,19 @@ the 3 x 4 formation, ``bench_distributed.crowd``), each size runs as real proces
 both models, service first for odd sizes and network first for even ones, and the network run
 is compared with its centralised run (``covtrack compare``'s rules).  Per step (step 0, the
 start-up, excluded from the times): the median ``step_wall_ms``, every data message sent, the
-``Info`` parts of the saturation, the ``TargetPos`` and ``Rect`` messages, and the hops of the
+``Info`` parts of the saturation, the ``TargetPos`` and ``Rect`` messages, the depth of the
+step's tree (its radius: links from its centre to its farthest agent) and the hops of the
 saturation's critical path, which is the diameter of the step's tree plus one (the up wave
 meets at the tree's centre and the down wave goes back out) — taken from the recorded
-``mst_edges``.  Prints a Markdown table; compare the ratios of one run.
+``mst_edges`` — and the 1-minute load average when the run ended.  Prints a Markdown table;
+compare the ratios of one run.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import statistics
 import tempfile
 import time
@@ -39,11 +42,14 @@ def scenario(n: int, steps: int, information: str):
                                                                 information=information))
 
 
-def tree_hops(record: dict) -> int:
-    """Diameter (in links) of the largest tree of the step, plus one: the saturation's hops."""
+def tree_hops(record: dict) -> tuple[int, int]:
+    """(depth, hops) of the step's deepest tree: its radius in links (the depth from its
+    centre, as a rooted convergecast would see it) and its diameter plus one (the saturation's
+    critical path: the up wave meets at the centre, the down wave goes back out)."""
     g = nx.Graph(record["mst_edges"])
     g.add_nodes_from(a["id"] for a in record["agents"])
-    return max(nx.diameter(g.subgraph(c)) for c in nx.connected_components(g)) + 1
+    trees = [g.subgraph(c) for c in nx.connected_components(g)]
+    return max(nx.radius(t) for t in trees), max(nx.diameter(t) for t in trees) + 1
 
 
 def measure(sc, out: Path) -> dict:
@@ -59,7 +65,8 @@ def measure(sc, out: Path) -> dict:
     return {"ms": statistics.median(r["step_wall_ms"] for r in rows), "wall_s": wall,
             "msgs": sum(per_step.values()), "info": per_step.get("msgs_Info", 0.0),
             "tpos": per_step["msgs_TargetPos"], "rect": per_step["msgs_Rect"],
-            "hops": max(tree_hops(r) for r in recs)}
+            "depth": max(tree_hops(r)[0] for r in recs),
+            "hops": max(tree_hops(r)[1] for r in recs), "load": os.getloadavg()[0]}
 
 
 def main() -> None:
@@ -69,8 +76,8 @@ def main() -> None:
     args = ap.parse_args()
     sizes = [6, 16] if args.quick else [int(n) for n in args.sizes.split(",")]
     print("| N | model | ms/step | msgs/step | Info/step | TargetPos/step | Rect/step "
-          "| saturation hops | network/service ms | equal to centralised |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "| tree depth | saturation hops | network/service ms | equal to centralised | load |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
             steps = 4 if args.quick else (6 if n >= 100 else 10)
@@ -84,10 +91,11 @@ def main() -> None:
                 g = got[model]
                 ratio = f"{got['network']['ms'] / got['service']['ms']:.2f}" \
                     if model == "network" else ""
+                net = model == "network"
                 print(f"| {n} | {model} | {g['ms']:.1f} | {g['msgs']:.0f} | {g['info']:.0f} | "
-                      f"{g['tpos']:.0f} | {g['rect']:.0f} | "
-                      f"{g['hops'] if model == 'network' else ''} | {ratio} | "
-                      f"{equal if model == 'network' else ''} |", flush=True)
+                      f"{g['tpos']:.0f} | {g['rect']:.0f} | {g['depth'] if net else ''} | "
+                      f"{g['hops'] if net else ''} | {ratio} | {equal if net else ''} | "
+                      f"{g['load']:.1f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -35,6 +35,8 @@ IMPORTANCE = from_dict({
 AWAY = ["run.steps=10", "targets.motion.velocity_m_per_step=[0.6, 0.0]",
         "targets.formation.center=[2.0, 0.0]"]
 PARTLY = load("scenarios/base.toml", [*AWAY, *NET])
+# the shipped partly-unheard start: one target of twelve heard at step 0, all from step 14
+OUT_OF_RANGE = load("scenarios/out_of_range.toml", ["run.steps=16", *NET])
 
 
 def _random_tree(rng: random.Random, n: int) -> nx.Graph:
@@ -139,12 +141,16 @@ def test_an_unheard_target_is_unknown_and_changes_the_run():
 
 
 @pytest.mark.parametrize("seed", range(4))
-@pytest.mark.parametrize("name", ["base", "importance", "partly"])
+@pytest.mark.parametrize("name", ["base", "importance", "partly", "out_of_range"])
 def test_distributed_network_model_equals_centralised_any_schedule(name, seed):
-    sc = {"base": BASE, "importance": IMPORTANCE, "partly": PARTLY}[name]
+    sc = {"base": BASE, "importance": IMPORTANCE, "partly": PARTLY,
+          "out_of_range": OUT_OF_RANGE}[name]
     system = System(sc, seed, link_sigma=2.0)
-    got = system.run()
-    assert_same_run(got, central(sc))
+    got, ref = system.run(), central(sc)
+    assert_same_run(got, ref)
+    if name == "out_of_range":  # the premise: one target heard at step 0, all twelve later
+        assert [len(a["known_targets"]) for a in ref[0]["agents"]] == [1] * 6
+        assert all(len(a["known_targets"]) == 12 for a in ref[-1]["agents"])
     assert system.sup.end.error is None
     assert system.sent[("Info", 3)] > 0 and system.sent[("Rect", 3)] == 0
 

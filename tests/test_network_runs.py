@@ -1,9 +1,9 @@
 """Integration: the network information model over Zenoh equals its centralised run.
 
 Real processes on loopback (``supervisor.run.launch.run_distributed``): the base scenario, a
-partly-unheard formation, importance functions, and the base scenario under injected loss, each
-compared with ``covtrack compare``'s rules (positions 1e-9, MST, Voronoi, boundary flags, and
-the targets known and heard by every agent).
+partly-unheard formation, the shipped out-of-range start, importance functions, and the base
+scenario under injected loss, each compared with ``covtrack compare``'s rules (positions 1e-9,
+MST, Voronoi, boundary flags, and the targets known and heard by every agent).
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ CASES = {
                                                "targets.formation.center=[2.0, 0.0]",
                                                "targets.motion.velocity_m_per_step=[0.6, 0.0]"]),
     "importance": ("scenarios/importance.toml", ["run.steps=8", NET]),
+    "out_of_range": ("scenarios/out_of_range.toml", ["run.steps=10", NET]),
     "lossy": ("scenarios/base.toml", ["run.steps=8", NET, "faults.loss=0.2", "faults.seed=3",
                                       "faults.jitter_ms=5.0"]),
     "killed_relay": ("scenarios/base.toml", ["run.steps=8", NET,
@@ -46,7 +47,7 @@ def test_network_model_distributed_equals_centralised(case, tmp_path):
     assert all(r["msgs_Rect"] == 0 and r["rects_sent"] == 0 for r in rows)
     assert all(r["msgs_Info"] > 0 for r in rows)
     assert all("known_targets" in a for rec in recs for a in rec["agents"])
-    if case == "partly_unheard":  # the premise: some target was unknown at some step
+    if case in ("partly_unheard", "out_of_range"):  # the premise: a target unknown at a step
         assert any(len({t for a in rec["agents"] for t in a["known_targets"]}) < sc.n_targets
                    for rec in recs)
     if case == "killed_relay":
