@@ -31,6 +31,10 @@ CASES = {
                                       "faults.jitter_ms=5.0"]),
     "killed_relay": ("scenarios/base.toml", ["run.steps=8", NET,
                                              'faults.kill=["agent:4@step:3"]']),
+    # retransmissions to the killed process must not stall the others (it hung before)
+    "killed_under_loss": ("scenarios/base.toml", ["run.steps=8", NET, "faults.loss=0.1",
+                                                  "faults.seed=4",
+                                                  'faults.kill=["agent:2@step:4"]']),
 }
 
 
@@ -50,8 +54,9 @@ def test_network_model_distributed_equals_centralised(case, tmp_path):
     if case in ("partly_unheard", "out_of_range"):  # the premise: a target unknown at a step
         assert any(len({t for a in rec["agents"] for t in a["known_targets"]}) < sc.n_targets
                    for rec in recs)
-    if case == "killed_relay":
-        assert [e["process"] for e in summary["faults"]["lost"]] == ["agent:4"]
+    if case in ("killed_relay", "killed_under_loss"):
+        who = "agent:4" if case == "killed_relay" else "agent:2"
+        assert [e["process"] for e in summary["faults"]["lost"]] == [who]
     if case == "lossy":
         assert sum(r["msgs_lost"] for r in rows) > 0 and sum(r["msgs_retransmitted"]
                                                              for r in rows) > 0
