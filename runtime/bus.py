@@ -100,7 +100,7 @@ class Bus:
         with self._lock:
             self._counts[name] += 1
 
-    def publish(self, key: str, msg: Message) -> None:
+    def publish(self, key: str, msg: Message, wait: bool = True) -> None:
         """Encode ``msg`` and put it on ``key`` (reliable, blocking).
 
         A client's session drops a put while it knows no subscriber matching the key, and it
@@ -110,6 +110,9 @@ class Bus:
         ``MATCH_WAIT_S``) until the publisher matches; if nobody subscribes by then, the message
         goes out anyway and ``unmatched`` is counted.  A client that has lost its router does
         not wait: nobody can match until it is back (the put is dropped, as Zenoh drops it).
+        ``wait=False`` never waits: the link layer's retransmissions and acks, which it repeats
+        anyway (a retransmission to a killed process waited 2 s each time, so under loss the
+        supervisor's loop starved and never saw the loss; faults.kill with faults.loss hung).
         """
         payload = messages.encode(msg)
         publisher = self._publishers.get(key)
@@ -121,7 +124,7 @@ class Bus:
                 express=False,
             )
             self._publishers[key] = publisher
-        if not publisher.matching_status.matching and not self._await_match(publisher,
+        if wait and not publisher.matching_status.matching and not self._await_match(publisher,
                                                                              self._connected):
             self._count("unmatched")
         publisher.put(payload)

@@ -61,8 +61,8 @@ class Transport:
         self.counters[f"sent.{msg.KIND}"] += 1
         self._publish(fr)
 
-    def _publish(self, fr) -> None:
-        self.bus.publish(topics.link(self.bus.run_id, fr.dst_kind, fr.dst, *self.me), fr)
+    def _publish(self, fr, wait: bool = True) -> None:
+        self.bus.publish(topics.link(self.bus.run_id, fr.dst_kind, fr.dst, *self.me), fr, wait)
 
     def _tagged(self, key: str, fr: messages.Frame | messages.Ack) -> bool:
         """Whether the key ``fr`` came on names the link it claims (else it is counted)."""
@@ -83,7 +83,7 @@ class Transport:
             for rnd, src, payload in self.endpoint.receive(fr, now):
                 self._deliver(rnd, src, payload)
         for fr in self.endpoint.poll(now):
-            self._publish(fr)
+            self._publish(fr, wait=False)
 
     def _deliver(self, rnd: int, src: Addr, payload: bytes) -> None:
         try:
