@@ -76,3 +76,23 @@ def test_a_network_run_resumed_from_its_first_steps_equals_the_whole_run(tmp_pat
     summary = resume(run, rerun="off", progress=False)
     assert summary["outcome"] == "completed", summary["error"]
     assert read_steps(run) == whole
+
+
+def test_the_cli_runs_the_network_model_and_compare_finds_it_equal(tmp_path):
+    import subprocess
+    import sys
+
+    cli = [sys.executable, "-m", "covtrack"]
+    for extra, rid in (([], "dist"), (["--centralized"], "cent")):
+        done = subprocess.run([*cli, "run", "scenarios/base.toml", "--set",
+                               "tracking.information=network", "--set", "run.steps=4",
+                               *extra, "--rerun", "off", "--no-progress", "--out",
+                               str(tmp_path), "--run-id", rid],
+                              capture_output=True, text=True, timeout=240)
+        assert done.returncode == 0, done.stderr
+        assert done.stdout.startswith("completed: 4 steps"), done.stdout
+    recs = read_steps(tmp_path / "dist")
+    assert recs[0]["agents"][0]["known_targets"] == [0, 1, 4, 5, 8, 9]  # as the API test's
+    same = subprocess.run([*cli, "compare", str(tmp_path / "dist"), str(tmp_path / "cent")],
+                          capture_output=True, text=True, timeout=60)
+    assert same.returncode == 0 and same.stdout.strip().endswith("equal"), same.stdout
