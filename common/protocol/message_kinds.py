@@ -33,7 +33,8 @@ from covtrack.common.protocol.fields import (
 class StepPrepare:
     """Supervisor -> each target: publish your position for step ``step``.
 
-    ``live``: the live agents, which receive TargetPos too (importance functions).
+    ``live``: the live agents, which receive TargetPos too (importance functions); empty in the
+    network information model (the agents within radio range come in ``TargetRange``).
     """
 
     KIND: ClassVar[str] = "StepPrepare"
@@ -65,6 +66,9 @@ class TargetPos:
 @dataclass(frozen=True, slots=True)
 class StepStart:
     """Supervisor -> each agent: step ``step`` begins; ``boundary`` is a subset of ``live``.
+
+    ``live``: the live agents (service model); in the network information model only this
+    agent and its ``in_range`` (no roster beyond the radio, ``common.protocol.dissemination``).
 
     ``in_range``: the live agents the radio medium links this agent with at this step
     (``common.protocol.medium``, a superset of those within r), to which it sends its beacon and
