@@ -103,7 +103,7 @@ class Bus:
         with self._lock:
             self._counts[name] += 1
 
-    def publish(self, key: str, msg: Message) -> None:
+    def publish(self, key: str, msg: Message, wait: bool = True) -> None:
         """Encode ``msg`` and put it on ``key`` (reliable, blocking).
 
         A client's session drops a put while it knows no subscriber matching the key, and it
@@ -113,6 +113,9 @@ class Bus:
         ``MATCH_WAIT_S``) until the publisher matches; if nobody subscribes by then, the message
         goes out anyway and ``unmatched`` is counted.  A client that has lost its router does
         not wait: nobody can match until it is back (the put is dropped, as Zenoh drops it).
+        ``wait=False`` never waits: the link layer's retransmissions and acks, which it repeats
+        anyway (a retransmission to a killed process waited 2 s each time, so under loss the
+        supervisor's loop starved and never saw the loss; faults.kill with faults.loss hung).
 
         Asking for the match costs ~20 µs (the session walks its tables), so a Bus that
         watches liveliness asks once per key until a process's token vanishes (a crash, a
@@ -121,7 +124,7 @@ class Bus:
         """
         payload = messages.encode(msg)
         epoch = self._epoch
-        if self._matched.get(key) == epoch:
+        if self._matched.get(key) == epoch or (not wait and key in self._publishers):
             self._publishers[key].put(payload)
             self._count(f"sent.{msg.KIND}")
             return
@@ -134,10 +137,11 @@ class Bus:
                 express=False,
             )
             self._publishers[key] = publisher
-        if publisher.matching_status.matching or self._await_match(publisher, self._connected):
+        if wait and (publisher.matching_status.matching
+                     or self._await_match(publisher, self._connected)):
             if self._watching:
                 self._matched[key] = epoch
-        else:
+        elif wait:
             self._count("unmatched")
         publisher.put(payload)
         self._count(f"sent.{msg.KIND}")
