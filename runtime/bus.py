@@ -124,27 +124,26 @@ class Bus:
         """
         payload = messages.encode(msg)
         epoch = self._epoch
-        if self._matched.get(key) == epoch or (not wait and key in self._publishers):
-            self._publishers[key].put(payload)
-            self._count(f"sent.{msg.KIND}")
-            return
-        publisher = self._publishers.get(key)
-        if publisher is None:
-            publisher = self.session.declare_publisher(
-                self._in_scope(key),
-                congestion_control=zenoh.CongestionControl.BLOCK,
-                reliability=zenoh.Reliability.RELIABLE,
-                express=False,
-            )
-            self._publishers[key] = publisher
-        if wait and (publisher.matching_status.matching
-                     or self._await_match(publisher, self._connected)):
-            if self._watching:
-                self._matched[key] = epoch
-        elif wait:
-            self._count("unmatched")
+        publisher = self._publishers.get(key) or self._declare(key)
+        if wait and self._matched.get(key) != epoch:
+            if publisher.matching_status.matching or self._await_match(publisher,
+                                                                       self._connected):
+                if self._watching:
+                    self._matched[key] = epoch
+            else:
+                self._count("unmatched")
         publisher.put(payload)
         self._count(f"sent.{msg.KIND}")
+
+    def _declare(self, key: str) -> zenoh.Publisher:
+        publisher = self.session.declare_publisher(
+            self._in_scope(key),
+            congestion_control=zenoh.CongestionControl.BLOCK,
+            reliability=zenoh.Reliability.RELIABLE,
+            express=False,
+        )
+        self._publishers[key] = publisher
+        return publisher
 
     def _connected(self) -> bool:
         """False only for a client that had a router and has none now (an outage)."""
