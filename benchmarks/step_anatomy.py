@@ -11,6 +11,9 @@ Printed, per size:
 - the step's timeline: when, counted from the supervisor's first ``StepStart(k)`` send, the
   phases of step k start and end (median and p90 over the steps from 2 on);
 - one hop's latency by message kind (send in one process to delivery in the other);
+- the step's critical path: the chain of messages from its StepStart to its last Done (each
+  send caused by the last delivery its process had before it), its hops by kind, and how much
+  of it was in links (send to delivery) and inside processes (delivery to the next send);
 - CPU per step by process kind and by thread (``python`` is the process's main thread, the
   others are Zenoh's runtime threads: ``rx-*``, ``tx-*``, ``net-*``, ``app-*``, ``acc-*``),
   how many cores that is on average, and CPU per frame (all CPU / frames sent).
@@ -22,6 +25,7 @@ message.
 from __future__ import annotations
 
 import argparse
+import bisect
 import collections
 import os
 import statistics
@@ -151,6 +155,49 @@ def hops(ev: list[tuple]) -> dict[str, list[float]]:
     return out
 
 
+def _causes(ev: list[tuple]) -> tuple[dict[int, int], dict[str, list[tuple[int, int]]]]:
+    """({delivery index: its send's index}, {process: [(t, index) of its deliveries]})."""
+    sent, cause, got = collections.defaultdict(collections.deque), {}, collections.defaultdict(list)
+    for i, (t, p, way, rnd, kind, peer) in enumerate(ev):
+        if way == "S":
+            sent[(p, peer, kind, rnd)].append(i)
+            continue
+        got[p].append((t, i))
+        if sent[(peer, p, kind, rnd)]:
+            cause[i] = sent[(peer, p, kind, rnd)].popleft()
+    return cause, got
+
+
+def critical_path(ev: list[tuple]) -> list[dict]:
+    """Per step from 2 on, the chain of messages that ended it: from the last ``Done``
+    delivered back (each send's cause is the last delivery its process had before it) to the
+    ``StepStart`` it began with.  ``link``: ms from sends to deliveries, by kind; ``inside``:
+    ms from a delivery to the send it caused; ``start``: ms from the first StepStart sent to
+    the one on the path delivered."""
+    cause, got = _causes(ev)
+    out = []
+    for rnd in sorted({e[3] for e in ev if e[3] >= 2000}):
+        ends = [i for i, e in enumerate(ev) if e[3] == rnd and e[1] == "supervisor0"
+                and e[2] == "R" and e[4] == "Done"]
+        starts = [e[0] for e in ev if e[3] == rnd and e[1] == "supervisor0" and e[2] == "S"
+                  and e[4] == "StepStart"]
+        if not ends or not starts:
+            continue
+        i, hops, link, inside = ends[-1], collections.Counter(), collections.Counter(), 0.0
+        while i in cause and ev[i][4] != "StepStart":
+            s = cause[i]
+            hops[ev[i][4]] += 1
+            link[ev[i][4]] += (ev[i][0] - ev[s][0]) / 1e6
+            earlier = got[ev[s][1]][:bisect.bisect_left(got[ev[s][1]], (ev[s][0], -1))]
+            if not earlier:
+                break
+            inside += ev[s][0] - earlier[-1][0]
+            i = earlier[-1][1]
+        out.append({"hops": hops, "link": link, "inside": inside / 1e6,
+                    "start": (ev[i][0] - min(starts)) / 1e6})
+    return out
+
+
 def _q(v: list[float], q: float) -> float:
     return sorted(v)[min(len(v) - 1, int(q * len(v)))]
 
@@ -167,6 +214,17 @@ def report(r: dict) -> None:
     print("\n| message | hops | median µs | p90 µs |\n|---|---|---|---|")
     for kind, v in sorted(hops(r["events"]).items()):
         print(f"| {kind} | {len(v)} | {statistics.median(v):.0f} | {_q(v, 0.9):.0f} |")
+    paths = critical_path(r["events"])
+    if paths:
+        kinds = sorted({k for p in paths for k in p["hops"]})
+        print("\n| critical path (median over steps) | value |\n|---|---|")
+        for k in kinds:
+            print(f"| {k}: hops, ms in links (send to delivery) | "
+                  f"{statistics.median(p['hops'][k] for p in paths):.0f}, "
+                  f"{statistics.median(p['link'][k] for p in paths):.1f} |")
+        for key, what in (("start", "its StepStart delivered, ms after the first sent"),
+                          ("inside", "ms inside processes (delivery to the send it caused)")):
+            print(f"| {what} | {statistics.median(p[key] for p in paths):.1f} |")
     per, procs = collections.Counter(), collections.defaultdict(set)
     for key, (kind, name, t) in cb.items():
         if key in ca:

@@ -69,7 +69,8 @@ class Bus:
         self._scope = zenoh.KeyExpr(topics.run_all(run_id))
         self._limits = {"n_agents": n_agents, "n_targets": n_targets}
         self._lock = threading.Lock()
-        self._counts: Counter[str] = Counter()
+        self._counts: Counter[str] = Counter()  # counted by Zenoh's threads, under the lock
+        self._loop_counts: Counter[str] = Counter()  # counted by the owning loop alone
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._entities: list = []  # subscribers and tokens, kept alive until close()
         self._channel = None  # the handler the loop blocks on (first subscription)
@@ -133,7 +134,7 @@ class Bus:
             else:
                 self._count("unmatched")
         publisher.put(payload)
-        self._count(f"sent.{msg.KIND}")
+        self._loop_counts[f"sent.{msg.KIND}"] += 1
 
     def _declare(self, key: str) -> zenoh.Publisher:
         publisher = self.session.declare_publisher(
@@ -191,14 +192,18 @@ class Bus:
             if self._wake_pub is not None:  # else closed: nobody is waiting
                 self._wake_pub.put(self._wake_token)
 
-    def _decode(self, key: str, payload: bytes) -> Message | None:
+    def _decode(self, key: str, payload: bytes, loop: bool = False) -> Message | None:
+        """The message in ``payload``, counted (``loop``: by the owning loop, no lock)."""
         try:
             msg = messages.decode(payload, **self._limits)
         except DecodeError as exc:
             self.last_reject = f"{key}: {exc}"
             self._count("rejected")
             return None
-        self._count(f"recv.{msg.KIND}")
+        if loop:
+            self._loop_counts[f"recv.{msg.KIND}"] += 1
+        else:
+            self._count(f"recv.{msg.KIND}")
         return msg
 
     def _on_sample(self, sample: zenoh.Sample) -> None:  # Zenoh's thread: decode and enqueue
@@ -239,14 +244,18 @@ class Bus:
 
     def get(self, timeout: float) -> tuple[str, Message | Presence] | None:
         """The next ``(key, message or Presence)``, or None after ``timeout`` seconds."""
-        self._ensure_channel()
-        deadline = time.monotonic() + timeout
+        if self._channel is None:
+            self._ensure_channel()
+        deadline = None  # the clock is read only when nothing is waiting
         while True:
             if self._local:
                 return self._local.popleft()
             sample = self._channel.try_recv()
             if sample is None:
-                if time.monotonic() >= deadline:
+                now = time.monotonic()
+                if deadline is None:
+                    deadline = now + timeout
+                if now >= deadline:
                     return None
                 self._alarm.arm(deadline)
                 sample = self._channel.recv()  # blocks without the GIL
@@ -254,14 +263,17 @@ class Bus:
             payload = sample.payload.to_bytes()
             if payload == self._wake_token:  # look at the local items and the clock again
                 continue
-            msg = self._decode(self._channel_key, payload)
+            msg = self._decode(self._channel_key, payload, loop=True)
             if msg is not None:
                 return (str(sample.key_expr), msg)
 
     def counters(self) -> dict[str, int]:
         """Snapshot: ``sent.<Kind>``, ``recv.<Kind>`` and ``rejected``."""
+        loop = dict(self._loop_counts)  # one C-level copy: atomic under the GIL
         with self._lock:
-            return dict(sorted(self._counts.items()))
+            counts = Counter(self._counts)
+        counts.update(loop)
+        return dict(sorted(counts.items()))
 
     def close(self) -> None:
         """Undeclare publishers, subscribers and tokens (closing the session does it too)."""

@@ -31,6 +31,8 @@ from covtrack.runtime.bus import Bus, Presence
 from covtrack.runtime.session import open_session
 from covtrack.runtime.trace import tracer
 
+TAG_CACHE = 4096  # link keys whose parse a Transport keeps (more peers than a run can have)
+
 
 @dataclass(frozen=True, slots=True)
 class Delivery:
@@ -56,6 +58,8 @@ class Transport:
         self.counters: Counter[str] = Counter()
         self._ready: deque[Delivery | Presence] = deque()
         self.trace = tracer(me)
+        self._keys: dict[Addr, str] = {}  # peer -> the key of the link to it
+        self._tags: dict[str, tuple] = {}  # key -> its (dst, src), or (None, None): not a link
         bus.subscribe(topics.inbox_all(bus.run_id, me[0], me[1]))
 
     def send(self, rnd: int, dst: Addr, msg: messages.Message) -> None:
@@ -66,14 +70,23 @@ class Transport:
         self._publish(fr)
 
     def _publish(self, fr, wait: bool = True) -> None:
-        self.bus.publish(topics.link(self.bus.run_id, fr.dst_kind, fr.dst, *self.me), fr, wait)
+        dst = (fr.dst_kind, fr.dst)
+        key = self._keys.get(dst)
+        if key is None:  # one key per peer, made once
+            key = self._keys[dst] = topics.link(self.bus.run_id, *dst, *self.me)
+        self.bus.publish(key, fr, wait)
 
     def _tagged(self, key: str, fr: messages.Frame | messages.Ack) -> bool:
         """Whether the key ``fr`` came on names the link it claims (else it is counted)."""
-        try:
-            dst, src = topics.parse_link(key)
-        except ValueError:
-            dst = src = None
+        tag = self._tags.get(key)
+        if tag is None:  # parsed once per key (a key per sender), up to TAG_CACHE keys
+            try:
+                tag = topics.parse_link(key)
+            except ValueError:
+                tag = (None, None)
+            if len(self._tags) < TAG_CACHE:
+                self._tags[key] = tag
+        dst, src = tag
         if dst == self.me == (fr.dst_kind, fr.dst) and src == (fr.src_kind, fr.src):
             return True
         self.counters["rejected.link"] += 1

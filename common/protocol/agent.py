@@ -8,9 +8,9 @@ round the supervisor started it with (``common.protocol.link.round_of(k, attempt
    radio medium links i with (``StepStart.in_range``, ``common.protocol.medium``).
 2. Wait for the beacons of those agents, for ``Rect(k)`` if i is a boundary agent (fictitious
    boundaries), for every live target's ``TargetPos(k)`` (importance functions).
-3. Radio model: only beacons from within r are used (the others are counted and dropped: the
-   medium's links are a superset); beacons from agents outside the medium's links are dropped.
-   Cao's criterion, W_i and C_i (``common.control.pipeline.sense``, as the centralised run).
+3. Radio model: only beacons from within r are used (the medium's links are a superset; the
+   others, and those from outside its links, are counted and dropped).  Cao's criterion, W_i
+   and C_i (``common.control.pipeline.sense``, as the centralised run).
 4. GHS (``common.protocol.ghs``) over the r-links in the RNG (``ghs_rng``), held until it starts;
    weight (distance, min id, max id); one ``Ghs`` envelope per peer and moment (``ghs.frames``).
 5. When GHS halts: the Ando limit with the tree neighbours, move (``pipeline.act``), send
@@ -64,6 +64,7 @@ class AgentProtocol:
         self.id = agent_id
         self.pos, self.heading = position, heading
         self.params = params
+        self.network = uses_network(params)  # the network information model
         self.round = self.step = -1
         self.finished = False  # Done sent for the current round
         self.counters: Counter[str] = Counter()
@@ -85,6 +86,7 @@ class AgentProtocol:
         self.info_held: list[m.Info] = []
         self.rx: Received | None = None  # best effort: what this step received and recalled
         self.links: dict = {}  # GHS's weighted links (best effort: both current beacons got)
+        self._awaits: tuple = (frozenset(), False, frozenset())  # ``_awaited`` of the step
 
     def status(self) -> str:
         """One line describing what the current step waits for (for logs)."""
@@ -145,6 +147,7 @@ class AgentProtocol:
         for old in [r for r in self._future if r < rnd]:
             del self._future[old]
         self.belief = believed_position(self.pos, self.params, msg.step, self.id)
+        self._awaits = self._awaited()
         beacon = m.AgentPos(msg.step, self.id, self.belief)
         out = [Send(("agent", j), beacon) for j in msg.in_range
                if j != self.id and self._sent(("agent", j), "AgentPos")]
@@ -161,28 +164,29 @@ class AgentProtocol:
             self.counters[f"besteffort.{why}.{kind}"] += 1
         return why is None
 
-    def _comes(self, src, kind: str) -> bool:
-        """Will ``src``'s ``kind`` message of this step reach this agent (same function)?"""
-        return passes(self.params.channel, self.step, src, ("agent", self.id), kind)
-
-    def _wanted_targets(self) -> tuple[int, ...]:
+    def _wanted_targets(self) -> tuple[int, ...]:  # the targets whose positions it waits for
         return self.start.targets if self.params.method == "importance" or self.network else ()
 
     # -- the step ---------------------------------------------------------------------------
     def _ready(self) -> bool:
-        others = {j for j in self.start.in_range
-                  if j != self.id and self._comes(("agent", j), "AgentPos")}
-        if not others <= self.beacons.keys():
-            return False
-        if self.params.method == "boundaries" and self.id in self.start.boundary:
-            if self.rect is None and self._comes(SUPERVISOR, "Rect"):
-                return False
-        wanted = {t for t in self._wanted_targets() if self._comes(("target", t), "TargetPos")}
-        return wanted <= self.targets.keys()
+        beacons, rect, targets = self._awaits
+        return beacons <= self.beacons.keys() and targets <= self.targets.keys() and not (
+            rect and self.rect is None)
+
+    def _awaited(self) -> tuple[frozenset[int], bool, frozenset[int]]:
+        """What the step waits for (fixed by its StepStart): beacons, a ``Rect``?, targets:
+        those the channel will carry (``channel.passes``, the same function as the sender's)."""
+        ch, step, me = self.params.channel, self.step, ("agent", self.id)
+        beacons = frozenset(j for j in self.start.in_range
+                            if j != self.id and passes(ch, step, ("agent", j), me, "AgentPos"))
+        rect = self.params.method == "boundaries" and self.id in self.start.boundary \
+            and passes(ch, step, SUPERVISOR, me, "Rect")
+        targets = frozenset(t for t in self._wanted_targets()
+                            if passes(ch, step, ("target", t), me, "TargetPos"))
+        return beacons, rect, targets
 
     def _receive(self) -> tuple[dict, dict[int, Point], object, bool]:
-        """(beacons for coverage, beacons for the tree, Q(k), boundary?) with best effort's
-        memory (``memory.receive``) when the data plane is best effort."""
+        """(beacons for coverage, for the tree, Q(k), boundary?); best effort: ``receive``."""
         ch, boundary = self.params.channel, self.id in self.start.boundary
         if ch is None:
             heard = listen(self.belief, self.beacons.items(), self.params)
@@ -195,10 +199,6 @@ class AgentProtocol:
         heard = listen(self.belief, rx.beacons.items(), self.params)
         both = mutual(ch, self.step, self.id, rx.current) & heard.keys()
         return heard, {j: heard[j] for j in sorted(both)}, rx.rect, rx.boundary
-
-    @property
-    def network(self) -> bool:
-        return uses_network(self.params)
 
     def _progress(self) -> list[Send]:
         if self.node is None:

@@ -81,6 +81,7 @@ Message = Connect | Initiate | Test | Accept | Reject | Report | ChangeRoot | Ha
 
 KINDS: tuple[type, ...] = (Connect, Initiate, Test, Accept, Reject, Report, ChangeRoot, Halt)
 _CODE = {cls: code for code, cls in enumerate(KINDS)}
+_NAMES = {cls: tuple(f.name for f in fields(cls)) for cls in KINDS}  # in declaration order
 
 
 def _plain(value: object) -> object:
@@ -93,7 +94,7 @@ def _plain(value: object) -> object:
 
 def encode(msg: Message) -> list:
     """A GHS message as a list of plain ints, floats, None and lists (for msgpack)."""
-    return [_CODE[type(msg)], *(_plain(getattr(msg, f.name)) for f in fields(msg))]
+    return [_CODE[type(msg)], *(_plain(getattr(msg, n)) for n in _NAMES[type(msg)])]
 
 
 def _is_int(v: object) -> bool:
@@ -126,7 +127,12 @@ def check_link(i: int, j: int, w: object) -> Weight:
     return w
 
 
+_NOT_NATURAL = ("fragment", "best", "state")  # the fields that are not a plain int >= 0
+
+
 def _field(cls: type, name: str, v: object) -> object:
+    if type(v) is int and v >= 0 and name not in _NOT_NATURAL:
+        return v  # the fast path of step, level and the like
     what = f"{cls.__name__}.{name}"
     if name == "fragment" or (name == "best" and v is not None):
         return _weight(v, what)
@@ -145,7 +151,8 @@ def decode(obj: object) -> Message:
     code = obj[0]
     if not _is_int(code) or not 0 <= code < len(KINDS):
         raise ValueError(f"GHS message: unknown kind {code!r}")
-    cls, names = KINDS[code], [f.name for f in fields(KINDS[code])]
+    cls = KINDS[code]
+    names = _NAMES[cls]
     if len(obj) != 1 + len(names):
         raise ValueError(f"{cls.__name__}: expected {1 + len(names)} items "
                          f"[kind, {', '.join(names)}], got {len(obj)}")

@@ -6,7 +6,16 @@
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from covtrack.common.protocol.fields import _ids, _int, _kind, _payload, _set
+from covtrack.common.protocol.fields import (
+    INT_MAX,
+    MAX_PAYLOAD_BYTES,
+    PROCESS_KINDS,
+    _ids,
+    _int,
+    _kind,
+    _payload,
+    _set,
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -27,9 +36,13 @@ class Frame:
     payload: bytes
 
     def __post_init__(self) -> None:
+        seq, payload = self.seq, self.payload
+        if (_plain_link(self) and type(seq) is int and 0 <= seq <= INT_MAX
+                and type(payload) is bytes and len(payload) <= MAX_PAYLOAD_BYTES):
+            return  # every field already what the converters below would make it
         _link_fields(self)
-        _set(self, "seq", _int(self.seq, "seq"))
-        _set(self, "payload", _payload(self.payload, "payload"))
+        _set(self, "seq", _int(seq, "seq"))
+        _set(self, "payload", _payload(payload, "payload"))
 
 
 @dataclass(frozen=True, slots=True)
@@ -49,6 +62,16 @@ class Ack:
         _link_fields(self)
         _set(self, "cum", _int(self.cum, "cum", lo=-1))
         _set(self, "sack", _ids(self.sack, "sack"))
+
+
+def _plain_link(msg: Any) -> bool:
+    """Are the link fields already normalised (plain ints in range, known kinds)?  The fast
+    path of every frame and ack: ``_link_fields`` would leave them as they are."""
+    rnd, src, dst, sk, dk = msg.round, msg.src, msg.dst, msg.src_kind, msg.dst_kind
+    return (type(rnd) is int and type(src) is int and type(dst) is int
+            and 0 <= rnd <= INT_MAX and 0 <= src <= INT_MAX and 0 <= dst <= INT_MAX
+            and type(sk) is str and type(dk) is str
+            and sk in PROCESS_KINDS and dk in PROCESS_KINDS)
 
 
 def _link_fields(msg: Any) -> None:

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 from covtrack.common.protocol.fields import (
+    INT_MAX,
     MAX_REASON_CHARS,
     GhsBody,
     Point,
@@ -20,6 +21,7 @@ from covtrack.common.protocol.fields import (
     _counters,
     _float,
     _ids,
+    _in_range,
     _int,
     _point,
     _points,
@@ -128,9 +130,16 @@ class AgentPos:
     pos: Point
 
     def __post_init__(self) -> None:
-        _set(self, "step", _int(self.step, "step"))
-        _set(self, "agent_id", _int(self.agent_id, "agent_id"))
-        _set(self, "pos", _point(self.pos, "pos"))
+        step, agent, pos = self.step, self.agent_id, self.pos
+        if type(step) is int and type(agent) is int and 0 <= step <= INT_MAX \
+                and 0 <= agent <= INT_MAX and type(pos) in (list, tuple) and len(pos) == 2:
+            x, y = pos
+            if type(x) is float and type(y) is float and _in_range(x) and _in_range(y):
+                _set(self, "pos", (x, y))  # the fast path of a beacon from the wire
+                return
+        _set(self, "step", _int(step, "step"))
+        _set(self, "agent_id", _int(agent, "agent_id"))
+        _set(self, "pos", _point(pos, "pos"))
 
 
 @dataclass(frozen=True, slots=True)
@@ -145,9 +154,12 @@ class Ghs:
     body: GhsBody
 
     def __post_init__(self) -> None:
-        _set(self, "step", _int(self.step, "step"))
-        _set(self, "src", _int(self.src, "src"))
-        _set(self, "dst", _int(self.dst, "dst"))
+        step, src, dst = self.step, self.src, self.dst
+        if not (type(step) is int and type(src) is int and type(dst) is int
+                and 0 <= step <= INT_MAX and 0 <= src <= INT_MAX and 0 <= dst <= INT_MAX):
+            _set(self, "step", _int(step, "step"))
+            _set(self, "src", _int(src, "src"))
+            _set(self, "dst", _int(dst, "dst"))
         _set(self, "body", _body(self.body, "body"))
 
 

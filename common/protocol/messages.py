@@ -13,6 +13,7 @@ bounded sizes and, when ``n_agents`` / ``n_targets`` are given, known ids; anyth
 """
 
 from dataclasses import fields
+from operator import attrgetter
 from typing import Any
 
 import msgpack
@@ -89,14 +90,19 @@ MESSAGE_TYPES: tuple[type, ...] = (
 PROTOCOL_TYPES: tuple[type, ...] = tuple(t for t in MESSAGE_TYPES if t not in (Frame, Ack))
 _FIELDS = {cls: tuple(f.name for f in fields(cls)) for cls in MESSAGE_TYPES}
 _BY_KIND = {cls.KIND: cls for cls in MESSAGE_TYPES}
+# every kind has two fields or more, so each getter returns a tuple of the values in order
+_VALUES = {cls: attrgetter(*names) for cls, names in _FIELDS.items()}
+# (agent id fields, target id fields) of each kind, checked against n_agents / n_targets
+_ID_FIELDS = {cls: (getattr(cls, "AGENT_IDS", ()), getattr(cls, "TARGET_IDS", ()))
+              for cls in MESSAGE_TYPES}
 
 
 def encode(msg: Message) -> bytes:
     """msgpack bytes of ``msg`` (already valid: it was validated when it was built)."""
-    names = _FIELDS.get(type(msg))
-    if names is None:
+    values = _VALUES.get(type(msg))
+    if values is None:
         raise TypeError(f"not a covtrack message: {type(msg).__name__}")
-    return msgpack.packb([SCHEMA_VERSION, msg.KIND, *[getattr(msg, n) for n in names]])
+    return msgpack.packb([SCHEMA_VERSION, msg.KIND, *values(msg)])
 
 
 def _no_ext(code: int, data: bytes) -> None:
@@ -147,27 +153,29 @@ def decode(data: bytes, *, n_agents: int | None = None, n_targets: int | None = 
     With ``n_agents`` / ``n_targets`` given, agent ids must be < n_agents and target ids
     < n_targets.
     """
-    if n_agents is not None:
+    if n_agents is not None and (type(n_agents) is not int or not 0 <= n_agents <= INT_MAX):
         _int(n_agents, "n_agents")
-    if n_targets is not None:
+    if n_targets is not None and (type(n_targets) is not int or not 0 <= n_targets <= INT_MAX):
         _int(n_targets, "n_targets")
     cls, values = _envelope(_unpack(data))
     try:
         msg = cls(*values)
     except (TypeError, ValueError, OverflowError) as exc:
         raise DecodeError(f"{cls.KIND}: {exc}") from None
-    _check_ids(msg, n_agents, getattr(cls, "AGENT_IDS", ()), "agent")
-    _check_ids(msg, n_targets, getattr(cls, "TARGET_IDS", ()), "target")
-    if isinstance(msg, Frame | Ack):
+    agent_ids, target_ids = _ID_FIELDS[cls]
+    if agent_ids:
+        _check_ids(msg, n_agents, agent_ids, "agent")
+    if target_ids:
+        _check_ids(msg, n_targets, target_ids, "target")
+    if cls is Frame or cls is Ack:
         _check_link_ends(msg, n_agents, n_targets)
     return msg
 
 
 def _check_link_ends(msg: Frame | Ack, n_agents: int | None, n_targets: int | None) -> None:
     """A frame's or ack's ends must be known processes (one supervisor, id 0)."""
-    limits = {"agent": n_agents, "target": n_targets,
-              "supervisor": None if n_agents is None else 1}
-    for end in ("src", "dst"):
-        limit = limits[getattr(msg, f"{end}_kind")]
-        if limit is not None and getattr(msg, end) >= limit:
-            raise DecodeError(f"{msg.KIND}.{end}: unknown id {getattr(msg, end)}")
+    for end, kind, pid in (("src", msg.src_kind, msg.src), ("dst", msg.dst_kind, msg.dst)):
+        limit = n_agents if kind == "agent" else n_targets if kind == "target" else \
+            None if n_agents is None else 1
+        if limit is not None and pid >= limit:
+            raise DecodeError(f"{msg.KIND}.{end}: unknown id {pid}")
