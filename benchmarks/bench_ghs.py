@@ -1,5 +1,6 @@
 """Benchmark of GHS (common.protocol.ghs) on the full r-disk graph against GHS on its relative
-neighbourhood graph (common.protocol.ghs_rng, what the agents run), on the in-memory
+neighbourhood graph (common.protocol.ghs_rng), without and with every node told the node count
+(``rng+count``: the early halt, what the agents of the service model run), on the in-memory
 asynchronous network (tests.support.asyncnet); no Zenoh.
 
 Point sets: ``block`` (default) is the swarm benchmark's square block of agents 2.5 m apart
@@ -61,7 +62,7 @@ class Counted:
 
 def build(pts, full, graph: str) -> dict:
     if graph == "full":
-        return full
+        return full  # "rng" and "rng+count" (every node told N, the early halt) run the RNG
     return {i: rng_links(full[i], {j: pts[j] for j in full[i]}) for i in full}
 
 
@@ -70,7 +71,8 @@ def one_run(pts, full, graph: str, seed: int) -> dict:
     for _ in range(REPEATS):  # same seed, same run: keep the least disturbed wall time
         t0 = time.perf_counter()
         adj, tally = build(pts, full, graph), [0]
-        nodes = {i: Counted(GhsNode(i, 0, adj[i]), tally) for i in adj}
+        total = len(adj) if graph == "rng+count" else None
+        nodes = {i: Counted(GhsNode(i, 0, adj[i], total), tally) for i in adj}
         trace = run(nodes, seed)
         walls.append(time.perf_counter() - t0)
     return {"E": sum(map(len, adj.values())) // 2, "msgs": trace.messages, "frames": tally[0],
@@ -103,7 +105,7 @@ def main() -> None:
         full = disk_graph(pts, COMM_RADIUS_M)
         edges = sum(map(len, full.values())) // 2
         bound = 5 * n * math.log2(n) + 2 * edges
-        runs = {"full": [], "rng": []}
+        runs = {"full": [], "rng": [], "rng+count": []}
         for seed in range(args.seeds):  # A/B interleaved: both graphs see the same load
             for graph in runs:
                 runs[graph].append(one_run(pts, full, graph, seed))

@@ -7,6 +7,7 @@ A failing run prints its case and seed; `run_case(adj, seed, schedule)` replays 
 from __future__ import annotations
 
 import ast
+import itertools
 import math
 import random
 from collections import Counter
@@ -83,10 +84,11 @@ def wake_set(g: nx.Graph, mode: str, rng: random.Random) -> list[int]:
     return sorted(wake)
 
 
-def run_case(adj: Adj, seed: int, schedule: int = 0, step: int = 0):
-    """Fresh nodes, one seeded schedule; deterministic in (adj, seed, schedule, step)."""
+def run_case(adj: Adj, seed: int, schedule: int = 0, step: int = 0, total: bool = False):
+    """Fresh nodes, one seeded schedule; deterministic in (adj, seed, schedule, step, total).
+    ``total``: every node is told the graph's node count (the early halt), as agents are."""
     mode, sigma, spread = SCHEDULES[schedule]
-    nodes = {i: GhsNode(i, step, adj[i]) for i in adj}
+    nodes = {i: GhsNode(i, step, adj[i], len(adj) if total else None) for i in adj}
     wake = wake_set(to_nx(adj), mode, random.Random(seed))
     return nodes, run(nodes, seed, wake, link_sigma=sigma, wake_spread=spread)
 
@@ -111,12 +113,16 @@ def check_run(adj: Adj, nodes: dict[int, GhsNode], trace: Trace, where: str,
 
 
 def check_all_schedules(adj: Adj, label: str, seed: int, reference: Adj | None = None) -> Counter:
+    """Every schedule, without and with the node count; the waits, and ``early``: the runs
+    that ended in an early halt."""
     deferrals: Counter = Counter()
-    for schedule in range(len(SCHEDULES)):
-        nodes, trace = run_case(adj, seed + schedule, schedule)
+    for schedule, total in itertools.product(range(len(SCHEDULES)), (False, True)):
+        nodes, trace = run_case(adj, seed + schedule, schedule, total=total)
         check_run(adj, nodes, trace, f"{label}, replay: run_case(adj, {seed + schedule}, "
-                                     f"{schedule})", reference)
+                                     f"{schedule}, total={total})", reference)
         deferrals += sum((nd.deferrals for nd in nodes.values()), Counter())
+        deferrals["early"] += any(nd.early for nd in nodes.values())
+        assert total or not any(nd.early for nd in nodes.values())
     return deferrals
 
 
@@ -129,8 +135,9 @@ def test_random_geometric_graphs_give_networkx_mst(batch):
         adj = geometric(sweep_size(case), np.random.default_rng(case))
         label = f"case {case} (geometric(sweep_size({case}), default_rng({case})))"
         deferrals += check_all_schedules(adj, label, seed=10 * case)
-    # the three waits of the paper all happened within the batch
+    # the three waits of the paper all happened within the batch, and early halts
     assert deferrals["Connect"] > 0 and deferrals["Test"] > 0 and deferrals["Report"] > 0
+    assert deferrals["early"] > 0
 
 
 # -- GHS over the relative neighbourhood graph (what the agents run, common.protocol.ghs_rng) --
@@ -254,12 +261,32 @@ def test_two_nodes_exchange_exactly_six_messages(seed, schedule):
         assert trace.longest_chain in (3, 4)
 
 
+@pytest.mark.parametrize("seed", range(5))
+@pytest.mark.parametrize("schedule", range(3))
+def test_two_nodes_told_the_count_halt_on_their_crossing_connects(seed, schedule):
+    adj = from_edges(2, {(0, 1): 2.5})
+    nodes, trace = run_case(adj, seed, schedule, total=True)
+    # each Connect says "a fragment of 1"; 1 + 1 = 2 nodes: the merge is the whole tree
+    assert trace.sent_by_type == {"Connect": 2}
+    assert nodes[0].tree_neighbours == [1] and nodes[1].tree_neighbours == [0]
+    assert nodes[0].early and nodes[1].early
+
+
+def test_a_count_larger_than_the_graph_never_halts_early():
+    adj = from_edges(3, {(0, 1): 1.0, (1, 2): 2.0})
+    nodes = {i: GhsNode(i, 0, adj[i], total=4) for i in adj}  # one node too many: no early halt
+    trace = run(nodes, 7, sorted(adj))
+    check_run(adj, nodes, trace, "total=4")
+    assert not any(nd.early for nd in nodes.values()) and trace.sent_by_type["Initiate"] > 0
+
+
 def test_sleeping_node_wakes_on_its_first_message():
     w = (1.0, 0, 1)
     node = GhsNode(1, 0, {0: w, 2: (3.0, 1, 2)})
     out = node.handle(0, ghs.Connect(0, 0))
     # wake-up: Connect on the lightest edge, which is also the sender's: merge at level 1
-    assert out == [Outgoing(0, ghs.Connect(0, 0)), Outgoing(0, ghs.Initiate(0, 1, w, State.FIND))]
+    assert out == [Outgoing(0, ghs.Connect(0, 0, 1)),
+                   Outgoing(0, ghs.Initiate(0, 1, w, State.FIND))]
     assert node.state is State.FOUND and node.received == {"Connect": 1}
 
 
@@ -298,7 +325,8 @@ def test_report_at_core_waits_while_finding():
     assert node.handle(1, ghs.Report(0, None)) == []  # the other core reports: wait
     assert node.deferrals == {"Report": 1}
     out = node.handle(2, ghs.Accept(0))  # our best is 0-2; report it, then the waiting one
-    assert out == [Outgoing(1, ghs.Report(0, b)), Outgoing(2, ghs.Connect(0, 1))]
+    # its Report counts itself; its Connect, both sides of the core (1 + the other's 0)
+    assert out == [Outgoing(1, ghs.Report(0, b, 1)), Outgoing(2, ghs.Connect(0, 1, 1))]
     assert node.deferred == []
 
 
@@ -359,11 +387,12 @@ weights = st.builds(lambda d, a, k: (d, a, a + k), st.floats(0, 1e6), st.integer
                     st.integers(1, 2**31))
 nats = st.integers(0, 2**62)
 messages = st.one_of(
-    st.builds(ghs.Connect, nats, nats),
+    st.builds(ghs.Connect, nats, nats, nats),
     st.builds(ghs.Initiate, nats, nats, weights, st.sampled_from([State.FIND, State.FOUND])),
     st.builds(ghs.Test, nats, nats, weights),
-    *(st.builds(cls, nats) for cls in [ghs.Accept, ghs.Reject, ghs.ChangeRoot, ghs.Halt]),
-    st.builds(ghs.Report, nats, st.none() | weights),
+    *(st.builds(cls, nats) for cls in [ghs.Accept, ghs.Reject, ghs.Halt]),
+    st.builds(ghs.ChangeRoot, nats, nats),
+    st.builds(ghs.Report, nats, st.none() | weights, nats),
 )
 
 
@@ -385,9 +414,11 @@ def test_encode_decode_round_trip(msg):
 @pytest.mark.parametrize("obj, match", [
     ("Connect", "non-empty list"), ([], "non-empty list"), (None, "non-empty list"),
     ([99, 0, 0], "unknown kind 99"), ([-1, 0], "unknown kind"), ([True, 0, 0], "unknown kind"),
-    (["0", 0, 0], "unknown kind"), ([0, 0], "Connect: expected 3 items"),
-    ([3, 0, 0], "Accept: expected 2 items"), ([0, -1, 0], "Connect.step"),
-    ([0, 0, 1.0], "Connect.level"), ([0, 0, True], "Connect.level"),
+    (["0", 0, 0], "unknown kind"), ([0, 0, 0], "Connect: expected 4 items"),
+    ([3, 0, 0], "Accept: expected 2 items"), ([0, -1, 0, 1], "Connect.step"),
+    ([0, 0, 1.0, 1], "Connect.level"), ([0, 0, True, 1], "Connect.level"),
+    ([0, 0, 0, -1], "Connect.size"), ([5, 0, None, 1.5], "Report.size"),
+    ([6, 0, True], "ChangeRoot.size"), ([6, 0], "ChangeRoot: expected 3 items"),
     ([1, 0, 1, [1.0, 0], 1], "Initiate.fragment"), ([1, 0, 1, "w", 1], "Initiate.fragment"),
     ([1, 0, 1, [math.nan, 0, 1], 1], "finite"), ([1, 0, 1, [math.inf, 0, 1], 1], "finite"),
     ([1, 0, 1, [-0.5, 0, 1], 1], ">= 0"), ([1, 0, 1, [True, 0, 1], 1], "finite"),
@@ -395,8 +426,8 @@ def test_encode_decode_round_trip(msg):
     ([1, 0, 1, [1.0, -1, 1], 1], "non-negative int"), ([1, 0, 1, [1.0, 0, 1.5], 1], "int"),
     ([1, 0, 1, [1.0, 0, 1], 0], "Initiate.state"), ([1, 0, 1, [1.0, 0, 1], 3], "state"),
     ([1, 0, 1, [1.0, 0, 1], 1.0], "state"), ([1, 0, 1, [1.0, 0, 1], True], "state"),
-    ([2, 0, 1, None], "Test.fragment"), ([5, 0, "inf"], "Report.best"),
-    ([5, 0, [1.0, 0, 1, 2]], "Report.best"), ([7, 0, 0], "Halt: expected 2 items"),
+    ([2, 0, 1, None], "Test.fragment"), ([5, 0, "inf", 1], "Report.best"),
+    ([5, 0, [1.0, 0, 1, 2], 1], "Report.best"), ([7, 0, 0], "Halt: expected 2 items"),
 ])
 def test_decode_rejects_malformed_input(obj, match):
     with pytest.raises(ValueError, match=match):
@@ -415,10 +446,10 @@ def graphs(draw) -> Adj:
 
 
 @settings(max_examples=300, deadline=None)
-@given(graphs(), st.integers(0, 2**32), st.integers(0, 2))
-def test_property_any_graph_any_schedule(adj, seed, schedule):
-    nodes, trace = run_case(adj, seed, schedule)
-    check_run(adj, nodes, trace, f"seed={seed} schedule={schedule} adj={adj}")
+@given(graphs(), st.integers(0, 2**32), st.integers(0, 2), st.booleans())
+def test_property_any_graph_any_schedule(adj, seed, schedule, total):
+    nodes, trace = run_case(adj, seed, schedule, total=total)
+    check_run(adj, nodes, trace, f"seed={seed} schedule={schedule} total={total} adj={adj}")
 
 
 @settings(max_examples=50, deadline=None)

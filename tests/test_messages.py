@@ -110,15 +110,15 @@ def test_round_trip_examples(msg):
 
 def test_wire_layout_is_positional():
     data = encode(AgentPos(6, 1, (0.25, 0.5)))
-    assert msgpack.unpackb(data) == [5, "AgentPos", 6, 1, [0.25, 0.5]]
-    assert msgpack.unpackb(encode(Stop(2, "x"))) == [5, "Stop", 2, "x"]
+    assert msgpack.unpackb(data) == [6, "AgentPos", 6, 1, [0.25, 0.5]]
+    assert msgpack.unpackb(encode(Stop(2, "x"))) == [6, "Stop", 2, "x"]
     start = StepStart(4, (1,), (0, 1, 2), (0,), (0, 2))  # version 2: in_range; 5: pose last
-    assert msgpack.unpackb(encode(start)) == [5, "StepStart", 4, [1], [0, 1, 2], [0], [0, 2],
+    assert msgpack.unpackb(encode(start)) == [6, "StepStart", 4, [1], [0, 1, 2], [0], [0, 2],
                                               None]
     posed = StepStart(4, (), (0,), (), (), (1.5, -2, 0.25))
     assert msgpack.unpackb(encode(posed))[-1] == [1.5, -2.0, 0.25]
     info = Info(4, 0, 2, False, (0.0, 1.0, -1.0, 2.0), (1,), ((0.5, 0.5),))  # version 3
-    assert msgpack.unpackb(encode(info)) == [5, "Info", 4, 0, 2, False, [0.0, 1.0, -1.0, 2.0],
+    assert msgpack.unpackb(encode(info)) == [6, "Info", 4, 0, 2, False, [0.0, 1.0, -1.0, 2.0],
                                              [1], [[0.5, 0.5]]]
     done = msgpack.unpackb(encode(DONE))  # version 3: rect, known_targets, heard_targets;
     assert done[-5:] == [None] * 5  # version 4: beacons_missing, beacons_stale last
@@ -278,7 +278,7 @@ def test_decode_rejects_malformed_envelope(data, match):
     reject(data, match)
 
 
-@pytest.mark.parametrize("version", [0, 1, 2, 3, 4, 6, -1, "5", 5.0, True, None, [5]])
+@pytest.mark.parametrize("version", [0, 1, 2, 3, 4, 5, 7, -1, "6", 6.0, True, None, [6]])
 def test_decode_rejects_wrong_version(version):
     reject(pack([version, *wire(EXAMPLES[4])[1:]]), "schema version")
 

@@ -219,11 +219,11 @@ class AgentProtocol:
             self.sensed = cover(self.belief, self.heard, rect, boundary, targets, self.params)
         self.links = ghs_rng.rng_links(links(self.id, self.belief, tree_links), tree_links,
                                        ghs_rng.linked_by(self.params.channel, self.step))
-        self.node = ghs.GhsNode(self.id, self.step, self.links)
+        total = None if self.network else len(self.start.live)  # the early halt's count
+        self.node = ghs.GhsNode(self.id, self.step, self.links, total)
         outs = self.node.start()
         held, self.ghs_held = self.ghs_held, []
-        for g in held:
-            outs += self._deliver(g)
+        outs += [o for g in held for o in self._deliver(g)]
         return self._wrap(outs) + self._progress()
 
     def _on_ghs(self, msg: m.Ghs) -> list[Send]:

@@ -7,7 +7,10 @@ Minimum-Weight Spanning Trees", ACM TOPLAS 5(1):66-77, 1983 (the seed paper's
 The node follows the paper's appendix rule by rule (wake-up, Connect, Initiate, test, Test,
 Accept, Reject, report, Report, change-root, ChangeRoot). Additions, all documented in
 docs/ghs.md: a Halt broadcast over the tree started by both core nodes when the core finds no
-outgoing edge (so every node, not only the core, learns that its tree links are final); a step
+outgoing edge (so every node, not only the core, learns that its tree links are final); with
+``total`` (the graph's node count) known, the early halt: Reports count the nodes of each
+search, ChangeRoot and Connect carry the fragment's count, and two fragments that merge into
+one holding every node broadcast Halt at once instead of searching for an edge there is not; a step
 tag on every message (messages of another step are ignored and counted); deferred messages kept
 in a list and retried only after a message has been handled, never re-queued in a busy loop.
 Edge weights are (distance, min id, max id), compared lexicographically, hence unique.  The
@@ -80,8 +83,13 @@ def _lt(a: Weight | None, b: Weight | None) -> bool:
 class GhsNode:
     """One node of GHS. Drive it with start() and handle(); it never does I/O."""
 
-    def __init__(self, node_id: int, step: int, neighbours: Mapping[int, Weight]) -> None:
+    def __init__(self, node_id: int, step: int, neighbours: Mapping[int, Weight],
+                 total: int | None = None) -> None:
+        """``total``: the number of nodes of the whole graph, if known (the early halt)."""
         self.node_id = natural(node_id, "node_id")
+        self.total = None if total is None else natural(total, "total")
+        self.size = 1  # the nodes of this node's subtree counted in the current search
+        self.frag_size = 1  # the nodes its fragment is known to hold (a lower bound)
         self.step = natural(step, "step")
         self.neighbours = {j: check_link(node_id, j, w) for j, w in neighbours.items()}
         self._order = sorted(self.neighbours, key=self.neighbours.__getitem__)
@@ -94,6 +102,7 @@ class GhsNode:
         self.test_edge: int | None = None
         self.find_count = 0
         self.halted = False
+        self.early = False  # halted at a merge that held every node (the early halt)
         self.deferred: list[tuple[int, Message]] = []
         self.sent: Counter[str] = Counter()
         self.received: Counter[str] = Counter()
@@ -170,7 +179,7 @@ class GhsNode:
             return []
         m = self._order[0]
         self.edge[m] = Edge.BRANCH
-        return [self._send(m, Connect(self.step, 0))]
+        return [self._send(m, Connect(self.step, 0, 1))]
 
     def _on_connect(self, src: int, msg: Connect) -> list[Outgoing]:
         if msg.level < self.level:  # absorb the lower-level fragment
@@ -179,12 +188,16 @@ class GhsNode:
                 self.find_count += 1
             return [self._send(src, Initiate(self.step, self.level, self.fragment, self.state))]
         # same level, and we sent Connect on this edge too: merge into level + 1
+        if self.total is not None and self.frag_size + msg.size == self.total:
+            self.early = True  # every node is in the merged fragment: the tree is final
+            return self._halt(exclude=src)
         return [self._send(src, Initiate(self.step, self.level + 1, self.neighbours[src],
                                          State.FIND))]
 
     def _on_initiate(self, src: int, msg: Initiate) -> list[Outgoing]:
         self.level, self.fragment, self.state = msg.level, msg.fragment, msg.state
         self.in_branch, self.best_edge, self.best_wt = src, None, None
+        self.size = 1
         out = []
         for j in self._order:
             if j != src and self.edge[j] is Edge.BRANCH:
@@ -227,16 +240,18 @@ class GhsNode:
     def _report(self) -> list[Outgoing]:
         if self.find_count == 0 and self.test_edge is None:
             self.state = State.FOUND
-            return [self._send(self.in_branch, Report(self.step, self.best_wt))]
+            return [self._send(self.in_branch, Report(self.step, self.best_wt, self.size))]
         return []
 
     def _on_report(self, src: int, msg: Report) -> list[Outgoing]:
         if src != self.in_branch:
             self.find_count -= 1
+            self.size += msg.size
             if _lt(msg.best, self.best_wt):
                 self.best_edge, self.best_wt = src, msg.best
             return self._report()
         if _lt(self.best_wt, msg.best):  # the best outgoing edge is on our side of the core
+            self.frag_size = self.size + msg.size  # both sides of the core, counted
             return self._change_root()
         if msg.best is None and self.best_wt is None:  # no outgoing edge: the tree is final
             return self._halt(exclude=src)
@@ -245,11 +260,12 @@ class GhsNode:
     def _change_root(self) -> list[Outgoing]:
         j = self.best_edge
         if self.edge[j] is Edge.BRANCH:
-            return [self._send(j, ChangeRoot(self.step))]
+            return [self._send(j, ChangeRoot(self.step, self.frag_size))]
         self.edge[j] = Edge.BRANCH
-        return [self._send(j, Connect(self.step, self.level))]
+        return [self._send(j, Connect(self.step, self.level, self.frag_size))]
 
     def _on_change_root(self, src: int, msg: ChangeRoot) -> list[Outgoing]:
+        self.frag_size = msg.size
         return self._change_root()
 
     def _halt(self, exclude: int) -> list[Outgoing]:

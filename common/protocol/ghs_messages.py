@@ -1,7 +1,9 @@
 """GHS message kinds and their wire encoding (Gallager, Humblet, Spira, ACM TOPLAS 1983).
 
 The messages of the paper's appendix — Connect, Initiate, Test, Accept, Reject, Report,
-ChangeRoot — plus Halt (docs/ghs.md), each tagged with the step it belongs to.  On the wire a
+ChangeRoot — plus Halt (docs/ghs.md), each tagged with the step it belongs to; Report,
+ChangeRoot and Connect also carry a count of the fragment's nodes (the early halt of
+docs/ghs.md).  On the wire a
 message is ``[kind, step, *fields]`` of plain ints, floats, None and lists (msgpack-ready);
 ``decode`` validates every field and raises ValueError naming the bad one.  Edge weights are
 (distance, min id, max id), compared lexicographically, hence unique.  The node that exchanges
@@ -31,6 +33,7 @@ class State(IntEnum):
 class Connect:
     step: int
     level: int
+    size: int = 0  # agents the sender's fragment is known to hold (0: not counted)
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,11 +65,13 @@ class Reject:
 class Report:
     step: int
     best: Weight | None  # None is the paper's infinity: no outgoing edge in the subtree
+    size: int = 0  # the nodes of the subtree that took part in this search (the sender's too)
 
 
 @dataclass(frozen=True, slots=True)
 class ChangeRoot:
     step: int
+    size: int = 0  # the fragment's counted nodes, from its core to the Connect's sender
 
 
 @dataclass(frozen=True, slots=True)

@@ -62,10 +62,11 @@ __all__ = [
     "MESSAGE_TYPES", "PROTOCOL_TYPES", "SCHEMA_VERSION", "DecodeError", "decode", "encode",
 ]
 
-SCHEMA_VERSION = 5  # 2: StepStart.in_range (the radio medium's links); 3: TargetRange, Info,
+SCHEMA_VERSION = 6  # 2: StepStart.in_range (the radio medium's links); 3: TargetRange, Info,
 # Done.rect / known_targets / heard_targets (the network information model); 4:
 # Done.beacons_missing / beacons_stale (best-effort delivery); 5: StepStart.pose (a process
-# that rejoined is told where it stands)
+# that rejoined is told where it stands); 6: the GHS Connect, Report and ChangeRoot in a Ghs
+# body carry a node count (the early halt, docs/ghs.md)
 
 
 class DecodeError(ValueError):
