@@ -181,8 +181,8 @@ def test_batches_survive_the_envelope_and_msgpack(n):
 
 
 @pytest.mark.parametrize("body, match", [
-    ([[0, 0, 0], [99, 0]], "unknown kind 99"), ([[0, 0, 0], 5], "non-empty list"),
-    ([[0, 0, 0]] * (BATCH_MAX + 1), "GHS batch: 17 messages"), ([[]], "non-empty list"),
+    ([[0, 0, 0, 1], [99, 0]], "unknown kind 99"), ([[0, 0, 0, 1], 5], "non-empty list"),
+    ([[0, 0, 0, 1]] * (BATCH_MAX + 1), "GHS batch: 17 messages"), ([[]], "non-empty list"),
 ])
 def test_a_malformed_batch_is_refused_whole(body, match):
     with pytest.raises(ValueError, match=match):
