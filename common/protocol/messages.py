@@ -92,6 +92,7 @@ PROTOCOL_TYPES: tuple[type, ...] = tuple(t for t in MESSAGE_TYPES if t not in (F
 _FIELDS = {cls: tuple(f.name for f in fields(cls)) for cls in MESSAGE_TYPES}
 _BY_KIND = {cls.KIND: cls for cls in MESSAGE_TYPES}
 # every kind has two fields or more, so each getter returns a tuple of the values in order
+assert all(len(names) >= 2 for names in _FIELDS.values()), "a kind of one field: see encode"
 _VALUES = {cls: attrgetter(*names) for cls, names in _FIELDS.items()}
 # (agent id fields, target id fields) of each kind, checked against n_agents / n_targets
 _ID_FIELDS = {cls: (getattr(cls, "AGENT_IDS", ()), getattr(cls, "TARGET_IDS", ()))
