@@ -30,6 +30,7 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks.bench_core
 	$(BIN)/python -m benchmarks.bench_ghs
+	$(BIN)/python -m benchmarks.bench_frame
 	$(BIN)/python -m benchmarks.bench_rerun
 
 bench-distributed: $(STAMP)
