@@ -17,7 +17,11 @@ def main() -> int:
     except KeyboardInterrupt:  # nothing has started yet
         print("covtrack: interrupted", file=sys.stderr)
         _exit_now(130)
-    code = cli_main()
+    try:
+        code = cli_main()
+    except KeyboardInterrupt:  # a Ctrl-C in the instant before the report ignores the next ones
+        print("covtrack: interrupted", file=sys.stderr)
+        _exit_now(130)
     if code == 130:
         _exit_now(code)
     return code

@@ -25,6 +25,7 @@ from covtrack.supervisor.cli_args import (
 )
 from covtrack.supervisor.deploy import compose
 from covtrack.supervisor.output import figures_cli
+from covtrack.supervisor.output.report import report_end, report_interrupted
 from covtrack.supervisor.study import sweep
 
 
@@ -72,7 +73,7 @@ def cmd_run(args) -> int:
                        "open_run": args.open, "secret_file": args.secret_file}
     summary = execute(sc, out, mode=mode, run_id=run_id, rerun=args.rerun,
                       rerun_url=args.rerun_connect, progress=not args.no_progress, **distributed)
-    return _report(summary, out)
+    return report_end(summary, out)
 
 
 def low_latency_line(mode) -> None:
@@ -96,25 +97,6 @@ def _warn_reduced(sc) -> None:
         print(f"covtrack: warning: r = {sc.agents.comm_radius_m} m < 2s: the sensing radius is "
               f"reduced from {sc.agents.sensing_radius_m} m to r/2 = {s} m (paper, Sec. 3.3)",
               file=sys.stderr)
-
-
-def _report(summary: dict, out: Path) -> int:
-    """One line on stderr unless the run completed; on stdout the outcome, the final metrics,
-    the plots and the command that opens the recording (``report``); the exit status:
-    0 completed, 1 failed or aborted, 130 interrupted (``recorder.EXIT_STATUS``)."""
-    from covtrack.supervisor.output.recorder import EXIT_STATUS
-    from covtrack.supervisor.output.report import end_lines
-
-    outcome, at = summary["outcome"], summary.get("stopped_at_step")
-    where = f" at step {at}" if at is not None else ""
-    if outcome == "interrupted":
-        print(f"covtrack: run interrupted{where}", file=sys.stderr)
-    elif outcome != "completed":
-        print(f"covtrack: error: run {outcome}{where}: {summary.get('error')}", file=sys.stderr)
-    print(f"{outcome}: {summary['steps_completed']} steps -> {out}")
-    for line in end_lines(summary, out):
-        print(line)
-    return EXIT_STATUS.get(outcome, 1)
 
 
 def _client(args, kind: str):
@@ -176,7 +158,7 @@ def cmd_resume(args) -> int:
     low_latency_line(args.low_latency)
     summary = resume(Path(args.run_dir), rerun=args.rerun, progress=not args.no_progress,
                      low_latency=args.low_latency)
-    return _report(summary, Path(args.run_dir))
+    return report_end(summary, Path(args.run_dir))
 
 
 def cmd_supervisor(args) -> int:
@@ -220,7 +202,7 @@ def _supervisor(args, sc, low_latency: bool) -> int:
                                        "access": "open" if cred is None else "closed",
                                        "faults": fault_summary(sc, events)},
                          error=end.error)
-    return _report(summary, out)
+    return report_end(summary, out)
 
 
 def cmd_router(args) -> int:
@@ -269,10 +251,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return COMMANDS[args.command](args)
     except KeyboardInterrupt as exc:  # RunInterrupted: the run's summary.json is written
-        if hasattr(exc, "summary"):
-            return _report(exc.summary, exc.path)
-        print("covtrack: interrupted", file=sys.stderr)
-        return 130
+        return report_interrupted(exc)
     except RunWriteError as exc:  # e.g. the disk full, and summary.json not written either
         print(f"covtrack: error: {exc}", file=sys.stderr)
         return 1

@@ -161,3 +161,25 @@ def test_on_a_terminal_the_bar_is_redrawn_in_place_over_the_whole_previous_line(
     assert len(draws) == 3 and draws[-1].endswith("\n")
     assert "50000.0 ms" in draws[1] and "10000.0 ms" in draws[2]
     assert len(draws[2].rstrip("\n")) == len(draws[1])  # padded: nothing of it remains
+
+
+def test_a_second_ctrl_c_while_an_interrupted_run_is_reported_is_ignored(tmp_path, monkeypatch,
+                                                                         capsys):
+    """The report of an interrupted run is printed whole even if SIGINT comes meanwhile (seen
+    in CI: a second Ctrl-C 0.15 s after the first cut it with a traceback)."""
+    import os
+    import signal
+
+    from covtrack.supervisor.output.recorder import RunInterrupted
+
+    def lines_then_ctrl_c(summary, out):
+        os.kill(os.getpid(), signal.SIGINT)  # delivered here, between two bytecodes
+        return ["the last line"]
+
+    monkeypatch.setattr(report, "end_lines", lines_then_ctrl_c)
+    summary = {"outcome": "interrupted", "stopped_at_step": 2, "steps_completed": 2}
+    before = signal.getsignal(signal.SIGINT)
+    assert report.report_interrupted(RunInterrupted(summary, tmp_path)) == 130
+    out, err = capsys.readouterr()
+    assert err == "covtrack: run interrupted at step 2\n" and out.endswith("the last line\n")
+    assert signal.getsignal(signal.SIGINT) is before  # the caller's handler is back

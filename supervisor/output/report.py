@@ -8,7 +8,8 @@
 The first line is the outcome (as before); the others appear when there is something to show:
 the last recorded step's metrics, the figures written, and a command that opens the Rerun
 recording here (the ``rerun`` next to this Python, else the one on PATH).  Plain ASCII, so any
-terminal shows it.
+terminal shows it.  ``report_end`` prints it all and gives the exit status;
+``report_interrupted`` does so after a Ctrl-C, ignoring any further one while it prints.
 """
 
 from __future__ import annotations
@@ -17,7 +18,9 @@ import math
 import os
 import shlex
 import shutil
+import signal
 import sys
+import threading
 from pathlib import Path
 
 
@@ -94,3 +97,36 @@ def end_lines(summary: dict, out: Path) -> list[str]:
         lines.append(f"open the recording: {rerun_command()} {_shown(rrd)}"
                      f"   (or: covtrack view {_shown(out)})")
     return lines
+
+
+def report_interrupted(exc: KeyboardInterrupt) -> int:
+    """The report of an interrupted command; a further Ctrl-C meanwhile is ignored (main
+    thread), since the run is over and only its last lines would be lost."""
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
+    try:
+        if hasattr(exc, "summary"):
+            return report_end(exc.summary, exc.path)
+        print("covtrack: interrupted", file=sys.stderr)
+        return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+
+
+def report_end(summary: dict, out: Path) -> int:
+    """One line on stderr unless the run completed; on stdout the outcome, the final metrics,
+    the plots and the command that opens the recording (``report``); the exit status:
+    0 completed, 1 failed or aborted, 130 interrupted (``recorder.EXIT_STATUS``)."""
+    from covtrack.supervisor.output.recorder import EXIT_STATUS
+
+    outcome, at = summary["outcome"], summary.get("stopped_at_step")
+    where = f" at step {at}" if at is not None else ""
+    if outcome == "interrupted":
+        print(f"covtrack: run interrupted{where}", file=sys.stderr)
+    elif outcome != "completed":
+        print(f"covtrack: error: run {outcome}{where}: {summary.get('error')}", file=sys.stderr)
+    print(f"{outcome}: {summary['steps_completed']} steps -> {out}")
+    for line in end_lines(summary, out):
+        print(line)
+    return EXIT_STATUS.get(outcome, 1)
