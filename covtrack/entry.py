@@ -14,13 +14,10 @@ import sys
 def main() -> int:
     try:
         from covtrack.supervisor.cli import main as cli_main
-    except KeyboardInterrupt:  # nothing has started yet
-        print("covtrack: interrupted", file=sys.stderr)
-        _exit_now(130)
-    try:
+
         code = cli_main()
-    except KeyboardInterrupt:  # a Ctrl-C in the instant before the report ignores the next ones
-        print("covtrack: interrupted", file=sys.stderr)
+    except KeyboardInterrupt:  # during the imports, or in the instant before the report
+        print("covtrack: interrupted", file=sys.stderr)  # ignores further ones
         _exit_now(130)
     if code == 130:
         _exit_now(code)
