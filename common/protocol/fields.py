@@ -133,15 +133,12 @@ def _counters(value: Any, name: str) -> dict[str, int]:
     return dict(sorted(items))
 
 
-_in_range = math.isfinite  # a float a message may carry
-
-
 def _body(value: Any, name: str, depth: int = 1) -> GhsBody:
     out = []
     for item in _seq(value, name, GHS_MAX_LEN):  # plain ints and floats inline, the rest below
         kind = type(item)
         if not ((kind is int and INT_MIN <= item <= INT_MAX) or (kind is float and
-                                                                  _in_range(item))):
+                                                                  math.isfinite(item))):
             item = _body_item(item, name, depth)
         out.append(item)
     return tuple(out)

@@ -132,21 +132,19 @@ def check_link(i: int, j: int, w: object) -> Weight:
     return w
 
 
-_NOT_NATURAL = ("fragment", "best", "state")  # the fields that are not a plain int >= 0
-
-
 def _field(cls: type, name: str, v: object) -> object:
-    if type(v) is int and v >= 0 and name not in _NOT_NATURAL:
-        return v  # the fast path of step, level and the like
-    what = f"{cls.__name__}.{name}"
     if name == "fragment" or (name == "best" and v is not None):
-        return _weight(v, what)
+        return _weight(v, f"{cls.__name__}.{name}")
     if name == "state":
         if v not in (State.FIND, State.FOUND) or not _is_int(v):
-            raise ValueError(f"{what}: expected {int(State.FIND)} (Find) or "
+            raise ValueError(f"{cls.__name__}.{name}: expected {int(State.FIND)} (Find) or "
                              f"{int(State.FOUND)} (Found), got {v!r}")
         return State(v)
-    return None if name == "best" else natural(v, what)
+    if name == "best":
+        return None
+    if type(v) is int and v >= 0:
+        return v  # step, level, size: a plain natural, the common case
+    return natural(v, f"{cls.__name__}.{name}")
 
 
 def decode(obj: object) -> Message:

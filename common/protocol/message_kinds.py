@@ -9,6 +9,7 @@ name defined here.
 """
 
 from dataclasses import dataclass, field
+from math import isfinite
 from typing import Any, ClassVar
 
 from covtrack.common.protocol.fields import (
@@ -21,7 +22,6 @@ from covtrack.common.protocol.fields import (
     _counters,
     _float,
     _ids,
-    _in_range,
     _int,
     _point,
     _points,
@@ -134,7 +134,7 @@ class AgentPos:
         if type(step) is int and type(agent) is int and 0 <= step <= INT_MAX \
                 and 0 <= agent <= INT_MAX and type(pos) in (list, tuple) and len(pos) == 2:
             x, y = pos
-            if type(x) is float and type(y) is float and _in_range(x) and _in_range(y):
+            if type(x) is float and type(y) is float and isfinite(x) and isfinite(y):
                 _set(self, "pos", (x, y))  # the fast path of a beacon from the wire
                 return
         _set(self, "step", _int(step, "step"))
