@@ -213,7 +213,7 @@ def test_ten_thousand_malformed_payloads_change_nothing(tmp_path, request):
 
     from covtrack.runtime.session import client_config, open_session
 
-    sc = _base(80, "faults.latency_ms=2.0")  # ~8 s of steps: ~2x the 10 000 sprayed during it
+    sc = _base(80, "faults.latency_ms=2.0")  # 80 steps: the spray below has 10 000 out by step 40
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"
     run_id = "spray" + str(port)
@@ -231,14 +231,16 @@ def test_ten_thousand_malformed_payloads_change_nothing(tmp_path, request):
         with open_session(client_config([ep])) as session:
             pubs = [session.declare_publisher(k, congestion_control=zenoh.CongestionControl.BLOCK)
                     for k in keys]
-            stale = None
+            stale, done = None, 0
             while sent[0] < 40_000 and not stop.is_set():
                 if sent[0] % 100 == 0:
                     done = _lines(tmp_path / "dist" / "steps.jsonl")
                     stale = round_of(done - 2, 0) if done >= 3 else None
                 pubs[rng.randrange(len(pubs))].put(_malformed(rng, sc.n_agents, stale))
                 sent[0] += 1
-                if sent[0] % 40 == 0:
+                # Paced by the run's steps, not the clock: 250 per step done, so 10 000 are out
+                # by step 40 of 80 however fast the steps go; ahead of that pace it rests.
+                if sent[0] % 40 == 0 and sent[0] >= 250 * (done + 1):
                     time.sleep(0.01)
 
     sprayer = threading.Thread(target=spray)
