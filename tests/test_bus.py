@@ -321,7 +321,7 @@ def test_start_order_does_not_matter_and_router_stops_on_sigterm(tmp_path):
     opened = {}
 
     def connect_early():
-        with open_session(client_config([endpoint], timeout_ms=5000)) as session:
+        with open_session(client_config([endpoint], timeout_ms=30_000)) as session:
             opened["t"] = time.monotonic()
             opened["routers"] = [str(z) for z in session.info.routers_zid()]
 
@@ -330,10 +330,15 @@ def test_start_order_does_not_matter_and_router_stops_on_sigterm(tmp_path):
     time.sleep(0.2)  # the client is already retrying when the router starts
     proc = start_router(endpoint, log)
     try:
-        t_router = time.monotonic()
+        # from the moment the router listens (its start-up is not the client's retry): within
+        # two of the client's longest retry periods (500 ms), not Zenoh's default 4 s
+        deadline = time.monotonic() + WAIT_S
+        while f"listening on {endpoint}" not in log.read_text() and time.monotonic() < deadline:
+            time.sleep(0.005)
+        t_listen = time.monotonic()
         client.join(timeout=WAIT_S)
         assert not client.is_alive() and len(opened["routers"]) == 1
-        assert opened["t"] - t_router < 2.0
+        assert opened["t"] - t_listen < 1.0
     finally:
         status = stop_process(proc)
     assert status == 0

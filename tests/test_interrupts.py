@@ -127,10 +127,14 @@ def _interrupt(tmp_path: Path, when, steps: int = 500, second_after: float | Non
                 p.send_signal(signal.SIGINT)
             _, err = p.communicate(timeout=60)
             took = time.monotonic() - sent
+        except BaseException:
+            procs.kill_survivors()
+            raise
+        procs.stop()
+        try:
+            procs.assert_none_alive(grace_s=5.0)  # checked before anything is killed
         finally:
             procs.kill_survivors()
-        procs.stop()
-        procs.assert_none_alive(grace_s=5.0)
     return p.returncode, err, run, took
 
 

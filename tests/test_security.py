@@ -9,6 +9,7 @@ one, and count the frames it received and rejected in ``msgs_rejected``.
 
 from __future__ import annotations
 
+import dataclasses
 import socket
 import threading
 import time
@@ -32,7 +33,7 @@ from covtrack.supervisor.run.central import run_centralized
 from covtrack.supervisor.run.distributed import Timeouts
 
 pytestmark = pytest.mark.integration
-STEPS = 120  # 3 s or more of steps to attack in (a base step takes ~25 ms, more under load)
+STEPS = 120  # the attack starts after step 0; step 118 waits until it is over
 SUP = ("supervisor", 0)
 
 
@@ -70,6 +71,19 @@ def _run_under_attack(tmp_path, monkeypatch, attack, **kw):
     sc = load("scenarios/base.toml", [f"run.steps={STEPS}"])
     run_dir, run_id = tmp_path / "dist", "sec" + str(port)
     attacker = Attack(run_dir, f"tcp/127.0.0.1:{port}", run_id, attack)
+    real_hooks = launch.Launch.hooks
+
+    def hooks(self):  # the run's last steps wait for the attack: it overlaps however fast they go
+        h = real_hooks(self)
+
+        def during(k: int) -> None:
+            if k == STEPS - 2:
+                attacker.done.wait(60)
+            h.during_step(k)
+
+        return dataclasses.replace(h, during_step=during)
+
+    monkeypatch.setattr(launch.Launch, "hooks", hooks)
     attacker.start()
     summary = launch.run_distributed(sc, run_dir, run_id, rerun="off",
                                      progress=False, timeouts=Timeouts(step_s=30.0), **kw)
