@@ -9,7 +9,9 @@ comm radius is r = 2 s = 6 m.  Every node wakes spontaneously; one seeded schedu
 Prints one Markdown table: per N and graph, the links E, the GHS messages of one step, the
 envelopes they travel in (``ghs.frames``: one per peer and moment), the bound 5 N log2 N + 2 E
 of the *full* disk graph and the messages' share of it, the longest causal chain of messages
-(hops), and the wall time per run (best of 3 repeats of the same seeded run, building the
+(hops), the longest chain behind the moment each node's tree links were settled (``chain to
+settled``: what the step waits for; the rest is the final Reports and the Halt), and the wall
+time per run (best of 3 repeats of the same seeded run, building the
 nodes and pruning included).  No assertions.
 
     .venv/bin/python -m benchmarks.bench_ghs [--seeds 5] [--points block|uniform]
@@ -24,7 +26,7 @@ import time
 import numpy as np
 
 from covtrack.common.geometry.mst import disk_graph
-from covtrack.common.protocol.ghs import GhsNode, frames
+from covtrack.common.protocol.ghs import GhsNode, Outgoing, frames
 from covtrack.common.protocol.ghs_rng import rng_links
 from tests.support.asyncnet import run
 
@@ -44,20 +46,27 @@ def points(kind: str, n: int) -> dict[int, tuple[float, float]]:
 
 
 class Counted:
-    """A GhsNode that also counts the envelopes its outputs travel in (``ghs.frames``)."""
+    """A GhsNode that also counts the envelopes its outputs travel in (``ghs.frames``), and
+    keeps a Lamport clock of hops (messages travel as (depth, message)): ``settled_at`` is the
+    longest causal chain behind the moment its tree links were settled (what its Done waits
+    for, ``GhsNode.settled``)."""
 
     def __init__(self, node: GhsNode, tally: list[int]) -> None:
-        self.node, self.tally = node, tally
+        self.node, self.tally, self.clock, self.settled_at = node, tally, 0, None
 
     def start(self):
         return self._count(self.node.start())
 
-    def handle(self, src, msg):
+    def handle(self, src, stamped):
+        depth, msg = stamped
+        self.clock = max(self.clock, depth)
         return self._count(self.node.handle(src, msg))
 
     def _count(self, outs):
         self.tally[0] += len(frames(outs))
-        return outs
+        if self.settled_at is None and self.node.settled:
+            self.settled_at = self.clock
+        return [Outgoing(o.dst, (self.clock + 1, o.msg)) for o in outs]
 
 
 def build(pts, full, graph: str) -> dict:
@@ -77,6 +86,7 @@ def one_run(pts, full, graph: str, seed: int) -> dict:
         walls.append(time.perf_counter() - t0)
     return {"E": sum(map(len, adj.values())) // 2, "msgs": trace.messages, "frames": tally[0],
             "chain": trace.longest_chain, "wall_ms": 1e3 * min(walls),
+            "settled": max(nd.settled_at for nd in nodes.values()),
             "tree": sorted((i, j) for i, nd in nodes.items() for j in nd.node.tree_neighbours)}
 
 
@@ -86,7 +96,8 @@ def row(n: int, graph: str, runs: list[dict], bound: float) -> list[str]:
 
     return [str(n), graph, f"{mean('E'):.0f}", f"{mean('msgs'):.0f}", f"{mean('frames'):.0f}",
             f"{bound:.0f}", f"{max(r['msgs'] for r in runs) / bound:.2f}", f"{mean('chain'):.0f}",
-            str(max(r["chain"] for r in runs)), f"{mean('wall_ms'):.1f}"]
+            str(max(r["chain"] for r in runs)), f"{mean('settled'):.0f}",
+            f"{mean('wall_ms'):.1f}"]
 
 
 def main() -> None:
@@ -95,7 +106,7 @@ def main() -> None:
     parser.add_argument("--points", choices=("block", "uniform"), default="block")
     args = parser.parse_args()
     header = ["N", "graph", "E", "messages", "envelopes", "bound (full)", "max msgs/bound",
-              "chain", "max chain", "ms/run"]
+              "chain", "max chain", "chain to settled", "ms/run"]
     print(f"GHS per step, {args.points} points, r = {COMM_RADIUS_M} m, {args.seeds} schedules "
           f"per N (means unless marked max)\n")
     print("| " + " | ".join(header) + " |")
@@ -112,7 +123,7 @@ def main() -> None:
         for graph, rs in runs.items():
             print("| " + " | ".join(row(n, graph, rs, bound)) + " |")
         if len({tuple(r["tree"]) for rs in runs.values() for r in rs}) != 1:
-            print(f"| {n} | TREES DIFFER | | | | | | | | |")
+            print(f"| {n} | TREES DIFFER | | | | | | | | | |")
 
 if __name__ == "__main__":
     main()

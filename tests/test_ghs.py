@@ -84,11 +84,30 @@ def wake_set(g: nx.Graph, mode: str, rng: random.Random) -> list[int]:
     return sorted(wake)
 
 
+class Watched(GhsNode):
+    """A GhsNode that keeps its tree links as they were when it first was ``settled`` (what an
+    agent reports in Done), and whether the Halt had reached it by then."""
+
+    settled_tree: list[int] | None = None
+    settled_before_halt = False
+
+    def start(self) -> list[Outgoing]:
+        return self._watch(super().start())
+
+    def handle(self, src: int, msg: ghs.Message) -> list[Outgoing]:
+        return self._watch(super().handle(src, msg))
+
+    def _watch(self, out: list[Outgoing]) -> list[Outgoing]:
+        if self.settled_tree is None and self.settled:
+            self.settled_tree, self.settled_before_halt = self.tree_neighbours, not self.halted
+        return out
+
+
 def run_case(adj: Adj, seed: int, schedule: int = 0, step: int = 0, total: bool = False):
     """Fresh nodes, one seeded schedule; deterministic in (adj, seed, schedule, step, total).
     ``total``: every node is told the graph's node count (the early halt), as agents are."""
     mode, sigma, spread = SCHEDULES[schedule]
-    nodes = {i: GhsNode(i, step, adj[i], len(adj) if total else None) for i in adj}
+    nodes = {i: Watched(i, step, adj[i], len(adj) if total else None) for i in adj}
     wake = wake_set(to_nx(adj), mode, random.Random(seed))
     return nodes, run(nodes, seed, wake, link_sigma=sigma, wake_spread=spread)
 
@@ -99,6 +118,9 @@ def check_run(adj: Adj, nodes: dict[int, GhsNode], trace: Trace, where: str,
     ``adj``: the pruned graph's runs are checked against the full graph's tree)."""
     g = to_nx(adj)
     assert all(nd.halted for nd in nodes.values()), f"a node did not halt: {where}"
+    settled = {i: nd.settled_tree for i, nd in nodes.items()}  # what each agent reports
+    assert settled == {i: nd.tree_neighbours for i, nd in nodes.items()}, \
+        f"a node settled on links that are not its final tree links: {where}"
     assert not any(nd.deferred for nd in nodes.values()), f"deferred messages left: {where}"
     links = {(i, j) for i, nd in nodes.items() for j in nd.tree_neighbours}
     assert all((j, i) in links for i, j in links), f"ends of a link disagree: {where}"
@@ -122,6 +144,8 @@ def check_all_schedules(adj: Adj, label: str, seed: int, reference: Adj | None =
                                      f"{schedule}, total={total})", reference)
         deferrals += sum((nd.deferrals for nd in nodes.values()), Counter())
         deferrals["early"] += any(nd.early for nd in nodes.values())
+        deferrals["settled before the Halt"] += sum(nd.settled_before_halt for nd in
+                                                    nodes.values())
         assert total or not any(nd.early for nd in nodes.values())
     return deferrals
 
@@ -137,7 +161,7 @@ def test_random_geometric_graphs_give_networkx_mst(batch):
         deferrals += check_all_schedules(adj, label, seed=10 * case)
     # the three waits of the paper all happened within the batch, and early halts
     assert deferrals["Connect"] > 0 and deferrals["Test"] > 0 and deferrals["Report"] > 0
-    assert deferrals["early"] > 0
+    assert deferrals["early"] > 0 and deferrals["settled before the Halt"] > 0
 
 
 # -- GHS over the relative neighbourhood graph (what the agents run, common.protocol.ghs_rng) --
@@ -274,7 +298,7 @@ def test_two_nodes_told_the_count_halt_on_their_crossing_connects(seed, schedule
 
 def test_a_count_larger_than_the_graph_never_halts_early():
     adj = from_edges(3, {(0, 1): 1.0, (1, 2): 2.0})
-    nodes = {i: GhsNode(i, 0, adj[i], total=4) for i in adj}  # one node too many: no early halt
+    nodes = {i: Watched(i, 0, adj[i], total=4) for i in adj}  # one node too many: no early halt
     trace = run(nodes, 7, sorted(adj))
     check_run(adj, nodes, trace, "total=4")
     assert not any(nd.early for nd in nodes.values()) and trace.sent_by_type["Initiate"] > 0
@@ -348,7 +372,7 @@ def test_messages_of_another_step_are_ignored_and_counted():
 @pytest.mark.parametrize("seed", range(3))
 def test_stale_messages_do_not_disturb_a_run(seed):
     adj = geometric(25, np.random.default_rng(seed))
-    nodes = {i: GhsNode(i, 5, adj[i]) for i in adj}
+    nodes = {i: Watched(i, 5, adj[i]) for i in adj}
     for i, node in nodes.items():
         for j in adj[i]:
             for msg in ALL_KINDS:

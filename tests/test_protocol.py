@@ -71,12 +71,12 @@ def test_a_crash_mid_step_is_respawned_and_the_run_equals_centralised(case, seed
 
 
 def test_a_redone_step_rewinds_the_agents_that_had_finished_it():
-    """Agent 2 dies on its last message of step 0: agents 0, 1, 3 and 4 had sent Done(0) and
-    moved, 5 had not; the redo of step 0 rewinds all five to where step 0 began."""
-    system = System(BASE, 3, [Crash(("agent", 2), 0, 12)])
+    """Agent 2 dies on its 8th message of step 0: agents 0, 1 and 3 had sent Done(0) and
+    moved, 4 and 5 had not; the redo of step 0 rewinds all five to where step 0 began."""
+    system = System(BASE, 3, [Crash(("agent", 2), 0, 8)])
     assert_same_run(system.run(), REFERENCE["base"])
     agents = {i: p for (kind, i), p in system.procs.items() if kind == "agent"}
-    assert [i for i, p in agents.items() if round_of(0, 0) in p.finished] == [0, 1, 3, 4]
+    assert [i for i, p in agents.items() if round_of(0, 0) in p.finished] == [0, 1, 3]
     assert [i for i, p in agents.items() if p.proto.counters["redone"]] == [0, 1, 3, 4, 5]
     assert lost(system) == ["agent:2"]
 

@@ -17,6 +17,7 @@ from covtrack.common.protocol.agent import AgentProtocol
 from covtrack.common.protocol.link import round_of
 from covtrack.common.protocol.medium import in_range, pairs_within
 from covtrack.common.scenario.schema import from_dict
+from covtrack.common.types import SUPERVISOR
 from tests.support.system import System, assert_same_run, beacon_pairs, central
 
 SIXTEEN = {"run": {"name": "sixteen", "steps": 12},  # the scenario of tests/test_distributed.py
@@ -74,7 +75,9 @@ def test_a_wrong_superset_from_the_medium_still_drops_the_beacon_beyond_r():
     out = a.handle(round_of(0, 0), m.AgentPos(0, 2, (10.0, 0.0)))
     assert a.counters["beyond_radio"] == 1
     assert list(a.sensed.heard) == [1] and list(a.sensed.coverage.voronoi) == [1]
-    assert {(s.dst, s.msg.KIND) for s in out} == {(("agent", 1), "Ghs")}  # GHS with 1 only
+    # GHS with 1 only: its one link is its tree link at once, so Done goes out with it
+    assert {(s.dst, s.msg.KIND) for s in out} == {(("agent", 1), "Ghs"), (SUPERVISOR, "Done")}
+    assert a.node.settled and not a.node.halted and a.node.tree_neighbours == [1]
 
 
 def test_a_beacon_from_outside_the_medium_links_is_dropped():

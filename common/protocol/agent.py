@@ -13,19 +13,19 @@ round the supervisor started it with (``common.protocol.link.round_of(k, attempt
    and C_i (``common.control.pipeline.sense``, as the centralised run).
 4. GHS (``common.protocol.ghs``) over the r-links in the RNG (``ghs_rng``), held until it starts;
    weight (distance, min id, max id); one ``Ghs`` envelope per peer and moment (``ghs.frames``).
-5. When GHS halts: the Ando limit with the tree neighbours, move (``pipeline.act``), send
-   ``Done(k)``.
+5. When GHS has settled its tree links (``GhsNode.settled``, mostly before the Halt reaches it):
+   the Ando limit with the tree neighbours, move (``pipeline.act``), ``Done(k)``; GHS goes on.
 
-In the network information model (``tracking.information = "network"``) the supervisor sends
-no ``Rect`` and names no boundary agent; ``StepStart.targets`` are the targets within radio
-range, whose ``TargetPos`` the agent waits for whatever the method.  Step 3 keeps only the radio
-model (``pipeline.listen``); when GHS halts the agent gathers Q(k) and the targets over the tree
-(``Info``, the saturation of ``common.protocol.convergecast``), then decides whether it is a
-boundary agent, covers (``pipeline.cover``), moves and reports what it knew in ``Done``.
+In the network information model (``tracking.information = "network"``) the supervisor sends no
+``Rect`` and names no boundary agent; ``StepStart.targets`` are the targets within radio range,
+whose ``TargetPos`` the agent waits for whatever the method. Step 3 keeps only the radio model
+(``pipeline.listen``); when its tree links are settled the agent gathers Q(k) and the targets over
+the tree (``Info``, the saturation of ``common.protocol.convergecast``), then decides whether it is
+a boundary agent, covers (``pipeline.cover``), moves and reports what it knew in ``Done``.
 
-Messages of a later round are held until it starts; those of an earlier round (or of the current
-one once Done is sent) are stale and dropped.  A ``StepStart`` of a new round for the same step
-(a step redone after a crash) rewinds the agent to where the step began; ``pose`` overrides it.
+Messages of a later round are held until it starts; those of an earlier round, or of the current
+one after Done but for ``Ghs``, are stale and dropped. A ``StepStart`` of a new round for the same
+step (a redo after a crash) rewinds the agent to where the step began; ``pose`` overrides it.
 """
 
 from __future__ import annotations
@@ -93,7 +93,7 @@ class AgentProtocol:
         if self.start is None:
             return "waiting for StepStart"
         missing = sorted(set(self.start.in_range) - {self.id} - self.beacons.keys())
-        ghs_state = "none" if self.node is None else ("halted" if self.node.halted else "running")
+        ghs_state = "none" if self.node is None else "settled" if self.node.settled else "running"
         info = "" if self.gather is None else ", info " + (
             "known" if self.gather.result else f"heard from {sorted(self.gather.heard)}")
         return (f"round {self.round}: beacons missing {missing}, rect "
@@ -108,8 +108,8 @@ class AgentProtocol:
             self._future[rnd].append(msg)
             self.counters["held_future"] += 1
             return []
-        if rnd < self.round or self.finished or isinstance(msg, m.StepStart):
-            self.counters["stale"] += 1
+        if rnd < self.round or isinstance(msg, m.StepStart) or self.finished and msg.KIND != "Ghs":
+            self.counters["stale"] += 1  # (GHS goes on after Done: the others may need it)
             return []
         return self._on_current(msg)
 
@@ -203,7 +203,7 @@ class AgentProtocol:
     def _progress(self) -> list[Send]:
         if self.node is None:
             return self._compute() if self._ready() else []
-        if not self.node.halted or self.finished:
+        if not self.node.settled or self.finished:
             return []
         if not self.network:
             return self._finish()

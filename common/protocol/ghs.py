@@ -7,7 +7,8 @@ Minimum-Weight Spanning Trees", ACM TOPLAS 5(1):66-77, 1983 (the seed paper's
 The node follows the paper's appendix rule by rule (wake-up, Connect, Initiate, test, Test,
 Accept, Reject, report, Report, change-root, ChangeRoot). Additions, all documented in
 docs/ghs.md: a Halt broadcast over the tree started by both core nodes when the core finds no
-outgoing edge (so every node, not only the core, learns that its tree links are final); with
+outgoing edge (so every node, not only the core, learns that its tree links are final);
+``settled``, true once no edge of the node is Basic, when its tree links are final already; with
 ``total`` (the graph's node count) known, the early halt: Reports count the nodes of each
 search, ChangeRoot and Connect carry the fragment's count, and two fragments that merge into
 one holding every node broadcast Halt at once instead of searching for an edge there is not; a step
@@ -119,6 +120,13 @@ class GhsNode:
     def tree_neighbours(self) -> list[int]:
         """Ids across BRANCH edges, sorted; final once `halted` is True."""
         return sorted(j for j, s in self.edge.items() if s is Edge.BRANCH)
+
+    @property
+    def settled(self) -> bool:
+        """No edge is left BASIC (or the node halted): `tree_neighbours` is final already.
+        An edge leaves BASIC only for good, and a BRANCH edge is a minimum spanning tree edge
+        and a REJECTED one is not; the node still takes part in the algorithm until it halts."""
+        return self.halted or Edge.BASIC not in self.edge.values()
 
     def start(self) -> list[Outgoing]:
         """Spontaneous wake-up; does nothing if the node is already awake."""
