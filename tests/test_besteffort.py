@@ -189,7 +189,7 @@ def test_ghs_on_asymmetric_knowledge_builds_networkx_minimum_spanning_forest(bat
             wake = set(random.Random(seed).sample(sorted(adj), k=n // (seed + 1)))
             wake |= {min(c) for c in nx.connected_components(g) if not wake & c}
             run(nodes, 100 * case + seed, sorted(wake), link_sigma=1.0 + seed)
-            assert all(nd.halted for nd in nodes.values()), f"case {case} seed {seed}"
+            assert all(nd.settled for nd in nodes.values()), f"case {case} seed {seed}"
             got = {(min(i, j), max(i, j)) for i, nd in nodes.items() for j in nd.tree_neighbours}
             assert got == want, f"case {case} seed {seed}"
 

@@ -117,7 +117,7 @@ def check_run(adj: Adj, nodes: dict[int, GhsNode], trace: Trace, where: str,
     """The run over ``adj`` is right; its tree is networkx's MST of ``reference`` (default
     ``adj``: the pruned graph's runs are checked against the full graph's tree)."""
     g = to_nx(adj)
-    assert all(nd.halted for nd in nodes.values()), f"a node did not halt: {where}"
+    assert all(nd.settled for nd in nodes.values()), f"a node did not settle: {where}"
     settled = {i: nd.settled_tree for i, nd in nodes.items()}  # what each agent reports
     assert settled == {i: nd.tree_neighbours for i, nd in nodes.items()}, \
         f"a node settled on links that are not its final tree links: {where}"
@@ -127,8 +127,13 @@ def check_run(adj: Adj, nodes: dict[int, GhsNode], trace: Trace, where: str,
     mst = {tuple(sorted(e)) for e in nx.minimum_spanning_tree(to_nx(reference or adj)).edges}
     assert {(i, j) for i, j in links if i < j} == mst, f"tree differs from networkx: {where}"
     assert trace.messages <= message_bound(adj), f"{trace.messages} messages: {where}"
-    halts = sum(max(len(c) - 2, 0) for c in nx.connected_components(g))
-    assert trace.sent_by_type.get("Halt", 0) == halts, where
+    # the two core nodes of each component halt; only an early halt is broadcast (over the
+    # whole graph: its count is every node), once on each tree edge but the core edge
+    early, halted = any(nd.early for nd in nodes.values()), {i for i in nodes if nodes[i].halted}
+    cores = [len(halted & c) for c in nx.connected_components(g)]
+    assert halted == set(nodes) if early else cores == [min(len(c), 2) for c in
+                                                      nx.connected_components(g)], where
+    assert trace.sent_by_type.get("Halt", 0) == (max(len(adj) - 2, 0) if early else 0), where
     sent = sum((nd.sent for nd in nodes.values()), Counter())
     received = sum((nd.received for nd in nodes.values()), Counter())
     assert sent == received == Counter(trace.sent_by_type), where

@@ -13,7 +13,7 @@ round the supervisor started it with (``common.protocol.link.round_of(k, attempt
    and C_i (``common.control.pipeline.sense``, as the centralised run).
 4. GHS (``common.protocol.ghs``) over the r-links in the RNG (``ghs_rng``), held until it starts;
    weight (distance, min id, max id); one ``Ghs`` envelope per peer and moment (``ghs.frames``).
-5. When GHS has settled its tree links (``GhsNode.settled``, mostly before the Halt reaches it):
+5. When GHS has settled its tree links (``GhsNode.settled``, mostly long before GHS has ended):
    the Ando limit with the tree neighbours, move (``pipeline.act``), ``Done(k)``; GHS goes on.
 
 In the network information model (``tracking.information = "network"``) the supervisor sends no

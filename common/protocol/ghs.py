@@ -4,16 +4,16 @@ Reference: R. G. Gallager, P. A. Humblet, P. M. Spira, "A Distributed Algorithm 
 Minimum-Weight Spanning Trees", ACM TOPLAS 5(1):66-77, 1983 (the seed paper's
 [Gallager-ACM_TPLS1983], proposed there to distribute its Algorithm "MST calculation").
 
-The node follows the paper's appendix rule by rule (wake-up, Connect, Initiate, test, Test,
-Accept, Reject, report, Report, change-root, ChangeRoot). Additions, all documented in
-docs/ghs.md: a Halt broadcast over the tree started by both core nodes when the core finds no
-outgoing edge (so every node, not only the core, learns that its tree links are final);
-``settled``, true once no edge of the node is Basic, when its tree links are final already; with
-``total`` (the graph's node count) known, the early halt: Reports count the nodes of each
-search, ChangeRoot and Connect carry the fragment's count, and two fragments that merge into
-one holding every node broadcast Halt at once instead of searching for an edge there is not; a step
-tag on every message (messages of another step are ignored and counted); deferred messages kept
-in a list and retried only after a message has been handled, never re-queued in a busy loop.
+The node follows the paper's appendix rule by rule (wake-up, Connect, Initiate, test, Test, Accept,
+Reject, report, Report, change-root, ChangeRoot). Additions, all documented in docs/ghs.md:
+``settled``, true once no edge of the node is Basic, when its tree links are final (when the core
+finds no outgoing edge only the two core nodes halt, as in the paper, and every node is settled by
+then); with ``total`` (the graph's node count) known, the early halt: Reports count the nodes of
+each search, ChangeRoot and Connect carry the fragment's count, and two fragments that merge into
+one holding every node broadcast Halt over the tree at once instead of searching for an edge there
+is not; a step tag on every message (messages of another step are ignored and counted); deferred
+messages kept in a list and retried only after a message has been handled, never re-queued in a
+busy loop.
 Edge weights are (distance, min id, max id), compared lexicographically, hence unique.  The
 message kinds and their wire encoding are in ``common.protocol.ghs_messages`` (re-exported here).
 """
@@ -118,7 +118,7 @@ class GhsNode:
 
     @property
     def tree_neighbours(self) -> list[int]:
-        """Ids across BRANCH edges, sorted; final once `halted` is True."""
+        """Ids across BRANCH edges, sorted; final once `settled` is True."""
         return sorted(j for j, s in self.edge.items() if s is Edge.BRANCH)
 
     @property
@@ -261,8 +261,8 @@ class GhsNode:
         if _lt(self.best_wt, msg.best):  # the best outgoing edge is on our side of the core
             self.frag_size = self.size + msg.size  # both sides of the core, counted
             return self._change_root()
-        if msg.best is None and self.best_wt is None:  # no outgoing edge: the tree is final
-            return self._halt(exclude=src)
+        if msg.best is None and self.best_wt is None:  # no outgoing edge: the tree is final,
+            self.halted = True  # and every node is settled already: no Halt to broadcast
         return []
 
     def _change_root(self) -> list[Outgoing]:
