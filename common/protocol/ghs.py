@@ -125,7 +125,7 @@ class GhsNode:
     def settled(self) -> bool:
         """No edge is left BASIC (or the node halted): `tree_neighbours` is final already.
         An edge leaves BASIC only for good, and a BRANCH edge is a minimum spanning tree edge
-        and a REJECTED one is not; the node still takes part in the algorithm until it halts."""
+        and a REJECTED one is not; the node still answers the others' messages after it."""
         return self.halted or Edge.BASIC not in self.edge.values()
 
     def start(self) -> list[Outgoing]:
