@@ -27,9 +27,9 @@ def test_wakes_a_blocked_loop_after_its_deadline():
 def test_no_wake_once_disarmed():
     alarm, fired = make()
     try:
-        alarm.arm(time.monotonic() + 0.5)  # disarmed long before the deadline, even on a slow CI
+        alarm.arm(time.monotonic() + 2.0)  # disarmed long before the deadline, even on a slow CI
         alarm.disarm()
-        assert not fired.wait(0.8)
+        assert not fired.wait(2.5)
     finally:
         alarm.stop()
 

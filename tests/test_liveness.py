@@ -95,7 +95,7 @@ def test_a_router_killed_mid_run_is_named_at_once_and_nothing_is_respawned(
     assert summary["error"].startswith("router crashed: killed by SIGKILL (log "), summary
     assert summary["stopped_at_step"] in (4, 5)  # the step under way when the router died
     detection = stopped[0] - acted[0]
-    assert 0 <= detection < 3.0, detection
+    assert 0 <= detection < 10.0, detection  # the router's exit, not a step timeout (60 s)
     assert summary["processes"] == 19  # router, 6 agents, 12 targets: nobody respawned
     assert len(procs.started_with("agent", run_id)) == 6
     procs.assert_none_alive(grace_s=10)
@@ -214,11 +214,15 @@ def test_exit_text_names_the_signal():
 class Blocking:
     """A context manager whose enter blocks (as zenoh.open waiting for its router)."""
 
-    def __init__(self, seconds: float):
-        self.seconds, self.entered, self.exited = seconds, False, threading.Event()
+    def __init__(self, seconds: float, until: threading.Event | None = None):
+        self.seconds, self.until = seconds, until  # blocks ``seconds``, or until ``until`` is set
+        self.entered, self.exited = False, threading.Event()
 
     def __enter__(self):
-        time.sleep(self.seconds)
+        if self.until is None:
+            time.sleep(self.seconds)
+        else:
+            self.until.wait(self.seconds)
         self.entered = True
         return self
 
@@ -234,7 +238,8 @@ def test_interruptible_gives_the_value_and_exits_the_context():
 
 
 def test_an_interrupt_during_a_blocking_enter_is_raised_and_the_late_context_is_exited():
-    cm = Blocking(0.5)
+    release = threading.Event()  # the enter blocks until the interrupt has been raised
+    cm = Blocking(30.0, until=release)
     old = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGINT)).start()
@@ -242,6 +247,7 @@ def test_an_interrupt_during_a_blocking_enter_is_raised_and_the_late_context_is_
             pytest.fail("the body must not run")
         assert not cm.entered  # raised while the enter still blocked
     finally:
+        release.set()
         signal.signal(signal.SIGINT, old)
     assert cm.exited.wait(5.0)  # the helper thread exits it once it is entered
 
