@@ -8,16 +8,36 @@ gone by then.
 """
 
 import os
+import signal
 import sys
+
+_SWALLOWED = []  # Ctrl-Cs that Python dropped while covtrack was imported
+
+
+def _unraisable(hook):
+    """``sys.unraisablehook`` for the imports: a KeyboardInterrupt raised inside a callback they
+    run (importlib's module-lock weakref callback, seen) is "ignored" by Python, and the command
+    would go on as if no Ctrl-C had come; it is noted instead (and not printed)."""
+    def unraisable(info) -> None:
+        if isinstance(info.exc_value, KeyboardInterrupt):
+            _SWALLOWED.append(info.exc_value)
+        else:
+            hook(info)
+    return unraisable
 
 
 def main() -> int:
     try:
+        previous, sys.unraisablehook = sys.unraisablehook, _unraisable(sys.unraisablehook)
         from covtrack.supervisor.cli import main as cli_main
 
+        sys.unraisablehook = previous
+        if _SWALLOWED:
+            raise KeyboardInterrupt
         code = cli_main()
     except KeyboardInterrupt:  # during the imports, or in the instant before the report
-        print("covtrack: interrupted", file=sys.stderr)  # ignores further ones
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the message below is the last word
+        print("covtrack: interrupted", file=sys.stderr)
         _exit_now(130)
     if code == 130:
         _exit_now(code)

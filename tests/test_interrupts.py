@@ -188,3 +188,32 @@ def test_ctrl_c_twice_gives_a_summary_and_no_traceback(tmp_path, gap_s):
                                       second_after=gap_s)
     print(f"\nSIGINT twice, {gap_s} s apart: exit {code} {took:.3f} s after the first")
     _check_interrupted(code, err, run, took)
+
+
+SWALLOWING_IMPORT = '''
+import os, signal, sys, time, weakref
+
+class Finder:  # importing the CLI runs a weakref callback, and the Ctrl-C lands inside it
+    def find_spec(self, name, path=None, target=None):
+        if name == "covtrack.supervisor.cli":
+            class X:
+                pass
+            x = X()
+            keep = weakref.ref(x, lambda _: (os.kill(os.getpid(), signal.SIGINT), time.sleep(2)))
+            del x
+        return None
+
+sys.meta_path.insert(0, Finder())
+from covtrack.entry import main
+sys.argv = ["covtrack", "--version"]
+sys.exit(main())
+'''
+
+
+def test_a_ctrl_c_that_python_drops_inside_an_import_callback_still_stops_the_command():
+    """Python prints a KeyboardInterrupt raised in a weakref callback as "Exception ignored" and
+    goes on (seen once in CI: importlib's module-lock callback during ``covtrack run``'s imports;
+    the run then completed with status 0): the command must still end with status 130."""
+    p = subprocess.run([sys.executable, "-c", SWALLOWING_IMPORT], cwd=ROOT, capture_output=True,
+                       text=True, timeout=60, preexec_fn=default_sigint)
+    assert (p.returncode, p.stderr, p.stdout) == (130, "covtrack: interrupted\n", "")
