@@ -183,3 +183,23 @@ def test_a_second_ctrl_c_while_an_interrupted_run_is_reported_is_ignored(tmp_pat
     out, err = capsys.readouterr()
     assert err == "covtrack: run interrupted at step 2\n" and out.endswith("the last line\n")
     assert signal.getsignal(signal.SIGINT) is before  # the caller's handler is back
+
+
+def test_an_exception_a_ctrl_c_caused_ends_the_run_interrupted_and_others_failed():
+    """A Ctrl-C in an extension module's import comes back as ``ImportError("initialization
+    failed")`` raised from the KeyboardInterrupt (pybind11's ``raise_from``; seen in CI 1.2 s
+    into ``covtrack run``, which then ended "failed", status 1): that run was interrupted."""
+    from covtrack.supervisor.output.recorder import run_outcome
+
+    with run_outcome() as end:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as ctrl_c:
+            raise ImportError("initialization failed") from ctrl_c
+    assert (end.outcome, end.error) == ("interrupted", "interrupted by the user")
+    with run_outcome() as end:
+        try:
+            raise ValueError("a real fault")
+        except ValueError as cause:
+            raise ImportError("initialization failed") from cause
+    assert end.outcome == "failed" and "initialization failed" in end.error

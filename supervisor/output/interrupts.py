@@ -47,3 +47,17 @@ def _deliver(signum: int, handler) -> None:
         handler(signum, None)  # e.g. default_int_handler raises KeyboardInterrupt
     elif handler == signal.SIG_DFL:
         os.kill(os.getpid(), signum)  # its default action, now that the step is on disk
+
+
+def caused_by_ctrl_c(exc: BaseException) -> bool:
+    """Whether ``exc`` came of a KeyboardInterrupt: an extension module whose import is
+    interrupted raises ``ImportError("initialization failed")`` from it (pybind11's
+    ``raise_from``; seen in CI, a Ctrl-C 1.2 s into ``covtrack run``)."""
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+

@@ -29,6 +29,7 @@ from covtrack.common.control.lloyd import Params
 from covtrack.common.metrics import View, evaluate
 from covtrack.common.scenario.schema import Scenario
 from covtrack.supervisor.output.divergence import Divergence
+from covtrack.supervisor.output.interrupts import caused_by_ctrl_c
 from covtrack.supervisor.output.interrupts import interrupts_deferred as _interrupts_deferred
 from covtrack.supervisor.output.rundir import (
     RunDir,
@@ -91,8 +92,10 @@ def run_outcome() -> Iterator[Ending]:
         yield end
     except KeyboardInterrupt:
         end.outcome, end.error = "interrupted", INTERRUPTED
-    except Exception as exc:
-        end.outcome, end.error = "failed", describe(exc)
+    except Exception as exc:  # a Ctrl-C may come back as another exception (caused_by_ctrl_c)
+        interrupted = caused_by_ctrl_c(exc)
+        end.outcome = "interrupted" if interrupted else "failed"
+        end.error = INTERRUPTED if interrupted else describe(exc)
 
 
 class RecordingUnavailable(ValueError):
