@@ -37,6 +37,7 @@ from covtrack.supervisor.output.rundir import read_metrics, read_steps
 from covtrack.supervisor.run import launch
 from covtrack.supervisor.run.central import run_centralized
 from covtrack.supervisor.run.distributed import Timeouts
+from tests.support.hooks import during_steps
 from tests.support.system import beacon_pairs
 
 
@@ -67,25 +68,15 @@ def distributed(sc, tmp: Path, low_latency: bool) -> dict:
     """One distributed run: its step times, start-up, messages per step and RSS."""
     run_id = f"bench-{sc.run.name}-{int(time.time() * 1000) % 10**8}"
     samples: list[list[float]] = []
-    real_hooks = launch.Launch.hooks
 
-    def hooks(self):
-        h = real_hooks(self)
+    def during(k: int, _run) -> None:
+        if k == 2:
+            samples.append(rss_mb(run_id))
 
-        def during(k):
-            if k == 2:
-                samples.append(rss_mb(run_id))
-            h.during_step(k)
-
-        return dataclasses.replace(h, during_step=during)
-
-    launch.Launch.hooks = hooks
     out = tmp / f"d-{low_latency}-{run_id}"
-    try:
+    with during_steps(during):
         summary = launch.run_distributed(sc, out, run_id, rerun="off", progress=False,
                                          timeouts=Timeouts(step_s=120), low_latency=low_latency)
-    finally:
-        launch.Launch.hooks = real_hooks
     rows = read_metrics(out)
     ms = [r["step_wall_ms"] for r in rows[1:]]
     kinds = [k for k in rows[0] if k.startswith("msgs_") and rows[0][k] >= 0]

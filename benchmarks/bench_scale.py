@@ -39,6 +39,7 @@ from covtrack.supervisor.output.rundir import read_metrics, read_steps
 from covtrack.supervisor.run import launch
 from covtrack.supervisor.run.central import run_centralized
 from covtrack.supervisor.run.distributed import Timeouts
+from tests.support.hooks import during_steps
 from tests.support.system import beacon_pairs
 
 STEPS = {6: 40, 16: 30, 50: 20, 100: 15, 200: 10}
@@ -94,25 +95,17 @@ def distributed(sc, tmp: Path, launcher: str) -> dict:
     os.environ["COVTRACK_LAUNCHER"] = launcher
     run_id = f"scale-{sc.n_agents}-{launcher}-{int(time.time() * 1000) % 10**8}"
     sample: list[tuple[float, int]] = []
-    real_hooks = launch.Launch.hooks
 
-    def hooks(self):
-        h = real_hooks(self)
+    def during(k: int, _run) -> None:
+        if k == 2:
+            sample.append(pss_mb(descendants(os.getpid())))
 
-        def during(k):
-            if k == 2:
-                sample.append(pss_mb(descendants(os.getpid())))
-            h.during_step(k)
-
-        return dataclasses.replace(h, during_step=during)
-
-    launch.Launch.hooks = hooks
     out = tmp / run_id
     try:
-        summary = launch.run_distributed(sc, out, run_id, rerun="off", progress=True,
-                                         timeouts=Timeouts(startup_s=300, step_s=300))
+        with during_steps(during):
+            summary = launch.run_distributed(sc, out, run_id, rerun="off", progress=True,
+                                             timeouts=Timeouts(startup_s=300, step_s=300))
     finally:
-        launch.Launch.hooks = real_hooks
         os.environ.pop("COVTRACK_LAUNCHER")
     rows = read_metrics(out) if summary["outcome"] == "completed" else []
     kinds = [k for k in (rows or [{}])[0] if k.startswith("msgs_") and rows[0][k] >= 0]

@@ -7,7 +7,6 @@ process started here is killed in ``finally``.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import random
@@ -30,6 +29,7 @@ from covtrack.supervisor.output.rundir import read_metrics, read_steps
 from covtrack.supervisor.run.central import run_centralized
 from covtrack.supervisor.run.distributed import Timeouts
 from covtrack.supervisor.run.launch import run_distributed
+from tests.support.hooks import during_steps
 from tests.support.procs import ProcessWatch
 
 pytestmark = pytest.mark.integration
@@ -152,26 +152,15 @@ def test_a_hung_agent_is_detected_after_the_lease(tmp_path):
     sc = _base(10)
     stopped: list[float] = []
 
-    def stop_agent(k: int) -> None:
+    def stop_agent(k: int, _run) -> None:
         if k == 4 and not stopped:
             (pid,) = _pids(f"agent --run-id {run_id} --id 2 ")
             os.kill(pid, signal.SIGSTOP)
             stopped.append(time.time())
 
-    import covtrack.supervisor.run.launch as launch
-
-    real_hooks = launch.Launch.hooks
-
-    def hooks(self):
-        h = real_hooks(self)
-        return dataclasses.replace(h, during_step=stop_agent)
-
-    launch.Launch.hooks = hooks
-    try:
+    with during_steps(stop_agent):
         summary = run_distributed(sc, tmp_path / "dist", run_id, rerun="off", progress=False,
                                   timeouts=Timeouts(step_s=30.0))
-    finally:
-        launch.Launch.hooks = real_hooks
     assert summary["outcome"] == "completed", summary["error"]
     (lost,) = summary["faults"]["lost"]
     assert lost["process"] == "agent:2"

@@ -9,7 +9,6 @@ supervisor is an outage, not a crash: the run goes on and equals the centralised
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import signal
@@ -17,12 +16,12 @@ import subprocess
 import sys
 import threading
 import time
+from contextlib import ExitStack
 from pathlib import Path
 
 import pytest
 
 import covtrack.supervisor.run.distributed as distributed
-import covtrack.supervisor.run.launch as launch
 from covtrack.common.protocol.actions import Advance, Forget, Respawn, Wait
 from covtrack.common.protocol.link import round_of
 from covtrack.common.scenario.schema import load
@@ -32,6 +31,7 @@ from covtrack.supervisor.output.compare import compare_runs
 from covtrack.supervisor.output.rundir import read_steps
 from covtrack.supervisor.run.central import run_centralized
 from covtrack.supervisor.run.launch import run_distributed
+from tests.support.hooks import during_steps
 from tests.support.procs import ProcessWatch
 from tests.test_barrier import AGENTS, TARGETS, barrier, ready, target_pos
 
@@ -55,25 +55,20 @@ def _router_pid(fleet) -> int:
 
 
 @pytest.fixture
-def at_step(monkeypatch):
+def at_step():
     """``at_step(k, act)``: ``act(launch)`` runs once, when StepStart(k) is out."""
     acted: list[float] = []
-
-    def install(k: int, act) -> list[float]:
-        real = launch.Launch.hooks
-
-        def hooks(self):
-            def during_step(step: int) -> None:
+    with ExitStack() as hooks:
+        def install(k: int, act) -> list[float]:
+            def once(step: int, run) -> None:
                 if step == k and not acted:
-                    act(self)
+                    act(run)
                     acted.append(time.monotonic())
 
-            return dataclasses.replace(real(self), during_step=during_step)
+            hooks.enter_context(during_steps(once))
+            return acted
 
-        monkeypatch.setattr(launch.Launch, "hooks", hooks)
-        return acted
-
-    return install
+        yield install
 
 
 def test_a_router_killed_mid_run_is_named_at_once_and_nothing_is_respawned(

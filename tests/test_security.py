@@ -9,7 +9,6 @@ one, and count the frames it received and rejected in ``msgs_rejected``.
 
 from __future__ import annotations
 
-import dataclasses
 import socket
 import threading
 import time
@@ -31,6 +30,7 @@ from covtrack.supervisor.output.rundir import read_metrics
 from covtrack.supervisor.run import launch
 from covtrack.supervisor.run.central import run_centralized
 from covtrack.supervisor.run.distributed import Timeouts
+from tests.support.hooks import during_steps
 
 pytestmark = pytest.mark.integration
 STEPS = 120  # the attack starts after step 0; step 118 waits until it is over
@@ -71,22 +71,15 @@ def _run_under_attack(tmp_path, monkeypatch, attack, **kw):
     sc = load("scenarios/base.toml", [f"run.steps={STEPS}"])
     run_dir, run_id = tmp_path / "dist", "sec" + str(port)
     attacker = Attack(run_dir, f"tcp/127.0.0.1:{port}", run_id, attack)
-    real_hooks = launch.Launch.hooks
 
-    def hooks(self):  # the run's last steps wait for the attack: it overlaps however fast they go
-        h = real_hooks(self)
+    def hold(k: int, _run) -> None:  # the last steps wait for the attack, however fast they go
+        if k == STEPS - 2:
+            attacker.done.wait(60)
 
-        def during(k: int) -> None:
-            if k == STEPS - 2:
-                attacker.done.wait(60)
-            h.during_step(k)
-
-        return dataclasses.replace(h, during_step=during)
-
-    monkeypatch.setattr(launch.Launch, "hooks", hooks)
     attacker.start()
-    summary = launch.run_distributed(sc, run_dir, run_id, rerun="off",
-                                     progress=False, timeouts=Timeouts(step_s=30.0), **kw)
+    with during_steps(hold):
+        summary = launch.run_distributed(sc, run_dir, run_id, rerun="off",
+                                         progress=False, timeouts=Timeouts(step_s=30.0), **kw)
     attacker.join(timeout=60)
     assert not attacker.errors, attacker.errors
     assert attacker.done.is_set() and attacker.during_run, "the attack did not overlap the run"
