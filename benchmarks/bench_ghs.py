@@ -10,9 +10,9 @@ Prints one Markdown table: per N and graph, the links E, the GHS messages of one
 envelopes they travel in (``ghs.frames``: one per peer and moment), the bound 5 N log2 N + 2 E
 of the *full* disk graph and the messages' share of it, the longest causal chain of messages
 (hops), the longest chain behind the moment each node's tree links were settled (``chain to
-settled``: what the step waits for; the rest is the final Reports and the Halt), and the wall
-time per run (best of 3 repeats of the same seeded run, building the
-nodes and pruning included).  No assertions.
+settled``: what the step waits for; the rest is the final Reports), and the wall time per run
+(best of 3 repeats of the same seeded run, building the nodes and pruning included).  No
+assertions.
 
     .venv/bin/python -m benchmarks.bench_ghs [--seeds 5] [--points block|uniform]
 """

@@ -29,9 +29,10 @@ def _unraisable(hook):
 def main() -> int:
     try:
         previous, sys.unraisablehook = sys.unraisablehook, _unraisable(sys.unraisablehook)
-        from covtrack.supervisor.cli import main as cli_main
-
-        sys.unraisablehook = previous
+        try:
+            from covtrack.supervisor.cli import main as cli_main
+        finally:
+            sys.unraisablehook = previous
         if _SWALLOWED:
             raise KeyboardInterrupt
         code = cli_main()

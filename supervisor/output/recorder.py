@@ -92,10 +92,11 @@ def run_outcome() -> Iterator[Ending]:
         yield end
     except KeyboardInterrupt:
         end.outcome, end.error = "interrupted", INTERRUPTED
-    except Exception as exc:  # a Ctrl-C may come back as another exception (caused_by_ctrl_c)
-        interrupted = caused_by_ctrl_c(exc)
-        end.outcome = "interrupted" if interrupted else "failed"
-        end.error = INTERRUPTED if interrupted else describe(exc)
+    except Exception as exc:
+        if caused_by_ctrl_c(exc):  # a Ctrl-C that came back as another exception
+            end.outcome, end.error = "interrupted", INTERRUPTED
+        else:
+            end.outcome, end.error = "failed", describe(exc)
 
 
 class RecordingUnavailable(ValueError):
