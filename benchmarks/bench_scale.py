@@ -14,10 +14,13 @@ in the same minutes.
 Printed: distributed and centralised median ms/step (step 0, the start-up, left out), their
 ratio, start-up (spawn -> every process live, ``summary.json``'s ``startup_s``), the PSS summed
 over the run's processes (``/proc/PID/smaps_rollup``, taken during step 2: the supervisor,
-this process, and every process it started), messages per step by kind (``metrics.csv``), and
-the GHS messages against 5 N log2 N + 2 E of the full disk graph (E: pairs within r, mean over
-the steps).  ``--figure`` writes the log-log plot of ms/step against N for both runners with
-N log N guide lines (docs/figures/scale.png).  Numbers depend on the load: say ``uptime``.
+this process, and every process it started), the CPU time of those processes per step
+(``/proc/PID/stat``, from the start of step 2 to the start of the last step; with the cores it
+kept busy: steadier than the step time on a noisy machine), messages per step by kind
+(``metrics.csv``), and the GHS messages against 5 N log2 N + 2 E of the full disk graph (E:
+pairs within r, mean over the steps).  ``--figure`` writes the log-log plot of ms/step against
+N for both runners with N log N guide lines (docs/figures/scale.png).  Numbers depend on the
+load: say ``uptime``.
 """
 
 from __future__ import annotations
@@ -44,6 +47,7 @@ from tests.support.system import beacon_pairs
 
 STEPS = {6: 40, 16: 30, 50: 20, 100: 15, 200: 10}
 AB_STEPS = 4  # the spawn runs: start-up and PSS only
+TICK = os.sysconf("SC_CLK_TCK")
 T0 = time.perf_counter()
 
 
@@ -90,15 +94,31 @@ def pss_mb(pids: list[int]) -> tuple[float, int]:
     return total / 1024, n
 
 
+def cpu_s(pids: list[int]) -> float:
+    """Summed user + system CPU time [s] of ``pids`` (those that are gone count 0)."""
+    total = 0
+    for pid in pids:
+        try:
+            raw = Path(f"/proc/{pid}/stat").read_bytes()
+        except OSError:
+            continue
+        fields = raw[raw.rindex(b")") + 2:].split()
+        total += int(fields[11]) + int(fields[12])
+    return total / TICK
+
+
 def distributed(sc, tmp: Path, launcher: str) -> dict:
     """One distributed run with ``COVTRACK_LAUNCHER=launcher``: times, PSS, messages."""
     os.environ["COVTRACK_LAUNCHER"] = launcher
     run_id = f"scale-{sc.n_agents}-{launcher}-{int(time.time() * 1000) % 10**8}"
     sample: list[tuple[float, int]] = []
+    cpu: list[tuple[int, float, float]] = []  # (step, wall s, CPU s) as steps 2 and last start
 
     def during(k: int, _run) -> None:
         if k == 2:
             sample.append(pss_mb(descendants(os.getpid())))
+        if k in (2, sc.run.steps - 1):
+            cpu.append((k, time.monotonic(), cpu_s(descendants(os.getpid()))))
 
     out = tmp / run_id
     try:
@@ -112,7 +132,16 @@ def distributed(sc, tmp: Path, launcher: str) -> dict:
     return {"out": out, "outcome": summary["outcome"], "startup": summary["startup_s"],
             "med": statistics.median(r["step_wall_ms"] for r in rows[1:]) if rows else math.nan,
             "msgs": {k[5:]: statistics.mean(r[k] for r in rows[1:]) for k in kinds},
-            "pss": sample[0] if sample else (math.nan, 0), "processes": summary["processes"]}
+            "pss": sample[0] if sample else (math.nan, 0), "processes": summary["processes"],
+            "cpu": _per_step(cpu)}
+
+
+def _per_step(cpu: list[tuple[int, float, float]]) -> tuple[float, float]:
+    """(CPU ms per step, cores busy) between the two samples; NaN without both."""
+    if len(cpu) != 2 or cpu[1][0] <= cpu[0][0]:
+        return math.nan, math.nan
+    (k0, t0, c0), (k1, t1, c1) = cpu
+    return 1e3 * (c1 - c0) / (k1 - k0), (c1 - c0) / (t1 - t0)
 
 
 def case(n: int, steps: int, tmp: Path, ab: bool, spawn_first: bool = False) -> dict:
@@ -144,13 +173,15 @@ def ghs_bound(n: int, edges: float) -> float:
 
 def print_tables(rows: list[dict]) -> None:
     print("\n| agents | processes | = centralised | distributed ms/step | centralised ms/step "
-          "| ratio | start-up s | summed PSS GB (processes) | Ghs msgs/step | 5N log2 N + 2E |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "| ratio | start-up s | summed PSS GB (processes) | CPU ms/step (cores busy) "
+          "| Ghs msgs/step | 5N log2 N + 2E |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         f = r["fork"]
         print(f"| {r['n']} | {f['processes'] + 1} | {'yes' if r['equal'] else 'NO'} | "
               f"{f['med']:.0f} | {r['c_med']:.2f} | {f['med'] / r['c_med']:.0f}x | "
               f"{f['startup']:.2f} | {f['pss'][0] / 1024:.2f} ({f['pss'][1]}) | "
+              f"{f['cpu'][0]:.0f} ({f['cpu'][1]:.2f}) | "
               f"{f['msgs'].get('Ghs', 0):.0f} | {ghs_bound(r['n'], r['edges']):.0f} |")
     kinds = sorted({k for r in rows for k in r["fork"]["msgs"]})
     print("\nMessages per step (mean over steps 1..), by kind:\n")

@@ -16,7 +16,10 @@ Printed, per size:
   of it was in links (send to delivery) and inside processes (delivery to the next send);
 - CPU per step by process kind and by thread (``python`` is the process's main thread, the
   others are Zenoh's runtime threads: ``rx-*``, ``tx-*``, ``net-*``, ``app-*``, ``acc-*``),
-  how many cores that is on average, and CPU per frame (all CPU / frames sent).
+  how many cores that is on average, and CPU per frame (all CPU / frames sent).  The total is
+  the processes' own counters (``/proc/PID/stat``); the per-thread counters of a process sum to
+  less (15–20 % at N = 6, measured; why was not traced), so the thread table shows shares,
+  and its own sum is printed beside the total.
 
 Nothing is asserted; numbers depend on the load (printed).  Tracing costs one list append per
 message.
@@ -38,7 +41,7 @@ os.environ["COVTRACK_TRACE"] = str(TRACE)  # read when runtime.trace is imported
 
 import dataclasses  # noqa: E402
 
-from benchmarks.bench_scale import descendants, scenario  # noqa: E402
+from benchmarks.bench_scale import cpu_s, descendants, scenario  # noqa: E402
 from covtrack.supervisor.output.rundir import read_metrics  # noqa: E402
 from covtrack.supervisor.run import launch  # noqa: E402
 from covtrack.supervisor.run.distributed import Timeouts  # noqa: E402
@@ -92,7 +95,8 @@ def run(n: int, steps: int) -> dict:
 
         def during(k):
             if k in (a, b):
-                samples[k] = (time.perf_counter(), threads(descendants(os.getpid())))
+                pids = descendants(os.getpid())
+                samples[k] = (time.perf_counter(), threads(pids), cpu_s(pids))
             h.during_step(k)
 
         return dataclasses.replace(h, during_step=during)
@@ -203,7 +207,7 @@ def _q(v: list[float], q: float) -> float:
 
 
 def report(r: dict) -> None:
-    (ta, ca), (tb, cb) = r["samples"][r["a"]], r["samples"][r["b"]]
+    (ta, ca, pa), (tb, cb, pb) = r["samples"][r["a"]], r["samples"][r["b"]]
     steps = r["b"] - r["a"]
     wall = (tb - ta) / steps * 1000
     print(f"\n## N = {r['n']}: {r['outcome']}, median {r['median']:.1f} ms/step, "
@@ -231,12 +235,13 @@ def report(r: dict) -> None:
             per[(kind, name if name == "python" else name.rstrip("0123456789-"))] += \
                 (t - ca[key][2]) / steps * 1000
             procs[kind].add(key[0])
-    total = sum(per.values())
+    total = (pb - pa) / steps * 1000  # the processes' own totals: the threads' run lower
     print(f"\nCPU {total:.0f} ms/step over a {wall:.0f} ms step = {total / wall:.2f} cores; "
-          f"{1000 * total / max(r['frames'], 1):.0f} µs of CPU per frame sent\n")
+          f"{1000 * total / max(r['frames'], 1):.0f} µs of CPU per frame sent (the threads "
+          f"below: {sum(per.values()):.0f} ms/step)\n")
     print("| process kind (count) | thread | CPU ms/step | per process |\n|---|---|---|---|")
     for (kind, name), v in sorted(per.items(), key=lambda x: -x[1]):
-        if v >= 0.05 * total / len(per):
+        if v >= 0.05 * sum(per.values()) / len(per):
             print(f"| {kind} ({len(procs[kind])}) | {name} | {v:.1f} | "
                   f"{v / len(procs[kind]):.2f} |")
 
