@@ -18,8 +18,8 @@ Printed, per size:
   others are Zenoh's runtime threads: ``rx-*``, ``tx-*``, ``net-*``, ``app-*``, ``acc-*``),
   how many cores that is on average, and CPU per frame (all CPU / frames sent).  The total is
   the processes' own counters (``/proc/PID/stat``); the per-thread counters of a process sum to
-  less (15–20 % at N = 6, measured; why was not traced), so the thread table shows shares,
-  and its own sum is printed beside the total.
+  ~17 % less (measured at N = 6 and 100; why was not traced), so the thread table shows
+  shares, and its own sum is printed beside the total.
 
 Nothing is asserted; numbers depend on the load (printed).  Tracing costs one list append per
 message.
