@@ -61,16 +61,26 @@ def scenario(n: int, steps: int):
     return dataclasses.replace(sc, agents=agents, run=dataclasses.replace(sc.run, steps=steps))
 
 
+def stat_fields(path: str) -> list[bytes]:
+    """The fields of a ``/proc/.../stat`` file after the command name (state first)."""
+    raw = Path(path).read_bytes()
+    return raw[raw.rindex(b")") + 2:].split()
+
+
+def stat_cpu_s(fields: list[bytes]) -> float:
+    """User + system CPU time [s] in ``stat_fields``' result."""
+    return (int(fields[11]) + int(fields[12])) / TICK
+
+
 def descendants(root: int) -> list[int]:
     """``root`` and every process below it (by parent pid, from /proc)."""
     parent = {}
     for entry in os.listdir("/proc"):
         if entry.isdigit():
             try:
-                raw = Path(f"/proc/{entry}/stat").read_bytes()
+                parent[int(entry)] = int(stat_fields(f"/proc/{entry}/stat")[1])
             except OSError:
                 continue
-            parent[int(entry)] = int(raw[raw.rindex(b")") + 2:].split()[1])
     out, todo = [root], [root]
     while todo:
         me = todo.pop()
@@ -96,15 +106,13 @@ def pss_mb(pids: list[int]) -> tuple[float, int]:
 
 def cpu_s(pids: list[int]) -> float:
     """Summed user + system CPU time [s] of ``pids`` (those that are gone count 0)."""
-    total = 0
+    total = 0.0
     for pid in pids:
         try:
-            raw = Path(f"/proc/{pid}/stat").read_bytes()
+            total += stat_cpu_s(stat_fields(f"/proc/{pid}/stat"))
         except OSError:
             continue
-        fields = raw[raw.rindex(b")") + 2:].split()
-        total += int(fields[11]) + int(fields[12])
-    return total / TICK
+    return total
 
 
 def distributed(sc, tmp: Path, launcher: str) -> dict:

@@ -39,14 +39,19 @@ from pathlib import Path
 TRACE = Path(tempfile.mkdtemp(prefix="covtrack-trace-"))
 os.environ["COVTRACK_TRACE"] = str(TRACE)  # read when runtime.trace is imported
 
-import dataclasses  # noqa: E402
 
-from benchmarks.bench_scale import cpu_s, descendants, scenario  # noqa: E402
+from benchmarks.bench_scale import (  # noqa: E402
+    cpu_s,
+    descendants,
+    scenario,
+    stat_cpu_s,
+    stat_fields,
+)
 from covtrack.supervisor.output.rundir import read_metrics  # noqa: E402
 from covtrack.supervisor.run import launch  # noqa: E402
 from covtrack.supervisor.run.distributed import Timeouts  # noqa: E402
+from tests.support.hooks import during_steps  # noqa: E402
 
-TICK = os.sysconf("SC_CLK_TCK")
 KINDS = (b"agent", b"target", b"router", b"forkserver")
 PHASES = (  # (label, first or last, who receives or sends, S or R, message kind)
     ("StepStart sent", max, "supervisor", "S", "StepStart"),
@@ -74,10 +79,10 @@ def threads(pids: list[int]) -> dict[tuple[int, str], tuple[str, str, float]]:
         try:
             kind = _kind(pid, Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0"))
             for tid in os.listdir(f"/proc/{pid}/task"):
-                raw = Path(f"/proc/{pid}/task/{tid}/stat").read_bytes()
-                name = raw[raw.index(b"(") + 1:raw.rindex(b")")].decode()
-                f = raw[raw.rindex(b")") + 2:].split()
-                out[(pid, tid)] = (kind, name, (int(f[11]) + int(f[12])) / TICK)
+                path = f"/proc/{pid}/task/{tid}/comm"
+                name = Path(path).read_text().strip()
+                cpu = stat_cpu_s(stat_fields(f"/proc/{pid}/task/{tid}/stat"))
+                out[(pid, tid)] = (kind, name, cpu)
         except OSError:
             continue
     return out
@@ -88,27 +93,17 @@ def run(n: int, steps: int) -> dict:
     for f in TRACE.glob("*.tsv"):
         f.unlink()
     a, b, samples = 2, steps - 1, {}
-    real = launch.Launch.hooks
 
-    def hooks(self):
-        h = real(self)
+    def during(k: int, _run) -> None:
+        if k in (a, b):
+            pids = descendants(os.getpid())
+            samples[k] = (time.perf_counter(), threads(pids), cpu_s(pids))
 
-        def during(k):
-            if k in (a, b):
-                pids = descendants(os.getpid())
-                samples[k] = (time.perf_counter(), threads(pids), cpu_s(pids))
-            h.during_step(k)
-
-        return dataclasses.replace(h, during_step=during)
-
-    launch.Launch.hooks = hooks
     out = TRACE / f"run{n}"
-    try:
+    with during_steps(during):
         summary = launch.run_distributed(scenario(n, steps), out, f"anat{n}-{os.getpid()}",
                                          rerun="off", progress=True,
                                          timeouts=Timeouts(startup_s=300, step_s=300))
-    finally:
-        launch.Launch.hooks = real
     rows = read_metrics(out)
     return {"n": n, "outcome": summary["outcome"], "samples": samples, "a": a, "b": b,
             "median": statistics.median(r["step_wall_ms"] for r in rows[1:]),
