@@ -29,9 +29,10 @@ import re
 from functools import lru_cache
 
 import numpy as np
-import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
+
+from covtrack.supervisor.output.rerun_columns import Scalar, Strip, Vec2s
 
 TRAIL_PATHS = ("world/trails", "world/target_trails")
 Y_UP = rr.Transform3D(scale=[1.0, -1.0, 1.0])
@@ -83,8 +84,6 @@ def xy(items: list[dict], key: str) -> np.ndarray:
     return np.asarray([it[key] for it in items], dtype=np.float64).reshape(-1, 2)
 
 
-_VEC2 = rr.components.Position2DBatch._ARROW_DATATYPE  # also HalfSize2D's
-_STRIP = rr.components.LineStrip2DBatch._ARROW_DATATYPE
 POSITIONS = rr.Points2D.descriptor_positions()
 STRIPS = rr.LineStrips2D.descriptor_strips()
 CENTERS = rr.Ellipses2D.descriptor_centers()
@@ -92,42 +91,24 @@ HALF_SIZES = rr.Ellipses2D.descriptor_half_sizes()
 SCALARS = rr.Scalars.descriptor_scalars()
 
 
-class _Arrow:
-    """A ready Arrow array, for DescribedComponentBatch (needs only ``as_arrow_array``)."""
-
-    __slots__ = ("array",)
-
-    def __init__(self, array: pa.Array) -> None:
-        self.array = array
-
-    def as_arrow_array(self) -> pa.Array:
-        return self.array
-
-
 def vec2s(points: object, *descriptors: rr.ComponentDescriptor) -> list:
-    """Vec2D components (positions, centers, half sizes) built straight as one Arrow array and
-    shared by every descriptor given: per entity and step ~2x cheaper than
-    ``Points2D.from_fields`` (benchmarks/bench_rerun.py)."""
+    """Vec2D components (positions, centers, half sizes), one flat float32 array shared by
+    every descriptor given, made an Arrow array only when sent (``rerun_columns``)."""
     flat = np.asarray(points, dtype=np.float32).reshape(-1)
-    array = _Arrow(pa.FixedSizeListArray.from_arrays(flat, type=_VEC2))
-    return [rr.DescribedComponentBatch(array, d) for d in descriptors]
+    return [Vec2s(flat, d) for d in descriptors]
 
 
-def scalar(x: float) -> rr.DescribedComponentBatch:
-    """One ``Scalars`` value as a ready Arrow array (as ``vec2s``)."""
-    return rr.DescribedComponentBatch(_Arrow(pa.array([x], type=pa.float64())), SCALARS)
+def scalar(x: float) -> Scalar:
+    """One ``Scalars`` value (as ``vec2s``)."""
+    return Scalar(x, SCALARS)
 
 
-def cell_strip(cell: list | None) -> rr.DescribedComponentBatch:
+def cell_strip(cell: list | None) -> Strip:
     """Coverage region W_i as one closed line strip; no strip if it has < 3 vertices."""
     ring = np.asarray(cell if cell and len(cell) >= 3 else [], dtype=np.float32).reshape(-1, 2)
     if len(ring):
         ring = np.concatenate([ring, ring[:1]])
-    ends = np.asarray([0, len(ring)] if len(ring) else [0], dtype=np.int32)
-    points = pa.FixedSizeListArray.from_arrays(ring.reshape(-1), type=_VEC2)
-    return rr.DescribedComponentBatch(
-        _Arrow(pa.ListArray.from_arrays(pa.array(ends), points, type=_STRIP)), STRIPS
-    )
+    return Strip(ring, STRIPS)
 
 
 @lru_cache(maxsize=64)

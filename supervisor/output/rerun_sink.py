@@ -9,10 +9,11 @@ Entity paths (all 2D, world coordinates in metres, `world` flipped so y is up), 
 and the metric groups are listed in docs/outputs.md, "`recording.rrd`".
 
 One entity per agent and per target, so each can be selected, hidden and inspected on its own;
-the three archetypes of an agent share its entity, so an agent costs two `log` calls per step
-(itself and `lloyd`), built as Arrow arrays directly (`rerun_layout.vec2s`). An agent
-or target absent from a step's record is emptied at that step (empty batches, not `rr.Clear`,
-which keeps the static style), so the viewer does not keep drawing it at its last position.
+the three archetypes of an agent share its entity (itself and `lloyd`: two rows per step).
+Rows go out in columns a few steps at a time (`rerun_columns.ColumnBuffer`: the same rows,
+~4x less CPU per step). An agent or target absent from a step's record is emptied at that step
+(empty batches, not `rr.Clear`, which keeps the static style), so the viewer does not keep
+drawing it at its last position.
 
 Two aggregates stay, on purpose: `world/tree` (the MST is a property of the team, not of one
 agent) and the trails: the blueprint gives `world/trails` and `world/target_trails` a visible
@@ -37,6 +38,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from covtrack.supervisor.output.rerun_columns import ColumnBuffer
 from covtrack.supervisor.output.rerun_layout import (
     CENTERS,
     DARK_GREEN,
@@ -80,6 +82,7 @@ class RerunSink:
         app_id: str = "covtrack",
         recording_id: str | None = None,
         batcher_config: rr.ChunkBatcherConfig | None = None,
+        flush_s: float | None = None,  # rows wait this long at most (default: 10 s in a file)
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"RerunSink mode {mode!r} is not one of {MODES}")
@@ -98,8 +101,9 @@ class RerunSink:
         self._styled: dict[str, set] = {"agents": set(), "targets": set(), "knowledge": set()}
         self._prev: dict[str, tuple] = {}  # kind -> (ids, positions) of the previous step
         self._series: set[str] = set()
-        self._rect_shown = False
+        self._rect_shown, self._step = False, 0
         self._rec: rr.RecordingStream | None = None
+        self._buf = ColumnBuffer((10.0 if mode == "file" else 0.1) if flush_s is None else flush_s)
         if mode == "off":
             return
         if batcher_config is None and mode == "file":
@@ -135,9 +139,8 @@ class RerunSink:
         }
         if self._area is not None:
             x0, x1, y0, y1 = (float(v) for v in self._area)
-            styles["world/area"] = rr.Boxes2D(
-                mins=[x0, y0], sizes=[x1 - x0, y1 - y0], colors=[DARK_GREEN], radii=[thick]
-            )
+            styles["world/area"] = rr.Boxes2D(mins=[x0, y0], sizes=[x1 - x0, y1 - y0],
+                                              colors=[DARK_GREEN], radii=[thick])
         for path, arch in styles.items():
             self._rec.log(path, arch, static=True)
         for text in warnings:
@@ -158,7 +161,7 @@ class RerunSink:
         """Log one step record (steps.jsonl schema) and its metrics row at time `step`."""
         if self._rec is None:
             return
-        self._rec.set_time("step", sequence=int(record["step"]))
+        self._step = int(record["step"])
         agents = sorted(record["agents"], key=lambda a: a["id"])
         targets = sorted(record.get("targets", []), key=lambda t: t["id"])
         self._log_agents(agents)
@@ -169,8 +172,13 @@ class RerunSink:
             if path not in self._styled["knowledge"]:
                 self._rec.log(path, knowledge_styles()[path], static=True)
                 self._styled["knowledge"].add(path)
-            self._rec.log(path, arch)
+            self._at(path, arch)
         self._log_metrics(metrics)
+        if self._buf.due():
+            self._buf.flush(self._rec)
+
+    def _at(self, path: str, *items) -> None:
+        self._buf.put(path, self._step, items)  # at the current step, through the buffer
 
     def log_event(self, step: int, level: str, text: str, *, kind: str = "supervisor") -> None:
         """Log one text event at time `step` on the `step` timeline, entity `events/<kind>`.
@@ -183,8 +191,8 @@ class RerunSink:
         an unknown level or a bad kind raise ValueError (nothing is logged). The event is a
         `rr.TextLog(text, level=level)`; several events may share a step, and steps may come
         in any order. A no-op in mode `off` and after `close()`. The `step` time is set on the
-        calling thread only (Rerun's time context is per thread); `log_step` sets its own, so
-        events and steps may interleave freely from one thread.
+        calling thread only (Rerun's time context is per thread); `log_step`'s rows carry their
+        own step, so events and steps may interleave freely.
         """
         if self._rec is None:
             return
@@ -194,7 +202,7 @@ class RerunSink:
         self._rec.log(f"events/{kind}", rr.TextLog(str(text), level=event_level(level)))
 
     def _log_agents(self, agents: list[dict]) -> None:
-        log, ids = self._rec.log, tuple(a["id"] for a in agents)
+        log, ids = self._at, tuple(a["id"] for a in agents)
         pos = xy(agents, "pos")
         for a, p in zip(agents, pos, strict=True):
             if a["id"] not in self._styled["agents"]:
@@ -203,10 +211,8 @@ class RerunSink:
             log(f"world/agents/{a['id']}", here)
             log(f"world/agents/{a['id']}/lloyd", vec2s([a["centroid"], a["goal"]], POSITIONS))
         for gone in self._left("agents", ids):
-            log(
-                f"world/agents/{gone}",
-                [*vec2s(_NONE, POSITIONS, CENTERS, HALF_SIZES), cell_strip(None)],
-            )
+            log(f"world/agents/{gone}", vec2s(_NONE, POSITIONS, CENTERS, HALF_SIZES),
+                cell_strip(None))
             log(f"world/agents/{gone}/lloyd", vec2s(_NONE, POSITIONS))
         self._log_trail("agents", ids, pos, "world/trails")
 
@@ -232,16 +238,16 @@ class RerunSink:
             return
         strips = rr.LineStrips2D.from_fields(strips=np.stack([start, end], axis=1))
         extra = [trail_colors(slots)] if kind == "agents" else []
-        self._rec.log(path, strips, *extra)
+        self._at(path, strips, *extra)
 
     def _log_tree(self, agents: list[dict], edges: list) -> None:
         where = {a["id"]: a["pos"] for a in agents}
         links = [[where[i], where[j]] for i, j in edges if i in where and j in where]
         strips = np.asarray(links, dtype=np.float64).reshape(-1, 2, 2)
-        self._rec.log("world/tree", rr.LineStrips2D.from_fields(strips=strips))
+        self._at("world/tree", rr.LineStrips2D.from_fields(strips=strips))
 
     def _log_targets(self, targets: list[dict]) -> None:
-        log, ids = self._rec.log, tuple(t["id"] for t in targets)
+        log, ids = self._at, tuple(t["id"] for t in targets)
         pos = xy(targets, "pos")
         for t, p in zip(targets, pos, strict=True):
             if t["id"] not in self._styled["targets"]:
@@ -256,17 +262,13 @@ class RerunSink:
     def _log_rect(self, rect: list | None) -> None:
         if rect is None:
             if self._rect_shown:
-                self._rec.log("world/rect", rr.Boxes2D.from_fields(centers=_NONE, half_sizes=_NONE))
+                self._at("world/rect", rr.Boxes2D.from_fields(centers=_NONE, half_sizes=_NONE))
                 self._rect_shown = False
             return
         xmin, xmax, ymin, ymax = (float(v) for v in rect)
-        self._rec.log(
-            "world/rect",
-            rr.Boxes2D.from_fields(
-                centers=[(xmin + xmax) / 2, (ymin + ymax) / 2],
-                half_sizes=[(xmax - xmin) / 2, (ymax - ymin) / 2],
-            ),
-        )
+        self._at("world/rect", rr.Boxes2D.from_fields(
+            centers=[(xmin + xmax) / 2, (ymin + ymax) / 2],
+            half_sizes=[(xmax - xmin) / 2, (ymax - ymin) / 2]))
         self._rect_shown = True
 
     def _log_metrics(self, metrics: Mapping[str, object]) -> None:
@@ -278,13 +280,14 @@ class RerunSink:
             if path not in self._series:
                 self._rec.log(path, rr.SeriesLines(names=[name]), static=True)
                 self._series.add(path)
-            self._rec.log(path, [scalar(x)])
+            self._at(path, scalar(x))
 
     def close(self) -> None:
         """Flush everything and disconnect the sink (the file is complete afterwards)."""
         if self._rec is None:
             return
         try:  # a file is flushed whole; a viewer that went away is not waited for forever
+            self._buf.flush(self._rec)
             self._rec.flush() if self.mode == "file" else self._rec.flush(timeout_sec=10.0)
         finally:
             self._rec.disconnect()
