@@ -88,6 +88,7 @@ def test_r_below_2s_reduces_s_and_warns_in_one_line(tmp_path):
     assert summary["warnings"] and "2.5" in summary["warnings"][0]
 
 
+@pytest.mark.plots
 def test_run_directory_holds_the_contract_files_and_refuses_reuse(tmp_path):
     args = ("run", "scenarios/base.toml", "--centralized", "--set", "run.steps=3", "--out",
             str(tmp_path), "--run-id", "r", "--no-progress")

@@ -103,20 +103,29 @@ class Watched(GhsNode):
         return out
 
 
-def run_case(adj: Adj, seed: int, schedule: int = 0, step: int = 0, total: bool = False):
+def run_case(adj: Adj, seed: int, schedule: int = 0, step: int = 0, total: bool = False,
+             g: nx.Graph | None = None):
     """Fresh nodes, one seeded schedule; deterministic in (adj, seed, schedule, step, total).
-    ``total``: every node is told the graph's node count (the early halt), as agents are."""
+    ``total``: every node is told the graph's node count (the early halt), as agents are.
+    ``g``: ``to_nx(adj)`` if the caller has it."""
     mode, sigma, spread = SCHEDULES[schedule]
     nodes = {i: Watched(i, step, adj[i], len(adj) if total else None) for i in adj}
-    wake = wake_set(to_nx(adj), mode, random.Random(seed))
+    wake = wake_set(to_nx(adj) if g is None else g, mode, random.Random(seed))
     return nodes, run(nodes, seed, wake, link_sigma=sigma, wake_spread=spread)
 
 
+def nx_mst(adj: Adj) -> set[tuple[int, int]]:
+    """networkx's minimum spanning forest of ``adj``, as sorted id pairs."""
+    return {tuple(sorted(e)) for e in nx.minimum_spanning_tree(to_nx(adj)).edges}
+
+
 def check_run(adj: Adj, nodes: dict[int, GhsNode], trace: Trace, where: str,
-              reference: Adj | None = None) -> None:
+              reference: Adj | None = None, *, g: nx.Graph | None = None,
+              mst: set[tuple[int, int]] | None = None) -> None:
     """The run over ``adj`` is right; its tree is networkx's MST of ``reference`` (default
-    ``adj``: the pruned graph's runs are checked against the full graph's tree)."""
-    g = to_nx(adj)
+    ``adj``: the pruned graph's runs are checked against the full graph's tree).  ``g``,
+    ``mst``: ``to_nx(adj)`` and ``nx_mst(reference or adj)``, if the caller has them."""
+    g = to_nx(adj) if g is None else g
     assert all(nd.settled for nd in nodes.values()), f"a node did not settle: {where}"
     settled = {i: nd.settled_tree for i, nd in nodes.items()}  # what each agent reports
     assert settled == {i: nd.tree_neighbours for i, nd in nodes.items()}, \
@@ -124,7 +133,7 @@ def check_run(adj: Adj, nodes: dict[int, GhsNode], trace: Trace, where: str,
     assert not any(nd.deferred for nd in nodes.values()), f"deferred messages left: {where}"
     links = {(i, j) for i, nd in nodes.items() for j in nd.tree_neighbours}
     assert all((j, i) in links for i, j in links), f"ends of a link disagree: {where}"
-    mst = {tuple(sorted(e)) for e in nx.minimum_spanning_tree(to_nx(reference or adj)).edges}
+    mst = nx_mst(reference or adj) if mst is None else mst
     assert {(i, j) for i, j in links if i < j} == mst, f"tree differs from networkx: {where}"
     assert trace.messages <= message_bound(adj), f"{trace.messages} messages: {where}"
     # the two core nodes of each component halt; only an early halt is broadcast (over the
@@ -143,10 +152,11 @@ def check_all_schedules(adj: Adj, label: str, seed: int, reference: Adj | None =
     """Every schedule, without and with the node count; the waits, and ``early``: the runs
     that ended in an early halt."""
     deferrals: Counter = Counter()
+    g, mst = to_nx(adj), nx_mst(reference or adj)  # the same for every schedule
     for schedule, total in itertools.product(range(len(SCHEDULES)), (False, True)):
-        nodes, trace = run_case(adj, seed + schedule, schedule, total=total)
+        nodes, trace = run_case(adj, seed + schedule, schedule, total=total, g=g)
         check_run(adj, nodes, trace, f"{label}, replay: run_case(adj, {seed + schedule}, "
-                                     f"{schedule}, total={total})", reference)
+                                     f"{schedule}, total={total})", reference, g=g, mst=mst)
         deferrals += sum((nd.deferrals for nd in nodes.values()), Counter())
         deferrals["early"] += any(nd.early for nd in nodes.values())
         deferrals["settled before the Halt"] += sum(nd.settled_before_halt for nd in
@@ -156,8 +166,10 @@ def check_all_schedules(adj: Adj, label: str, seed: int, reference: Adj | None =
 
 
 # -- the sweep: 1000 random geometric graphs x 3 schedules -------------------------------------
+# The default run takes the first 300 graphs; ``make test-slow`` the other 700.
 
-@pytest.mark.parametrize("batch", range(10))
+@pytest.mark.parametrize("batch", [*range(3), *(pytest.param(b, marks=pytest.mark.slow)
+                                              for b in range(3, 10))])
 def test_random_geometric_graphs_give_networkx_mst(batch):
     deferrals: Counter = Counter()
     for case in range(100 * batch, 100 * batch + 100):

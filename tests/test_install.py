@@ -188,6 +188,7 @@ def test_the_wheel_holds_covtrack_only_and_every_package(wheel, tree, tracked):
     assert sorted(expected - names) == []  # a package missing from pyproject's list fails here
 
 
+@pytest.mark.plots
 def test_the_installed_wheel_runs_from_outside_the_repository(full, work, tree):
     cwd = work / "elsewhere"
     cwd.mkdir()
@@ -223,6 +224,7 @@ def _lines(text: str) -> list[str]:
     return [x for x in text.splitlines() if x.strip()]
 
 
+@pytest.mark.plots
 def test_a_robot_host_runs_without_rerun_and_plots_saying_so_in_one_line(robot, work, tree):
     cwd = work / "robot-run"
     cwd.mkdir()

@@ -18,6 +18,7 @@ from covtrack.common.metrics import REGISTRY
 from covtrack.supervisor.output.rundir import COLUMNS
 from covtrack.supervisor.output.tidy import POSITION_COLUMNS
 from tests.support.doctables import doc_tables
+from tests.support.hooks import plots_on
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "outputs.md"
@@ -60,11 +61,12 @@ def _run(out: Path, run_id: str, *args: str) -> Path:
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory) -> dict[str, Path]:
     out = tmp_path_factory.mktemp("runs")
-    central = _run(out, "central", "--centralized", "--set", "run.steps=3",
-                   "--set", 'agents.kinematics="unicycle"', "--delivery", "best-effort")
     small = ["--set", "run.steps=2", "--set", "agents.positions=[[-9.0, -2.5], [-9.0, 0.0]]",
              "--set", "targets.formation.rows=1", "--set", "targets.formation.cols=2"]
-    dist = _run(out, "dist", *small, "--set", "tracking.information=network")
+    with plots_on():  # test_the_documented_files_are_written looks at them
+        central = _run(out, "central", "--centralized", "--set", "run.steps=3",
+                       "--set", 'agents.kinematics="unicycle"', "--delivery", "best-effort")
+        dist = _run(out, "dist", *small, "--set", "tracking.information=network")
     return {"centralized": central, "distributed": dist}
 
 

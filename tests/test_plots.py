@@ -326,6 +326,7 @@ def test_png_is_200_dpi(tmp_path):
     assert Image.open(path).info["dpi"] == pytest.approx((200, 200), abs=0.1)
 
 
+@pytest.mark.plots
 def test_covtrack_plot_remakes_a_real_runs_figures(tmp_path):
     res = subprocess.run([sys.executable, "-m", "covtrack", "run", str(BASE), "--centralized",
                           "--rerun", "off", "--no-progress", "--set", "run.steps=5", "--out",

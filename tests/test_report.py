@@ -4,10 +4,14 @@ printed, with a fake clock for the bar's times."""
 from __future__ import annotations
 
 import io
+import json
+import os
 import shlex
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 from covtrack.supervisor.output import report
 from covtrack.supervisor.output.progress import Progress, duration
@@ -109,6 +113,7 @@ def test_end_lines_name_the_plots_and_a_command_that_opens_the_recording(tmp_pat
     assert exe is None or exe.is_file()  # ready to paste: the viewer that is installed here
 
 
+@pytest.mark.plots
 def test_a_run_prints_the_final_metrics_and_the_plots(tmp_path):
     res = subprocess.run(
         [sys.executable, "-m", "covtrack", "run", "scenarios/base.toml", "--centralized",
@@ -120,6 +125,24 @@ def test_a_run_prints_the_final_metrics_and_the_plots(tmp_path):
     assert lines[1].startswith("final step 3: covered ") and "/12, sum d = " in lines[1]
     assert lines[2].startswith("plots: ") and lines[2].count(".png") == 3
     assert len(lines) == 3  # --rerun off: no recording to open
+
+
+@pytest.mark.parametrize("value", ["off", "maybe"])
+def test_covtrack_plots_off_draws_none_and_another_value_is_refused(tmp_path, value):
+    env = {**os.environ, "COVTRACK_PLOTS": value}
+    res = subprocess.run(
+        [sys.executable, "-m", "covtrack", "run", "scenarios/base.toml", "--centralized",
+         "--set", "run.steps=2", "--out", str(tmp_path), "--run-id", "e", "--rerun", "off",
+         "--no-progress"], capture_output=True, text=True, timeout=120, cwd=ROOT, env=env)
+    if value == "off":
+        assert res.returncode == 0, res.stderr
+        assert len(res.stdout.splitlines()) == 2  # no "plots:" line
+        assert json.loads((tmp_path / "e" / "summary.json").read_text())["plots"] == []
+        assert list((tmp_path / "e" / "plots").iterdir()) == []
+    else:
+        assert res.returncode == 2
+        assert res.stderr == "covtrack: error: COVTRACK_PLOTS='maybe': expected on or off\n"
+        assert not (tmp_path / "e").exists()
 
 
 class Tty(io.StringIO):

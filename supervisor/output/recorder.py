@@ -6,7 +6,7 @@ host installs only the base package.  There a run still works: without rerun-sdk
 (``rerun=None``: a file recording if it can be made) records nothing, without matplotlib no plots
 are drawn, and one line on stderr says so and which extra to install.  A recording asked for by
 name (``rerun="file"``, ``"serve"``, ...) without rerun-sdk is an error (``RecordingUnavailable``,
-a ``ValueError``, raised before the run directory is made).
+a ``ValueError``, raised before the run directory is made; ``supervisor.output.extras``).
 
 How a run ends (``run_outcome``, ``Recorder.finish``): ``completed``; ``aborted`` (the barrier
 ended the run with an error: a process lost for good, a step failed ``max_attempts`` times, a
@@ -18,7 +18,6 @@ line) and ``stopped_at_step``; ``EXIT_STATUS`` is the command line's exit status
 from __future__ import annotations
 
 import re
-import sys
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -29,6 +28,7 @@ from covtrack.common.control.lloyd import Params
 from covtrack.common.metrics import View, evaluate
 from covtrack.common.scenario.schema import Scenario
 from covtrack.supervisor.output.divergence import Divergence
+from covtrack.supervisor.output.extras import missing_line, outputs
 from covtrack.supervisor.output.interrupts import caused_by_ctrl_c
 from covtrack.supervisor.output.interrupts import interrupts_deferred as _interrupts_deferred
 from covtrack.supervisor.output.rundir import (
@@ -41,7 +41,6 @@ from covtrack.supervisor.output.rundir import (
 )
 from covtrack.supervisor.output.tidy import position_lines, typed
 
-EXTRA = "covtrack[supervisor]"
 OUTCOMES = ("completed", "aborted", "failed", "interrupted")
 EXIT_STATUS = {"completed": 0, "aborted": 1, "failed": 1, "interrupted": 130}
 INTERRUPTED = "interrupted by the user"
@@ -99,10 +98,6 @@ def run_outcome() -> Iterator[Ending]:
             end.outcome, end.error = "failed", describe(exc)
 
 
-class RecordingUnavailable(ValueError):
-    """A Rerun recording was asked for by name, and rerun-sdk is not installed."""
-
-
 def metrics_for(params: Params, record: dict) -> dict[str, float]:
     """The registered metrics of one step record (positions p(k), targets o(k), Q(k)).
 
@@ -137,7 +132,7 @@ class Recorder:
         "serve", "spawn", "connect" or "off" (``supervisor.output.rerun_sink``).  ``lock``:
         the run directory's lock if the caller took it already (``covtrack resume``)."""
         self.path, self.sc, self.params, self.mode = Path(path), sc, params, mode
-        sink_class, plotter, self.missing = _outputs(rerun)
+        sink_class, plotter, self.missing = outputs(rerun)
         self.run = RunDir(self.path, sc, resume=resume, lock=lock)
         self.params_summary = summary_params(sc, params)
         self.records: list[dict] = read_steps(self.path) if resume else []
@@ -227,7 +222,7 @@ class Recorder:
     def _warnings(self) -> list[str]:
         return ((["sensing radius reduced to r/2 = "
                   f"{self.params.sensing_radius} m (r < 2s)"] if self.params.sensing_reduced
-                 else []) + ([_missing_line(self.missing)] if self.missing else []))
+                 else []) + ([missing_line(self.missing)] if self.missing else []))
 
 
 def _finish_quietly(fn, what: str, warnings: list[str]):
@@ -255,42 +250,3 @@ class _NoSink:
 
     def close(self) -> None:
         pass
-
-
-def _outputs(rerun: str | None):
-    """(the sink class or None, the plot writer or None, the missing distributions).
-
-    Imports rerun-sdk (unless ``rerun="off"``) and matplotlib here, before anything is written.
-    The one line about what is missing is printed here too.
-    """
-    missing, sink_class, plotter = [], None, None
-    if rerun != "off":
-        try:
-            from covtrack.supervisor.output.rerun_sink import RerunSink as sink_class
-        except ModuleNotFoundError as exc:
-            if not _is_missing(exc, "rerun"):
-                raise
-            if rerun is not None:
-                raise RecordingUnavailable(
-                    f"--rerun {rerun} needs rerun-sdk, which is not installed: "
-                    f"pip install '{EXTRA}', or --rerun off") from None
-            missing.append("rerun-sdk")
-    try:
-        from covtrack.supervisor.output.plots import write_plots as plotter
-    except ModuleNotFoundError as exc:
-        if not _is_missing(exc, "matplotlib"):
-            raise
-        missing.append("matplotlib")
-    if missing:
-        print(f"covtrack: {_missing_line(missing)}", file=sys.stderr)
-    return sink_class, plotter, missing
-
-
-def _is_missing(exc: ModuleNotFoundError, package: str) -> bool:
-    return exc.name is not None and (exc.name == package or exc.name.startswith(package + "."))
-
-
-def _missing_line(missing: list[str]) -> str:
-    what = {"rerun-sdk": "no Rerun recording", "matplotlib": "no plots"}
-    return (f"{' and '.join(missing)} not installed: {', '.join(what[m] for m in missing)} "
-            f"(pip install '{EXTRA}')")
