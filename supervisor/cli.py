@@ -148,12 +148,12 @@ def cmd_view(args) -> int:
 
 def cmd_resume(args) -> int:
     from covtrack.runtime.lifetime import sigterm_as_interrupt
+    from covtrack.supervisor.preflight import plots, viewer
     from covtrack.supervisor.run.resume import resume
 
     sigterm_as_interrupt()  # stop like Ctrl-C, as `covtrack run`: the children shut down
+    plots()  # before steps.jsonl is cut back to its complete records
     if args.rerun == "connect":
-        from covtrack.supervisor.preflight import viewer
-
         viewer(None)  # a viewer at Rerun's default address, or nothing starts
     low_latency_line(args.low_latency)
     summary = resume(Path(args.run_dir), rerun=args.rerun, progress=not args.no_progress,

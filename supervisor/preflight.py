@@ -7,7 +7,8 @@ exits with status 2) naming the flag or file and the value.  Checked here: the r
 a day), ``--out`` (a directory, or one that can be created, and writable; not a finished run),
 the number of processes of a local distributed run (at most ``MAX_LOCAL_PROCESSES`` agents +
 targets, and what the machine allows: ``RLIMIT_NPROC`` and the cgroup's ``pids.max``), the
-environment's ``COVTRACK_LAUNCHER`` (``fork`` or ``spawn``).  The scenario's own numbers are
+environment's ``COVTRACK_LAUNCHER`` (``fork`` or ``spawn``) and ``COVTRACK_PLOTS`` (``on`` or
+``off``).  The scenario's own numbers are
 checked by ``common.scenario.validate``.
 """
 
@@ -76,6 +77,7 @@ def run_flags(args) -> None:
     single_endpoint("--connect", args.connect)
     readable_file("--zenoh-config", args.zenoh_config)
     launcher()
+    plots()
     if args.rerun_connect is not None and args.rerun != "connect":
         raise UsageError(f"--rerun-connect: needs --rerun connect, got --rerun {args.rerun}")
     if args.rerun == "connect":
@@ -102,6 +104,16 @@ def launcher() -> None:
         raise UsageError(str(exc)) from None
 
 
+def plots() -> None:
+    """``COVTRACK_PLOTS`` (plots at the end of a run) is ``on``, ``off`` or unset."""
+    from covtrack.supervisor.output.extras import plots_wanted
+
+    try:
+        plots_wanted()
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
 def supervisor_flags(args) -> None:
     """The flags of ``covtrack supervisor``; then ``out_dir`` with the run's directory."""
     run_id(args.run_id)
@@ -110,6 +122,7 @@ def supervisor_flags(args) -> None:
     timeout("--process-timeout", args.process_timeout)
     single_endpoint("--connect", args.connect)
     readable_file("--zenoh-config", args.zenoh_config)
+    plots()
     if args.rerun == "connect":
         viewer(None)
     out_dir(Path(args.out), Path(args.out) / args.run_id)

@@ -233,11 +233,20 @@ def test_ten_thousand_malformed_payloads_change_nothing(tmp_path, request):
                 if sent[0] % 40 == 0 and sent[0] >= 250 * (done + 1):
                     time.sleep(0.01)
 
+    def hold(k: int, _run) -> None:
+        """Step 60 of 80 waits (up to 20 s) until 10 000 are out: the pace above keeps up with
+        the steps on a fast machine, and on a slow one the run would end first (it did, 9 938,
+        once the run's end no longer spent ~3 s drawing plots)."""
+        deadline = time.monotonic() + 20.0
+        while k == 60 and sent[0] < 10_000 and time.monotonic() < deadline:
+            time.sleep(0.01)
+
     sprayer = threading.Thread(target=spray)
     try:
         sprayer.start()
-        summary = run_distributed(sc, tmp_path / "dist", run_id, connect=ep, rerun="off",
-                                  progress=False, timeouts=Timeouts(step_s=30.0))
+        with during_steps(hold):
+            summary = run_distributed(sc, tmp_path / "dist", run_id, connect=ep, rerun="off",
+                                      progress=False, timeouts=Timeouts(step_s=30.0))
         during_run = sent[0]
         stop.set()
         sprayer.join(timeout=30)

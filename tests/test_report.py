@@ -145,6 +145,30 @@ def test_covtrack_plots_off_draws_none_and_another_value_is_refused(tmp_path, va
         assert not (tmp_path / "e").exists()
 
 
+def test_a_bad_covtrack_plots_value_stops_resume_and_sweep_before_they_touch_anything(tmp_path):
+    def covtrack(*args: str, plots: str = "maybe"):
+        return subprocess.run([sys.executable, "-m", "covtrack", *args], capture_output=True,
+                              text=True, timeout=120, cwd=ROOT,
+                              env={**os.environ, "COVTRACK_PLOTS": plots})
+
+    made = covtrack("run", "scenarios/base.toml", "--centralized", "--set", "run.steps=2",
+                    "--out", str(tmp_path), "--run-id", "e", "--rerun", "off", "--no-progress",
+                    plots="off")
+    assert made.returncode == 0, made.stderr
+    steps = (tmp_path / "e" / "steps.jsonl").read_bytes()
+    (tmp_path / "e" / "steps.jsonl").write_bytes(steps[:len(steps) // 2])  # a cut run
+    old = tmp_path / "sweeps" / "velocity"
+    old.mkdir(parents=True)
+    (old / "sweep.json").write_text("{}")  # an earlier sweep's output
+    line = "covtrack: error: COVTRACK_PLOTS='maybe': expected on or off\n"
+    for args in (("resume", str(tmp_path / "e"), "--no-progress"),
+                 ("sweep", "velocity", "--out", str(tmp_path / "sweeps"), "--no-progress")):
+        res = covtrack(*args)
+        assert (res.returncode, res.stderr) == (2, line), args
+    assert (tmp_path / "e" / "steps.jsonl").read_bytes() == steps[:len(steps) // 2]
+    assert (old / "sweep.json").read_text() == "{}"
+
+
 class Tty(io.StringIO):
     def isatty(self) -> bool:
         return True

@@ -37,7 +37,7 @@ def contents(path) -> dict:
     return out
 
 
-def comings_and_goings(n_steps: int = 12) -> list[dict]:
+def comings_and_goings(n_steps: int) -> list[dict]:
     """The synthetic run with an agent and a target away for a while, and no rect at one step."""
     records = synthetic_run(n_steps=n_steps, n_agents=5, n_targets=4)
     for k in range(3, 7):
@@ -49,9 +49,10 @@ def comings_and_goings(n_steps: int = 12) -> list[dict]:
     return records
 
 
-@pytest.mark.parametrize("flush_s", [None, 0.0], ids=["file", "every step"])
-def test_a_sink_in_columns_writes_what_rr_log_per_row_writes(tmp_path, flush_s):
-    records = comings_and_goings()
+@pytest.mark.parametrize("flush_s, n_steps", [(None, 12), (0.0, 12), (None, 70)],
+                         ids=["file", "every step", "file, a batch of 64 steps and one of 6"])
+def test_a_sink_in_columns_writes_what_rr_log_per_row_writes(tmp_path, flush_s, n_steps):
+    records = comings_and_goings(n_steps)
     for name, kind in (("columns.rrd", RerunSink), ("rows.rrd", PerRow)):
         with kind(PARAMS, path=tmp_path / name, flush_s=flush_s) as sink:
             for rec in records:
@@ -62,7 +63,7 @@ def test_a_sink_in_columns_writes_what_rr_log_per_row_writes(tmp_path, flush_s):
     assert columns.keys() == rows.keys()
     assert [k for k in columns if columns[k] != rows[k]] == []
     steps = {k[3] for k in columns if k[0] == "/world/agents/2" and not k[1]}
-    assert steps == set(range(12)) - {4, 5, 6}  # emptied at step 3, back at step 7
+    assert steps == set(range(n_steps)) - {4, 5, 6}  # emptied at step 3, back at step 7
 
 
 def test_the_buffer_splits_an_entity_where_its_components_change(tmp_path):
@@ -103,6 +104,41 @@ def test_the_buffer_is_due_after_its_steps_or_its_wait():
     now[0] = 1.9
     assert not buf.due()
     now[0] = 2.0
-    assert buf.due()  # the oldest row waited 2 s
+    assert buf.due()  # 2 s since the buffer was made
     buf.flush(rr.RecordingStream("covtrack-test"))
-    assert not buf.due()
+    assert not buf.due()  # nothing buffered
+    now[0] = 5.0
+    buf.put("a", 8, [scalar(1.0)])
+    assert buf.due()  # the first step 2 s or more after the last flush goes at once
+    buf.flush(rr.RecordingStream("covtrack-test"))
+    now[0] = 6.0
+    buf.put("a", 9, [scalar(1.0)])
+    assert not buf.due()  # 1 s after the last flush
+
+
+class Failing:
+    """A recording stream whose second `send_columns` or `log` raises."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def set_time(self, *args, **kwargs) -> None:
+        pass
+
+    def log(self, *args, **kwargs) -> None:
+        self.calls += 1
+        if self.calls == 2:
+            raise OSError("disk full")
+
+
+def test_a_flush_that_raises_keeps_the_rows_it_did_not_send():
+    buf = ColumnBuffer(max_wait_s=1e9)
+    for path in ("a", "b", "c"):
+        buf.put(path, 0, [scalar(1.0)])
+    with pytest.raises(OSError):
+        buf.flush(Failing())
+    assert list(buf._rows) == ["b", "c"]  # "a" was sent; "b" raised and is kept
+    sent = Failing()
+    sent.calls = 2
+    buf.flush(sent)
+    assert sent.calls == 4 and buf._rows == {}

@@ -160,11 +160,11 @@ class Recorder:
         row["step_wall_ms"] = (t_end - t0) * 1e3
         row = typed(row)  # counts as integers, connected as a boolean
         positions = position_lines(record, self.params_summary)
-        with _interrupts_deferred():  # a Ctrl-C now lands after the step is on disk and counted
-            self.run.append(record, row, positions)
-            self.records.append(record)  # in memory what is on disk, for the summary
+        with _interrupts_deferred():  # a Ctrl-C now lands after the step is on disk, counted
+            self.run.append(record, row, positions)  # and handed to the recording (which may
+            self.records.append(record)  # send the rows of many steps now: not half of them)
             self.rows.append(row)
-        self.sink.log_step(record, row)
+            self.sink.log_step(record, row)
         return row
 
     def finish(self, outcome: str, extra: dict | None = None, *,

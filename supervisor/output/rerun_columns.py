@@ -9,11 +9,18 @@ the recording, for a fraction of the CPU (benchmarks/bench_rerun.py).  One `send
 costs about three `rr.log` calls, so an entity with fewer than ``MIN_COLUMN`` rows to send is
 logged row by row instead.
 
-A flush happens once ``max_steps`` steps are buffered or the oldest has waited ``max_wait_s``
-(checked at each step), and at `close`: in a file the rows are the same, only later; a live
-viewer sees the steps up to ``max_wait_s`` late.  An entity's rows go out in step order, split
-where the set of components logged changes (an agent emptied when it leaves logs other
-components than one drawn), so each column has a value at every row it covers.
+A flush happens (checked after each step) once ``max_steps`` steps are buffered or the last
+flush is ``max_wait_s`` old, and at `close`: in a file the rows are the same, only later; a live
+viewer sees a step at once if steps come more than ``max_wait_s`` apart, else up to
+``max_wait_s`` late.  An entity's rows go out in step order, split where the set of components
+logged changes (a row may log fewer components than the one before: an agent whose cell has
+no outline logs no strip), so each column has a value at every row it covers.  Each entity's
+rows leave the buffer once sent, so an exception in the middle of a flush loses none of the
+others: `close` sends them.
+
+Rows sent in columns carry only the ``step`` timeline: `send_columns` does not add Rerun's own
+``log_time`` and ``log_tick``, which `rr.log` does (a run of fewer than ``MIN_COLUMN`` rows,
+logged row by row, gets the time it was sent).  The recording's timeline is ``step``.
 """
 
 from __future__ import annotations
@@ -36,29 +43,31 @@ class ColumnBuffer:
         self.max_wait_s, self.max_steps, self.clock = max_wait_s, max_steps, clock
         self._rows: dict[str, list[tuple[int, list]]] = {}
         self._steps: set[int] = set()
-        self._since: float | None = None  # when the oldest buffered step came
+        self._last = clock()  # when the buffer was last flushed (or made)
 
     def put(self, path: str, step: int, items) -> None:
         """Log ``items`` to ``path`` at ``step`` (``batches_of``)."""
         self._rows.setdefault(path, []).append((step, batches_of(items)))
-        if self._since is None:
-            self._since = self.clock()
         self._steps.add(step)
 
     def due(self) -> bool:
-        return self._since is not None and (
-            len(self._steps) >= self.max_steps or self.clock() - self._since >= self.max_wait_s)
+        return bool(self._rows) and (
+            len(self._steps) >= self.max_steps or self.clock() - self._last >= self.max_wait_s)
 
     def flush(self, rec: rr.RecordingStream) -> None:
         """Send every buffered row to ``rec``, one `send_columns` per entity and run of rows
         with the same components."""
-        rows, self._rows, self._steps, self._since = self._rows, {}, set(), None
-        for path, entries in rows.items():
-            for run in _runs(entries):
+        self._steps, self._last = set(), self.clock()
+        while self._rows:
+            path = next(iter(self._rows))
+            entries = self._rows[path]
+            for run in _runs(list(entries)):
                 if len(run) >= MIN_COLUMN:
                     _send(rec, path, run)
-                    continue
-                log_rows(rec, path, run)
+                else:
+                    log_rows(rec, path, run)
+                del entries[:len(run)]  # sent: not again if a later run raises
+            del self._rows[path]
 
 
 def batches_of(items) -> list:

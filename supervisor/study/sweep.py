@@ -127,9 +127,10 @@ def run_sweep(sw: Sweep, out_root: Path, *, workers: int | None = None,
     t0 = time.perf_counter()
     cases, extra = expand(sw), (limit_cases(sw) if limit else [])
     out = Path(out_root) / sw.name
-    if distributed:  # every case is checked before the first one starts
-        from covtrack.supervisor import preflight
+    from covtrack.supervisor import preflight
 
+    preflight.plots()  # before the previous sweep's output is replaced
+    if distributed:  # every case is checked before the first one starts
         for c in (*cases, *extra):
             preflight.processes(c.scenario)
     _prepare(out)
