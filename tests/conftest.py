@@ -1,5 +1,5 @@
 """Runs made by the tests draw no plots (``COVTRACK_PLOTS=off``, ``supervisor.output.extras``)
-but in the tests marked ``plots`` and the fixtures that use ``plots_on``, which look at them:
+but in the tests marked ``plots`` and the fixtures that set it ``on``, which look at them:
 ~3 s of matplotlib per run, and the default test run makes over a hundred runs whose figures
 nobody looks at.  The figure functions and ``covtrack plot`` are tested where they are called
 (tests/test_plots.py, tests/test_sweep_figures.py)."""

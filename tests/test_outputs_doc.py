@@ -18,7 +18,6 @@ from covtrack.common.metrics import REGISTRY
 from covtrack.supervisor.output.rundir import COLUMNS
 from covtrack.supervisor.output.tidy import POSITION_COLUMNS
 from tests.support.doctables import doc_tables
-from tests.support.hooks import plots_on
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "outputs.md"
@@ -63,7 +62,8 @@ def runs(tmp_path_factory) -> dict[str, Path]:
     out = tmp_path_factory.mktemp("runs")
     small = ["--set", "run.steps=2", "--set", "agents.positions=[[-9.0, -2.5], [-9.0, 0.0]]",
              "--set", "targets.formation.rows=1", "--set", "targets.formation.cols=2"]
-    with plots_on():  # test_the_documented_files_are_written looks at them
+    with pytest.MonkeyPatch.context() as mp:  # test_the_documented_files_are_written looks
+        mp.setenv("COVTRACK_PLOTS", "on")  # at their plots (tests/conftest.py)
         central = _run(out, "central", "--centralized", "--set", "run.steps=3",
                        "--set", 'agents.kinematics="unicycle"', "--delivery", "best-effort")
         dist = _run(out, "dist", *small, "--set", "tracking.information=network")

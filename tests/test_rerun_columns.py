@@ -117,7 +117,7 @@ def test_the_buffer_is_due_after_its_steps_or_its_wait():
 
 
 class Failing:
-    """A recording stream whose second `send_columns` or `log` raises."""
+    """A recording stream whose second `log` raises (rows below ``MIN_COLUMN`` are logged)."""
 
     def __init__(self):
         self.calls = 0

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
@@ -30,17 +29,3 @@ def during_steps(fn: Callable[[int, launch.Launch], None]) -> Iterator[None]:
         yield
     finally:
         launch.Launch.hooks = real
-
-
-@contextmanager
-def plots_on():
-    """Runs made inside draw their plots (tests/conftest.py turns them off for the others)."""
-    old = os.environ.get("COVTRACK_PLOTS")
-    os.environ["COVTRACK_PLOTS"] = "on"
-    try:
-        yield
-    finally:
-        if old is None:
-            os.environ.pop("COVTRACK_PLOTS", None)
-        else:
-            os.environ["COVTRACK_PLOTS"] = old
