@@ -162,9 +162,11 @@ def cmd_resume(args) -> int:
 
 
 def cmd_supervisor(args) -> int:
+    from covtrack.runtime.lifetime import sigterm_as_interrupt
     from covtrack.runtime.lowlatency import cpu_latency_request
     from covtrack.supervisor import preflight
 
+    sigterm_as_interrupt()  # docker stop ends it as Ctrl-C: robots told, summary, recording
     preflight.supervisor_flags(args)  # before the run directory or the session
     sc = load(shipped.resolve(args.scenario), [*args.overrides, *lease_override(args)])
     low_latency_line(args.low_latency)

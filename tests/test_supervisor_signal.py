@@ -1,0 +1,93 @@
+"""``covtrack supervisor`` stopped by SIGTERM (``docker stop``, ``docker compose down``) ends
+as Ctrl-C ends it: the robots are told to stop, summary.json says ``interrupted``, and the
+recording holds every step of steps.jsonl (its buffered rows are sent before the exit).
+
+Router, robots and supervisor are separate processes on loopback, as on several hosts."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from covtrack.common.scenario.schema import dumps as dump_scenario
+from covtrack.common.scenario.schema import load
+from tests.test_rerun_sink import temporal_steps
+
+ROOT = Path(__file__).resolve().parents[1]
+CLI = [sys.executable, "-m", "covtrack"]
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _spawn(logs: Path, name: str, *args: str) -> subprocess.Popen:
+    with open(logs / f"{name}.log", "wb") as log:
+        return subprocess.Popen([*CLI, *args], cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, start_new_session=True)
+
+
+def _steps_written(path: Path) -> int:
+    try:
+        return path.read_text().count("\n")
+    except FileNotFoundError:
+        return 0
+
+
+def _start(tmp_path: Path, run_id: str) -> tuple[subprocess.Popen, list[subprocess.Popen]]:
+    sc = load(ROOT / "scenarios/base.toml")
+    sc = dataclasses.replace(sc, run=dataclasses.replace(sc.run, steps=2000))
+    scenario = tmp_path / "base.toml"
+    scenario.write_text(dump_scenario(sc))
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    procs = [_spawn(logs, "router", "router", "-l", endpoint)]
+    for kind, n in (("agent", sc.n_agents), ("target", sc.n_targets)):
+        procs += [_spawn(logs, f"{kind}-{i}", kind, "--run-id", run_id, "--id", str(i),
+                         "--scenario", str(scenario), "-e", endpoint,
+                         "--connect-timeout-ms", "30000") for i in range(n)]
+    sup = _spawn(logs, "supervisor", "supervisor", str(scenario), "--run-id", run_id,
+                 "--out", str(tmp_path / "runs"), "-e", endpoint, "--rerun", "file",
+                 "--no-progress")
+    return sup, procs
+
+
+def _log(tmp_path: Path, name: str) -> str:
+    return (tmp_path / "logs" / f"{name}.log").read_text(errors="replace")[-3000:]
+
+
+def test_sigterm_ends_covtrack_supervisor_as_ctrl_c_with_its_recording_whole(tmp_path):
+    sup, procs = _start(tmp_path, "term")
+    out = tmp_path / "runs" / "term"
+    try:
+        deadline = time.monotonic() + 90
+        while _steps_written(out / "steps.jsonl") < 5:
+            assert sup.poll() is None, _log(tmp_path, "supervisor")
+            assert time.monotonic() < deadline, _log(tmp_path, "supervisor")  # 5 steps in 90 s
+            time.sleep(0.1)
+        sup.send_signal(signal.SIGTERM)
+        code = sup.wait(timeout=60)
+        assert code == 130, _log(tmp_path, "supervisor")
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["outcome"] == "interrupted"
+        written = [json.loads(line)["step"] for line in (out / "steps.jsonl").open()]
+        assert summary["steps_completed"] == len(written) >= 5
+        recorded = temporal_steps(out / "recording.rrd")
+        agent0 = next(steps for path, steps in recorded.items() if path.endswith("agents/0"))
+        assert agent0 >= set(written), (sorted(agent0)[-3:], written[-3:])
+        for p in procs[1:]:  # the robots were told to stop: they end by themselves
+            assert p.wait(timeout=30) is not None
+    finally:
+        for p in (sup, *procs):
+            if p.poll() is None:
+                p.kill()
+                p.wait()
