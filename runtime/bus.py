@@ -17,7 +17,9 @@ an empty payload included, is decoded and rejected if invalid). A timeout is suc
 sent by a small alarm thread when the loop is still blocked at its deadline.
 
 Readiness rule: declare every subscription first, then :meth:`Bus.declare_alive`. A process that
-sees the token (``Presence(..., alive=True)``) can publish to it without loss.
+sees the token (``Presence(..., alive=True)``) can publish to it without loss. The supervisor
+watches every token; a robot only the supervisor's, and publishes to a peer once the supervisor
+names it (``runtime.loop``: a redone step calls :meth:`Bus.rematch`).
 
 Imports stay light (zenoh, msgpack): the target process uses this module.
 """
@@ -218,15 +220,20 @@ class Bus:
         token = self.session.liveliness().declare_token(topics.alive(self.run_id, kind, pid))
         self._entities.append(token)
 
-    def watch_alive(self) -> None:
-        """Queue a Presence for every token of the run: those already there, then each change."""
+    def watch_alive(self, kind: str | None = None) -> None:
+        """Queue a Presence for every token of the run (or of its processes of ``kind``): those
+        already there, then each change. A Bus that watches only some kind learns of the
+        others' changes from its caller (:meth:`rematch`)."""
         self._ensure_channel()
         self._watching = True
+        key = topics.alive_all(self.run_id) if kind is None else topics.alive_of(self.run_id,
+                                                                                   kind)
         self._entities.append(
-            self.session.liveliness().declare_subscriber(
-                topics.alive_all(self.run_id), self._on_alive, history=True
-            )
-        )
+            self.session.liveliness().declare_subscriber(key, self._on_alive, history=True))
+
+    def rematch(self) -> None:
+        """Processes may have come and gone: ask every key's match again before its next put."""
+        self._epoch += 1
 
     def _on_alive(self, sample: zenoh.Sample) -> None:  # Zenoh's thread: parse and enqueue
         key = str(sample.key_expr)

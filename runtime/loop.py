@@ -14,6 +14,7 @@ import time
 from collections.abc import Callable
 
 from covtrack.common.protocol import messages as m
+from covtrack.common.protocol.link import ATTEMPTS_PER_STEP
 from covtrack.common.types import SUPERVISOR
 from covtrack.runtime.bus import Presence
 from covtrack.runtime.lifetime import ROBOT_GRACE_S, parent_gone, record_stop_signals
@@ -30,6 +31,7 @@ def serve(tr: Transport, handle: Callable[[Delivery], None], poll_s: float = 0.2
     """
     stop, _restore = record_stop_signals()
     seen_supervisor = False
+    rematched = -1  # the last redone round whose start made every key's match be asked again
     gone_at: float | None = None  # when the supervisor's token vanished (None: it is there)
     while not stop:
         if parent_gone(parent):
@@ -47,5 +49,9 @@ def serve(tr: Transport, handle: Callable[[Delivery], None], poll_s: float = 0.2
         elif isinstance(item.msg, m.Stop):
             return "stop"
         else:
+            if item.round % ATTEMPTS_PER_STEP and item.round > rematched and \
+                    item.src == SUPERVISOR:
+                tr.bus.rematch()  # a step redone: a process was lost, maybe replaced
+                rematched = item.round
             handle(item)
     return "signal"

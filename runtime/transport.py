@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from covtrack.common.protocol import messages, topics
 from covtrack.common.protocol.link import Addr, Endpoint, FaultModel, Injector, model_from_spec
 from covtrack.common.protocol.messages import PROTOCOL_TYPES
+from covtrack.common.types import SUPERVISOR
 from covtrack.runtime.bus import Bus, Presence
 from covtrack.runtime.session import open_session
 from covtrack.runtime.trace import tracer
@@ -174,7 +175,7 @@ def open_transport(zenoh_config, run_id: str, me: Addr, sc) -> Iterator[Transpor
     limits = {"n_agents": sc.n_agents, "n_targets": sc.n_targets}
     with open_session(zenoh_config) as session, Bus(session, run_id, **limits) as bus:
         tr = Transport(bus, me, model_from_spec(sc.faults), **limits)
-        bus.watch_alive()
+        bus.watch_alive(None if me[0] == SUPERVISOR[0] else SUPERVISOR[0])  # robots: loop.serve
         bus.declare_alive(*me)
         try:
             yield tr

@@ -293,6 +293,24 @@ def test_liveliness_vanish_on_clean_exit_and_on_hang(router):
         stop_process(hung)
 
 
+def test_watching_one_kind_sees_only_its_tokens(router):
+    """A robot watches the supervisor's token only (`runtime.transport.open_transport`)."""
+    run = "alive-kind"
+    with buses(router, run, 2) as (watcher, other):
+        other.declare_alive("agent", 3)
+        other.declare_alive("target", 1)
+        other.declare_alive("supervisor", 0)
+        watcher.watch_alive("supervisor")
+        assert wait_presence(watcher, "supervisor", 0, True)[0] == \
+            topics.alive(run, "supervisor", 0)
+        deadline, others = time.monotonic() + 0.5, []
+        while (left := deadline - time.monotonic()) > 0:
+            item = watcher.get(left)
+            if item is not None:
+                others.append(item)
+        assert others == []
+
+
 def test_malformed_liveliness_key_is_counted(router):
     run = "alive-bad"
     with buses(router, run, 2) as (watcher, other):

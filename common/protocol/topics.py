@@ -124,6 +124,11 @@ def alive_all(run: str) -> str:
     return _key(run, "alive", "*", "*")
 
 
+def alive_of(run: str, kind: str) -> str:
+    """The liveliness tokens of the run's processes of one kind."""
+    return _key(run, "alive", kind, "*")
+
+
 def parse_alive(key: str) -> tuple[str, int]:
     """``(kind, pid)`` of a key made by :func:`alive`; ValueError for any other key."""
     chunks = key.split("/") if isinstance(key, str) else []
