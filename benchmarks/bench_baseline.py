@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import subprocess
 import sys
@@ -32,7 +31,7 @@ import time
 from pathlib import Path
 
 from benchmarks.bench_scale import scenario
-from benchmarks.core_ab import unpack
+from benchmarks.core_ab import tree_env, unpack
 from covtrack.supervisor.output.rundir import read_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -87,10 +86,7 @@ def patience(src: Path) -> None:
 
 
 def one_run(label: str, pythonpath: str | None, scen: Path, out: Path) -> dict:
-    env = dict(os.environ, COVTRACK_PLOTS="off")
-    env.pop("PYTHONPATH", None)
-    if pythonpath:
-        env["PYTHONPATH"] = pythonpath
+    env = tree_env(pythonpath, COVTRACK_PLOTS="off")
     run_id = f"{label}-{int(time.time() * 1000) % 10**8}"
     cmd = [sys.executable, "-m", "covtrack", "run", str(scen), "--out", str(out), "--run-id",
            run_id, "--rerun", "off", "--no-progress", "--no-low-latency"]

@@ -35,11 +35,18 @@ def unpack(rev: str, into: Path) -> Path:
     return pkg
 
 
-def _one(pythonpath: str | None, quick: bool, cwd: Path) -> dict:
-    env = dict(os.environ)
+def tree_env(pythonpath: str | None, **extra: str) -> dict[str, str]:
+    """This process's environment for a subprocess that imports the tree at ``pythonpath``
+    (an :func:`unpack` result), or this checkout's with None; ``extra`` variables added."""
+    env = dict(os.environ, **extra)
     env.pop("PYTHONPATH", None)
     if pythonpath:
         env["PYTHONPATH"] = pythonpath
+    return env
+
+
+def _one(pythonpath: str | None, quick: bool, cwd: Path) -> dict:
+    env = tree_env(pythonpath)
     cmd = [sys.executable, str(ROOT / "benchmarks" / "bench_core.py"), "--table-json"]
     out = subprocess.run(cmd + (["--quick"] if quick else []), env=env, cwd=cwd, check=True,
                          capture_output=True, text=True).stdout

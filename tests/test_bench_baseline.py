@@ -5,7 +5,6 @@ only patch (a longer start-up wait) must fail loudly if it no longer applies."""
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -14,7 +13,7 @@ import pytest
 
 from benchmarks.bench_baseline import BASELINE, patience, scenario_file
 from benchmarks.bench_scale import scenario
-from benchmarks.core_ab import unpack
+from benchmarks.core_ab import tree_env, unpack
 from covtrack.common.scenario.schema import load
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -30,12 +29,8 @@ SHAPE = ("import json, sys\n"
 
 
 def _shape(pythonpath: str | None, path: Path) -> dict:
-    env = dict(os.environ)
-    env.pop("PYTHONPATH", None)
-    if pythonpath:
-        env["PYTHONPATH"] = pythonpath
-    res = subprocess.run([sys.executable, "-c", SHAPE, str(path)], env=env, cwd=path.parent,
-                         capture_output=True, text=True, timeout=60)
+    res = subprocess.run([sys.executable, "-c", SHAPE, str(path)], env=tree_env(pythonpath),
+                         cwd=path.parent, capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
     return json.loads(res.stdout)
 

@@ -15,7 +15,6 @@ Needs root and ``ip netns``; skipped with the reason otherwise.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import re
@@ -30,10 +29,9 @@ from pathlib import Path
 
 import pytest
 
-from covtrack.common.scenario.schema import dumps as dump_scenario
-from covtrack.common.scenario.schema import load
 from covtrack.supervisor.output.compare import compare_runs
 from covtrack.supervisor.run.central import run_centralized
+from tests.support.split import base_scenario, steps_written
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parents[1]
@@ -139,14 +137,6 @@ def lab(tmp_path):
         assert not re.search(rf"ct{lab.tag}-", left), f"namespaces left behind: {left}"
 
 
-def _scenario(tmp_path: Path, steps: int):
-    sc = load(ROOT / "scenarios/base.toml")
-    sc = dataclasses.replace(sc, run=dataclasses.replace(sc.run, steps=steps))
-    path = tmp_path / "base.toml"
-    path.write_text(dump_scenario(sc))
-    return sc, path
-
-
 def _start(lab: Lab, sc, scenario: Path, runs: Path, run_id: str) -> subprocess.Popen:
     """Router, then robots, then the supervisor, each in its own namespace."""
     lab.spawn(lab.router, "router", "router", "-l", f"tcp/0.0.0.0:{PORT}")
@@ -165,7 +155,7 @@ def test_router_supervisor_and_robots_in_separate_namespaces_equal_centralised(l
     # The supervisor's namespace cannot reach the robots': only the router joins them.
     unreachable = _ip("-n", lab.sup, "route", "get", ROB, check=False)
     assert unreachable.returncode != 0 and "unreachable" in unreachable.stderr
-    sc, scenario = _scenario(tmp_path, 10)
+    sc, scenario = base_scenario(tmp_path, 10)
     runs = tmp_path / "runs"
     sup = _start(lab, sc, scenario, runs, "netns")
     try:
@@ -177,13 +167,6 @@ def test_router_supervisor_and_robots_in_separate_namespaces_equal_centralised(l
     cent = tmp_path / "cent"
     run_centralized(sc, cent, rerun="off", progress=False)
     assert compare_runs(runs / "netns", cent) == []
-
-
-def _steps_written(path: Path) -> int:
-    try:
-        return path.read_text().count("\n")
-    except FileNotFoundError:
-        return 0
 
 
 PROCESS_TIMEOUT_S = 5  # how long the supervisor waits for a lost robot to come back
@@ -202,12 +185,12 @@ def test_partition_mid_run_aborts_the_run_naming_a_lost_process(lab, tmp_path):
       policy restarts) once their own session to the router expires: no orphan is left.
     (docs/deployment.md, "When a host drops out"; tests/test_docker.py brings them back.)
     """
-    sc, scenario = _scenario(tmp_path, 400)  # far more steps than happen before the cut
+    sc, scenario = base_scenario(tmp_path, 400)  # far more steps than happen before the cut
     runs = tmp_path / "runs"
     steps = runs / "part" / "steps.jsonl"
     sup = _start(lab, sc, scenario, runs, "part")
     deadline = time.monotonic() + 60
-    while _steps_written(steps) < 3:
+    while steps_written(steps) < 3:
         assert sup.poll() is None, lab.log("supervisor")
         assert time.monotonic() < deadline, f"no 3 steps in 60 s:\n{lab.log('supervisor')}"
         time.sleep(0.05)
@@ -227,7 +210,7 @@ def test_partition_mid_run_aborts_the_run_naming_a_lost_process(lab, tmp_path):
     assert re.search(r"lost at step \d+; waiting up to 5 s for it to come back",
                      lab.log("supervisor"))
     assert "covtrack: error: run aborted" in lab.log("supervisor")
-    assert 3 <= summary["steps_completed"] == _steps_written(steps) < sc.run.steps
+    assert 3 <= summary["steps_completed"] == steps_written(steps) < sc.run.steps
     assert waited < 60, f"the supervisor took {waited:.1f} s after the cut"  # seen: 17-34 s
     for name, proc in lab.procs.items():
         if name not in ("router", "supervisor"):

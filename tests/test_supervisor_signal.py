@@ -6,27 +6,19 @@ Router, robots and supervisor are separate processes on loopback, as on several 
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import signal
-import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-from covtrack.common.scenario.schema import dumps as dump_scenario
-from covtrack.common.scenario.schema import load
+from covtrack.runtime.router import free_port
+from tests.support.split import base_scenario, steps_written
 from tests.test_rerun_sink import temporal_steps
 
 ROOT = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, "-m", "covtrack"]
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _spawn(logs: Path, name: str, *args: str) -> subprocess.Popen:
@@ -35,19 +27,9 @@ def _spawn(logs: Path, name: str, *args: str) -> subprocess.Popen:
                                 stdin=subprocess.DEVNULL, start_new_session=True)
 
 
-def _steps_written(path: Path) -> int:
-    try:
-        return path.read_text().count("\n")
-    except FileNotFoundError:
-        return 0
-
-
 def _start(tmp_path: Path, run_id: str) -> tuple[subprocess.Popen, list[subprocess.Popen]]:
-    sc = load(ROOT / "scenarios/base.toml")
-    sc = dataclasses.replace(sc, run=dataclasses.replace(sc.run, steps=2000))
-    scenario = tmp_path / "base.toml"
-    scenario.write_text(dump_scenario(sc))
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    sc, scenario = base_scenario(tmp_path, 2000)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     logs = tmp_path / "logs"
     logs.mkdir()
     procs = [_spawn(logs, "router", "router", "-l", endpoint)]
@@ -70,7 +52,7 @@ def test_sigterm_ends_covtrack_supervisor_as_ctrl_c_with_its_recording_whole(tmp
     out = tmp_path / "runs" / "term"
     try:
         deadline = time.monotonic() + 90
-        while _steps_written(out / "steps.jsonl") < 5:
+        while steps_written(out / "steps.jsonl") < 5:
             assert sup.poll() is None, _log(tmp_path, "supervisor")
             assert time.monotonic() < deadline, _log(tmp_path, "supervisor")  # 5 steps in 90 s
             time.sleep(0.1)
@@ -85,7 +67,7 @@ def test_sigterm_ends_covtrack_supervisor_as_ctrl_c_with_its_recording_whole(tmp
         agent0 = next(steps for path, steps in recorded.items() if path.endswith("agents/0"))
         assert agent0 >= set(written), (sorted(agent0)[-3:], written[-3:])
         for p in procs[1:]:  # the robots were told to stop: they end by themselves
-            assert p.wait(timeout=30) is not None
+            p.wait(timeout=30)  # TimeoutExpired if one did not
     finally:
         for p in (sup, *procs):
             if p.poll() is None:
