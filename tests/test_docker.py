@@ -11,6 +11,7 @@ end. Every docker command has a timeout.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import os
 import re
@@ -116,15 +117,45 @@ def _labelled(kind: str, project: str) -> list[str]:
     return out.stdout.split()
 
 
-def _clean(project: str, cwd: Path) -> None:
-    """Remove everything of the compose project ``project`` (containers, networks, volumes)."""
-    subprocess.run(["docker-compose", "-p", project, "down", "-v", "--remove-orphans", "-t",
-                    "2"], cwd=cwd, capture_output=True, timeout=180, check=False)
-    for kind in ("container", "network", "volume"):
-        ids = _labelled(kind, project)
-        if ids:
-            rm = ["rm", "-f", *ids] if kind == "container" else ["rm", *ids]
-            _docker(kind, *rm, timeout=120, check=False)
+def _remove_network(net: str, tries: int = 10) -> str:
+    """Remove the network ``net``: "" once it is gone, else the engine's last word on it.
+
+    The engine can refuse with "has active endpoints" when no container is left (a race in
+    its endpoint clean-up, moby/moby#43286, seen once in CI after the network-cut tests): each
+    try force-disconnects the endpoints ``docker network inspect`` still lists, then retries."""
+    said = ""
+    for _ in range(tries):
+        out = _docker("network", "rm", net, timeout=60, check=False)
+        if out.returncode == 0 or "not found" in out.stderr:
+            return ""
+        said = out.stderr.strip()
+        names = _docker("network", "inspect", "--format",
+                        "{{range .Containers}}{{.Name}} {{end}}", net, check=False).stdout
+        for name in names.split():
+            _docker("network", "disconnect", "-f", net, name, check=False)
+        time.sleep(1)
+    return said
+
+
+def _clean(project: str, cwd: Path) -> list[str]:
+    """Remove everything of the compose project ``project`` (containers, networks, volumes);
+    what the engine said of each network it would not remove."""
+    down = subprocess.run(["docker-compose", "-p", project, "down", "-v", "--remove-orphans",
+                           "-t", "2"], cwd=cwd, capture_output=True, text=True, timeout=180,
+                          check=False)
+    ids = _labelled("container", project)
+    if ids:
+        _docker("container", "rm", "-f", *ids, timeout=120, check=False)
+    refused = [f"{net}: {said}" for net in _labelled("network", project)
+               if (said := _remove_network(net))]
+    for volume in _labelled("volume", project):
+        _docker("volume", "rm", volume, timeout=120, check=False)
+    if refused:  # what docker-compose down said too, for the report
+        refused.append(f"docker-compose down: {down.stderr.strip()[-1000:]}")
+    return refused
+
+
+_PROJECTS = itertools.count()
 
 
 @pytest.fixture
@@ -132,14 +163,14 @@ def checkout(engine, tmp_path):
     """A copy of the repository and the environment the docs' commands run in."""
     repo = tmp_path / "covtrack"
     shutil.copytree(ROOT, repo, ignore=COPY_IGNORE)
-    project = f"covtrack-test-{os.getpid()}"
+    project = f"covtrack-test-{os.getpid()}-{next(_PROJECTS)}"  # one a test: a leak stays its own
     env = {**os.environ, "COMPOSE_PROJECT_NAME": project, "COVTRACK_PORT": str(free_port()),
            "PY": sys.executable, "PATH": f"{Path(sys.executable).parent}:{os.environ['PATH']}"}
     try:
         yield repo, env
     finally:
-        _clean(project, repo)
-    assert _labelled("container", project) == [] and _labelled("network", project) == []
+        refused = _clean(project, repo)
+    assert _labelled("container", project) == [] and _labelled("network", project) == [], refused
 
 
 def _run_block(block: str, repo: Path, env: dict) -> str:
