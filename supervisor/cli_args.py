@@ -127,21 +127,27 @@ def add_run(sub) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key (repeatable), e.g. --set "
                         "agents.sensing_radius_m=2.5 (keys: docs/scenarios.md)")
-    p.add_argument("--out", default="runs", metavar="PATH", help="parent folder of run directories")
     p.add_argument("--run-id", default=None, metavar="ID",
                    help="run directory name (default: <run.name>-<date>-<time>-<hex>)")
-    p.add_argument("--rerun", default=None, choices=["file", "spawn", "serve", "connect", "off"],
-                   help="where the Rerun recording goes (default: recording.rrd in the run if "
-                        "rerun-sdk is installed, else none)")
+    output_flags(p)
     p.add_argument("--rerun-connect", default=None, metavar="URL",
                    help="viewer URL for --rerun connect")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--step-timeout", type=float, default=60.0, metavar="S",
                    help="abort if a step does not complete in S seconds [s] (fault detection; "
                         "finite, > 0, at most 86400)")
     low_latency_flag(p)
     zenoh_flags(p, lease_default=None)
     fault_flags(p)
+
+
+def output_flags(p) -> None:
+    """``--out``, ``--rerun`` and ``--no-progress``: where a run's outputs go (``run``,
+    ``supervisor``)."""
+    p.add_argument("--out", default="runs", metavar="PATH", help="parent folder of run directories")
+    p.add_argument("--rerun", default=None, choices=["file", "spawn", "serve", "connect", "off"],
+                   help="where the Rerun recording goes (default: recording.rrd in the run if "
+                        "rerun-sdk is installed, else none)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def low_latency_flag(p) -> None:
@@ -211,12 +217,9 @@ def add_processes(sub) -> None:
     p.add_argument("scenario", help=SCENARIO_HELP)
     p.add_argument("--run-id", required=True, metavar="ID",
                    help="the run's id (every process of the run is given the same)")
-    p.add_argument("--out", default="runs", metavar="PATH", help="parent folder of run directories")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key (repeatable)")
-    p.add_argument("--rerun", default=None, choices=["file", "spawn", "serve", "connect", "off"],
-                   help="Rerun recording (default: recording.rrd if rerun-sdk is installed)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    output_flags(p)
     p.add_argument("--process-timeout", type=float, default=60.0, metavar="S",
                    help="how long to wait for the robot processes: at the start, and for a lost "
                         "one to come back (a restart policy, a reconnection) [s]")
