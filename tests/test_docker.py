@@ -19,6 +19,7 @@ import shutil
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import pytest
@@ -117,37 +118,55 @@ def _labelled(kind: str, project: str) -> list[str]:
     return out.stdout.split()
 
 
+def _attached(net: str) -> list[str]:
+    """The endpoints ``docker network inspect`` lists on ``net`` (container names)."""
+    return _docker("network", "inspect", "--format", "{{range .Containers}}{{.Name}} {{end}}",
+                   net, check=False).stdout.split()
+
+
 def _remove_network(net: str, tries: int = 10) -> str:
     """Remove the network ``net``: "" once it is gone, else the engine's last word on it.
 
-    The engine can refuse with "has active endpoints" when no container is left (a race in
-    its endpoint clean-up, moby/moby#43286, seen once in CI after the network-cut tests): each
-    try force-disconnects the endpoints ``docker network inspect`` still lists, then retries."""
+    The engine can refuse with "has active endpoints" when no container is left (moby/moby
+    #43286, #42119; seen once in CI after the cut-for-good test, and for good: the two tests
+    after it, which then shared the network's name, could not remove it either). Each try
+    force-disconnects the endpoints the engine still lists, then retries a second later."""
     said = ""
     for _ in range(tries):
         out = _docker("network", "rm", net, timeout=60, check=False)
         if out.returncode == 0 or "not found" in out.stderr:
             return ""
         said = out.stderr.strip()
-        names = _docker("network", "inspect", "--format",
-                        "{{range .Containers}}{{.Name}} {{end}}", net, check=False).stdout
-        for name in names.split():
+        for name in _attached(net):
             _docker("network", "disconnect", "-f", net, name, check=False)
         time.sleep(1)
     return said
 
 
+def _engine_kept(net: str, said: str) -> bool:
+    """True if ``net`` stays only by the engine's fault: it says "active endpoints" and lists
+    none (no container, none to disconnect; only restarting the engine frees it)."""
+    return "active endpoints" in said and not _attached(net)
+
+
 def _clean(project: str, cwd: Path) -> list[str]:
     """Remove everything of the compose project ``project`` (containers, networks, volumes);
-    what the engine said of each network it would not remove."""
+    what the engine said of each network it would not remove, but of one only its own fault
+    keeps (:func:`_engine_kept`), which is a warning in the test report."""
     down = subprocess.run(["docker-compose", "-p", project, "down", "-v", "--remove-orphans",
                            "-t", "2"], cwd=cwd, capture_output=True, text=True, timeout=180,
                           check=False)
     ids = _labelled("container", project)
     if ids:
         _docker("container", "rm", "-f", *ids, timeout=120, check=False)
-    refused = [f"{net}: {said}" for net in _labelled("network", project)
-               if (said := _remove_network(net))]
+    refused = []
+    for net in _labelled("network", project):
+        said = _remove_network(net)
+        if said and _engine_kept(net, said):  # said in the report; the next test has its own
+            warnings.warn(f"the Docker engine keeps network {net} with no endpoint left "
+                          f"(moby/moby#43286; restart dockerd to free it): {said}", stacklevel=1)
+        elif said:
+            refused.append(f"{net}: {said}")
     for volume in _labelled("volume", project):
         _docker("volume", "rm", volume, timeout=120, check=False)
     if refused:  # what docker-compose down said too, for the report
@@ -170,7 +189,7 @@ def checkout(engine, tmp_path):
         yield repo, env
     finally:
         refused = _clean(project, repo)
-    assert _labelled("container", project) == [] and _labelled("network", project) == [], refused
+    assert _labelled("container", project) == [] and refused == []
 
 
 def _run_block(block: str, repo: Path, env: dict) -> str:
