@@ -10,7 +10,6 @@ end. Every docker command has a timeout.
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import json
 import os
@@ -24,9 +23,8 @@ from pathlib import Path
 
 import pytest
 
-from covtrack.common.scenario.schema import dumps as dump_scenario
-from covtrack.common.scenario.schema import load
 from covtrack.runtime.router import free_port
+from tests.support.split import base_scenario, steps_written
 
 pytestmark = pytest.mark.docker
 
@@ -227,18 +225,12 @@ def _compose_ids(project: str, kind: str, **labels: str) -> list[str]:
     return _docker(*args, *(a for f in filters for a in ("--filter", f))).stdout.split()
 
 
-def _steps_written(path: Path) -> int:
-    return path.read_bytes().count(b"\n") if path.exists() else 0
-
-
 class ComposeRun:
     """``docker-compose run --rm supervisor`` of a copy of ``scenarios/base.toml`` in the
     background, as docs/deployment.md runs it, with the test's own secret and run id."""
 
     def __init__(self, repo: Path, env: dict, run_id: str, steps: int, **extra: str):
-        sc = load(repo / "scenarios/base.toml")
-        self.sc = dataclasses.replace(sc, run=dataclasses.replace(sc.run, steps=steps))
-        (repo / "scenarios/base.toml").write_text(dump_scenario(self.sc))
+        base_scenario(repo / "scenarios", steps)  # written over the copy's base.toml
         (repo / "runs").mkdir(exist_ok=True)
         (repo / "secrets").mkdir(mode=0o700, exist_ok=True)
         key = repo / "secrets/covtrack.key"
@@ -257,7 +249,7 @@ class ComposeRun:
     def wait_steps(self, n: int, timeout_s: float = 600) -> None:
         """Until n steps are in steps.jsonl (20 containers start one after the other)."""
         deadline = time.monotonic() + timeout_s
-        while _steps_written(self.run / "steps.jsonl") < n:
+        while steps_written(self.run / "steps.jsonl") < n:
             assert self.proc.poll() is None, self.text()[-3000:]
             assert time.monotonic() < deadline, f"no {n} steps in {timeout_s} s"
             time.sleep(0.05)
@@ -329,7 +321,7 @@ def test_robots_network_cut_for_good_the_supervisor_names_every_lost_process(che
     print(f"lost robots named {times[0]:.1f} s (first), {times[len(times) // 2]:.1f} s (median), "
           f"{times[-1]:.1f} s (last) after the cut, then aborted {time.monotonic() - cut:.1f} s")
     assert (code, summary["outcome"]) == (1, "aborted"), run.text()[-3000:]
-    assert 3 <= summary["steps_completed"] == _steps_written(run.run / "steps.jsonl") < 400
+    assert 3 <= summary["steps_completed"] == steps_written(run.run / "steps.jsonl") < 400
 
 
 @pytest.mark.timeout(TEST_TIMEOUT_S)

@@ -1,6 +1,7 @@
 """Helpers of the tests that start router, robots and supervisor as separate processes
-(`tests/test_netns.py`, `tests/test_supervisor_signal.py`): the base scenario with another
-step count written to a file, and how many steps a run directory holds so far."""
+(`tests/test_netns.py`, `tests/test_supervisor_signal.py`, `tests/test_docker.py`): the base
+scenario with another step count written to a file, and how many steps a run directory holds
+so far."""
 
 from __future__ import annotations
 
@@ -12,11 +13,12 @@ from covtrack.common.scenario.schema import dumps, load
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def base_scenario(tmp_path: Path, steps: int):
-    """The base scenario with ``steps`` steps, and the file it was written to."""
+def base_scenario(folder: Path, steps: int):
+    """The base scenario with ``steps`` steps, and the file ``folder/base.toml`` it was
+    written to."""
     sc = load(ROOT / "scenarios/base.toml")
     sc = dataclasses.replace(sc, run=dataclasses.replace(sc.run, steps=steps))
-    path = tmp_path / "base.toml"
+    path = folder / "base.toml"
     path.write_text(dumps(sc))
     return sc, path
 
