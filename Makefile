@@ -49,5 +49,10 @@ images:
 compose-test: $(STAMP) images
 	$(BIN)/python -m pytest -q -rs -m docker tests/test_docker.py $(ARGS)
 
+# The layout map of docs/architecture.md, made from the tree (tests/test_docs.py checks it).
+.PHONY: docs
+docs:
+	$(PY) -m tools.layout_map --write
+
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -1,15 +1,15 @@
-"""Issue 12's targets as ratios: the distributed step of this code against the code the issue
-measured, alternated in the same minutes on this machine.
+"""The step-time targets as ratios: the distributed step of this code against a reference
+revision, alternated in the same minutes on this machine.
 
-Issue 12 gave its targets as times on the machine it was measured on (N = 100: 1710 ms/step
-"now", <= 400 the target; base: 32-44 ms "now", <= 15). The VMs of later sessions differ by up
-to 2.5x in CPU speed (`bench_core --against`), so an absolute time says as much about the VM as
-about the code. This benchmark runs the last main before the first issue-12 change (59d6cf3;
-the radio medium merged next, d9501c1) and this checkout, each as ``covtrack run`` in its own
+The targets were set as times on the machine the reference revision was measured on (N = 100:
+1710 ms/step "now", <= 400 the target; base: 32-44 ms "now", <= 15). Machines of this kind
+differ by up to 2.5x in CPU speed (`bench_core --against`), so an absolute time says as much
+about the machine as about the code. This benchmark runs the reference revision (59d6cf3, the
+code before the radio medium of d9501c1) and this checkout, each as ``covtrack run`` in its own
 subprocess (the old tree unpacked with ``git archive``, as ``bench_core --against`` does), in
 the order A B B A per size, with ``--no-low-latency --rerun off``; it prints per size the medians
 of ``step_wall_ms`` (steps 1 on) and ``startup_s``, the ratio now/then, and that ratio applied
-to the issue's own "now" figure (what this code would take on the issue's machine if the
+to the reference's own "now" figure (what this code would take on that machine if the
 ratio held there), beside the target. The projection is a ratio times a figure of another
 machine, not a measurement of it.
 
@@ -37,7 +37,7 @@ from covtrack.supervisor.output.rundir import read_metrics
 ROOT = Path(__file__).resolve().parents[1]
 BASELINE = "59d6cf3"
 STEPS = {6: 40, 16: 30, 50: 15, 100: 10, 200: 8}
-# The issue's "now" column (its machine, its code) and its targets: ms/step and start-up s.
+# The reference's "now" column (its machine, its code) and the targets: ms/step and start-up s.
 ISSUE = {6: {"ms": (32.0, 44.0), "ms_target": 15.0},
          100: {"ms": (1710.0, 1710.0), "ms_target": 400.0, "startup": 35.0,
                "startup_target": 5.0}}
@@ -76,7 +76,7 @@ def scenario_file(n: int, tmp: Path, lease_ms: int | None = None) -> Path:
 
 def patience(src: Path) -> None:
     """Let the old tree wait 600 s for its processes, not 60: its 114 spawned interpreters
-    took more than 60 s to start on a slow VM (35 s on the issue's machine), and the run then
+    took more than 60 s to start on a slow VM (35 s on the reference machine), and the run then
     gave up at step 0. Only that constant changes; nothing a step does."""
     barrier = src / "common" / "protocol" / "barrier.py"
     text = barrier.read_text()

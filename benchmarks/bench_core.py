@@ -6,7 +6,7 @@ Prints Markdown tables (no assertions; docs/performance.md holds a real run):
    and I/O not) for the fictitious-boundaries strategy: the base scenario, and N = 6, 16, 100,
    1000 agents on a grid 2 m apart (s = 3 m, r = 6 m) with the 3 x 4 target formation beside
    them.  Median and p95 of wall time, and the median thread CPU time (steadier on a loaded
-   machine).  Targets: base scenario <= 2 ms/step, N = 1000 <= 40 ms/step (issue 12).
+   machine).  Targets: base scenario <= 2 ms/step, N = 1000 <= 40 ms/step.
 2. The importance strategy (base scenario, 6 agents, 12 targets): per-step time, and per cell
    the time of ``common.geometry.density.gaussian_moments`` and its centroid error against a
    brute-force fine grid (anti-aliased cell, log-sum-exp density), for several Gauss–Legendre node

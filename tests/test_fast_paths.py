@@ -1,4 +1,4 @@
-"""The per-frame fast paths (issue 12) accept and reject exactly what the field rules say.
+"""The per-frame fast paths accept and reject exactly what the field rules say.
 
 Frames, beacons and GHS envelopes check plain wire values inline and fall back on the general
 converters for anything else; a transport keeps each peer's key and each key's parse.  Each

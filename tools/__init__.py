@@ -1,1 +1,1 @@
-"""Maintenance commands of the repository (``python -m tools.layout_map``) and the Docker scripts."""
+"""Maintenance commands of the repository (``python -m tools.layout_map``), Docker scripts."""
