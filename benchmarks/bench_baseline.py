@@ -15,7 +15,7 @@ machine, not a measurement of it.
 
     .venv/bin/python -m benchmarks.bench_baseline [--sizes 6,100] [--rounds 1] [--rev 59d6cf3]
 
-About 6 min for the default (N = 100 of the old code spawns 114 interpreters with numpy and
+About 6 min for the default (N = 100 of the reference revision spawns 114 interpreters with numpy and
 scipy: ~1 min of start-up and ~4 s per step on a slow VM).
 """
 

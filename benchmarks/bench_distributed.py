@@ -11,10 +11,10 @@ the table gives the median and the range of the run medians.  Step times exclude
 (start-up).  Prints Markdown tables; numbers depend on the machine's load, so compare the
 ratios of one run.
 
-``--ab`` measures the radio medium instead (docs/performance.md, "Beacons to neighbours only"):
-each case runs ``--repeat`` times in ABBA order with every agent linked to every other (before:
+``--ab`` measures the radio medium instead (docs/performance.md, "Benchmarks"):
+each case runs ``--repeat`` times in ABBA order with every agent linked to every other (A:
 N (N - 1) beacons, the receiver drops those beyond r) and with the medium's k-d tree links
-(after), default mode only; it prints the ms/step and the AgentPos frames per step of both,
+(B), default mode only; it prints the ms/step and the AgentPos frames per step of both,
 with the ordered pairs within r counted by brute force.
 """
 

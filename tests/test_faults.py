@@ -235,8 +235,8 @@ def test_ten_thousand_malformed_payloads_change_nothing(tmp_path, request):
 
     def hold(k: int, _run) -> None:
         """Step 60 of 80 waits (up to 20 s) until 10 000 are out: the pace above keeps up with
-        the steps on a fast machine, and on a slow one the run would end first (it did, 9 938,
-        once the run's end no longer spent ~3 s drawing plots)."""
+        the steps on a fast machine, and on a slow one the run would end first (9 938 were out
+        at the end of one run with plots off)."""
         deadline = time.monotonic() + 20.0
         while k == 60 and sent[0] < 10_000 and time.monotonic() < deadline:
             time.sleep(0.01)

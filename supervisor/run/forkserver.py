@@ -1,8 +1,8 @@
 """The fork server: robot processes that start in milliseconds and share their imports.
 
-``covtrack run`` used to start every process as a new interpreter (``python -m covtrack agent
-...``), each importing numpy, zenoh and covtrack again: ~0.3 s of CPU and ~40 MB per process,
-115 of them one after the other on two cores at N = 100.  Instead,
+Starting every process as a new interpreter (``python -m covtrack agent ...``,
+``COVTRACK_LAUNCHER=spawn``) imports numpy, zenoh and covtrack again in each: ~0.3 s of CPU and
+~40 MB per process, 115 of them one after the other on two cores at N = 100.  Instead,
 ``supervisor.run.forkclient.ForkServer`` starts one process (``python -m
 covtrack.supervisor.run.forkserver``) that imports what the robots need once and opens no Zenoh
 session; for every robot it is sent the robot's command line, its
@@ -21,7 +21,7 @@ and forks twice:
 The server never opens a Zenoh session (a forked Zenoh runtime does not work), exits when the
 supervisor closes the socket or dies, and holds no secret: a credentials pipe passes through it
 as a descriptor and is closed there once forked.  ``COVTRACK_LAUNCHER=spawn`` starts the robots
-as new interpreters again (docs/performance.md, "Swarm scale").
+as new interpreters instead (docs/performance.md, "Knobs").
 """
 
 from __future__ import annotations
