@@ -8,8 +8,8 @@ size runs distributed (real processes over Zenoh, forked by the fork server: the
 centralised, and the two are compared (``covtrack compare``: positions within 1e-9, the same
 MST and Voronoi sets).  ``--big`` adds N = 200 for 10 steps.  Unless ``--no-ab``, each size
 up to 100 also runs with ``COVTRACK_LAUNCHER=spawn`` (every process a new interpreter) for a
-few steps, right after the fork run: the launcher's before / after, start-up and PSS measured
-in the same minutes.
+few steps, right after the fork run: spawn against fork, start-up and PSS measured in the same
+minutes.
 
 Printed: distributed and centralised median ms/step (step 0, the start-up, left out), their
 ratio, start-up (spawn -> every process live, ``summary.json``'s ``startup_s``), the PSS summed
