@@ -15,8 +15,8 @@ machine, not a measurement of it.
 
     .venv/bin/python -m benchmarks.bench_baseline [--sizes 6,100] [--rounds 1] [--rev 59d6cf3]
 
-About 6 min for the default (N = 100 of the reference revision spawns 114 interpreters with numpy and
-scipy: ~1 min of start-up and ~4 s per step on a slow VM).
+About 6 min for the default (N = 100 of the reference revision spawns 114 interpreters with
+numpy and scipy: ~1 min of start-up and ~4 s per step on a slow VM).
 """
 
 from __future__ import annotations

@@ -114,7 +114,7 @@ def _p95(xs: list[float]) -> float:
 
 
 def _everyone(positions, params, step):
-    """The medium before: every agent linked with every other live agent."""
+    """Variant A of ``--ab``: every agent linked with every other live agent."""
     return {i: tuple(j for j in sorted(positions) if j != i) for i in positions}
 
 

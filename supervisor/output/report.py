@@ -5,7 +5,7 @@
     plots: runs/base-20261213-041500-ab12/plots/final_layout.png ...
     open the recording: .venv/bin/rerun runs/base-20261213-041500-ab12/recording.rrd
 
-The first line is the outcome (as before); the others appear when there is something to show:
+The first line is the outcome; the others appear when there is something to show:
 the last recorded step's metrics, the figures written, and a command that opens the Rerun
 recording here (the ``rerun`` next to this Python, else the one on PATH).  Plain ASCII, so any
 terminal shows it.  ``report_end`` prints it all and gives the exit status;

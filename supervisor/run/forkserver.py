@@ -11,7 +11,7 @@ and forks twice:
 
 - the first child forks the robot and exits, so the robot is re-parented to the supervisor,
   which made itself a child subreaper (``PR_SET_CHILD_SUBREAPER``): the robot is the
-  supervisor's own child, its ``--parent`` is the supervisor's pid as before, and the
+  supervisor's own child, its ``--parent`` is the supervisor's pid as for a spawned one, and the
   supervisor waits for it and reads its exit status like a ``subprocess`` child's;
 - the robot starts a new session, takes the log as stdout/stderr and /dev/null as stdin, closes
   every other descriptor, shows its command line in ``/proc/PID/cmdline`` (``ps``), and runs
