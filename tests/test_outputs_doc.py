@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from covtrack.common.metrics import REGISTRY
-from covtrack.supervisor.output.rundir import COLUMNS
+from covtrack.supervisor.output.rundir import COLUMNS, MESSAGE_COLUMNS, metric_columns
 from covtrack.supervisor.output.tidy import POSITION_COLUMNS
 from tests.support.doctables import doc_tables
 
@@ -84,12 +84,36 @@ def test_every_table_row_has_every_cell_filled():
             assert all(cells), f"{name}: {key}: fill every column"
 
 
+def test_the_columns_documented_as_distributed_only_are_the_message_counters():
+    doc = _doc_tables()["metrics.csv"]
+    assert {cells[0] for cells in doc.values()} == {"all", "distributed"}
+    assert [c for c, cells in doc.items() if cells[0] == "distributed"] == list(MESSAGE_COLUMNS)
+    assert [c for c, cells in doc.items() if cells[0] == "all"] == list(
+        metric_columns("centralized"))
+
+
 @pytest.mark.integration
 def test_metrics_csv_header_equals_the_documented_columns(runs):
-    for mode, run in runs.items():
-        with open(run / "metrics.csv", newline="") as f:
+    doc = _doc_tables()["metrics.csv"]
+    every_run = [c for c, cells in doc.items() if cells[0] == "all"]
+    for mode, expected in (("centralized", every_run), ("distributed", list(doc))):
+        with open(runs[mode] / "metrics.csv", newline="") as f:
             header = next(csv.reader(f))
-        assert header == list(_doc_tables()["metrics.csv"]), mode
+        assert header == expected, mode
+    assert not any(c.startswith(("msgs_", "rects_")) for c in every_run)
+
+
+@pytest.mark.integration
+def test_a_distributed_runs_message_columns_read_as_integers_by_pandas(runs):
+    pd = pytest.importorskip("pandas")  # the dev extra has it
+    dist = pd.read_csv(runs["distributed"] / "metrics.csv")
+    for c in MESSAGE_COLUMNS:
+        assert dist[c].dtype == "int64", c
+    assert dist["msgs_Done"].tolist() == [2, 2] and dist["connected"].dtype == bool
+    central = pd.read_csv(runs["centralized"] / "metrics.csv")
+    assert not set(MESSAGE_COLUMNS) & set(central.columns)
+    assert central["divergence_m"].dtype == "float64"  # best effort: a number at every step
+    assert central["connected"].dtype == bool
 
 
 @pytest.mark.integration

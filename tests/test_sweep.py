@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from covtrack.common.scenario.schema import ScenarioError, load
-from covtrack.supervisor.output.rundir import COLUMNS, read_metrics
+from covtrack.supervisor.output.rundir import metric_columns, read_metrics
 from covtrack.supervisor.study import sweep
 from tests.support.sweeps import assert_refused, write_sweep
 
@@ -131,7 +131,7 @@ def test_tiny_sweep_long_steps_table(tiny):
     rows = _csv(out / "sweep_steps.csv")
     key = "targets.motion.velocity_m_per_step[0]"
     assert list(rows[0])[:4] == ["case", key, "replicate", "seed"]
-    assert list(rows[0])[4:] == list(COLUMNS)
+    assert list(rows[0])[4:] == list(metric_columns("centralized"))  # no msgs_*: centralised
     assert [(r["case"], r["step"]) for r in rows] == [
         (c, str(k)) for c in ("00_0p3", "01_0p5") for k in range(6)]
     for r in rows:

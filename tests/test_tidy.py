@@ -18,6 +18,7 @@ from covtrack.common.scenario.schema import ScenarioError, load
 from covtrack.supervisor.output import tidy
 from covtrack.supervisor.output.readers import read_metrics, read_positions, read_steps
 from covtrack.supervisor.output.recorder import Recorder
+from covtrack.supervisor.output.rundir import metric_columns
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = ROOT / "scenarios" / "base.toml"
@@ -41,14 +42,43 @@ def test_metrics_cells_are_written_as_their_types(run):
     assert [c["targets_covered"] for c in cells] == [
         str(int(v)) for v in run.metrics["targets_covered"]]
     for c in cells:
-        for name in ("step", "boundary_agents", "rects_sent", "msgs_Ghs"):
+        for name in ("step", "boundary_agents", "targets_covered", "tree_components"):
             assert c[name].isdigit(), (name, c[name])
-        assert "." in c["cost_H"] or c["cost_H"] == "nan"
+        assert "." in c["cost_H"]
+    assert not [c for c in cells[0] if c.startswith(("msgs_", "rects_"))]  # centralised
     m = run.metrics
     assert m["connected"].dtype == bool and m["targets_covered"].dtype.kind == "i"
     assert m["cost_H"].dtype == float and m["step"].tolist() == [0, 1, 2, 3, 4]
     assert run.summary["final"]["connected"] is True
     assert isinstance(run.summary["final"]["targets_covered"], int)
+
+
+def test_plain_pandas_read_csv_gives_the_documented_types(run):
+    pd = pytest.importorskip("pandas")  # the dev extra has it
+    metrics = pd.read_csv(run.path / "metrics.csv")
+    assert list(metrics.columns) == list(metric_columns("centralized"))
+    for name, dtype in metrics.dtypes.items():
+        kind = tidy.column_type(name)
+        assert dtype == {int: "int64", bool: "bool", float: "float64"}[kind], (name, dtype)
+    assert metrics["divergence_m"].isna().all() and metrics["cost_H"].notna().all()
+    positions = pd.read_csv(run.path / "positions.csv")
+    empty_cells = {"centroid_x", "centroid_y", "goal_x", "goal_y", "boundary", "n_voronoi",
+                   "n_mst", "heading", "covered"}
+    for name, dtype in positions.dtypes.items():
+        kind = tidy.POSITION_TYPES.get(name, float)
+        if name in ("boundary", "covered"):  # empty on the other kind's rows: pandas can't
+            assert dtype == "object", (name, dtype)
+        elif kind is int and name in empty_cells:  # n_voronoi, n_mst: NaN on target rows
+            assert dtype == "float64", (name, dtype)
+        else:
+            assert dtype == {int: "int64", float: "float64", str: positions["kind"].dtype}[
+                kind], (name, dtype)
+    nullable = pd.read_csv(run.path / "positions.csv", dtype={
+        "boundary": "boolean", "covered": "boolean", "n_voronoi": "Int64", "n_mst": "Int64"})
+    targets = nullable["kind"] == "target"
+    assert nullable["covered"][targets].notna().all() and nullable["covered"][~targets].isna().all()
+    assert nullable["boundary"][~targets].notna().all()
+    assert int(nullable["covered"].sum()) == int(metrics["targets_covered"].sum())
 
 
 def _strict(text: str):
@@ -60,9 +90,9 @@ def _strict(text: str):
 
 def test_summary_json_is_strict_json_with_null_for_undefined_values(run):
     summary = _strict((run.path / "summary.json").read_text())
-    assert summary["final"]["divergence_m"] is None  # reliable delivery: nan in metrics.csv
+    assert summary["final"]["divergence_m"] is None  # reliable delivery: empty in metrics.csv
     assert summary["final"]["beacons_missing"] is None  # no network model
-    assert [c["divergence_m"] for c in _cells(run.path / "metrics.csv")] == ["nan"] * 5
+    assert [c["divergence_m"] for c in _cells(run.path / "metrics.csv")] == [""] * 5
     assert isinstance(summary["final"]["cost_H"], float)
 
 
@@ -114,7 +144,9 @@ def test_parse_cell_reads_what_cell_writes():
     for v in (True, False, 0, 12, -3, 0.1, 1e-300, 2.5, None):
         assert tidy.parse_cell(tidy.cell(v)) == v
         assert type(tidy.parse_cell(tidy.cell(v))) is type(v)
-    assert math.isnan(tidy.parse_cell(tidy.cell(math.nan)))
+    assert tidy.cell(math.nan) == "" and (tidy.cell(math.inf), tidy.cell(-math.inf)) == (
+        "inf", "-inf")
+    assert math.isnan(tidy.parse_cell("nan"))  # an older run's undefined value
     assert tidy.parse_cell("12.0") == 12.0 and isinstance(tidy.parse_cell("12.0"), float)
     with pytest.raises(ValueError):
         tidy.parse_cell("twelve")
@@ -127,6 +159,13 @@ def test_typed_keeps_an_undefined_count_and_types_the_rest():
     assert type(row["targets_covered"]) is int and row["connected"] is False
     assert type(row["cost_H"]) is float and type(row["msgs_Ghs"]) is int
     assert math.isnan(row["boundary_agents"])
+
+
+def test_an_empty_metrics_cell_is_read_as_nan(tmp_path):
+    (tmp_path / "metrics.csv").write_text("step,cost_H,connected\n0,,true\n1,nan,false\n")
+    rows = read_metrics(tmp_path)
+    assert [r["step"] for r in rows] == [0, 1] and [r["connected"] for r in rows] == [True, False]
+    assert all(math.isnan(r["cost_H"]) for r in rows)
 
 
 def test_an_older_float_metrics_file_is_still_read(tmp_path):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from pathlib import Path
 
 from covtrack.common.scenario import schema as scn
@@ -41,8 +42,9 @@ def _record(line: bytes, name: Path, n: int) -> dict:
 
 
 def read_metrics(path: Path) -> list[dict]:
-    """The rows of metrics.csv, typed as written (int, bool, float; ``tidy.parse_cell``); a
-    cell that is not a number is a ``ScenarioError`` naming the file and the line."""
+    """The rows of metrics.csv, typed as written (int, bool, float; ``tidy.parse_cell``), an
+    empty cell (an undefined value) as nan; a cell that is not a number is a ``ScenarioError``
+    naming the file and the line."""
     name = Path(path) / "metrics.csv"
     rows = []
     try:
@@ -59,9 +61,7 @@ def read_metrics(path: Path) -> list[dict]:
 
 def _number(text: str):
     v = parse_cell(text)
-    if v is None:
-        raise ValueError("empty cell")
-    return v
+    return math.nan if v is None else v
 
 
 def read_positions(path: Path) -> list[dict]:

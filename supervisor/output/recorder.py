@@ -35,6 +35,7 @@ from covtrack.supervisor.output.rundir import (
     RunDir,
     RunLock,
     RunWriteError,
+    metric_columns,
     read_metrics,
     read_steps,
     summary_params,
@@ -133,7 +134,8 @@ class Recorder:
         the run directory's lock if the caller took it already (``covtrack resume``)."""
         self.path, self.sc, self.params, self.mode = Path(path), sc, params, mode
         sink_class, plotter, self.missing = outputs(rerun)
-        self.run = RunDir(self.path, sc, resume=resume, lock=lock)
+        self.run = RunDir(self.path, sc, resume=resume, lock=lock,
+                         columns=metric_columns(mode))
         self.params_summary = summary_params(sc, params)
         self.records: list[dict] = read_steps(self.path) if resume else []
         self.rows: list[dict] = read_metrics(self.path) if resume else []

@@ -16,6 +16,7 @@ file is cut back to its last complete line and ``RunWriteError`` names the file.
 
 from __future__ import annotations
 
+import csv
 import errno
 import fcntl
 import json
@@ -35,6 +36,7 @@ COLUMNS = ("step", *REGISTRY, "divergence_m", "boundary_agents", "rects_sent", "
            "rects_to_non_boundary",
            *(f"msgs_{k}" for k in MESSAGE_KINDS), "msgs_acks", "msgs_retransmitted",
            "msgs_lost", "msgs_stale", "msgs_rejected", "step_wall_ms")
+MESSAGE_COLUMNS = tuple(c for c in COLUMNS if c.startswith(("msgs_", "rects_")))
 LOCK_NAME = ".lock"
 
 
@@ -48,6 +50,25 @@ class RunWriteError(RuntimeError):
 
 def new_run_id(name: str) -> str:
     return f"{name}-{time.strftime('%Y%m%d-%H%M%S')}-{secrets.token_hex(2)}"
+
+
+def metric_columns(mode: str) -> tuple[str, ...]:
+    """metrics.csv's columns for a run of ``mode``: every one of ``COLUMNS`` for a distributed
+    run; a centralised run sends no messages, so it has no ``MESSAGE_COLUMNS`` (``msgs_*``,
+    ``rects_*``), which would be 0 at every step."""
+    if mode == "centralized":
+        return tuple(c for c in COLUMNS if c not in MESSAGE_COLUMNS)
+    return COLUMNS
+
+
+def _header(path: Path) -> tuple[str, ...] | None:
+    """The header line of an existing CSV file (None if it has none)."""
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            first = f.readline()
+    except (OSError, UnicodeDecodeError):
+        return None
+    return tuple(next(csv.reader([first]), [])) or None
 
 
 def summary_params(sc: scn.Scenario, params) -> dict:
@@ -162,11 +183,15 @@ class RunLock:
 
 
 class RunDir:
-    """Writer of one run directory (the holder of its lock until ``finish``/``close``)."""
+    """Writer of one run directory (the holder of its lock until ``finish``/``close``).
+
+    ``columns``: metrics.csv's columns (``metric_columns`` of the run's mode); a resumed run
+    keeps the header its metrics.csv already has."""
 
     def __init__(self, path: Path, sc: scn.Scenario | None = None, *, resume: bool = False,
-                 lock: RunLock | None = None):
+                 lock: RunLock | None = None, columns: tuple[str, ...] = COLUMNS):
         self.path = Path(path)
+        self.columns = tuple(columns)
         self._refuse_existing(resume)  # before anything is made or locked
         if lock is None:
             try:
@@ -183,14 +208,16 @@ class RunDir:
         except OSError as exc:
             self.lock.release()
             raise write_error(self.path, exc) from exc
-        new_csv = not (self.path / "metrics.csv").exists()
+        header = _header(self.path / "metrics.csv")  # a resumed run's: kept as it is
+        self.columns = header or self.columns
+        new_csv = header is None
         new_positions = not (self.path / "positions.csv").exists()
         try:
             self._steps = LineFile(self.path / "steps.jsonl")
             self._csv = LineFile(self.path / "metrics.csv")
             self._pos = LineFile(self.path / "positions.csv")
             if new_csv:
-                self._csv.write(csv_line(COLUMNS))
+                self._csv.write(csv_line(self.columns))
             if new_positions:
                 self._pos.write(csv_line(POSITION_COLUMNS))
         except RunWriteError:
@@ -212,7 +239,7 @@ class RunDir:
         files = (self._csv, self._pos, self._steps)
         sizes = [f.size() for f in files]
         try:
-            self._csv.write(csv_line(row.get(k, 0) for k in COLUMNS))
+            self._csv.write(csv_line(row.get(k, 0) for k in self.columns))
             self._pos.write(positions)
             self._steps.write(json.dumps(record, separators=(",", ":")) + "\n")
         except BaseException:

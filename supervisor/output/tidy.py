@@ -1,8 +1,9 @@
 """Tidy tables of a run: typed metrics rows and the long positions table (``positions.csv``).
 
-``metrics.csv`` holds one row per step; its columns are typed here (``COLUMN_TYPES``): counts
-and message counters are integers, ``connected`` a boolean (written ``true`` / ``false``), the
-rest floats (``nan`` when undefined).  ``positions.csv`` is the long ("tidy") table of
+``metrics.csv`` holds one row per step; its columns are typed here (``column_type``): counts
+and message counters are integers, ``connected`` a boolean (written ``true`` / ``false``, which
+``pandas.read_csv`` types as ``bool``), the rest floats (an empty cell when undefined: nan in
+memory, NaN in pandas).  ``positions.csv`` is the long ("tidy") table of
 ``steps.jsonl``: one row per (step, robot), agents first, each sorted by id, with the columns of
 ``POSITION_COLUMNS``; a target leaves the agent-only cells empty.  ``covered`` says whether a
 target is within s of some agent (``common.metrics.targets_covered``, the same test as the
@@ -60,13 +61,14 @@ def strict_json(obj):
 
 
 def cell(v) -> str:
-    """A CSV cell: ``true`` / ``false``, an integer, a float (``nan``), empty for None."""
+    """A CSV cell: ``true`` / ``false``, an integer, a float, empty for a missing value (None
+    or nan); ``inf`` / ``-inf`` as such."""
     if v is None:
         return ""
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, float) and not math.isfinite(v):
-        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
+        return "" if math.isnan(v) else ("inf" if v > 0 else "-inf")
     return str(v) if isinstance(v, int | str) else repr(float(v))
 
 
@@ -78,7 +80,7 @@ def csv_line(cells: Iterable) -> str:
 
 def parse_cell(text: str):
     """The value of a cell this module wrote: bool, int, float, None (empty); ValueError else.
-    An older run's ``12.0`` stays a float."""
+    An older run's ``12.0`` stays a float, its ``nan`` a float nan."""
     if text == "":
         return None
     if text in ("true", "false"):

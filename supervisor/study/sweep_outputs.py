@@ -123,14 +123,16 @@ def write_steps(path: Path, sw: Sweep, cases: list[Case], out: Path) -> int:
     from covtrack.supervisor.output.rundir import COLUMNS as METRIC_COLUMNS
 
     head = ("case", *sw.keys, "replicate", "seed")
+    rows = {case.slug: read_metrics(out / case.slug) for case in cases}
+    present = {k for case_rows in rows.values() for r in case_rows for k in r}
+    metric_cols = [c for c in METRIC_COLUMNS if c in present] or list(METRIC_COLUMNS)
     n = 0
-    with open(path, "w", newline="", encoding="utf-8") as f:
-        f.write(csv_line((*head, *METRIC_COLUMNS)))
+    with open(path, "w", newline="", encoding="utf-8") as f:  # the cases' columns only: no
+        f.write(csv_line((*head, *metric_cols)))  # msgs_* of a centralised sweep
         for case in cases:
             front = _case_columns(sw, case)
-            for row in read_metrics(out / case.slug):
-                f.write(csv_line([*(front[k] for k in head),
-                                  *(row.get(k) for k in METRIC_COLUMNS)]))
+            for row in rows[case.slug]:
+                f.write(csv_line([*(front[k] for k in head), *(row.get(k) for k in metric_cols)]))
                 n += 1
     return n
 
