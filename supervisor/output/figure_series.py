@@ -1,14 +1,20 @@
-"""Figures of values against the step: a run's metrics panels and a sweep's curves.
+"""Figures of values against the step: a run's metrics and diagnostics, and a sweep's curves.
 
-- ``plot_metrics``: one panel per metric of ``PLOT_METRICS`` present in the rows, its quantity
-  and unit as the y-label (``common.metrics``: H = Σ_i ∫_{V_i∩Q} min(|q−p_i|², s²) φ(q) dq is a
-  squared distance integrated over an area, m²·m² = m⁴ with φ unit-free (φ = 1, or the importance
-  function Σ_j exp(−|q−o_j|²/(2σ²))); distances in m; counts unit-free with integer ticks); the
-  targets-covered panel spans 0 to the number of targets, with that number drawn dashed; the
-  ``connected`` panel (the true r-disk graph of the true positions, the paper's guarantee) is a
-  no / yes step line.
-- ``plot_sweep``: one curve per parameter value (the parametric studies, Tardós et al. 2018,
+- ``metrics_figure``: the three quantities of the paper's Sec. 5 (``common.metrics``) stacked on
+  one step axis: the targets covered (0 to the number of targets, which is drawn dashed), the
+  sum of the agents' distances to O, the targets' centre (the mean of their positions o_j(k),
+  paper Eq. (13)), and the coverage cost H.
+- ``diagnostics_figure``: one panel per metric of ``PLOT_METRICS`` present in the rows, its
+  quantity and unit as the y-label (``common.metrics``: H = Σ_i ∫_{V_i∩Q} min(|q−p_i|², s²) φ(q)
+  dq is a squared distance integrated over an area, m²·m² = m⁴ with φ unit-free (φ = 1, or the
+  importance function Σ_j exp(−|q−o_j|²/(2σ²))); distances in m; counts unit-free with integer
+  ticks); the ``connected`` panel (the true r-disk graph of the true positions, the paper's
+  guarantee) is a no / yes step line.
+- ``sweep_figure``: one curve per parameter value (the parametric studies, Tardós et al. 2018,
   Figs. 9-14), with an optional band per curve (mean ± sd over a sweep's replicates).
+
+Each takes a ``FigureStyle`` (``figure_style``; default: the report style) and draws into a
+new figure or into the axes it is given.
 """
 
 from __future__ import annotations
@@ -21,17 +27,24 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
 from covtrack.supervisor.output.figure_style import (
+    REPORT,
     TARGET_GRAY,
-    WIDTH_IN,
-    paper_style,
+    FigureStyle,
     save,
+    style_context,
     sweep_colors,
 )
 
+CENTRE_LABEL = "Σᵢ‖pᵢ − O‖ [m]\nO: targets' centre"  # O: mean of o_j(k), paper Eq. (13)
+METRICS_PANELS = {  # metrics_figure: the paper's three quantities, two lines each at most
+    "targets_covered": "targets\ncovered",
+    "sum_dist_to_center": CENTRE_LABEL,
+    "cost_H": "coverage\ncost H [m⁴]",
+}
 PLOT_METRICS = {
     "cost_H": "cost H [m⁴]",
-    "sum_dist_to_center": "Σ distances to O [m]",  # short: a panel is under 2 in high
-    "mean_dist_to_center": "mean distance to O [m]",
+    "sum_dist_to_center": CENTRE_LABEL,  # a panel is under 2 in high
+    "mean_dist_to_center": "mean ‖pᵢ − O‖ [m]",
     "targets_covered": "targets covered",
     "connected": "true r-disk graph connected",
     "mst_length": "MST length [m]",
@@ -65,9 +78,10 @@ def _series(rows: list[dict], name: str) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(xs), np.asarray(ys)
 
 
-def _panel(ax, m: str, x: np.ndarray, y: np.ndarray, n_targets: int | None) -> None:
+def _panel(ax, m: str, x: np.ndarray, y: np.ndarray, n_targets: int | None,
+           label: str | None = None) -> None:
     ax.plot(x, y, "-", color="C0", lw=1.3)
-    ax.set_ylabel(PLOT_METRICS[m])
+    ax.set_ylabel(label or PLOT_METRICS[m])
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     if m in COUNT_METRICS:
         ax.yaxis.set_major_locator(MaxNLocator(integer=True))
@@ -82,15 +96,51 @@ def _panel(ax, m: str, x: np.ndarray, y: np.ndarray, n_targets: int | None) -> N
     ax.grid(alpha=0.3)
 
 
-def metrics_figure(rows: list[dict], params: dict | None = None,
-                   title: str | None = None) -> Figure:
-    """The metrics panels (2 columns), the step on x of the bottom panel of each column."""
+def _axes_grid(axes, n: int, shape: tuple[int, int], fig_size: tuple[float, float], **kw):
+    """(figure, 2-D array of axes): new ones of ``shape``, or the ``n`` or more given."""
+    if axes is None:
+        fig = Figure(figsize=fig_size, layout="constrained")
+        return fig, fig.subplots(*shape, squeeze=False, **kw)
+    given = np.asarray(axes, dtype=object).reshape(-1)
+    if len(given) < n:
+        raise ValueError(f"axes: {n} needed, got {len(given)}")
+    return given[0].figure, given[:n].reshape(n, 1)
+
+
+def metrics_figure(rows: list[dict], params: dict | None = None, title: str | None = None, *,
+                   style: FigureStyle | None = None, axes=None) -> Figure:
+    """Targets covered, Σ_i |p_i − O| and H against the step, stacked on one step axis (the
+    step on x of the bottom panel); ``axes``: three axes to draw them into."""
+    style = style or REPORT
+    n_targets = (params or {}).get("n_targets")
+    panel_h = 1.15 if style.narrow else 1.45  # room for a two-line label
+    fig, grid = _axes_grid(axes, 3, (3, 1), (style.width_in, 0.45 + 3 * panel_h), sharex=True)
+    for ax, (m, label) in zip(grid[:, 0], METRICS_PANELS.items(), strict=True):
+        _panel(ax, m, *_series(rows, m), n_targets, label)
+        if not len(_series(rows, m)[0]):
+            ax.text(0.5, 0.5, "not recorded", ha="center", va="center", transform=ax.transAxes)
+    if n_targets:
+        grid[0, 0].set_ylabel(f"targets\ncovered (of {n_targets})")
+    grid[-1, 0].set_xlabel("step")
+    fig.align_ylabels(grid[:, 0])
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def diagnostics_figure(rows: list[dict], params: dict | None = None, title: str | None = None,
+                       *, style: FigureStyle | None = None, axes=None) -> Figure:
+    """Every metric panel (2 columns), the step on x of the bottom panel of each column;
+    ``axes``: as many axes as panels, to draw them into.  A page of diagnostics, not a figure
+    for a column: at least the report style's width (7 in), whatever the style."""
+    style = style or REPORT
     series = {m: _series(rows, m) for m in PLOT_METRICS}
     present = [m for m, (x, _) in series.items() if len(x)]
     ncols = 2 if len(present) > 1 else 1
     nrows = max(1, math.ceil(len(present) / ncols))
-    fig = Figure(figsize=(WIDTH_IN, 0.5 + 1.95 * nrows), layout="constrained")  # room for a label
-    axes = fig.subplots(nrows, ncols, squeeze=False)
+    fig, axes = _axes_grid(axes, max(1, len(present)), (nrows, ncols),
+                           (max(style.width_in, REPORT.width_in), 0.5 + 1.95 * nrows))
+    nrows, ncols = axes.shape
     n_targets = (params or {}).get("n_targets")
     for n, m in enumerate(present):
         _panel(axes.flat[n], m, *series[m], n_targets)
@@ -108,10 +158,21 @@ def metrics_figure(rows: list[dict], params: dict | None = None,
 
 
 def plot_metrics(out_png: Path, rows: list[dict], params: dict | None = None, *,
-                 title: str | None = None, formats=("png",)) -> list[Path]:
+                 title: str | None = None, formats=("png",),
+                 style: FigureStyle | None = None) -> list[Path]:
     """``metrics_figure`` written as ``out_png`` (and the extra formats beside it)."""
-    with paper_style():
-        return save(metrics_figure(rows, params, title), out_png, formats)
+    style = style or REPORT
+    with style_context(style):
+        return save(metrics_figure(rows, params, title, style=style), out_png, formats)
+
+
+def plot_diagnostics(out_png: Path, rows: list[dict], params: dict | None = None, *,
+                     title: str | None = None, formats=("png",),
+                     style: FigureStyle | None = None) -> list[Path]:
+    """``diagnostics_figure`` written as ``out_png`` (and the extra formats beside it)."""
+    style = style or REPORT
+    with style_context(style):
+        return save(diagnostics_figure(rows, params, title, style=style), out_png, formats)
 
 
 def _curve(ax, ys, sd, color, style: str, label: str) -> None:
@@ -131,10 +192,11 @@ def _axes_style(ax, ylabel: str | None) -> None:
     ax.grid(alpha=0.3)
 
 
-def sweep_figure(series: dict[str, list[float]], ylabel: str, title: str, *,
+def sweep_figure(series: dict[str, list[float]], ylabel: str, title: str | None, *,
                  values: list | None = None, spread: dict[str, list[float]] | None = None,
                  styles: dict[str, str] | None = None,
-                 panels: dict[str, tuple[str, str]] | None = None) -> Figure:
+                 panels: dict[str, tuple[str, str]] | None = None,
+                 style: FigureStyle | None = None, ax=None, note: str | None = None) -> Figure:
     """One curve per parameter value (key = legend label), the step on x.
 
     ``values``: the swept values, one per series in order; numbers get a sequential colormap
@@ -143,32 +205,57 @@ def sweep_figure(series: dict[str, list[float]], ylabel: str, title: str, *,
     band there).  ``styles``: per label, a matplotlib line style (a grid's second key).
     ``panels``: per label, (panel title, curve label): a grid drawn as one panel per value of
     its other keys (``styles`` unused), so that the bands of 18 curves do not pile up in one.
+    ``title``: drawn in the report style (with ``note``, e.g. "mean ± sd over 3 seeds", on a
+    line of its own); in the paper style the note is the legend's title.  ``ax``: draw the
+    curves (not ``panels``) into it, with the legend on it.
     """
+    style = style or REPORT
     colors = sweep_colors(list(values) if values is not None else list(series))
+    head = "\n".join(t for t in (title, note) if t) if style.titles else None
+    legend_title = None if style.titles else note
     if panels:
-        return _panels_figure(series, ylabel, title, colors, spread or {}, panels)
-    fig = Figure(figsize=(WIDTH_IN * 0.75, 3.2), layout="constrained")
-    ax = fig.add_subplot()
+        return _panels_figure(series, ylabel, head, colors, spread or {}, panels, style,
+                              legend_title)
+    own = ax is None
+    if own:
+        fig = Figure(figsize=(style.width_in * 0.75, 3.2 * style.width_in / 7 + 1.0
+                              if style.narrow else 3.2), layout="constrained")
+        ax = fig.add_subplot()
+    fig = ax.figure
     for (label, ys), color in zip(series.items(), colors, strict=True):
         _curve(ax, ys, (spread or {}).get(label), color, (styles or {}).get(label, "-"),
                str(label))
     _axes_style(ax, ylabel)
-    ax.set_title(title)
-    if series:  # beside the axes, in columns of up to 12, never over the curves and bands
+    if head:
+        ax.set_title(head)
+    if not series:
+        return fig
+    small = "x-small" if len(series) > 8 else None
+    if not own:
+        ax.legend(fontsize="x-small", title=legend_title)
+    elif style.narrow:  # below the axes, in columns
+        ncol = min(3, len(series))
+        rows = -(-len(series) // ncol)
+        fig.set_size_inches(style.width_in, 2.3 + 0.17 * style.font_pt / 9 * (rows + 1))
+        fig.legend(loc="outside lower center", ncol=ncol, fontsize=small, title=legend_title)
+    else:  # beside the axes, in columns of up to 12, never over the curves and bands
         ncol = 1 + (len(series) - 1) // 12
-        fig.set_size_inches(WIDTH_IN * 0.75 + 1.6 * ncol, 3.2)
-        fig.legend(loc="outside right upper", ncol=ncol,
-                   fontsize="x-small" if len(series) > 8 else None)
+        fig.set_size_inches(style.width_in * 0.75 + 1.6 * ncol, 3.2)
+        fig.legend(loc="outside right upper", ncol=ncol, fontsize=small, title=legend_title)
     return fig
 
 
-def _panels_figure(series: dict, ylabel: str, title: str, colors: list, spread: dict,
-                   panels: dict[str, tuple[str, str]]) -> Figure:
-    """``sweep_figure`` with ``panels``: up to 3 panels a row, shared axes, one legend."""
+def _panels_figure(series: dict, ylabel: str, title: str | None, colors: list, spread: dict,
+                   panels: dict[str, tuple[str, str]], style: FigureStyle,
+                   legend_title: str | None) -> Figure:
+    """``sweep_figure`` with ``panels``: up to 3 panels a row (2 in a narrow figure), shared
+    axes, one legend."""
     order = list(dict.fromkeys(panels[label][0] for label in series))
-    ncols = min(3, len(order))
+    ncols = min(2 if style.narrow else 3, len(order))
     nrows = math.ceil(len(order) / ncols)
-    fig = Figure(figsize=(WIDTH_IN + 1.4, 0.7 + 2.4 * nrows), layout="constrained")
+    width = style.width_in + (0.0 if style.narrow else 1.4)
+    fig = Figure(figsize=(width, 0.7 + 2.4 * nrows * min(1.0, width / 8.4) + 0.6 * style.narrow),
+                 layout="constrained")
     axes = fig.subplots(nrows, ncols, squeeze=False, sharex=True, sharey=True)
     for (label, ys), color in zip(series.items(), colors, strict=True):
         head, curve = panels[label]
@@ -177,16 +264,24 @@ def _panels_figure(series: dict, ylabel: str, title: str, colors: list, spread: 
         if n >= len(order):
             ax.set_axis_off()
             continue
-        ax.set_title(order[n], fontsize=8)
+        ax.set_title(order[n], fontsize=style.font_pt - 1)
         _axes_style(ax, ylabel if n % ncols == 0 else None)
-    fig.suptitle(title)
+    if title:
+        fig.suptitle(title)
     handles, labels = axes.flat[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside right upper")
+    if style.narrow:
+        fig.legend(handles, labels, loc="outside lower center", ncol=min(3, len(labels)),
+                   title=legend_title)
+    else:
+        fig.legend(handles, labels, loc="outside right upper", title=legend_title)
     return fig
 
 
-def plot_sweep(out_png: str | Path, series: dict[str, list[float]], ylabel: str, title: str,
-               *, formats=("png",), **curves) -> Path:
-    """``sweep_figure`` written as ``out_png`` (and the extra formats beside it); its path."""
-    with paper_style():
-        return save(sweep_figure(series, ylabel, title, **curves), out_png, formats)[0]
+def plot_sweep(out_png: str | Path, series: dict[str, list[float]], ylabel: str,
+               title: str | None, *, formats=("png",), style: FigureStyle | None = None,
+               **curves) -> list[Path]:
+    """``sweep_figure`` written as ``out_png`` (and the extra formats beside it); the paths."""
+    style = style or REPORT
+    with style_context(style):
+        return save(sweep_figure(series, ylabel, title, style=style, **curves), out_png,
+                    formats)

@@ -1,20 +1,25 @@
 """Paper-style figures of a run, drawn with matplotlib's Agg canvas (no display needed).
 
 `write_plots` draws, into RUN_DIR/plots/ (PNG at 200 dpi, plus PDF / SVG beside it on request;
-style, limits and formats in ``figure_style``), each titled with the scenario and its parameters
-(``figure_titles.run_title``):
+styles, limits and formats in ``figure_style``; in the report style each titled with the
+scenario and its parameters, ``figure_titles.run_title``, and what it shows):
 - `final_layout.png`: the last step as in the paper's figures (Tardós et al. 2018, Figs. 5-14):
   agents as small red circles, MST links as gray lines, coverage regions W_i and sensing disks
   B(p_i, s) in blue, covered targets as small gray circles and targets no agent covers (none
   within s, ``common.metrics.targets_covered``) as orange crosses, the fictitious rectangle Q(k)
   in green (or the fixed area for method `static`), and for method `importance` the importance
   function φ(q) = Σ_j exp(−|q − o_j|² / (2σ²)) as gray levels (darker = higher);
-- `trajectories.png`: every agent's path (solid, one colour each) and every target's (dashed),
-  hollow marker at the start, filled at the end (orange cross: uncovered at the last step);
-- `metrics.png`: one panel per metric present among `PLOT_METRICS` against the step
-  (``figure_series``).
-Both maps have equal axes limited to the data plus a small margin.  Figures are built with
-`matplotlib.figure.Figure`, never pyplot: no global state, no backend.
+- `trajectories.png`: every agent's path, one colour, line style and marker each (``AGENT_DASHES``,
+  ``AGENT_MARKERS``: two agents on one path, as agents 1 and 4 of the base scenario along
+  y = 0, stay apart: the solid paths are drawn first, the dashed and dotted ones over them), and
+  every target's (dashed gray); hollow marker at the start, filled at the end (orange cross:
+  uncovered at the last step);
+- `metrics.png`: coverage, Σ_i |p_i − O| and H against the step; `diagnostics.png`: one panel
+  per metric present among `PLOT_METRICS` (``figure_series``).
+Both maps have equal axes limited to the data plus a small margin.  The figure functions draw
+in the report style unless given another (``write_plots``: the paper style).  Figures are built with
+`matplotlib.figure.Figure`, never pyplot: no global state, no backend.  Every figure function
+draws into a new figure, or into the ``ax`` it is given (its legend then on that axes).
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ from matplotlib.patheffects import Normal, Stroke
 from covtrack.supervisor.output.figure_series import (
     COUNT_METRICS,
     PLOT_METRICS,
+    plot_diagnostics,
     plot_metrics,
     plot_sweep,
 )
@@ -38,24 +44,29 @@ from covtrack.supervisor.output.figure_style import (
     CELL_BLUE,
     DISK_BLUE,
     RECT_GREEN,
+    REPORT,
     TARGET_GRAY,
     TREE_GRAY,
     UNCOVERED_GID,
     UNCOVERED_ORANGE,
+    FigureStyle,
     add_legend,
     box_corners,
     covered_mask,
     map_figure,
-    paper_style,
     save,
+    style_context,
     tight_limits,
 )
 from covtrack.supervisor.output.figure_titles import run_title
 
-__all__ = ["COUNT_METRICS", "PLOT_METRICS", "draw_layout", "finish_map", "layout_figure",
-           "layout_points", "legend_handles", "plot_layout", "plot_metrics",
-           "plot_sweep", "plot_trajectories", "trajectories_figure", "trajectory_points",
-           "write_plots"]
+__all__ = ["AGENT_DASHES", "AGENT_MARKERS", "COUNT_METRICS", "PLOT_METRICS", "draw_layout",
+           "finish_map", "layout_figure", "layout_points", "legend_handles", "map_axes",
+           "place_legend", "plot_diagnostics", "plot_layout", "plot_metrics", "plot_sweep",
+           "plot_trajectories", "trajectories_figure", "trajectory_points", "write_plots"]
+PLOT_NAMES = ("final_layout", "trajectories", "metrics", "diagnostics")
+AGENT_DASHES = ("-", (0, (5, 2)), (0, (5, 1.5, 1, 1.5)), (0, (1, 1.3)))  # solid first: drawn under
+AGENT_MARKERS = ("s", "^", "D", "v", "P", "X", "*")  # along each path; "o": start and end
 UNCOVERED_STYLE = {"marker": "X", "ls": "", "color": UNCOVERED_ORANGE, "mec": "k", "mew": 0.4,
                    "ms": 7, "gid": UNCOVERED_GID}
 
@@ -160,19 +171,41 @@ def legend_handles(record: dict, params: dict, uncovered: int) -> list[Line2D]:
     return handles
 
 
-def finish_map(ax, lims: tuple, what: str, fig: Figure | None = None,
+def finish_map(ax, lims: tuple, what: str | None, fig: Figure | None = None,
                run: str | None = None) -> None:
-    """Limits, equal axes, labels; ``what`` the figure shows as the axes' title and the run's
-    title (``figure_titles.run_title``) above the whole figure, so that a long one is not held
-    to the axes' width (it ran into a legend on the right)."""
+    """Limits, equal axes, labels; ``what`` the figure shows as the axes' title (None: none)
+    and the run's title (``figure_titles.run_title``) above the whole figure, so that a long one
+    is not held to the axes' width (it ran into a legend on the right)."""
     ax.set_xlim(lims[0], lims[1])
     ax.set_ylim(lims[2], lims[3])
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(what)
+    if what:
+        ax.set_title(what)
     if fig is not None and run:
         fig.suptitle(run)
+
+
+def map_axes(ax, lims: tuple, legend_rows: int, title: str | None, style: FigureStyle,
+             legend_cols: int | None = None) -> tuple[Figure, object, bool | None]:
+    """(figure, axes, legend below?) for a map: a new figure sized for ``style``, or ``ax``'s
+    own figure (legend None: on that axes)."""
+    if ax is not None:
+        return ax.figure, ax, None
+    fig, below = map_figure(lims, legend_rows, len((title or "").splitlines()), style,
+                            legend_cols)
+    return fig, fig.add_subplot(), below
+
+
+def place_legend(fig: Figure, ax, handles: list, below: bool | None, style: FigureStyle,
+                 ncol: int | None = None) -> None:
+    """The figure's legend outside the axes, or (``below`` None: axes given by the caller) a
+    legend on those axes."""
+    if below is None:
+        ax.legend(handles=handles, loc="best", fontsize="x-small")
+    else:
+        add_legend(fig, handles, below, style, ncol)
 
 
 def draw_layout(ax, record: dict, params: dict, lims: tuple) -> int:
@@ -184,22 +217,27 @@ def draw_layout(ax, record: dict, params: dict, lims: tuple) -> int:
     return _draw_targets(ax, record, params)
 
 
-def layout_figure(record: dict, params: dict, title: str | None = None) -> Figure:
-    """One step drawn as in the paper's figures; equal axes, tight limits."""
-    lims = tight_limits(layout_points(record, params))
-    fig, below = map_figure(lims, legend_rows=9, title_lines=len((title or "").splitlines()))
-    ax = fig.add_subplot()
+def layout_figure(record: dict, params: dict, title: str | None = None, *,
+                  style: FigureStyle | None = None, ax=None, lims: tuple | None = None) -> Figure:
+    """One step drawn as in the paper's figures; equal axes, tight limits (``lims`` if given).
+    ``title``: the run's, above the figure; the report style also names the step above the
+    axes."""
+    style = style or REPORT
+    lims = lims or tight_limits(layout_points(record, params))
+    fig, ax, below = map_axes(ax, lims, 9, title, style)
     uncovered = draw_layout(ax, record, params, lims)
-    finish_map(ax, lims, f"final layout, step {record['step']}", fig, title)
-    add_legend(fig, legend_handles(record, params, uncovered), below)
+    what = f"final layout, step {record['step']}" if style.titles else None
+    finish_map(ax, lims, what, fig, title)
+    place_legend(fig, ax, legend_handles(record, params, uncovered), below, style)
     return fig
 
 
 def plot_layout(out_png: Path, record: dict, params: dict, *, title: str | None = None,
-                formats=("png",)) -> list[Path]:
+                formats=("png",), style: FigureStyle | None = None) -> list[Path]:
     """``layout_figure`` written as ``out_png`` (and the extra formats beside it)."""
-    with paper_style():
-        return save(layout_figure(record, params, title), out_png, formats)
+    style = style or REPORT
+    with style_context(style):
+        return save(layout_figure(record, params, title, style=style), out_png, formats)
 
 
 def _paths(records: list[dict], kind: str) -> dict:
@@ -231,17 +269,34 @@ def _draw_target_paths(ax, records: list[dict], params: dict) -> list[Line2D]:
     return handles
 
 
+def agent_style(n: int) -> dict:
+    """The n-th agent's colour (tab10, as the Rerun trails), line style and path marker."""
+    return {"color": f"C{n % 10}", "ls": AGENT_DASHES[n % len(AGENT_DASHES)],
+            "marker": AGENT_MARKERS[n % len(AGENT_MARKERS)]}
+
+
 def _draw_agent_paths(ax, records: list[dict]) -> list[Line2D]:
-    """Solid agent paths, one colour each (tab10, as the Rerun trails); labelled if <= 10."""
+    """Agent paths, one colour, line style and marker each (``agent_style``), the solid ones
+    drawn first so that a dashed or dotted path over one of them leaves it visible; a marker
+    every ~1/6 of the path, offset per agent; labelled if <= 10."""
     paths = _paths(records, "agents")
     handles = []
-    for n, (i, p) in enumerate(paths.items()):
-        color = f"C{n % 10}"
-        ax.plot(p[:, 0], p[:, 1], "-", color=color, lw=1.3)
-        ax.plot(*p[0], "o", mfc="none", mec=color, ms=5)
-        ax.plot(*p[-1], "o", color=color, mec="k", mew=0.5, ms=5)
+    order = sorted(enumerate(paths.items()), key=lambda e: e[0] % len(AGENT_DASHES))
+    for z, (n, (_, p)) in enumerate(order):
+        st = agent_style(n)
+        every = max(2, len(p) // 6)
+        lw = 2.4 if st["ls"] == "-" else 1.1  # a solid path under another shows on both sides
+        start = 1 + (n * every // max(1, len(paths))) % (every - 1)  # not on the start marker
+        ax.plot(p[:, 0], p[:, 1], color=st["color"], ls=st["ls"], lw=lw, marker=st["marker"],
+                ms=3.4, mec="white", mew=0.3, markevery=(start, every), zorder=2 + 0.01 * z)
+        ax.plot(*p[0], "o", mfc="white", mec=st["color"], mew=1.2, ms=5, zorder=3)
+        ax.plot(*p[-1], "o", color=st["color"], mec="k", mew=0.5, ms=5, zorder=3)
+    for n, i in enumerate(paths):
+        st = agent_style(n)
         if len(paths) <= 10:
-            handles.append(Line2D([], [], color=color, lw=1.3, label=f"agent {i}"))
+            handles.append(Line2D([], [], color=st["color"], ls=st["ls"],
+                                  lw=2.0 if st["ls"] == "-" else 1.1, marker=st["marker"],
+                                  ms=3.4, mec="white", mew=0.3, label=f"agent {i}"))
     if len(paths) > 10:
         handles.append(Line2D([], [], color="C0", lw=1.3, label=f"agents ({len(paths)})"))
     return handles
@@ -253,46 +308,55 @@ def trajectory_points(records: list[dict], params: dict) -> np.ndarray:
     return np.vstack([*pts, box_corners(params.get("area"))])
 
 
-def trajectories_figure(records: list[dict], params: dict, title: str | None = None) -> Figure:
-    """Agent paths (solid) and target paths (dashed); hollow start, filled end markers."""
+def trajectories_figure(records: list[dict], params: dict, title: str | None = None, *,
+                        style: FigureStyle | None = None, ax=None) -> Figure:
+    """Agent paths and target paths (dashed gray); hollow start, filled end markers."""
+    style = style or REPORT
     lims = tight_limits(trajectory_points(records, params))
     n_agents = len({a["id"] for rec in records for a in rec["agents"]})
-    fig, below = map_figure(lims, legend_rows=min(n_agents, 10) + 4,
-                            title_lines=len((title or "").splitlines()))
-    ax = fig.add_subplot()
+    cols = 3 if style.narrow else 4  # short labels
+    fig, ax, below = map_axes(ax, lims, min(n_agents, 10) + 4, title, style, cols)
     handles = _draw_target_paths(ax, records, params) + _draw_agent_paths(ax, records)
     handles += [Line2D([], [], marker="o", mfc="none", mec="k", ls="", label="start"),
                 Line2D([], [], marker="o", color="k", ls="", label="end")]
     _draw_box(ax, params.get("area"), "--")
-    finish_map(ax, lims, f"trajectories, steps {records[0]['step']}-{records[-1]['step']}", fig,
-               title)
-    add_legend(fig, handles, below)
+    what = (f"trajectories, steps {records[0]['step']}-{records[-1]['step']}" if style.titles
+            else None)
+    finish_map(ax, lims, what, fig, title)
+    place_legend(fig, ax, handles, below, style, cols)
     return fig
 
 
 def plot_trajectories(out_png: Path, records: list[dict], params: dict, *,
-                      title: str | None = None, formats=("png",)) -> list[Path]:
+                      title: str | None = None, formats=("png",),
+                      style: FigureStyle | None = None) -> list[Path]:
     """``trajectories_figure`` written as ``out_png`` (and the extra formats beside it)."""
-    with paper_style():
-        return save(trajectories_figure(records, params, title), out_png, formats)
+    style = style or REPORT
+    with style_context(style):
+        return save(trajectories_figure(records, params, title, style=style), out_png, formats)
 
 
 def write_plots(run_dir: Path, records: list[dict], metrics_rows: list[dict], params: dict, *,
-                formats=("png",), title: str | None = None) -> list[Path]:
-    """Write plots/final_layout.png, plots/trajectories.png and plots/metrics.png (+ formats).
+                formats=("png",), title: str | None = None,
+                style: FigureStyle | None = None) -> list[Path]:
+    """Write plots/final_layout.png, trajectories.png, metrics.png and diagnostics.png (and the
+    other ``formats`` beside each) in ``style`` (default: the paper style, as ``covtrack
+    plot``).
 
     ``params`` is summary.json's ``params`` block; ``title`` defaults to ``run_title`` of the
-    run directory.  Returns the paths written, figure by figure, PNG first.
+    run directory in the report style, none in the paper style.  Returns the paths written,
+    figure by figure, PNG first.
     """
     if not records:
         raise ValueError(f"no steps to plot for {run_dir}")
+    style = style or FigureStyle()
     plots = Path(run_dir) / "plots"
-    title = run_title(Path(run_dir), params) if title is None else title
+    if title is None and style.titles:
+        title = run_title(Path(run_dir), params)
+    kw = {"title": title, "formats": formats, "style": style}
     return [
-        *plot_layout(plots / "final_layout.png", records[-1], params, title=title,
-                     formats=formats),
-        *plot_trajectories(plots / "trajectories.png", records, params, title=title,
-                           formats=formats),
-        *plot_metrics(plots / "metrics.png", metrics_rows, params, title=title,
-                      formats=formats),
+        *plot_layout(plots / "final_layout.png", records[-1], params, **kw),
+        *plot_trajectories(plots / "trajectories.png", records, params, **kw),
+        *plot_metrics(plots / "metrics.png", metrics_rows, params, **kw),
+        *plot_diagnostics(plots / "diagnostics.png", metrics_rows, params, **kw),
     ]

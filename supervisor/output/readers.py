@@ -1,4 +1,5 @@
-"""Readers of a run directory's files: ``steps.jsonl``, ``metrics.csv``, ``positions.csv``.
+"""Readers of a run directory's files: ``steps.jsonl``, ``metrics.csv``, ``positions.csv``, and
+the ``params`` block of ``summary.json`` (``run_params``).
 
 A reader needs no lock (``rundir``): files are appended to one whole line at a time, and a torn
 last line of ``steps.jsonl`` (a crash while writing) is left out.  Every bad line is one
@@ -76,3 +77,22 @@ def read_positions(path: Path) -> list[dict]:
             except (TypeError, ValueError):
                 raise scn.ScenarioError(f"{name}: line {n}: not a positions row") from None
     return rows
+
+
+def run_params(path: Path) -> dict:
+    """summary.json's ``params`` block, else (a run stopped before summary.json was written)
+    the same block derived from scenario.toml (``rundir.summary_params``, as the recorder
+    derives it); ``ScenarioError`` if there is neither."""
+    run_dir = Path(path)
+    try:
+        return json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))["params"]
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    from covtrack.common.control.lloyd import Params
+    from covtrack.supervisor.output.rundir import summary_params
+
+    if not (run_dir / "scenario.toml").is_file():
+        raise scn.ScenarioError(f"{run_dir}: not a run directory (no summary.json, no "
+                                "scenario.toml)")
+    sc = scn.load(run_dir / "scenario.toml")
+    return summary_params(sc, Params.from_scenario(sc))

@@ -6,9 +6,10 @@
 - ``sweep_steps.csv``: the long per-step table, every case's ``metrics.csv`` rows with the
   case, each varied key, ``replicate`` and ``seed`` in front;
 - ``limit.csv``: the ``[limit]`` grid (``LIMIT_COLUMNS``);
-- the figures: the metric per step, one curve per grid point (the mean over the replicates,
-  with a band of ± one sample standard deviation when there are several), and every point's
-  final layout side by side (its first replicate).
+- the figures, in ``plots/``: the metric per step, one curve per grid point (the mean over the
+  replicates, with a band of ± one sample standard deviation when there are several, unless
+  every seed gave the same values: "identical replicates"), and every point's final layout
+  side by side (its first replicate).
 
 **Settle time**: the first step k after which the plotted metric stays within ``SETTLE_TOL``
 (5 %) of its final value; empty if that is only the last step (it had not settled) or if the
@@ -188,24 +189,70 @@ def _panel(sw: Sweep, values: tuple) -> tuple[str, str]:
     return ", ".join(part(n) for n in range(1, len(values))), part(0)
 
 
-def figures(sw: Sweep, out: Path, cases: list[Case], formats=("png",),
-            dest: Path | None = None) -> list[str]:
-    """The metric figures and the layouts figure of the sweep in ``out``, written into
-    ``dest`` (default ``out``); the names of the PNGs written (the other ``formats`` beside)."""
-    dest = out if dest is None else dest
-    from covtrack.supervisor.output.plots import PLOT_METRICS, plot_sweep
-    from covtrack.supervisor.output.sweep_figures import plot_sweep_layouts
+IDENTICAL_KEYS_SKIPPED = ("step_wall_ms",)  # a replicate's own timing, never the same
 
-    title = sw.title
-    if sw.seeds:
-        title += (f"\nmean ± sd over {len(sw.seeds)} seeds of {' and '.join(sw.seed_keys)}")
-    written = []
-    for n, metric in enumerate((sw.metric, *sw.extra_metrics)):
-        png = dest / (f"{sw.name}.png" if n == 0 else f"{sw.name}_{metric}.png")
-        ylabel = sw.ylabel if n == 0 else PLOT_METRICS.get(metric, metric)
-        plot_sweep(png, ylabel=ylabel, title=title, formats=formats,
-                   **curves(sw, cases, out, metric))
-        written.append(png.name)
+
+def identical_replicates(sw: Sweep, cases: list[Case], out: Path) -> bool:
+    """Every grid point's replicates wrote the same metrics.csv values (``step_wall_ms``
+    aside), at two seeds or more: the scenario has no randomness the seeds reach."""
+    if len(sw.seeds) < 2:
+        return False
+    points: dict[int, list[list[dict]]] = {}
+    for c in cases:
+        rows = [{k: v for k, v in r.items() if k not in IDENTICAL_KEYS_SKIPPED}
+                for r in read_metrics(out / c.slug)]
+        points.setdefault(c.point, []).append(rows)
+    return all(_same_rows(runs[0], other) for runs in points.values() for other in runs[1:])
+
+
+def _same_rows(a: list[dict], b: list[dict]) -> bool:
+    """Equal row by row, nan equal to nan."""
+    def same(x, y) -> bool:
+        return x == y or (isinstance(x, float) and isinstance(y, float) and x != x and y != y)
+
+    return len(a) == len(b) and all(
+        ra.keys() == rb.keys() and all(same(ra[k], rb[k]) for k in ra)
+        for ra, rb in zip(a, b, strict=True))
+
+
+def replicates_note(sw: Sweep, cases: list[Case], out: Path) -> str | None:
+    """What the curves of a sweep with replicates are: "mean ± sd over N seeds of KEYS", or
+    "identical replicates (N seeds of KEYS)" when every seed gave the same values (no band
+    then: it would be zero); None without replicates."""
+    if not sw.seeds:
+        return None
+    over = f"{len(sw.seeds)} seeds of {' and '.join(sw.seed_keys)}"
+    if identical_replicates(sw, cases, out):
+        return f"identical replicates ({over})"
+    return f"mean ± sd over {over}"
+
+
+def figure_names(sw: Sweep) -> dict[str, str]:
+    """metric -> the stem of its figure in plots/: ``<name>``, ``<name>_<metric>``."""
+    return {m: sw.name if n == 0 else f"{sw.name}_{m}"
+            for n, m in enumerate((sw.metric, *sw.extra_metrics))}
+
+
+def curve_figure(sw: Sweep, out: Path, cases: list[Case], metric: str | None = None, *,
+                 style=None, ax=None, note: str | None = None):
+    """The figure of one metric's curves (``figure_series.sweep_figure``); ``note``: the
+    replicates' (``replicates_note``, computed if not given)."""
+    from covtrack.supervisor.output.figure_series import sweep_figure
+    from covtrack.supervisor.output.plots import PLOT_METRICS
+
+    metric = metric or sw.metric
+    ylabel = sw.ylabel if metric == sw.metric else PLOT_METRICS.get(metric, metric)
+    note = replicates_note(sw, cases, out) if note is None else note
+    args = curves(sw, cases, out, metric)
+    if note and note.startswith("identical"):
+        args["spread"] = None
+    return sweep_figure(ylabel=ylabel, title=sw.title, style=style, ax=ax, note=note, **args)
+
+
+def layout_cases(sw: Sweep, out: Path, cases: list[Case]) -> tuple[list, tuple | None]:
+    """(label, run directory) of every grid point's first replicate that finished, and the
+    panels' shape: a two-key grid (at most 4 values of the second key) is laid out as the
+    grid, a row per value of the first key, a column per the second's."""
     firsts: dict[int, tuple[str, Path]] = {}
     for c in cases:  # the final layout of every grid point, side by side (the paper's Fig. 9)
         if c.point not in firsts and (out / c.slug / "summary.json").exists():
@@ -213,18 +260,37 @@ def figures(sw: Sweep, out: Path, cases: list[Case], formats=("png",),
             firsts[c.point] = (c.label + seed, out / c.slug)
     grid = (len(sw.axes) == 2 and len(sw.axes[1].values) <= 4
             and len(firsts) == len(sw.axes[0].values) * len(sw.axes[1].values))
-    if firsts:  # a two-key grid: a row per value of the first key, a column per the second's
-        shape = (len(sw.axes[0].values), len(sw.axes[1].values)) if grid else None
-        written += [plot_sweep_layouts(dest / f"{sw.name}_layouts.png", list(firsts.values()),
-                                       sw.title, formats=formats, shape=shape)[0].name]
-    return written
+    shape = (len(sw.axes[0].values), len(sw.axes[1].values)) if grid else None
+    return list(firsts.values()), shape
 
 
-def replot_sweep(out: Path, formats=("png",)) -> list[Path]:
-    """Draw a finished sweep's figures again (``covtrack plot SWEEP_DIR``) into its ``plots/``
-    from its run directories, with the sweep file, steps, ``--set`` items and seeds sweep.json
-    records.  The figures ``covtrack sweep`` wrote (sweep.json's ``figures``) stay as they
-    are."""
+def figures(sw: Sweep, out: Path, cases: list[Case], formats=("png",), *,
+            style=None) -> list[str]:
+    """The metric figures and the layouts figure of the sweep in ``out``, written into
+    ``out/plots/`` in ``style`` (default: the paper style); every file written (the PNGs and
+    the other ``formats`` beside them), relative to ``out``."""
+    from covtrack.supervisor.output.figure_style import FigureStyle, save, style_context
+    from covtrack.supervisor.output.sweep_figures import plot_sweep_layouts
+
+    style = style or FigureStyle()
+    dest = out / "plots"
+    note = replicates_note(sw, cases, out) or ""
+    written: list[Path] = []
+    for metric, stem in figure_names(sw).items():
+        with style_context(style):
+            written += save(curve_figure(sw, out, cases, metric, style=style, note=note),
+                            dest / f"{stem}.png", formats)
+    firsts, shape = layout_cases(sw, out, cases)
+    if firsts:
+        written += plot_sweep_layouts(dest / f"{sw.name}_layouts.png", firsts,
+                                      sw.title if style.titles else None, formats=formats,
+                                      shape=shape, style=style)
+    return [str(p.relative_to(out)) for p in written]
+
+
+def finished(out: Path) -> tuple[Sweep, list[Case]]:
+    """The sweep and its cases of a finished sweep's folder ``out``, from the sweep file, steps,
+    ``--set`` items and seeds its sweep.json records (a ScenarioError if that file is gone)."""
     import json
 
     from covtrack.common.scenario.schema import ScenarioError
@@ -239,6 +305,11 @@ def replot_sweep(out: Path, formats=("png",)) -> list[Path]:
     reps = meta.get("replicates")
     sw = load_sweep(src, meta["steps"], tuple(meta.get("sets", ())),
                     tuple(reps["seeds"]) if reps else None)
-    dest = out / "plots"
-    dest.mkdir(exist_ok=True)
-    return [dest / name for name in figures(sw, out, expand(sw), formats, dest)]
+    return sw, expand(sw)
+
+
+def replot_sweep(out: Path, formats=("png",), *, style=None) -> list[Path]:
+    """Draw a finished sweep's figures again (``covtrack plot SWEEP_DIR``) into its ``plots/``,
+    where ``covtrack sweep`` wrote them, from its run directories; every path written."""
+    sw, cases = finished(Path(out))
+    return [Path(out) / name for name in figures(sw, Path(out), cases, formats, style=style)]
