@@ -16,7 +16,10 @@ from matplotlib.ticker import MaxNLocator
 
 from covtrack.common.metrics import View, targets_covered
 from covtrack.common.scenario import schema as scn
-from covtrack.supervisor.output.figure_series import metrics_figure
+from covtrack.supervisor.output.figure_series import (
+    diagnostics_figure,
+    metrics_figure,
+)
 from covtrack.supervisor.output.figure_style import (
     MARGIN,
     TARGET_GRAY,
@@ -110,10 +113,10 @@ def assert_real_png(path, min_bytes: int = 5_000) -> None:
 
 
 @pytest.mark.parametrize("method", ["boundaries", "importance"])
-def test_write_plots_makes_three_real_pngs(tmp_path, method):
+def test_write_plots_makes_four_real_pngs(tmp_path, method):
     records = synthetic_run()
     paths = write_plots(tmp_path, records, metric_rows(len(records)), dict(PARAMS, method=method))
-    names = ["final_layout.png", "trajectories.png", "metrics.png"]
+    names = ["final_layout.png", "trajectories.png", "metrics.png", "diagnostics.png"]
     assert paths == [tmp_path / "plots" / n for n in names]
     for p in paths:
         assert_real_png(p)
@@ -150,10 +153,11 @@ def test_static_area_without_targets_or_metrics(tmp_path):
     for rec in records:
         rec["rect"] = None
     params = dict(PARAMS, method="static", area=[-2.0, 12.0, -6.0, 6.0])
-    layout, trajectories, metrics = write_plots(tmp_path, records, [], params)
+    layout, trajectories, metrics, diagnostics = write_plots(tmp_path, records, [], params)
     assert_real_png(layout)
     assert_real_png(trajectories)
-    assert metrics.read_bytes()[:8] == PNG_MAGIC  # a placeholder: "no metrics recorded"
+    assert metrics.read_bytes()[:8] == PNG_MAGIC  # empty panels: "not recorded"
+    assert diagnostics.read_bytes()[:8] == PNG_MAGIC  # a placeholder: "no metrics recorded"
 
 
 def test_write_plots_refuses_an_empty_run(tmp_path):
@@ -169,8 +173,8 @@ def test_plot_sweep(tmp_path):
     out = plot_sweep(
         tmp_path / "sweep" / "velocity.png", series, "sum of distances [m]", "formation velocity"
     )
-    assert out == tmp_path / "sweep" / "velocity.png"
-    assert_real_png(out)
+    assert out == [tmp_path / "sweep" / "velocity.png"]
+    assert_real_png(out[0])
 
 
 # --- paper-ready figures: titles, uncovered targets, units, integer ticks, limits, formats ---
@@ -270,13 +274,14 @@ def test_uncovered_targets_are_marked_exactly_when_some_target_is_uncovered(make
     assert not any("uncovered" in t.get_text() for t in figure(near).legends[0].get_texts())
 
 
-def test_metric_panels_have_y_labels_with_units_and_integer_count_ticks():
+def test_diagnostic_panels_have_y_labels_with_units_and_integer_count_ticks():
     rows = [dict(r, targets_covered=min(3, k)) for k, r in enumerate(metric_rows(12))]
-    fig = metrics_figure(rows, dict(PARAMS, n_targets=3))
+    fig = diagnostics_figure(rows, dict(PARAMS, n_targets=3))
     FigureCanvasAgg(fig).draw()
     axes = {ax.get_ylabel(): ax for ax in fig.axes if ax.axison}
-    assert set(axes) == {"cost H [m⁴]", "Σ distances to O [m]", "mean distance to O [m]",
-                         "targets covered", "MST length [m]", "min agent spacing [m]"}
+    assert set(axes) == {"cost H [m⁴]", "Σᵢ‖pᵢ − O‖ [m]\nO: targets' centre",
+                         "mean ‖pᵢ − O‖ [m]", "targets covered", "MST length [m]",
+                         "min agent spacing [m]"}
     assert all(ax.get_title() == "" for ax in fig.axes)
     count = axes["targets covered"]
     assert isinstance(count.yaxis.get_major_locator(), MaxNLocator)
@@ -308,7 +313,7 @@ def test_trajectory_limits_are_the_data_extent_plus_a_small_margin():
 def test_formats_write_png_pdf_and_svg_beside_each_other(tmp_path):
     records = synthetic_run(n_steps=4)
     paths = write_plots(tmp_path, records, metric_rows(4), PARAMS, formats=("svg", "pdf"))
-    stems = ("final_layout", "trajectories", "metrics")
+    stems = ("final_layout", "trajectories", "metrics", "diagnostics")
     assert paths == [tmp_path / "plots" / f"{s}.{f}" for s in stems for f in ("png", "pdf", "svg")]
     for p in paths:
         head = p.read_bytes()[:400]
@@ -334,22 +339,36 @@ def test_covtrack_plot_remakes_a_real_runs_figures(tmp_path):
                          timeout=240, cwd=REPO)
     assert res.returncode == 0, res.stderr
     plots = tmp_path / "r" / "plots"
-    assert sorted(p.name for p in plots.iterdir()) == [
-        "final_layout.png", "metrics.png", "trajectories.png"]
+    names = ["diagnostics.png", "final_layout.png", "metrics.png", "trajectories.png"]
+    assert sorted(p.name for p in plots.iterdir()) == names
+    at_the_end = {p.name: p.read_bytes() for p in plots.iterdir()}
     for p in plots.iterdir():
         p.unlink()
-    res = subprocess.run([sys.executable, "-m", "covtrack", "plot", str(tmp_path / "r"),
-                          "--format", "png,pdf,svg"], capture_output=True, text=True,
-                         timeout=240, cwd=REPO)
-    assert res.returncode == 0, res.stderr
-    written = [Path(line) for line in res.stdout.split()]
-    assert len(written) == 9 and sorted(written) == sorted(plots.iterdir())
-    for name in ("final_layout", "trajectories", "metrics"):
+
+    def plot(*flags: str) -> list[Path]:
+        res = subprocess.run([sys.executable, "-m", "covtrack", "plot", str(tmp_path / "r"),
+                              *flags], capture_output=True, text=True, timeout=240, cwd=REPO)
+        assert res.returncode == 0, res.stderr
+        return [Path(line) for line in res.stdout.split()]
+
+    written = plot("--format", "png,pdf,svg")  # the paper style, as at the end of the run
+    assert len(written) == 12 and sorted(written) == sorted(plots.iterdir())
+    for name in ("final_layout", "trajectories", "metrics", "diagnostics"):
         assert_real_png(plots / f"{name}.png")
+        assert (plots / f"{name}.png").read_bytes() == at_the_end[f"{name}.png"]
+        svg = (plots / f"{name}.svg").read_text()
+        assert "N = 6 agents" not in svg and "base.toml" not in svg  # no titles
+    assert "uncovered targets (9 of 12)" in (plots / "final_layout.svg").read_text()
+    assert "targets' centre" in (plots / "metrics.svg").read_text()
+    written = plot("--format", "svg", "--style", "report", "--width", "6")
+    assert [p.name for p in written] == ["final_layout.png", "final_layout.svg",
+                                         "trajectories.png", "trajectories.svg", "metrics.png",
+                                         "metrics.svg", "diagnostics.png", "diagnostics.svg"]
+    for name in ("final_layout", "trajectories", "metrics", "diagnostics"):
         svg = (plots / f"{name}.svg").read_text()
         assert "base: boundaries, N = 6 agents, 12 targets, s = 3 m, r = 6 m" in svg
         assert "changed from base.toml: run.steps = 5" in svg
-    assert "uncovered targets (9 of 12)" in (plots / "final_layout.svg").read_text()
+    assert "final layout, step 4" in (plots / "final_layout.svg").read_text()
 
 
 @pytest.mark.parametrize(("args", "message"), [
@@ -365,3 +384,170 @@ def test_covtrack_plot_bad_input_is_one_line_and_exit_2(tmp_path, monkeypatch, c
     assert main(["plot", *args]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("covtrack: error: ") and message in err
+
+
+# --- the public figure functions (covtrack.figures) on a real run, and the animation ---
+
+
+@pytest.fixture(scope="module")
+def real_run(tmp_path_factory) -> Path:
+    """A centralised base run of 8 steps (no plots drawn: the figures are made below)."""
+    from covtrack.supervisor.run.central import run_centralized
+
+    out = tmp_path_factory.mktemp("figs") / "r"
+    run_centralized(scn.load(BASE, ["run.steps=8"]), out, rerun="off", progress=False)
+    return out
+
+
+class _HasPath:  # a Run, as far as the figure functions care
+    def __init__(self, path):
+        self.path = path
+
+
+def _texts(fig) -> list[str]:
+    return [t.get_text() for t in fig.findobj(lambda a: hasattr(a, "get_text"))]
+
+
+def test_layout_figure_paper_and_report(real_run):
+    from covtrack import figures
+
+    steps = (real_run / "steps.jsonl").read_text().splitlines()
+    paper = figures.layout_figure(real_run)
+    (ax,) = paper.axes
+    assert paper.get_size_inches()[0] == pytest.approx(3.5)
+    assert paper.get_suptitle() == "" and ax.get_title() == ""
+    assert len(paper.legends) == 1
+    agents = [ln for ln in ax.lines if ln.get_marker() == "o" and ln.get_color() == "#d71e1e"]
+    assert len(agents) == 1 and len(agents[0].get_xdata()) == 6
+    report = figures.layout_figure(_HasPath(real_run), step=3, style="report")
+    assert report.get_size_inches()[0] == pytest.approx(7.0)
+    assert report.get_suptitle().startswith("base: boundaries, N = 6 agents, 12 targets")
+    assert report.axes[0].get_title() == "final layout, step 3"
+    (red,) = [ln for ln in report.axes[0].lines if ln.get_color() == "#d71e1e"]
+    import json
+
+    want = [a["pos"] for a in json.loads(steps[3])["agents"]]
+    assert red.get_xydata().tolist() == want  # step 3's positions, not the last step's
+    with pytest.raises(ValueError, match=r"step: 99 is not a recorded step .* \(0 to 7\)"):
+        figures.layout_figure(real_run, step=99)
+
+
+def test_trajectories_figure_keeps_overlapping_paths_apart(real_run):
+    """Agents 1 and 4 of base.toml share y = 0: different line styles and markers, and the
+    solid one under the dashed one."""
+    from matplotlib.figure import Figure
+
+    from covtrack import figures
+
+    given = Figure()
+    ax = given.add_subplot()
+    fig = figures.trajectories_figure(real_run, ax=ax)
+    assert fig is given and ax.get_legend() is not None and ax.get_title() == ""
+    paths = [ln for ln in ax.lines if len(ln.get_xdata()) == 8 and ln.get_color() != TARGET_GRAY]
+    assert len(paths) == 6  # one per agent, 8 steps each
+    by_colour = {ln.get_color(): ln for ln in paths}
+    one, four = by_colour["C1"], by_colour["C4"]
+    assert np.abs(one.get_ydata()).max() < 1e-9 and np.abs(four.get_ydata()).max() < 1e-9
+    assert one.get_linestyle() != four.get_linestyle() and one.get_marker() != four.get_marker()
+    assert four.get_linestyle() == "-" and one.get_zorder() > four.get_zorder()
+    assert four.get_linewidth() > one.get_linewidth()
+    assert len({(ln.get_linestyle(), ln.get_marker()) for ln in paths}) == 6
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert [f"agent {i}" for i in range(6)] == [t for t in labels if t.startswith("agent")]
+
+
+def test_metrics_figure_has_three_panels_with_the_centre_named(real_run):
+    from covtrack import figures
+
+    fig = figures.metrics_figure(real_run)
+    assert [ax.get_ylabel() for ax in fig.axes] == [
+        "targets\ncovered (of 12)", "Σᵢ‖pᵢ − O‖ [m]\nO: targets' centre",
+        "coverage\ncost H [m⁴]"]
+    assert [ax.get_xlabel() for ax in fig.axes] == ["", "", "step"]
+    assert [len(ax.lines) for ax in fig.axes] == [2, 1, 1]  # the curve; + the dashed 12
+    assert all(len(ax.lines[0].get_xdata()) == 8 for ax in fig.axes)
+    assert fig.get_suptitle() == "" and all(ax.get_title() == "" for ax in fig.axes)
+    import csv
+
+    with open(real_run / "metrics.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert list(fig.axes[2].lines[0].get_ydata()) == [float(r["cost_H"]) for r in rows]
+    report = figures.metrics_figure(real_run, style="report", width=5, font_size=10)
+    assert report.get_size_inches()[0] == pytest.approx(5.0)
+    assert report.get_suptitle().startswith("base: boundaries")
+    assert report.axes[0].yaxis.label.get_fontsize() == pytest.approx(10.0)
+    from matplotlib.figure import Figure
+
+    mine = Figure()
+    axes = mine.subplots(3, 1)
+    assert figures.metrics_figure(real_run, axes=axes) is mine
+    with pytest.raises(ValueError, match="axes: 3 needed, got 2"):
+        figures.metrics_figure(real_run, axes=axes[:2])
+
+
+def test_diagnostics_figure_has_a_panel_per_recorded_metric(real_run):
+    from covtrack import figures
+
+    fig = figures.diagnostics_figure(real_run)
+    shown = [ax for ax in fig.axes if ax.axison]
+    # cost_H, sum, mean, covered, connected, MST, spacing, link ratio, components;
+    # no beacons / divergence panels (reliable delivery: empty cells)
+    assert len(shown) == 9 and fig.get_size_inches()[0] == pytest.approx(7.0)
+    assert "distance to the reliable run [m]" not in [ax.get_ylabel() for ax in shown]
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"style": "poster"}, "style: expected one of paper, report, got 'poster'"),
+    ({"width": 0.5}, r"width: must be a number of inches in \[1.5, 20\], got 0.5"),
+    ({"font_size": "big"}, r"font_size: must be a number of points in \[4, 24\]"),
+])
+def test_a_bad_style_argument_names_the_parameter(real_run, kwargs, message):
+    from covtrack import figures
+
+    with pytest.raises(ValueError, match=message):
+        figures.trajectories_figure(real_run, **kwargs)
+
+
+def test_animate_writes_one_gif_frame_per_step_within_the_cap(real_run, tmp_path):
+    import shutil
+
+    from PIL import Image
+
+    from covtrack import figures
+    from covtrack.supervisor.output.figure_animation import frame_indices
+
+    run = tmp_path / "run"
+    shutil.copytree(real_run, run)
+    written = figures.animate(run)
+    assert written[0] == run / "plots" / "run.gif"
+    assert [p.suffix for p in written] == [".gif", ".mp4"][:len(written)]
+    with Image.open(written[0]) as gif:
+        assert gif.n_frames == 8 and gif.size[0] > 400
+    capped = figures.animate(run, max_frames=3)
+    with Image.open(capped[0]) as gif:
+        assert gif.n_frames == 3  # steps 0, 3 and the last, 7
+    assert frame_indices(8, 3) == [0, 3, 7] and frame_indices(8) == list(range(8))
+    assert frame_indices(1000) == [*range(0, 1000, 5), 999][:199] + [999]
+    assert len(frame_indices(1000)) == 200
+    long = frame_indices(10_001, 200)  # stride ceil(10001 / 200) = 51, and the last step
+    assert len(long) <= 200 and long[:2] == [0, 51] and long[-1] == 10_000
+
+
+def test_covtrack_plot_animate_prints_what_it_wrote_and_shows_progress(real_run, tmp_path):
+    import shutil
+
+    from PIL import Image
+
+    run = tmp_path / "run"
+    shutil.copytree(real_run, run)
+    res = subprocess.run([sys.executable, "-m", "covtrack", "plot", str(run), "--animate",
+                          "--max-frames", "4"], capture_output=True, text=True, timeout=240,
+                         cwd=REPO)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split()[0] == str(run / "plots" / "run.gif")
+    assert "4/4 frames" in res.stderr
+    with Image.open(run / "plots" / "run.gif") as gif:
+        assert gif.n_frames == 4
+    bad = subprocess.run([sys.executable, "-m", "covtrack", "plot", str(run), "--max-frames",
+                          "4"], capture_output=True, text=True, timeout=240, cwd=REPO)
+    assert bad.returncode == 2 and "--max-frames: only with --animate" in bad.stderr

@@ -81,3 +81,103 @@ def test_ordered_values_get_a_sequential_colormap_by_rank():
     assert sweep_colors([4, 16, 8]) == [viridis(0.05), viridis(0.85), viridis(0.45)]
     assert sweep_colors(["boundaries", "importance"]) == ["C0", "C1"]
     assert sweep_colors([2.5]) == ["C0"]
+
+
+# --- covtrack.figures on real sweeps: curves, layouts, identical replicates ---
+
+SEEDED = """
+[sweep]
+name = "{name}"
+base = "{base}"
+steps = 4
+metric = "sum_dist_to_center"
+title = "tiny"
+ylabel = "sum of distances to O [m]"
+legend = "v = {{value:g}}"
+set = [{sets}]
+
+[vary]
+key = "targets.motion.velocity_m_per_step[0]"
+values = [0.3, 0.5]
+
+[replicates]
+seeds = [0, 1]
+"""
+
+
+@pytest.fixture(scope="module")
+def seeded(tmp_path_factory):
+    """Two tiny sweeps with two seeds each: the base scenario (no randomness: the seeds give
+    identical runs) and the same with localisation noise (the seeds differ)."""
+    from pathlib import Path
+
+    from covtrack.supervisor.study import sweep
+    from tests.support.sweeps import write_sweep
+
+    base = Path(__file__).resolve().parents[1] / "scenarios" / "base.toml"
+    tmp = tmp_path_factory.mktemp("seeded")
+    out = {}
+    for name, sets in (("plain", ""), ("noisy", '"agents.noise_std_m=0.2"')):
+        sw = sweep.load_sweep(write_sweep(tmp, SEEDED.format(name=name, base=base, sets=sets),
+                                          f"{name}.toml"))
+        sweep.run_sweep(sw, tmp / "out", workers=1, progress=False)
+        out[name] = tmp / "out" / name
+    return out
+
+
+def test_identical_replicates_are_named_so_and_drawn_without_a_band(seeded):
+    from matplotlib.collections import PolyCollection
+
+    from covtrack import figures
+
+    plain = figures.sweep_figure(seeded["plain"])
+    (ax,) = plain.axes
+    assert plain.legends[0].get_title().get_text() == "identical replicates (2 seeds of run.seed)"
+    assert not [c for c in ax.collections if isinstance(c, PolyCollection)]
+    assert [ln.get_label() for ln in ax.lines] == ["v = 0.3", "v = 0.5"]
+    assert ax.get_title() == "" and plain.get_suptitle() == ""
+    noisy = figures.sweep_figure(seeded["noisy"], style="report")
+    (ax,) = noisy.axes
+    assert ax.get_title() == "tiny\nmean ± sd over 2 seeds of run.seed"
+    assert len([c for c in ax.collections if isinstance(c, PolyCollection)]) == 2  # the bands
+    report = figures.sweep_figure(seeded["plain"], style="report")
+    assert report.axes[0].get_title() == "tiny\nidentical replicates (2 seeds of run.seed)"
+    cost = figures.sweep_figure(seeded["plain"], metric="cost_H")
+    assert cost.axes[0].get_ylabel() == "cost H [m⁴]"
+    with pytest.raises(ValueError, match="metric: 'nope' is not a metrics.csv column"):
+        figures.sweep_figure(seeded["plain"], metric="nope")
+
+
+def test_the_sweeps_own_figures_say_it_too(seeded):
+    import json
+
+    meta = json.loads((seeded["plain"] / "sweep.json").read_text())
+    assert meta["figures"] == ["plots/plain.png", "plots/plain_layouts.png"]
+    svg_dir = seeded["plain"]
+    from covtrack.supervisor.output.figures_cli import replot
+
+    written = replot(svg_dir, "svg")
+    assert [p.name for p in written] == ["plain.png", "plain.svg", "plain_layouts.png",
+                                         "plain_layouts.svg"]
+    assert "identical replicates" in (svg_dir / "plots" / "plain.svg").read_text()
+    noisy = replot(seeded["noisy"], "svg")
+    assert "mean ± sd over 2 seeds" in noisy[1].read_text()
+
+
+def test_sweep_layouts_figure_one_panel_per_grid_point(seeded):
+    from matplotlib.figure import Figure
+
+    from covtrack import figures
+
+    fig = figures.sweep_layouts_figure(seeded["plain"])
+    panels = [ax for ax in fig.axes if ax.axison]
+    assert [ax.get_title().splitlines()[0] for ax in panels] == ["v = 0.3 (seed 0)",
+                                                                 "v = 0.5 (seed 0)"]
+    assert fig.get_suptitle() == "" and fig.get_size_inches()[0] == pytest.approx(3.5)
+    assert figures.sweep_layouts_figure(seeded["plain"], style="report").get_suptitle() == "tiny"
+    mine = Figure()
+    axes = mine.subplots(1, 2)
+    assert figures.sweep_layouts_figure(seeded["plain"], axes=axes) is mine
+    assert axes[0].get_legend() is not None
+    with pytest.raises(ValueError, match="not a sweep's folder"):
+        figures.sweep_layouts_figure(seeded["plain"] / "00_0p3_seed0")
