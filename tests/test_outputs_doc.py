@@ -166,7 +166,7 @@ def test_final_and_totals_hold_metrics_columns(runs):
 @pytest.mark.integration
 def test_the_documented_files_are_written(runs):
     plots = re.findall(r"^- `([a-z_]+\.png)`", DOC.read_text(), flags=re.M)
-    assert plots == ["final_layout.png", "trajectories.png", "metrics.png"]
+    assert plots == ["final_layout.png", "trajectories.png", "metrics.png", "diagnostics.png"]
     for mode, run in runs.items():
         assert _summary(run)["plots"] == plots, mode
         for name in ("scenario.toml", "steps.jsonl", "metrics.csv", "positions.csv",
