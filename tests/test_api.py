@@ -128,9 +128,10 @@ def test_plot_draws_a_runs_figures_again_in_the_formats_asked(api_run):
     written = covtrack.plot(api_run.path, formats="svg")
     assert [p.name for p in written] == ["final_layout.png", "final_layout.svg",
                                          "trajectories.png", "trajectories.svg",
-                                         "metrics.png", "metrics.svg"]
+                                         "metrics.png", "metrics.svg",
+                                         "diagnostics.png", "diagnostics.svg"]
     assert sorted(p.name for p in plots.iterdir()) == sorted(p.name for p in written)
     assert api_run.plot() == [plots / "final_layout.png", plots / "trajectories.png",
-                              plots / "metrics.png"]
+                              plots / "metrics.png", plots / "diagnostics.png"]
     with pytest.raises(ValueError, match="unknown format 'gif'"):
         covtrack.plot(api_run, formats="gif")

@@ -219,7 +219,7 @@ def test_divergence_column_is_the_distance_to_the_reliable_run(tmp_path):
 
 
 def test_metrics_plot_has_the_true_connectivity_panel_from_metrics_csv_flags():
-    from covtrack.supervisor.output.figure_series import metrics_figure
+    from covtrack.supervisor.output.figure_series import diagnostics_figure as metrics_figure
 
     rows = [{"step": str(k), "connected": ("true", "false")[k % 3 == 2],
              "divergence_m": str(0.5 * k), "max_tree_link_ratio": "nan"} for k in range(9)]
@@ -255,9 +255,9 @@ def test_tree_components_counts_the_parts_of_the_kept_forest(tmp_path):
 def test_a_constant_count_panel_has_whole_ticks():
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    from covtrack.supervisor.output.figure_series import metrics_figure
+    from covtrack.supervisor.output.figure_series import diagnostics_figure
 
-    fig = metrics_figure([{"step": k, "beacons_stale": 0.0} for k in range(5)])
+    fig = diagnostics_figure([{"step": k, "beacons_stale": 0.0} for k in range(5)])
     FigureCanvasAgg(fig).draw()
     ax = fig.axes[0]
     lo, hi = ax.get_ylim()

@@ -551,3 +551,42 @@ def test_covtrack_plot_animate_prints_what_it_wrote_and_shows_progress(real_run,
     bad = subprocess.run([sys.executable, "-m", "covtrack", "plot", str(run), "--max-frames",
                           "4"], capture_output=True, text=True, timeout=240, cwd=REPO)
     assert bad.returncode == 2 and "--max-frames: only with --animate" in bad.stderr
+
+
+def test_importing_the_figure_entry_points_loads_no_matplotlib_or_pandas():
+    """covtrack.figures and the plot command import matplotlib on their first call only, and
+    the robot processes (which import the CLI module) load neither matplotlib nor pandas."""
+    code = ("import sys; import covtrack.figures, covtrack.supervisor.output.figures_cli, "
+            "covtrack.agent.main, covtrack.target.main; "
+            "print(sorted(m for m in ('matplotlib', 'pandas', 'PIL') if m in sys.modules))")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, cwd=REPO)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "[]"
+
+
+def test_animate_without_ffmpeg_writes_the_gif_only(real_run, tmp_path, monkeypatch):
+    import shutil
+
+    from covtrack.supervisor.output import figure_animation
+
+    run = tmp_path / "run"
+    shutil.copytree(real_run, run)
+    monkeypatch.setattr(figure_animation.shutil, "which", lambda name: None)
+    from covtrack import figures
+
+    assert figures.animate(run, max_frames=2) == [run / "plots" / "run.gif"]
+    assert not (run / "plots" / "run.mp4").exists()
+
+
+@pytest.mark.skipif(__import__("shutil").which("ffmpeg") is None, reason="no ffmpeg on PATH")
+def test_animate_with_ffmpeg_writes_an_mp4_too(real_run, tmp_path):
+    import shutil
+
+    from covtrack import figures
+
+    run = tmp_path / "run"
+    shutil.copytree(real_run, run)
+    gif, mp4 = figures.animate(run, max_frames=4)
+    assert (gif.name, mp4.name) == ("run.gif", "run.mp4")
+    assert mp4.read_bytes()[4:8] == b"ftyp" and mp4.stat().st_size > 1000

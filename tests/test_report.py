@@ -123,7 +123,7 @@ def test_a_run_prints_the_final_metrics_and_the_plots(tmp_path):
     lines = res.stdout.splitlines()
     assert lines[0] == f"completed: 4 steps -> {tmp_path / 'e'}"
     assert lines[1].startswith("final step 3: covered ") and "/12, sum d = " in lines[1]
-    assert lines[2].startswith("plots: ") and lines[2].count(".png") == 3
+    assert lines[2].startswith("plots: ") and lines[2].count(".png") == 4
     assert len(lines) == 3  # --rerun off: no recording to open
 
 

@@ -66,14 +66,17 @@ def _settle_brute(series: list[float], tol: float) -> int:
 
 def test_tiny_sweep_one_run_per_case_and_a_real_figure(tiny):
     sw, out, summary = tiny
-    assert sorted(p.name for p in out.iterdir() if p.is_dir()) == ["00_0p3", "01_0p5", "limit"]
+    assert sorted(p.name for p in out.iterdir() if p.is_dir()) == ["00_0p3", "01_0p5", "limit",
+                                                                   "plots"]
     for case in ("00_0p3", "01_0p5"):
         assert len(read_metrics(out / case)) == 6
         assert json.loads((out / case / "summary.json").read_text())["outcome"] == "completed"
     for png in ("tiny.png", "tiny_cost_H.png"):
-        data = (out / png).read_bytes()
+        data = (out / "plots" / png).read_bytes()
         assert data[:8] == PNG_MAGIC and len(data) > 5_000
-    assert summary["figures"] == ["tiny.png", "tiny_cost_H.png", "tiny_layouts.png"]
+    assert summary["figures"] == ["plots/tiny.png", "plots/tiny_cost_H.png",
+                                  "plots/tiny_layouts.png"]
+    assert not list(out.glob("*.png"))  # one place: plots/
     assert [c["outcome"] for c in summary["cases"]] == ["completed", "completed"]
 
 
@@ -313,13 +316,16 @@ def test_covtrack_plot_remakes_a_sweeps_figures_in_its_plots_folder(tiny):
 
     sw, out, summary = tiny
     before = {name: (out / name).read_bytes() for name in summary["figures"]}
-    written = replot(out, "png,svg")
-    assert written == [out / "plots" / name for name in summary["figures"]]
     for name in summary["figures"]:
-        assert (out / "plots" / name).read_bytes()[:8] == PNG_MAGIC
-        svg = (out / "plots" / name).with_suffix(".svg")
+        (out / name).unlink()
+    written = replot(out, "png,svg")  # the paper style, as the sweep drew them: the same files
+    assert written == [out / name.replace(".png", ext) for name in summary["figures"]
+                       for ext in (".png", ".svg")]
+    for name in summary["figures"]:
+        assert (out / name).read_bytes() == before[name]
+        svg = (out / name).with_suffix(".svg")
         assert svg.read_text().lstrip().startswith("<?xml")
-        assert (out / name).read_bytes() == before[name]  # the sweep's own are left alone
+    assert sorted(p.name for p in out.iterdir() if p.suffix in (".png", ".svg")) == []
 
 
 def test_covtrack_plot_names_a_sweep_whose_file_is_gone(tiny, tmp_path):

@@ -123,7 +123,7 @@ def test_the_figure_draws_the_mean_and_a_band_of_one_sd_per_point(grid):
     assert [len(b) for b in bands] == [2, 2]  # one band per grid point, in its panel
     assert [t.get_text() for t in fig.legends[0].get_texts()] == ["v = 0.2", "v = 0.4"]
     assert fig.get_suptitle() == "t" and panels[0].get_ylabel() == "d"
-    assert (out / "grid.png").stat().st_size > 5000
+    assert (out / "plots" / "grid.png").stat().st_size > 5000
 
 
 def test_a_two_key_grid_lays_its_final_layouts_out_as_the_grid(grid, monkeypatch):
@@ -131,8 +131,8 @@ def test_a_two_key_grid_lays_its_final_layouts_out_as_the_grid(grid, monkeypatch
     shapes = []
     real = sweep_figures.sweep_layouts_figure
     monkeypatch.setattr(sweep_figures, "sweep_layouts_figure",
-                        lambda cases, title=None, shape=None: shapes.append(shape) or real(
-                            cases, title, shape))
+                        lambda cases, title=None, shape=None, **kw: shapes.append(shape) or
+                        real(cases, title, shape, **kw))
     sweep_outputs.figures(sw, out, sweep.expand(sw))
     assert shapes == [(2, 2)]  # rows: the first key's values, columns: the second's
 
