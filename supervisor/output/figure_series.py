@@ -240,7 +240,7 @@ def sweep_figure(series: dict[str, list[float]], ylabel: str, title: str | None,
         fig.legend(loc="outside lower center", ncol=ncol, fontsize=small, title=legend_title)
     else:  # beside the axes, in columns of up to 12, never over the curves and bands
         ncol = 1 + (len(series) - 1) // 12
-        fig.set_size_inches(style.width_in * 0.75 + 1.6 * ncol, 3.2)
+        fig.set_size_inches(style.width_in, 3.2)
         fig.legend(loc="outside right upper", ncol=ncol, fontsize=small, title=legend_title)
     return fig
 
@@ -253,8 +253,8 @@ def _panels_figure(series: dict, ylabel: str, title: str | None, colors: list, s
     order = list(dict.fromkeys(panels[label][0] for label in series))
     ncols = min(2 if style.narrow else 3, len(order))
     nrows = math.ceil(len(order) / ncols)
-    width = style.width_in + (0.0 if style.narrow else 1.4)
-    fig = Figure(figsize=(width, 0.7 + 2.4 * nrows * min(1.0, width / 8.4) + 0.6 * style.narrow),
+    width = style.width_in
+    fig = Figure(figsize=(width, 0.7 + 2.4 * nrows * min(1.0, width / 7) + 0.6 * style.narrow),
                  layout="constrained")
     axes = fig.subplots(nrows, ncols, squeeze=False, sharex=True, sharey=True)
     for (label, ys), color in zip(series.items(), colors, strict=True):
@@ -266,6 +266,10 @@ def _panels_figure(series: dict, ylabel: str, title: str | None, colors: list, s
             continue
         ax.set_title(order[n], fontsize=style.font_pt - 1)
         _axes_style(ax, ylabel if n % ncols == 0 else None)
+        if n + ncols < len(order):  # a panel below it: the step is labelled there
+            ax.set_xlabel("")
+        else:  # the lowest of its column, above an empty slot or not
+            ax.xaxis.set_tick_params(labelbottom=True)
     if title:
         fig.suptitle(title)
     handles, labels = axes.flat[0].get_legend_handles_labels()

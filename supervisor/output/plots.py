@@ -64,7 +64,6 @@ __all__ = ["AGENT_DASHES", "AGENT_MARKERS", "COUNT_METRICS", "PLOT_METRICS", "dr
            "finish_map", "layout_figure", "layout_points", "legend_handles", "map_axes",
            "place_legend", "plot_diagnostics", "plot_layout", "plot_metrics", "plot_sweep",
            "plot_trajectories", "trajectories_figure", "trajectory_points", "write_plots"]
-PLOT_NAMES = ("final_layout", "trajectories", "metrics", "diagnostics")
 AGENT_DASHES = ("-", (0, (5, 2)), (0, (5, 1.5, 1, 1.5)), (0, (1, 1.3)))  # solid first: drawn under
 AGENT_MARKERS = ("s", "^", "D", "v", "P", "X", "*")  # along each path; "o": start and end
 UNCOVERED_STYLE = {"marker": "X", "ls": "", "color": UNCOVERED_ORANGE, "mec": "k", "mew": 0.4,
