@@ -72,7 +72,8 @@ def layout_figure(run, step: int | None = None, *, ax=None, style: str = "paper"
                              f"({steps[0]['step']} to {steps[-1]['step']})")
         record = found[0]
     with style_context(look):
-        return draw(record, params, _title(path, params, look), style=look, ax=ax)
+        return draw(record, params, _title(path, params, look), style=look, ax=ax,
+                    name="final layout" if record is steps[-1] else "layout")
 
 
 def trajectories_figure(run, *, ax=None, style: str = "paper", width: float | None = None,

@@ -422,7 +422,7 @@ def test_layout_figure_paper_and_report(real_run):
     report = figures.layout_figure(_HasPath(real_run), step=3, style="report")
     assert report.get_size_inches()[0] == pytest.approx(7.0)
     assert report.get_suptitle().startswith("base: boundaries, N = 6 agents, 12 targets")
-    assert report.axes[0].get_title() == "final layout, step 3"
+    assert report.axes[0].get_title() == "layout, step 3"  # not the last step
     (red,) = [ln for ln in report.axes[0].lines if ln.get_color() == "#d71e1e"]
     import json
 

@@ -217,15 +217,16 @@ def draw_layout(ax, record: dict, params: dict, lims: tuple) -> int:
 
 
 def layout_figure(record: dict, params: dict, title: str | None = None, *,
-                  style: FigureStyle | None = None, ax=None, lims: tuple | None = None) -> Figure:
+                  style: FigureStyle | None = None, ax=None, lims: tuple | None = None,
+                  name: str = "final layout") -> Figure:
     """One step drawn as in the paper's figures; equal axes, tight limits (``lims`` if given).
     ``title``: the run's, above the figure; the report style also names the step above the
-    axes."""
+    axes (``name, step k``)."""
     style = style or REPORT
     lims = lims or tight_limits(layout_points(record, params))
     fig, ax, below = map_axes(ax, lims, 9, title, style)
     uncovered = draw_layout(ax, record, params, lims)
-    what = f"final layout, step {record['step']}" if style.titles else None
+    what = f"{name}, step {record['step']}" if style.titles else None
     finish_map(ax, lims, what, fig, title)
     place_legend(fig, ax, legend_handles(record, params, uncovered), below, style)
     return fig
