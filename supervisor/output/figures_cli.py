@@ -25,7 +25,8 @@ from pathlib import Path
 
 from covtrack.common.scenario.schema import ScenarioError
 
-STYLES = ("paper", "report")  # figure_style.STYLES (not imported here: no matplotlib)
+STYLES = ("paper", "report")  # figure_style.STYLES and WIDTH_RANGE_IN below (not imported
+# here: figure_style imports matplotlib)
 
 
 def _width(text: str) -> float:
