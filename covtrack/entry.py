@@ -1,6 +1,10 @@
 """The ``covtrack`` command's entry point (``python -m covtrack`` and the installed script).
 
-``supervisor.cli`` is imported here, inside a guard: a Ctrl-C while Python imports covtrack (a
+``covtrack agent``, ``target`` and ``router`` (the processes a run is made of) go to
+``runtime.process_cli`` and import nothing of ``covtrack.supervisor``; every other verb goes to
+``supervisor.cli``.
+
+The command's module is imported here, inside a guard: a Ctrl-C while Python imports covtrack (a
 second or more on a loaded machine) ends in one line and exit status 130, not a traceback. An
 interrupted command exits without the interpreter's teardown (~0.4 s of dropping Zenoh's
 objects), once its output is flushed (``_exit_now``): everything is written and every child is
@@ -11,6 +15,7 @@ import os
 import signal
 import sys
 
+PROCESS_VERBS = ("agent", "target", "router")  # runtime.process_cli.VERBS
 _SWALLOWED = []  # Ctrl-Cs that Python dropped while covtrack was imported
 
 
@@ -30,7 +35,10 @@ def main() -> int:
     try:
         previous, sys.unraisablehook = sys.unraisablehook, _unraisable(sys.unraisablehook)
         try:
-            from covtrack.supervisor.cli import main as cli_main
+            if sys.argv[1:2] and sys.argv[1] in PROCESS_VERBS:
+                from covtrack.runtime.process_cli import main as cli_main
+            else:
+                from covtrack.supervisor.cli import main as cli_main
         finally:
             sys.unraisablehook = previous
         if _SWALLOWED:

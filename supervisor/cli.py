@@ -11,6 +11,7 @@ from pathlib import Path
 from covtrack import __version__
 from covtrack.common.defaults import LOCAL_ENDPOINT
 from covtrack.common.scenario.schema import ScenarioError, load
+from covtrack.runtime import process_cli
 from covtrack.runtime.lowlatency import LowLatencyUnavailable
 from covtrack.supervisor import cli_access, shipped
 from covtrack.supervisor.cli_args import (
@@ -99,47 +100,6 @@ def _warn_reduced(sc) -> None:
               file=sys.stderr)
 
 
-def _client(args, kind: str):
-    from covtrack.runtime.access import client_auth
-    from covtrack.runtime.session import apply_zenoh_config_file, client_config
-
-    cred = cli_access.process_credentials(args, (kind, args.id))
-    cfg = client_config(args.connect or [LOCAL_ENDPOINT],
-                        timeout_ms=args.connect_timeout_ms, lease_ms=args.lease_ms)
-    return client_auth(apply_zenoh_config_file(cfg, args.zenoh_config), cred)
-
-
-def _point(text: str | None):
-    if text is None:
-        return None
-    try:
-        x, y = (float(v) for v in text.split(","))
-    except ValueError:
-        raise ScenarioError(f"--start: expected X,Y, got {text!r}") from None
-    return (x, y)
-
-
-# A robot that lost its supervisor mid-run exits 3, so that a restart policy ("on-failure",
-# docker-compose.yml) brings it back to rejoin the run; every other end is 0.
-ROBOT_EXIT = {"supervisor-gone": 3}
-
-
-def cmd_agent(args) -> int:
-    from covtrack.agent.main import AgentConfig, main
-
-    why = main(AgentConfig(args.run_id, args.id, args.scenario, _point(args.start), args.heading,
-                           args.parent), _client(args, "agent"))
-    return ROBOT_EXIT.get(why, 0)
-
-
-def cmd_target(args) -> int:
-    from covtrack.target.main import TargetConfig, main
-
-    why = main(TargetConfig(args.run_id, args.id, args.scenario, args.parent),
-               _client(args, "target"))
-    return ROBOT_EXIT.get(why, 0)
-
-
 def cmd_view(args) -> int:
     from covtrack.supervisor.output.viewer import view
 
@@ -207,17 +167,6 @@ def _supervisor(args, sc, low_latency: bool) -> int:
     return report_end(summary, out)
 
 
-def cmd_router(args) -> int:
-    import logging
-
-    from covtrack.runtime.router import run_router
-
-    logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(name)s: %(message)s")
-    run_router(args.listen or [LOCAL_ENDPOINT], zenoh_config_file=args.zenoh_config,
-               parent=args.parent, access=cli_access.router_access(args))
-    return 0
-
-
 def cmd_compare(args) -> int:
     from covtrack.supervisor.output.compare import compare_runs, parameter_differences
 
@@ -239,8 +188,7 @@ def cmd_compare(args) -> int:
 
 
 COMMANDS = {"run": cmd_run, "scenarios": shipped.cmd_scenarios, "compare": cmd_compare,
-            "agent": cmd_agent, "target": cmd_target,
-            "supervisor": cmd_supervisor, "router": cmd_router, "resume": cmd_resume,
+            **process_cli.COMMANDS, "supervisor": cmd_supervisor, "resume": cmd_resume,
             "view": cmd_view, "compose": compose.cmd_compose,
             "sweep": sweep.cmd_sweep, "plot": figures_cli.cmd_plot}
 

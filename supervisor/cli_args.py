@@ -14,31 +14,9 @@ like a value in the file.
 from __future__ import annotations
 
 import argparse
-import textwrap
 
-from covtrack.common.defaults import CONNECT_TIMEOUT_MS, LEASE_MS, LOCAL_ENDPOINT
 from covtrack.common.protocol.faults import FAULT_FIELDS
-
-
-class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
-    """Descriptions wrapped paragraph by paragraph, an indented block (examples) kept as written;
-    ``(default: X)`` after a flag's help, unless the help already names its default or there is
-    none (None, False, an empty list)."""
-
-    def _fill_text(self, text, width, indent):
-        paragraphs = text.split("\n\n")
-        return "\n\n".join(
-            p if any(line.startswith("  ") for line in p.splitlines()[1:])
-            else textwrap.fill(" ".join(p.split()), width, initial_indent=indent,
-                               subsequent_indent=indent)
-            for p in paragraphs)
-
-    def _get_help_string(self, action):
-        text = action.help or ""
-        if (not action.option_strings or "default" in text.lower()
-                or action.default in (None, False, [], argparse.SUPPRESS)):
-            return text
-        return f"{text} (default: %(default)s)"
+from covtrack.runtime.process_cli import HelpFormatter, add_parsers, zenoh_flags
 
 
 def use_formatter(parser: argparse.ArgumentParser) -> None:
@@ -48,23 +26,6 @@ def use_formatter(parser: argparse.ArgumentParser) -> None:
         if isinstance(action, argparse._SubParsersAction):
             for sub in action.choices.values():
                 use_formatter(sub)
-
-
-def zenoh_flags(p, *, lease_default: int | None = LEASE_MS) -> None:
-    """The Zenoh flags; ``lease_default=None``: ``--lease-ms`` overrides the scenario's
-    ``faults.lease_ms`` (the lease of every process of the run), as ``run`` and ``supervisor``
-    use it."""
-    p.add_argument("-e", "--connect", action="append", default=None, metavar="ENDPOINT",
-                   help=f"Zenoh router endpoint, e.g. {LOCAL_ENDPOINT}")
-    p.add_argument("--connect-timeout-ms", type=int, default=CONNECT_TIMEOUT_MS, metavar="MS",
-                   help="keep retrying the router this long before giving up [ms] (> 0)")
-    p.add_argument("--lease-ms", type=int, default=lease_default, metavar="MS",
-                   help="Zenoh lease: a hung process is seen gone after about this long [ms]"
-                        + ("" if lease_default is not None else
-                           "; sets faults.lease_ms (every process of the run; default: the "
-                           f"scenario's, {LEASE_MS} unless it says otherwise)"))
-    p.add_argument("--zenoh-config", default=None, metavar="FILE",
-                   help="JSON5 Zenoh config whose TLS / authentication sections are added")
 
 
 # (flag, [faults] key, type, help, metavar): the link faults from their one definition, then the
@@ -192,27 +153,10 @@ Units: lengths in m, times as the flag says (MS milliseconds, S seconds); P is a
 Files written: docs/outputs.md; scenario keys: docs/scenarios.md."""
 
 
-def add_robots(sub) -> None:
-    """``agent`` and ``target``: one robot process each."""
-    for kind, what in (("agent", "one ground robot"), ("target", "one aerial robot")):
-        p = sub.add_parser(kind, help=f"run {what} process")
-        p.add_argument("--run-id", required=True, metavar="ID", help="the run's id")
-        p.add_argument("--id", type=int, required=True, metavar="N", help=f"{kind} id")
-        p.add_argument("--scenario", required=True, metavar="PATH",
-                       help="the run's scenario.toml")
-        p.add_argument("--parent", type=int, default=None, metavar="PID",
-                       help="exit when this pid is gone")
-        if kind == "agent":
-            p.add_argument("--start", default=None, metavar="X,Y",
-                           help="start position [m] (default: the scenario's)")
-            p.add_argument("--heading", type=float, default=0.0, metavar="RAD",
-                           help="start heading [rad]")
-        zenoh_flags(p)
-
-
 def add_processes(sub) -> None:
-    """``agent``, ``target``, ``supervisor``, ``router``, ``view`` and ``resume``."""
-    add_robots(sub)
+    """``agent``, ``target``, ``router`` (``runtime.process_cli``), ``supervisor``, ``view``
+    and ``resume``."""
+    add_parsers(sub)
     p = sub.add_parser("supervisor", help="run the supervisor alone (compose, several hosts)")
     p.add_argument("scenario", help=SCENARIO_HELP)
     p.add_argument("--run-id", required=True, metavar="ID",
@@ -225,13 +169,6 @@ def add_processes(sub) -> None:
                         "one to come back (a restart policy, a reconnection) [s]")
     low_latency_flag(p)
     zenoh_flags(p, lease_default=None)
-    p = sub.add_parser("router", help="run a Zenoh router (a Python session in router mode)")
-    p.add_argument("-l", "--listen", action="append", default=None, metavar="ENDPOINT",
-                   help=f"endpoint to listen on (default {LOCAL_ENDPOINT})")
-    p.add_argument("--parent", type=int, default=None, metavar="PID",
-                   help="exit when this pid is gone")
-    p.add_argument("--zenoh-config", default=None, metavar="FILE",
-                   help="JSON5 Zenoh config whose TLS / authentication sections are added")
     p = sub.add_parser("view", help="open a run's Rerun recording in the viewer")
     p.add_argument("run_dir", help="a run directory (runs/<run_id>) holding recording.rrd")
     p = sub.add_parser("resume", help="continue a distributed run whose supervisor died")

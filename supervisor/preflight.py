@@ -96,7 +96,7 @@ def viewer(url: str | None) -> None:
 
 def launcher() -> None:
     """``COVTRACK_LAUNCHER`` (how a local run starts its processes) is ``fork`` or ``spawn``."""
-    from covtrack.supervisor.run.forkclient import launcher as chosen
+    from covtrack.runtime.forkclient import launcher as chosen
 
     try:
         chosen()

@@ -1,4 +1,4 @@
-"""How a local run starts its processes: the fork server (supervisor/run/forkserver.py), the
+"""How a local run starts its processes: the fork server (runtime/forkserver.py), the
 switch back to new interpreters (``COVTRACK_LAUNCHER=spawn``) and the machine's process limits.
 
 A forked robot must look, from outside, like the ``python -m covtrack agent ...`` it replaces: a
@@ -19,12 +19,12 @@ from pathlib import Path
 import pytest
 
 from covtrack.runtime.access import Credentials
+from covtrack.runtime.forkclient import Forked, ForkError
 from covtrack.runtime.router import free_port
 from covtrack.supervisor import preflight
 from covtrack.supervisor.cli import main
 from covtrack.supervisor.run.distributed import RunAborted
 from covtrack.supervisor.run.fleet import Fleet
-from covtrack.supervisor.run.forkclient import Forked, ForkError
 from tests.support.procs import ProcessWatch
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -235,7 +235,7 @@ def test_a_dead_fork_server_fails_the_run_naming_the_process(tmp_path, monkeypat
 
 @pytest.mark.integration
 def test_a_hung_fork_server_fails_the_pending_processes(tmp_path, monkeypatch):
-    from covtrack.supervisor.run import forkclient
+    from covtrack.runtime import forkclient
 
     monkeypatch.setenv("COVTRACK_LAUNCHER", "fork")
     fleet = Fleet(tmp_path)

@@ -8,6 +8,12 @@
   matplotlib, networkx, shapely, ``covtrack.supervisor``; the target loads no numpy or scipy,
   the agent no scipy (``scipy.special`` is imported where the importance centroid needs it).
 
+- The processes of a run (``covtrack agent``, ``target``, ``router``), forked by the fork server
+  or started as ``python -m covtrack agent ...``, load nothing of ``covtrack.supervisor``, no
+  pandas, matplotlib, rerun, networkx or shapely: each writes its own ``sys.modules`` as it ends
+  (``COVTRACK_MODULES_DIR``, ``runtime.process_cli``), so a forked robot is probed with what it
+  inherited from the fork server.
+
 Each module is imported in a fresh interpreter and ``sys.modules`` is inspected afterwards, so an
 indirect import or ``importlib.import_module("zenoh")`` counts as much as ``import zenoh``.
 """
@@ -223,3 +229,105 @@ def test_the_supervisors_load_of_a_large_team_uses_the_k_d_tree(tmp_path):
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120, cwd=ROOT)
     assert res.stdout.strip() == "True", res.stderr[-2000:]
+
+
+# --- the processes of a run, probed from inside (runtime.process_cli: COVTRACK_MODULES_DIR) ---
+PROCESS_FORBIDDEN = ("covtrack.supervisor", "pandas", "matplotlib", "rerun", "networkx",
+                     "shapely")
+CLI = [sys.executable, "-m", "covtrack"]
+
+
+def _probed(folder: Path) -> dict[str, set[str]]:
+    """``{file stem: modules}`` of every probe file a process wrote into ``folder``."""
+    return {p.stem: set(json.loads(p.read_text())) for p in sorted(folder.glob("*.json"))}
+
+
+def _hits(names: set[str]) -> list[str]:
+    return sorted(n for n in names if any(n == f or n.startswith(f + ".")
+                                          for f in PROCESS_FORBIDDEN))
+
+
+def _probe_env(folder: Path, launcher: str) -> dict[str, str]:
+    import os
+
+    folder.mkdir(exist_ok=True)
+    return {**os.environ, "COVTRACK_MODULES_DIR": str(folder), "COVTRACK_LAUNCHER": launcher,
+            "COVTRACK_PLOTS": "off"}
+
+
+def _run_probed(tmp_path: Path, launcher: str) -> dict[str, set[str]]:
+    """A real distributed run of base (2 steps); the modules of each of its processes."""
+    folder = tmp_path / "modules"
+    res = subprocess.run([*CLI, "run", str(ROOT / "scenarios/base.toml"), "--set", "run.steps=2",
+                          "--out", str(tmp_path / "runs"), "--rerun", "off", "--no-progress"],
+                         env=_probe_env(folder, launcher), capture_output=True, text=True,
+                         timeout=240, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr[-2000:]
+    probed = _probed(folder)
+    kinds = sorted(stem.split("-")[0] for stem in probed)
+    assert kinds == ["agent"] * 6 + ["router"] + ["target"] * 12  # every process of the run
+    return probed
+
+
+@pytest.mark.integration
+def test_the_forked_processes_of_a_run_load_nothing_of_the_supervisor(tmp_path):
+    """The fork server's children inherit its modules: probed in the children themselves."""
+    probed = _run_probed(tmp_path, "fork")
+    for stem, names in probed.items():
+        # the fork server (run as __main__) imports forkclient; a spawned robot does not
+        assert "covtrack.runtime.forkclient" in names, stem
+        assert _hits(names) == [], stem
+    agent = next(names for stem, names in probed.items() if stem.startswith("agent"))
+    assert {"covtrack.agent.main", "zenoh", "numpy"} <= agent  # a robot that really ran
+
+
+@pytest.mark.slow
+@pytest.mark.integration
+def test_the_spawned_processes_of_a_run_load_nothing_of_the_supervisor(tmp_path):
+    """``COVTRACK_LAUNCHER=spawn``: each process is ``python -m covtrack agent ...``."""
+    probed = _run_probed(tmp_path, "spawn")
+    for stem, names in probed.items():
+        assert "covtrack.runtime.forkclient" not in names and _hits(names) == [], stem
+
+
+@pytest.mark.parametrize("verb", ["agent", "target", "router"])
+def test_python_m_covtrack_verb_help_loads_nothing_of_the_supervisor(verb, tmp_path):
+    folder = tmp_path / "modules"
+    res = subprocess.run([*CLI, verb, "--help"], env=_probe_env(folder, "fork"),
+                         capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert res.returncode == 0 and f"usage: covtrack {verb}" in res.stdout, res.stderr
+    (names,) = _probed(folder).values()
+    assert "covtrack.runtime.process_cli" in names and _hits(names) == []
+
+
+@pytest.mark.parametrize("kind", ["agent", "target"])
+def test_python_m_covtrack_robot_that_loads_its_scenario_loads_nothing_of_the_supervisor(
+        kind, tmp_path):
+    """The robot command as a user types it: it loads the scenario, then finds no router."""
+    folder = tmp_path / "modules"
+    res = subprocess.run([*CLI, kind, "--run-id", "purity", "--id", "0", "--scenario",
+                          str(ROOT / "scenarios/base.toml"), "--connect", "tcp/127.0.0.1:1",
+                          "--connect-timeout-ms", "300"], env=_probe_env(folder, "fork"),
+                         capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert res.returncode == 2 and res.stderr.startswith("covtrack: error: "), res.stderr
+    (names,) = _probed(folder).values()
+    assert {f"covtrack.{kind}.main", "covtrack.common.scenario.schema"} <= names
+    assert _hits(names) == []
+
+
+def test_the_process_probe_sees_the_supervisor_when_it_is_loaded(tmp_path):
+    """The probe can fail: a process that did load the supervisor's CLI is seen."""
+    folder = tmp_path / "modules"
+    code = ("import covtrack.supervisor.cli; from covtrack.runtime.process_cli import main; "
+            "main(['agent', '--help'])")
+    subprocess.run([sys.executable, "-c", code], env=_probe_env(folder, "fork"),
+                   capture_output=True, timeout=120, cwd=tmp_path)
+    (names,) = _probed(folder).values()
+    assert "covtrack.supervisor.cli" in _hits(names)
+
+
+def test_the_entry_point_sends_exactly_the_process_verbs_to_the_runtime():
+    from covtrack import entry
+    from covtrack.runtime import process_cli
+
+    assert entry.PROCESS_VERBS == process_cli.VERBS == tuple(process_cli.COMMANDS)

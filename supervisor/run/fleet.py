@@ -2,7 +2,7 @@
 
 Children are started in their own process groups, their output going to
 ``RUN_DIR/logs/<name>.log``: ``covtrack ...`` processes are forked by the run's fork server
-(``supervisor.run.forkserver``, which never opens a Zenoh session), or started with
+(``runtime.forkserver``, which never opens a Zenoh session), or started with
 ``subprocess`` as new interpreters when ``COVTRACK_LAUNCHER=spawn``.  A child's credentials
 (``runtime.access``) are handed over in a pipe it inherits, so they appear neither on a command
 line (``ps``) nor in its environment nor in a file.
@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from covtrack.runtime.access import handover
+from covtrack.runtime.forkclient import Forked, ForkError, ForkServer, launcher
 from covtrack.supervisor.run.distributed import RunAborted
-from covtrack.supervisor.run.forkclient import Forked, ForkError, ForkServer, launcher
 
 
 @dataclass

@@ -3,8 +3,8 @@
 ``covtrack run`` used to start every process as a new interpreter (``python -m covtrack agent
 ...``), each importing numpy, zenoh and covtrack again: ~0.3 s of CPU and ~40 MB per process,
 115 of them one after the other on two cores at N = 100.  Instead,
-``supervisor.run.forkclient.ForkServer`` starts one process (``python -m
-covtrack.supervisor.run.forkserver``) that imports what the robots need once and opens no Zenoh
+``runtime.forkclient.ForkServer`` starts one process (``python -m
+covtrack.runtime.forkserver``) that imports what the robots need once and opens no Zenoh
 session; for every robot it is sent the robot's command line, its
 log file and its credentials' pipe (``SCM_RIGHTS`` over a socket pair only the supervisor holds)
 and forks twice:
@@ -15,8 +15,8 @@ and forks twice:
   supervisor waits for it and reads its exit status like a ``subprocess`` child's;
 - the robot starts a new session, takes the log as stdout/stderr and /dev/null as stdin, closes
   every other descriptor, shows its command line in ``/proc/PID/cmdline`` (``ps``), and runs
-  ``covtrack.supervisor.cli.main`` on it: exactly what ``python -m covtrack agent ...`` runs,
-  opening its own Zenoh session with its own credentials (``--credentials-fd N``).
+  ``covtrack.runtime.process_cli.main`` on it: exactly what ``python -m covtrack agent ...``
+  runs, opening its own Zenoh session with its own credentials (``--credentials-fd N``).
 
 The server never opens a Zenoh session (a forked Zenoh runtime does not work), exits when the
 supervisor closes the socket or dies, and holds no secret: a credentials pipe passes through it
@@ -37,13 +37,13 @@ import sys
 import time
 import traceback
 
-from covtrack.supervisor.run.forkclient import MAX_MSG
+from covtrack.runtime.forkclient import MAX_MSG
 
 # What the robots run, and scipy.special: an agent with importance functions imports it at its
 # first centroid (~0.25 s of CPU, common.geometry.density); imported here it is shared.  No
 # robot imports scipy.spatial (the layout's k-d tree check is the supervisor's: schema.load's
 # check_layout), which took the server another ~0.2 s.
-PRELOAD = ("covtrack.supervisor.cli", "covtrack.agent.main", "covtrack.target.main",
+PRELOAD = ("covtrack.runtime.process_cli", "covtrack.agent.main", "covtrack.target.main",
            "covtrack.runtime.router", "scipy.special")
 
 
@@ -53,7 +53,7 @@ def serve(fd: int, parent: int) -> None:
 
     for name in PRELOAD:
         importlib.import_module(name)
-    set_title([sys.executable, "-m", "covtrack.supervisor.run.forkserver", f"--parent={parent}"])
+    set_title([sys.executable, "-m", "covtrack.runtime.forkserver", f"--parent={parent}"])
     gc.collect()
     gc.freeze()  # the preloaded objects stay shared: the robots' collector never touches them
     sock = socket.socket(fileno=fd)
@@ -137,8 +137,9 @@ def _robot(request: dict, fds: list[int], sock: socket.socket, mid: int) -> None
 
 
 def _run(args: list[str]) -> int:
-    """``covtrack ARGS`` as ``python -m covtrack`` runs it; the exit status."""
-    from covtrack.supervisor.cli import main
+    """``covtrack ARGS`` as ``python -m covtrack`` runs it (``agent``, ``target``, ``router``:
+    ``runtime.process_cli``); the exit status."""
+    from covtrack.runtime.process_cli import main
 
     try:
         code = main(args)
@@ -185,7 +186,7 @@ def main(argv: list[str]) -> int:
         elif arg.startswith("--parent="):
             parent = int(arg[9:])
     if fd is None or parent is None:
-        print("usage: python -m covtrack.supervisor.run.forkserver --fd=N --parent=PID",
+        print("usage: python -m covtrack.runtime.forkserver --fd=N --parent=PID",
               file=sys.stderr)
         return 2
     serve(fd, parent)

@@ -1,4 +1,4 @@
-"""The supervisor's end of the fork server (``supervisor.run.forkserver``, whose docstring
+"""The supervisor's end of the fork server (``runtime.forkserver``, whose docstring
 tells the whole story): start it, ask it for processes, wait for them, stop it.
 
 A forked robot is re-parented to this process, which makes itself a child subreaper for as long
@@ -88,7 +88,7 @@ class ForkServer:
         self._open, self.log, self._pending = True, log_path, collections.deque()
         ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         self.sock = ours
-        argv = [sys.executable, "-m", "covtrack.supervisor.run.forkserver",
+        argv = [sys.executable, "-m", "covtrack.runtime.forkserver",
                 f"--fd={theirs.fileno()}", f"--parent={os.getpid()}", "-" * TITLE_ROOM]
         try:
             with open(log_path, "ab") as out:
