@@ -40,7 +40,8 @@ def receptions(params: Params, st, belief: dict[int, Point], targets: list[Point
                 if passes(ch, k, ("target", t), me, "TargetPos")}
         r = rect if i in bset and passes(ch, k, SUPERVISOR, me, "Rect") else None
         out[i] = receive(st.memory.get(i, Memory()), k, ch.max_age_steps, reach[i], got,
-                         wanted[i], tgot, i in bset, r, recall_targets=not uses_network(params))
+                         wanted_targets=wanted[i], targets=tgot, boundary=i in bset, rect=r,
+                         recall_targets=not uses_network(params))
     return out
 
 

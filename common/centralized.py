@@ -59,7 +59,7 @@ def step_rect(params: Params, positions: dict[int, Point], targets: list[Point])
     return rect, boundary_agents(positions, params.sensing_radius, rect)
 
 
-def agent_record(i, pos, centroid, goal, cell, voronoi, mst, boundary, heading=None,
+def agent_record(i, pos, centroid, goal, *, cell, voronoi, mst, boundary, heading=None,
                  command=None, rect=None, known_targets=None, heard_targets=None,
                  beacons_missing=None, beacons_stale=None) -> dict:
     """One agent's entry of a ``steps.jsonl`` record (shared by both modes); rect and the

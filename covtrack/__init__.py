@@ -1,8 +1,12 @@
 """covtrack: distributed multi-robot simultaneous deployment and tracking over Eclipse Zenoh.
 
 The installed package maps the repository's folders: ``covtrack.common`` (pure core),
-``covtrack.runtime`` (Zenoh glue), ``covtrack.agent``, ``covtrack.target`` (robot processes) and
-``covtrack.supervisor`` (run control, output, studies, deployment, the CLI).
+``covtrack.runtime`` (Zenoh glue and the processes' command line), ``covtrack.agent``,
+``covtrack.target`` (robot processes) and ``covtrack.supervisor`` (run control, output,
+studies, deployment, the CLI).  The Python API (``covtrack.api``, docs/api.md) is reached from
+here: ``covtrack.simulate``, ``sweep``, ``compare``, ``plot``, ``open_run``, ``resume``, the
+results ``Run``, ``Sweep`` and ``Comparison``, ``RunOptions``, and the errors ``UsageError``
+(a bad argument) and ``ScenarioError`` (its base: a bad scenario file).
 """
 
 from importlib.metadata import PackageNotFoundError, version
@@ -12,14 +16,19 @@ try:
 except PackageNotFoundError:  # a source tree that was never installed
     __version__ = "0+unknown"
 
-_API = ("simulate", "open_run", "sweep", "plot", "Run")
+_API = ("simulate", "sweep", "compare", "plot", "open_run", "resume", "Run", "Sweep",
+        "Comparison", "RunOptions", "UsageError", "ScenarioError")
 
 
 def __getattr__(name: str):
-    """``covtrack.simulate``, ``open_run``, ``sweep``, ``plot`` and ``Run``, imported on first
-    use: a robot process that imports ``covtrack.agent`` does not pay for the API's imports."""
+    """The API's names, imported on first use: a robot process that imports
+    ``covtrack.agent`` does not pay for the API's imports."""
     if name in _API:
         from covtrack import api
 
         return getattr(api, name)
     raise AttributeError(f"module 'covtrack' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_API])

@@ -8,18 +8,14 @@ import sys
 from pathlib import Path
 
 import covtrack
-from covtrack.supervisor.output.compare import compare_runs
-
-ROOT = Path(__file__).resolve().parents[1]
-BASE = ROOT / "scenarios" / "base.toml"
 
 out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("runs")
 steps = {"run.steps": 8}
-ref = covtrack.simulate(BASE, steps, out=out)
-lossy = covtrack.simulate(BASE, steps, mode="distributed", out=out,
-                          faults={"loss": 0.2, "latency_ms": 5.0, "seed": 1})
-diffs = compare_runs(ref.path, lossy.path)
+ref = covtrack.simulate("base", steps, out=out, rerun="off", progress=False)
+lossy = covtrack.simulate("base", steps, mode="distributed", out=out, rerun="off",
+                          progress=False, loss=0.2, latency_ms=5.0, fault_seed=1)
+same = covtrack.compare(ref, lossy)
 sent = int(lossy.metrics["msgs_retransmitted"].sum())
 print(f"distributed with 20 % loss: {lossy.outcome}, {sent} frames retransmitted, "
-      f"{len(diffs)} differences from the centralised run")
-sys.exit(1 if diffs or lossy.outcome != "completed" else 0)
+      f"{len(same.differences)} differences from the centralised run")
+sys.exit(0 if same.equal and lossy.outcome == "completed" else 1)

@@ -4,8 +4,6 @@ with three seeds of localisation noise; the mean ± sd of the final sum of dista
     python examples/sweep_replicates.py [OUT_DIR]
 """
 
-import csv
-import statistics
 import sys
 from pathlib import Path
 
@@ -42,19 +40,15 @@ legend = "s = {{value:g}} m"
 [replicates]
 seeds = [1, 2, 3]  # run.seed of each replicate: the seed of the noise
 """)
-    s = covtrack.sweep(spec, out=out / "study", workers=2)
-    path = Path(s["path"])
-    with open(path / s["table"], newline="") as f:
-        rows = list(csv.DictReader(f))
-    points: dict[tuple, list[float]] = {}
-    for r in rows:
-        point = (r["targets.motion.velocity_m_per_step[0]"], r["agents.sensing_radius_m"])
-        points.setdefault(point, []).append(float(r["final_sum_dist_to_center"]))
-    for (v, radius), finals in points.items():
-        print(f"v = {v} m/step, s = {radius} m: final sum d = {statistics.mean(finals):.2f} "
-              f"± {statistics.stdev(finals):.2f} m over {len(finals)} seeds")
-    print(f"{len(rows)} runs -> {path}; figures: {', '.join(s['figures'])}")
-    failed = [c for c in s["cases"] if c["outcome"] != "completed"]
+    s = covtrack.sweep(spec, out=out / "study", workers=2, progress=False)
+    print(s)
+    keys = ["targets.motion.velocity_m_per_step[0]", "agents.sensing_radius_m"]
+    points = s.table.groupby(keys)["final_sum_dist_to_center"].agg(["mean", "std", "count"])
+    for (v, radius), p in points.iterrows():
+        print(f"v = {v:g} m/step, s = {radius:g} m: final sum d = {p['mean']:.2f} "
+              f"± {p['std']:.2f} m over {int(p['count'])} seeds")
+    print(f"{len(s.table)} runs -> {s.path}; figures: {', '.join(s.summary['figures'])}")
+    failed = [c for c in s.cases if c["outcome"] != "completed"]
     return 1 if failed or len(points) != 4 else 0
 
 

@@ -61,20 +61,26 @@ def cmd_run(args) -> int:
         low_latency_line(args.low_latency)
     _warn_reduced(sc)
     mode = "centralized" if args.centralized else "distributed"
-    distributed = {}
     if mode == "distributed":
         from covtrack.runtime.lifetime import sigterm_as_interrupt
-        from covtrack.supervisor.run.distributed import Timeouts
 
         sigterm_as_interrupt()  # stop like Ctrl-C: the children shut down cleanly
-        distributed = {"connect": args.connect[0] if args.connect else None,
-                       "timeouts": Timeouts(step_s=args.step_timeout),
-                       "zenoh_config_file": args.zenoh_config, "low_latency": args.low_latency,
-                       "connect_timeout_ms": args.connect_timeout_ms,
-                       "open_run": args.open, "secret_file": args.secret_file}
-    summary = execute(sc, out, mode=mode, run_id=run_id, rerun=args.rerun,
-                      rerun_url=args.rerun_connect, progress=not args.no_progress, **distributed)
+    summary = execute(sc, out, run_options(args), mode=mode, run_id=run_id)
     return report_end(summary, out)
+
+
+def run_options(args):
+    """The ``RunOptions`` that ``covtrack run``'s flags say (``supervisor.run.options``)."""
+    from covtrack.supervisor.run.distributed import Timeouts
+    from covtrack.supervisor.run.options import RunOptions
+
+    return RunOptions(rerun=args.rerun, rerun_url=args.rerun_connect,
+                      progress=not args.no_progress,
+                      connect=args.connect[0] if args.connect else None,
+                      timeouts=Timeouts(step_s=args.step_timeout),
+                      connect_timeout_ms=args.connect_timeout_ms,
+                      zenoh_config_file=args.zenoh_config, low_latency=args.low_latency,
+                      open_run=args.open, secret_file=args.secret_file)
 
 
 def low_latency_line(mode) -> None:
@@ -140,6 +146,7 @@ def _supervisor(args, sc, low_latency: bool) -> int:
     from covtrack.common.protocol.topics import check_run_id
     from covtrack.supervisor.output.recorder import Recorder, run_outcome
     from covtrack.supervisor.run.launch import fault_summary, session_config, supervise
+    from covtrack.supervisor.run.options import RunOptions
     from covtrack.supervisor.run.rejoin import rejoin_hooks, rejoin_timeouts
 
     connect = (args.connect or [LOCAL_ENDPOINT])[0]
@@ -151,12 +158,12 @@ def _supervisor(args, sc, low_latency: bool) -> int:
     rec = Recorder(out, sc, params, "distributed", rerun=args.rerun)
     events = None
     with run_outcome() as end:
-        _startup, error, events = supervise(sc, params, rec, args.run_id, connect,
+        opts = RunOptions(rerun=args.rerun, progress=not args.no_progress, connect=connect,
+                          timeouts=rejoin_timeouts(sc, args.process_timeout),
+                          connect_timeout_ms=args.connect_timeout_ms,
+                          zenoh_config_file=args.zenoh_config, low_latency=low_latency)
+        _startup, error, events = supervise(sc, params, rec, args.run_id, connect, opts,
                                              hooks=rejoin_hooks(args.process_timeout),
-                                             timeouts=rejoin_timeouts(sc, args.process_timeout),
-                                             progress=not args.no_progress,
-                                             connect_timeout_ms=args.connect_timeout_ms,
-                                             zenoh_config_file=args.zenoh_config,
                                              credentials=cred)
         if error is not None:
             end.abort(error)

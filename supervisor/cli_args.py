@@ -5,8 +5,8 @@ Help conventions: every flag's value has a short metavar saying what it is (``P`
 ``MS`` milliseconds, ``S`` seconds, ``N`` an integer, ``PATH``, ``ID``, ``URL``), the unit is in
 the help text, and the default is shown (``HelpFormatter``) unless there is none.
 
-The fault flags ``--loss`` … ``--reorder`` are generated from
-``common.protocol.faults.FAULT_FIELDS`` (flag, type, help, range); each flag given becomes a
+The fault flags (``supervisor.run.options.FAULT_FLAGS``: ``--loss`` … ``--reorder`` generated
+from ``common.protocol.faults.FAULT_FIELDS``, then the others); each flag given becomes a
 ``--set faults.<key>=<value>`` item (``fault_overrides``), so the scenario's validator checks it
 like a value in the file.
 """
@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import argparse
 
-from covtrack.common.protocol.faults import FAULT_FIELDS
 from covtrack.runtime.process_cli import HelpFormatter, add_parsers, zenoh_flags
+from covtrack.supervisor.run.options import FAULT_FLAGS
 
 
 def use_formatter(parser: argparse.ArgumentParser) -> None:
@@ -26,25 +26,6 @@ def use_formatter(parser: argparse.ArgumentParser) -> None:
         if isinstance(action, argparse._SubParsersAction):
             for sub in action.choices.values():
                 use_formatter(sub)
-
-
-# (flag, [faults] key, type, help, metavar): the link faults from their one definition, then the
-# rest; a probability is P, a time MS (its unit), a seed N
-FAULT_FLAGS = (*((f.flag, f.name, f.type, f"{f.help}; allowed {f.range_text()}",
-                  f.unit.upper() or "P") for f in FAULT_FIELDS),
-               ("--fault-seed", "seed", int, "seed of every fault draw", "N"),
-               ("--policy", "policy", str, "what to do with a lost process", "{respawn,drop}"),
-               ("--chaos-kill", "chaos_kill_prob", float,
-                "per-step probability to kill an agent; allowed [0, 1]", "P"),
-               ("--delivery", "delivery", str, "data plane, reliable | best-effort: with "
-                                               "best-effort, lost and late beacons, targets and "
-                                               "rects change the run", "MODE"),
-               ("--deadline-ms", "deadline_ms", float, "best effort: a data message whose drawn "
-                                                       "latency exceeds this is late; 0 = none",
-                "MS"),
-               ("--max-age-steps", "max_age_steps", int,
-                "best effort: reuse a missing message's last copy this many steps old; 0 = never",
-                "N"))
 
 
 def fault_flags(p) -> None:

@@ -81,24 +81,30 @@ def test_bad_delivery_settings_are_one_line_naming_the_key():
 
 # -- memory -------------------------------------------------------------------------------
 
+def _agent_rx(mem, k, max_age, expected, beacons, *, boundary, rect):
+    """``receive`` of an agent that listens to no target."""
+    return receive(mem, k, max_age, expected, beacons, wanted_targets=(), targets={},
+                   boundary=boundary, rect=rect)
+
+
 def test_a_missing_beacon_is_replaced_by_one_at_most_max_age_steps_old():
     mem = Memory({1: (3, (1.0, 0.0)), 2: (1, (2.0, 0.0))}, {}, None)
-    got = receive(mem, 5, 2, [1, 2, 3], {3: (3.0, 0.0)}, (), {}, False, None)
+    got = _agent_rx(mem, 5, 2, [1, 2, 3], {3: (3.0, 0.0)}, boundary=False, rect=None)
     assert got.beacons == {1: (1.0, 0.0), 3: (3.0, 0.0)}  # 2 is 4 steps old: unheard
     assert (got.missing, got.stale, got.current) == (2, 1, frozenset({3}))
     assert got.memory.beacons[3] == (5, (3.0, 0.0)) and got.memory.beacons[1] == (3, (1.0, 0.0))
-    never = receive(mem, 5, 0, [1, 2, 3], {3: (3.0, 0.0)}, (), {}, False, None)
+    never = _agent_rx(mem, 5, 0, [1, 2, 3], {3: (3.0, 0.0)}, boundary=False, rect=None)
     assert never.beacons == {3: (3.0, 0.0)} and never.stale == 0
 
 
 def test_a_missing_rect_is_the_last_one_within_age_else_the_agent_is_not_a_boundary_agent():
     mem = Memory({}, {}, (4, (0.0, 1.0, 0.0, 1.0)))
-    kept = receive(mem, 5, 1, [], {}, (), {}, True, None)
+    kept = _agent_rx(mem, 5, 1, [], {}, boundary=True, rect=None)
     assert kept.boundary and kept.rect == (0.0, 1.0, 0.0, 1.0)
     assert kept.memory.rect == (4, (0.0, 1.0, 0.0, 1.0))  # a reused copy keeps its age
-    old = receive(kept.memory, 6, 1, [], {}, (), {}, True, None)
+    old = _agent_rx(kept.memory, 6, 1, [], {}, boundary=True, rect=None)
     assert not old.boundary and old.rect is None
-    fresh = receive(mem, 5, 1, [], {}, (), {}, True, (2.0, 3.0, 0.0, 1.0))
+    fresh = _agent_rx(mem, 5, 1, [], {}, boundary=True, rect=(2.0, 3.0, 0.0, 1.0))
     assert fresh.boundary and fresh.memory.rect == (5, (2.0, 3.0, 0.0, 1.0))
 
 

@@ -24,3 +24,16 @@ def test_example_runs(script, tmp_path):
     assert res.returncode == 0, res.stderr[-3000:]
     assert res.stdout.strip(), "an example says what it found"
     assert any((tmp_path / "runs").iterdir())
+
+
+def test_the_examples_use_only_the_public_api():
+    """An example imports ``covtrack`` itself, never one of its modules (``covtrack.api`` and
+    ``covtrack.supervisor...`` are internals), and nothing else outside the standard library."""
+    import ast
+
+    for script in EXAMPLES:
+        tree = ast.parse(script.read_text())
+        names = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+        names |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+        assert {n for n in names if n.split(".")[0] not in sys.stdlib_module_names} \
+            == {"covtrack"}, script.name

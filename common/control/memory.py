@@ -56,7 +56,7 @@ def _remember(old: Mapping[int, tuple[int, Point]], fresh: Mapping[int, Point],
 
 
 def receive(memory: Memory, k: int, max_age: int, expected: Iterable[int],
-            beacons: Mapping[int, Point], wanted_targets: Iterable[int],
+            beacons: Mapping[int, Point], *, wanted_targets: Iterable[int],
             targets: Mapping[int, Point], boundary: bool, rect: Rect | None,
             recall_targets: bool = True) -> Received:
     """Agent i's data plane at step k.

@@ -193,8 +193,8 @@ class AgentProtocol:
             return heard, heard, self.rect, boundary
         rx = receive(self.memory, self.step, ch.max_age_steps,
                      [j for j in self.start.in_range if j != self.id], self.beacons,
-                     self._wanted_targets(), self.targets, boundary, self.rect,
-                     recall_targets=not self.network)
+                     wanted_targets=self._wanted_targets(), targets=self.targets,
+                     boundary=boundary, rect=self.rect, recall_targets=not self.network)
         self.rx, self.memory, self.targets = rx, rx.memory, rx.targets
         heard = listen(self.belief, rx.beacons.items(), self.params)
         both = mutual(ch, self.step, self.id, rx.current) & heard.keys()

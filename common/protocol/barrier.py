@@ -204,10 +204,11 @@ class Barrier:
         k, done = self.step, self.got
         agents = []
         for i, d in sorted(done.items()):
-            agents.append(agent_record(i, d.pos, d.centroid, d.goal, d.cell, d.voronoi, d.mst,
-                                       d.boundary, d.heading, d.command, d.rect,
-                                       d.known_targets, d.heard_targets, d.beacons_missing,
-                                       d.beacons_stale))
+            agents.append(agent_record(
+                i, d.pos, d.centroid, d.goal, cell=d.cell, voronoi=d.voronoi, mst=d.mst,
+                boundary=d.boundary, heading=d.heading, command=d.command, rect=d.rect,
+                known_targets=d.known_targets, heard_targets=d.heard_targets,
+                beacons_missing=d.beacons_missing, beacons_stale=d.beacons_stale))
             self.positions[i] = d.goal
             if d.heading is not None:
                 self.headings[i] = d.heading

@@ -127,11 +127,14 @@ def metrics_for(params: Params, record: dict) -> dict[str, float]:
 class Recorder:
     def __init__(self, path: Path, sc: Scenario, params: Params, mode: str, *,
                  rerun: str | None = None, rerun_url: str | None = None, resume: bool = False,
-                 lock: RunLock | None = None):
+                 lock: RunLock | None = None, warnings: tuple[str, ...] = ()):
         """``rerun``: None (the default: a file recording if rerun-sdk is installed), "file",
         "serve", "spawn", "connect" or "off" (``supervisor.output.rerun_sink``).  ``lock``:
-        the run directory's lock if the caller took it already (``covtrack resume``)."""
+        the run directory's lock if the caller took it already (``covtrack resume``).
+        ``warnings``: lines known before the run (``supervisor.run.noops``), first in
+        summary.json ``warnings``."""
         self.path, self.sc, self.params, self.mode = Path(path), sc, params, mode
+        self.notes = list(warnings)
         sink_class, plotter, self.missing = outputs(rerun)
         self.run = RunDir(self.path, sc, resume=resume, lock=lock)
         self.params_summary = summary_params(sc, params)
@@ -220,7 +223,7 @@ class Recorder:
         return self.records[-1]["step"] + 1 if self.records else 0
 
     def _warnings(self) -> list[str]:
-        return ((["sensing radius reduced to r/2 = "
+        return self.notes + ((["sensing radius reduced to r/2 = "
                   f"{self.params.sensing_radius} m (r < 2s)"] if self.params.sensing_reduced
                  else []) + ([missing_line(self.missing)] if self.missing else []))
 

@@ -2,7 +2,9 @@
 
 Every way the run ends is written to summary.json (``supervisor.output.recorder.run_outcome``):
 ``completed``; ``failed`` with the exception's one line if a step raises (an overflow, the disk
-full); ``interrupted`` on Ctrl-C, which then goes on as ``RunInterrupted``.
+full); ``interrupted`` on Ctrl-C, which then goes on as ``RunInterrupted``.  What the scenario or
+the options ask for that a centralised run does not do is one warning line each, on stderr and
+in summary.json ``warnings`` (``supervisor.run.noops``).
 """
 
 from __future__ import annotations
@@ -15,15 +17,23 @@ from covtrack.common.control.lloyd import Params
 from covtrack.common.scenario.schema import Scenario
 from covtrack.supervisor.output.progress import Progress
 from covtrack.supervisor.output.recorder import Recorder, run_outcome
+from covtrack.supervisor.run.noops import announce, centralized_noops
+from covtrack.supervisor.run.options import RunOptions
 
 
-def run_centralized(sc: Scenario, out: Path, *, rerun: str | None = None, progress: bool = True,
-                    rerun_url: str | None = None) -> dict:
+def run_centralized(sc: Scenario, out: Path, options: RunOptions | None = None,
+                    **fields) -> dict:
     """Run every step in this process; write the run directory ``out``; return the summary
-    (``outcome`` "completed" or "failed"; Ctrl-C raises RunInterrupted once it is written)."""
+    (``outcome`` "completed" or "failed"; Ctrl-C raises RunInterrupted once it is written).
+    ``options`` (``fields``: any of its fields as keywords): ``rerun``, ``rerun_url`` and
+    ``progress`` are read, the distributed fields are not."""
+    opts = RunOptions.of(options, **fields)
     params = Params.from_scenario(sc)
-    rec = Recorder(out, sc, params, "centralized", rerun=rerun, rerun_url=rerun_url)
-    bar = Progress(sc.run.steps, "steps", enabled=progress)
+    noops = centralized_noops(sc, opts)
+    announce(noops)
+    rec = Recorder(out, sc, params, "centralized", rerun=opts.rerun, rerun_url=opts.rerun_url,
+                   warnings=tuple(noops))
+    bar = Progress(sc.run.steps, "steps", enabled=opts.progress)
     with run_outcome() as end:
         try:
             state = initial_state(sc)

@@ -46,8 +46,9 @@ from covtrack.runtime.transport import open_transport
 from covtrack.supervisor.output.progress import Progress
 from covtrack.supervisor.output.recorder import Recorder, describe, run_outcome
 from covtrack.supervisor.output.rundir import RunLock
-from covtrack.supervisor.run.distributed import Hooks, RunAborted, Supervisor, Timeouts
+from covtrack.supervisor.run.distributed import Hooks, RunAborted, Supervisor
 from covtrack.supervisor.run.fleet import Child, Fleet  # noqa: F401  (Child: re-exported)
+from covtrack.supervisor.run.options import RunOptions
 from covtrack.supervisor.run.whole import interrupts_noted, kill_all, preload, spawn
 
 PY = [sys.executable, "-m", "covtrack"]
@@ -114,44 +115,43 @@ class Launch:
         self.fleet.check()
 
 
-def run_distributed(sc: Scenario, out: Path, run_id: str, *, connect: str | None = None,
-                    rerun: str | None = None, rerun_url: str | None = None, progress: bool = True,
-                    timeouts: Timeouts | None = None, resume_from=None,
-                    zenoh_config_file: str | None = None, low_latency: bool | str = False,
-                    connect_timeout_ms: int = CONNECT_TIMEOUT_MS, lock: RunLock | None = None,
-                    open_run: bool = False, secret_file: str | None = None) -> dict:
+def run_distributed(sc: Scenario, out: Path, run_id: str, options: RunOptions | None = None, *,
+                    resume_from=None, lock: RunLock | None = None, **fields) -> dict:
     """Run ``sc`` as real processes; write the run directory ``out``; return the summary.
 
-    ``resume_from`` = (first step, positions, headings) continues a run (``lock``: taken by it).
-    ``low_latency``: hold a PM QoS CPU latency request for the run (``runtime.lowlatency``):
-    True (LowLatencyUnavailable before anything is written if it cannot be made), False, or
-    ``"auto"`` (if it can be made). ``summary["low_latency"]`` says whether it was held.
-    ``open_run``: admit anybody (a warning line); ``secret_file``: the passwords derived from
-    that secret (``runtime.access.admission``; ``summary["access"]`` says which).
+    ``options`` (``supervisor.run.options.RunOptions``; ``fields``: any of its fields given as
+    keywords, replacing the object's): the recording, the progress bar, the router, timeouts,
+    Zenoh config, low latency and access.  ``low_latency``: hold a PM QoS CPU latency request
+    for the run (``runtime.lowlatency``): True (LowLatencyUnavailable before anything is written
+    if it cannot be made), False, or ``"auto"`` (if it can be made); ``summary["low_latency"]``
+    says whether it was held.  ``open_run``: admit anybody (a warning line); ``secret_file``:
+    the passwords derived from that secret (``runtime.access.admission``; ``summary["access"]``
+    says which).  ``resume_from`` = (first step, positions, headings) continues a run
+    (``lock``: taken by it).
 
     A bad run id, endpoint or Zenoh config file: ValueError before anything is written.  Then
     every end is in summary.json: completed, aborted (the barrier gave up), failed (an exception,
     e.g. no router) or interrupted (then RunInterrupted is raised).
     """
+    opts = RunOptions.of(options, **fields)
     check_run_id(run_id)
-    session_config(sc, connect or LOCAL_ENDPOINT, connect_timeout_ms, zenoh_config_file)
-    adm = admission(run_id, sc.n_agents, sc.n_targets, local_router=connect is None,
-                    open_run=open_run, secret_file=secret_file,
-                    zenoh_config_file=zenoh_config_file)
-    with cpu_latency_request(low_latency) as held:
-        return _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeouts,
-                                resume_from, zenoh_config_file, held, connect_timeout_ms, lock,
-                                adm)
+    session_config(sc, opts.connect or LOCAL_ENDPOINT, opts.connect_timeout_ms,
+                   opts.zenoh_config_file)
+    adm = admission(run_id, sc.n_agents, sc.n_targets, local_router=opts.connect is None,
+                    open_run=opts.open_run, secret_file=opts.secret_file,
+                    zenoh_config_file=opts.zenoh_config_file)
+    with cpu_latency_request(opts.low_latency) as held:
+        return _run_distributed(sc, out, run_id, opts, adm, resume_from=resume_from, lock=lock,
+                                low_latency=held)
 
 
-def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeouts,
-                     resume_from, zenoh_config_file, low_latency, connect_timeout_ms,
-                     lock, adm: Admission) -> dict:
+def _run_distributed(sc: Scenario, out: Path, run_id: str, opts: RunOptions, adm: Admission, *,
+                     resume_from, lock: RunLock | None, low_latency: bool) -> dict:
     params = Params.from_scenario(sc)
-    preload(rerun)
+    preload(opts.rerun)
     with interrupts_noted() as noted:  # a run directory, then its summary
-        rec = Recorder(out, sc, params, "distributed", rerun=rerun, rerun_url=rerun_url,
-                       resume=resume_from is not None, lock=lock)
+        rec = Recorder(out, sc, params, "distributed", rerun=opts.rerun,
+                       rerun_url=opts.rerun_url, resume=resume_from is not None, lock=lock)
     fleet = Fleet(out / "logs")
     first, positions, headings = (resume_from or (0, None, None))[:3]
     startup = events = None
@@ -161,11 +161,10 @@ def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeo
             if noted:
                 raise KeyboardInterrupt
             fleet.logs.mkdir(exist_ok=True)
-            launch = _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions, adm)
+            launch = _launch(sc, run_id, out, fleet, opts, positions=positions, adm=adm)
             startup, error, events = supervise(
-                sc, params, rec, run_id, launch.connect, launch.hooks(), timeouts, progress, t0,
+                sc, params, rec, run_id, launch.connect, opts, hooks=launch.hooks(), t0=t0,
                 first_step=first, positions=positions, headings=headings,
-                connect_timeout_ms=connect_timeout_ms, zenoh_config_file=zenoh_config_file,
                 credentials=adm.credentials(SUPERVISOR))
             if error is not None:
                 end.abort(error)
@@ -186,9 +185,10 @@ def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeo
     return summary
 
 
-def _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions,
+def _launch(sc: Scenario, run_id: str, out: Path, fleet: Fleet, opts: RunOptions, *, positions,
             adm: Admission) -> Launch:
-    """Start the router (unless ``connect`` names one), every agent and every target."""
+    """Start the router (unless ``opts.connect`` names one), every agent and every target."""
+    connect, zenoh_config_file = opts.connect, opts.zenoh_config_file
     if connect is None:
         connect = f"tcp/127.0.0.1:{free_port()}"
         extra_args = [f"--zenoh-config={zenoh_config_file}"] if zenoh_config_file else []
@@ -230,19 +230,21 @@ def fault_summary(sc: Scenario, events) -> dict:
     return out
 
 
-def supervise(sc, params, rec, run_id, connect, hooks=None, timeouts=None, progress=True,
-              t0=None, *, first_step: int = 0, positions=None, headings=None,
-              connect_timeout_ms: int = CONNECT_TIMEOUT_MS, zenoh_config_file: str | None = None,
+def supervise(sc, params, rec, run_id: str, connect: str, opts: RunOptions, *, hooks=None,
+              t0=None, first_step: int = 0, positions=None, headings=None,
               credentials: Credentials | None = None):
-    """Open the supervisor's session and run the steps; returns (startup s, error, events).
-    ``covtrack supervisor`` (docker compose, several hosts) calls this too, without a fleet.
+    """Open the supervisor's session to the router ``connect`` and run the steps; returns
+    (startup s, error, events).  ``opts``: the timeouts, progress bar, connect timeout and Zenoh
+    config file.  ``covtrack supervisor`` (docker compose, several hosts) calls this too,
+    without a fleet.
     """
     t0 = time.perf_counter() if t0 is None else t0
-    cfg = session_config(sc, connect, connect_timeout_ms, zenoh_config_file, credentials)
+    cfg = session_config(sc, connect, opts.connect_timeout_ms, opts.zenoh_config_file,
+                         credentials)
     with interruptible(open_transport(cfg, run_id, ("supervisor", 0), sc)) as tr:
-        sup = Supervisor(tr, sc, params, rec, timeouts=timeouts, hooks=hooks,
+        sup = Supervisor(tr, sc, params, rec, timeouts=opts.timeouts, hooks=hooks,
                          positions=positions, headings=headings, first_step=first_step)
-        bar = Progress(sc.run.steps - first_step, "steps", enabled=progress)
+        bar = Progress(sc.run.steps - first_step, "steps", enabled=opts.progress)
         step = first_step
         try:
             sup.wait_ready()

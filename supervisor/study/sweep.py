@@ -133,6 +133,7 @@ def run_sweep(sw: Sweep, out_root: Path, *, workers: int | None = None,
     if distributed:  # every case is checked before the first one starts
         for c in (*cases, *extra):
             preflight.processes(c.scenario)
+    notes = _replicate_notes(sw, cases, distributed)
     _prepare(out)
     workers = 1 if distributed else max(1, workers or os.cpu_count() or 1)
     jobs = [(c.scenario, out / c.slug, distributed, c.scenario.run.name)
@@ -152,13 +153,25 @@ def run_sweep(sw: Sweep, out_root: Path, *, workers: int | None = None,
                               if sw.seeds else None),
                "cases": [_case_entry(sw, c, r) for c, r in pairs],
                "figures": figures(sw, out, cases), "table": f"{sw.name}.csv",
-               "steps_table": STEPS_TABLE}
+               "steps_table": STEPS_TABLE, "warnings": notes}
     if extra:
         summary.update(_limit(sw, out, extra, lresults))
     summary["wall_time_s"] = time.perf_counter() - t0
     (out / "sweep.json").write_text(json.dumps(strict_json(summary), indent=2, allow_nan=False)
                                     + "\n")
     return summary
+
+
+def _replicate_notes(sw: Sweep, cases: list[Case], distributed: bool) -> list[str]:
+    """The warning (printed, and for sweep.json) of replicates whose seeds reach no draw."""
+    from covtrack.supervisor.run.noops import announce, replicates_warning, seeds_reach_nothing
+
+    if len(sw.seeds) < 2 or not seeds_reach_nothing([c.scenario for c in cases], sw.seed_keys,
+                                                    distributed):
+        return []
+    notes = [replicates_warning(len(sw.seeds), sw.seed_keys)]
+    announce(notes)
+    return notes
 
 
 def _seeds(text: str) -> tuple[int, ...]:

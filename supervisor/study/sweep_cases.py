@@ -101,7 +101,7 @@ def point_label(sw: Sweep, values: tuple) -> str:
                      for n, (a, v) in enumerate(zip(sw.axes, values, strict=True)))
 
 
-def _case(sw: Sweep, raw: dict, base: Scenario, index: int, point: int, values: tuple,
+def _case(sw: Sweep, raw: dict, base: Scenario, index: int, point: int, values: tuple, *,
           replicate: int | None = None, prefix: str = "") -> Case:
     seed = None if replicate is None else sw.seeds[replicate]
     name = f"{prefix}{point:02d}_" + "_".join(slug(v) for v in values)
@@ -140,7 +140,8 @@ def expand(sw: Sweep) -> list[Case]:
     raw, base = _base(sw)
     reps = range(len(sw.seeds)) if sw.seeds else [None]
     pairs = [(p, values, r) for p, values in enumerate(grid(sw)) for r in reps]
-    return [_case(sw, raw, base, n, p, values, r) for n, (p, values, r) in enumerate(pairs)]
+    return [_case(sw, raw, base, n, p, values, replicate=r)
+            for n, (p, values, r) in enumerate(pairs)]
 
 
 def limit_values(lim: Limit) -> list[float]:
