@@ -59,6 +59,11 @@ def step_rect(params: Params, positions: dict[int, Point], targets: list[Point])
     return rect, boundary_agents(positions, params.sensing_radius, rect)
 
 
+# the keyword fields of agent_record, as a Done message (common.protocol.messages) names them too
+RECORD_FIELDS = ("cell", "voronoi", "mst", "boundary", "heading", "command", "rect",
+                 "known_targets", "heard_targets", "beacons_missing", "beacons_stale")
+
+
 def agent_record(i, pos, centroid, goal, *, cell, voronoi, mst, boundary, heading=None,
                  command=None, rect=None, known_targets=None, heard_targets=None,
                  beacons_missing=None, beacons_stale=None) -> dict:

@@ -5,7 +5,7 @@
   keyword-only ones are fine): what needs more takes an options object (``RunOptions``);
 - ``cli -> api -> run`` is one direction: ``supervisor.run.*`` and ``supervisor.output.*`` never
   import ``covtrack.api`` or ``supervisor.cli*`` (``cli``, ``cli_args``, ``cli_access``), and
-  ``covtrack.api`` never imports ``supervisor.cli*``.
+  the API (``covtrack/*.py`` but the entry point) never imports ``supervisor.cli*``.
 """
 
 from __future__ import annotations
@@ -93,7 +93,10 @@ def test_run_and_output_never_import_the_api_or_the_cli():
 
 
 def test_the_api_never_imports_the_cli():
-    assert backward_imports((ROOT / "covtrack/api.py").read_text(), (CLI,)) == []
+    files = [f for f in _files("covtrack") if f.name != "entry.py"]  # the entry point picks one
+    assert ROOT / "covtrack/api.py" in files and ROOT / "covtrack/results.py" in files
+    assert {f.name: backward_imports(f.read_text(), (CLI,)) for f in files} \
+        == {f.name: [] for f in files}
 
 
 def test_the_cli_reaches_the_runners_through_the_api():

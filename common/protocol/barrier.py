@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from collections import Counter
 
-from covtrack.common.centralized import agent_record, step_record
+from covtrack.common.centralized import RECORD_FIELDS, agent_record, step_record
 from covtrack.common.control.knowledge import record_rect
 from covtrack.common.control.lloyd import Params, uses_network
 from covtrack.common.protocol import messages as m
@@ -204,11 +204,8 @@ class Barrier:
         k, done = self.step, self.got
         agents = []
         for i, d in sorted(done.items()):
-            agents.append(agent_record(
-                i, d.pos, d.centroid, d.goal, cell=d.cell, voronoi=d.voronoi, mst=d.mst,
-                boundary=d.boundary, heading=d.heading, command=d.command, rect=d.rect,
-                known_targets=d.known_targets, heard_targets=d.heard_targets,
-                beacons_missing=d.beacons_missing, beacons_stale=d.beacons_stale))
+            agents.append(agent_record(i, d.pos, d.centroid, d.goal,
+                                       **{k: getattr(d, k) for k in RECORD_FIELDS}))
             self.positions[i] = d.goal
             if d.heading is not None:
                 self.headings[i] = d.heading
