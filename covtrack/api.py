@@ -151,7 +151,7 @@ def _in_memory(sc: Scenario, run_id: str, opts: RunOptions) -> Run:
 
 def sweep(sweep_file: str | Path, *, out: str | Path = "runs/sweeps",
           workers: int | None = None, distributed: bool = False, steps: int | None = None,
-          seeds: Iterable[int] | str | None = None, overrides: Iterable[str] = (),
+          seeds: Iterable[int] | str | None = None, overrides: Iterable[str] | Mapping = (),
           limit: bool = True, progress: bool = True) -> Sweep:
     """``covtrack sweep SWEEP_FILE``: run a sweep file (or a shipped sweep's name,
     ``"velocity"``); the ``Sweep`` it wrote under ``out/<name>``.  ``seeds``: replicates,
@@ -175,7 +175,7 @@ def sweep(sweep_file: str | Path, *, out: str | Path = "runs/sweeps",
         path = resolve(str(sweep_file), "sweeps")
     except ScenarioError as exc:
         raise UsageError(f"sweep_file: {exc}") from None
-    items = [("overrides", item) for _p, item in override_items(list(overrides))]
+    items = override_items(overrides)
     try:
         sw = study.load_sweep(path, steps, tuple(i for _p, i in items),
                               None if seeds is None else tuple(seeds))

@@ -245,3 +245,18 @@ def test_the_api_names_the_cli_verbs():
                  "Comparison", "RunOptions", "UsageError", "ScenarioError"):
         assert getattr(covtrack, name) is getattr(covtrack.api, name)
     assert covtrack.ScenarioError is ScenarioError
+
+
+@pytest.mark.parametrize("kwargs, starts", [
+    ({"sweep_file": "velocty"}, "sweep_file: velocty: file not found; did you mean"),
+    ({"workers": 0}, "workers: must be in [1, 256], got 0"),
+    ({"workers": 2, "distributed": True}, "workers: --distributed runs one case at a time"),
+    ({"seeds": "a-b"}, "seeds: expected seeds like 0,1,2 or 0-4, got 'a-b'"),
+    ({"overrides": ["run.steps"]}, "overrides: expected KEY=VALUE, got 'run.steps'"),
+])
+def test_a_bad_sweep_argument_is_a_usage_error_naming_the_parameter(kwargs, starts, tmp_path):
+    args = {"sweep_file": "velocity", **kwargs}
+    with pytest.raises(covtrack.UsageError) as err:
+        covtrack.sweep(args.pop("sweep_file"), out=tmp_path, **args)
+    assert str(err.value).startswith(starts), str(err.value)
+    assert list(tmp_path.iterdir()) == []
