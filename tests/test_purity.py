@@ -315,6 +315,32 @@ def test_python_m_covtrack_robot_that_loads_its_scenario_loads_nothing_of_the_su
     assert _hits(names) == []
 
 
+def test_python_m_covtrack_router_that_routes_loads_nothing_of_the_supervisor(tmp_path):
+    """The router as a user starts it: it listens, then stops on SIGTERM (bounded waits)."""
+    import select
+    import signal
+
+    from covtrack.runtime.router import free_port
+
+    folder = tmp_path / "modules"
+    proc = subprocess.Popen([*CLI, "router", "--listen", f"tcp/127.0.0.1:{free_port()}"],
+                            env=_probe_env(folder, "fork"), stderr=subprocess.PIPE, text=True,
+                            cwd=tmp_path)
+    try:
+        lines: list[str] = []
+        while not any("listening on tcp/127.0.0.1:" in ln for ln in lines):
+            assert len(lines) < 5 and select.select([proc.stderr], [], [], 60)[0], lines
+            lines.append(proc.stderr.readline())
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=30) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    (names,) = _probed(folder).values()
+    assert {"covtrack.runtime.router", "zenoh"} <= names and _hits(names) == []
+
+
 def test_the_process_probe_sees_the_supervisor_when_it_is_loaded(tmp_path):
     """The probe can fail: a process that did load the supervisor's CLI is seen."""
     folder = tmp_path / "modules"
