@@ -4,7 +4,8 @@ The installed package maps the repository's folders: ``covtrack.common`` (pure c
 ``covtrack.runtime`` (Zenoh glue and the processes' command line), ``covtrack.agent``,
 ``covtrack.target`` (robot processes) and ``covtrack.supervisor`` (run control, output,
 studies, deployment, the CLI).  The Python API (``covtrack.api``, docs/api.md) is reached from
-here: ``covtrack.simulate``, ``sweep``, ``compare``, ``plot``, ``open_run``, ``resume``, the
+here: ``covtrack.simulate``, ``sweep``, ``compare``, ``plot``, ``open_run``, ``resume``,
+``scenarios``, ``view``, the
 results ``Run``, ``Sweep`` and ``Comparison``, ``RunOptions``, and the errors ``UsageError``
 (a bad argument) and ``ScenarioError`` (its base: a bad scenario file).
 """
@@ -16,7 +17,8 @@ try:
 except PackageNotFoundError:  # a source tree that was never installed
     __version__ = "0+unknown"
 
-_API = ("simulate", "sweep", "compare", "plot", "open_run", "resume", "Run", "Sweep",
+_API = ("simulate", "sweep", "compare", "plot", "open_run", "resume", "scenarios", "view",
+        "Run", "Sweep",
         "Comparison", "RunOptions", "UsageError", "ScenarioError")
 
 

@@ -50,7 +50,8 @@ from covtrack.results import run_dir as _run_dir
 from covtrack.supervisor.run.options import RunOptions
 
 __all__ = ["MODES", "Comparison", "Run", "RunOptions", "ScenarioError", "Sweep", "UsageError",
-           "compare", "execute", "open_run", "plot", "resume", "simulate", "sweep"]
+           "compare", "execute", "open_run", "plot", "resume", "scenarios", "simulate", "sweep",
+           "view"]
 
 
 def load_scenario(scenario: str | Path | Scenario, overrides=None, faults=None,
@@ -217,6 +218,25 @@ def resume(run_dir: str | Path, *, rerun: str | None = None, progress: bool = Tr
     path = _run_dir("run_dir", run_dir)
     resume_run(path, rerun=rerun, progress=progress, low_latency=low_latency)
     return open_run(path)
+
+
+def scenarios(*, sweeps: bool = False) -> dict[str, Path]:
+    """``covtrack scenarios``: ``{name: file}`` of the shipped scenarios (``sweeps=True``: the
+    shipped sweeps), the names ``simulate`` and ``sweep`` take."""
+    from covtrack.supervisor.shipped import shipped
+
+    return {name: Path(path) for name, path in shipped("sweeps" if sweeps else "").items()}
+
+
+def view(run: str | Path | Run) -> bool:
+    """``covtrack view RUN_DIR``: open the run's Rerun recording in the viewer; True if it was
+    launched (False: no display here, and what to do instead is printed)."""
+    from covtrack.supervisor.output.viewer import view as open_viewer
+
+    path = _run_dir("run", run)
+    if not (path / "recording.rrd").is_file():
+        raise UsageError(f"run: {path}: no Rerun recording (recording.rrd; rerun='off'?)")
+    return open_viewer(path) == 0
 
 
 def open_run(path: str | Path) -> Run:

@@ -241,7 +241,8 @@ def test_a_centralised_api_run_lists_the_flags_that_change_nothing(tmp_path, cap
 
 
 def test_the_api_names_the_cli_verbs():
-    for name in ("simulate", "sweep", "compare", "plot", "open_run", "resume", "Run", "Sweep",
+    for name in ("simulate", "sweep", "compare", "plot", "open_run", "resume", "scenarios",
+                 "view", "Run", "Sweep",
                  "Comparison", "RunOptions", "UsageError", "ScenarioError"):
         assert getattr(covtrack, name) is getattr(covtrack.api, name)
     assert covtrack.ScenarioError is ScenarioError
@@ -260,3 +261,14 @@ def test_a_bad_sweep_argument_is_a_usage_error_naming_the_parameter(kwargs, star
         covtrack.sweep(args.pop("sweep_file"), out=tmp_path, **args)
     assert str(err.value).startswith(starts), str(err.value)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_scenarios_lists_the_names_simulate_and_sweep_take():
+    names, sweeps = covtrack.scenarios(), covtrack.scenarios(sweeps=True)
+    assert {"base", "importance", "out_of_range"} <= set(names) and "velocity" in sweeps
+    assert names["base"].resolve() == BASE and sweeps["velocity"].name == "velocity.toml"
+
+
+def test_view_of_a_run_without_a_recording_names_the_parameter(api_run):
+    with pytest.raises(covtrack.UsageError, match=r"^run: .*: no Rerun recording"):
+        covtrack.view(api_run)
