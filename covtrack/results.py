@@ -259,6 +259,10 @@ class Sweep:
     def plot(self, formats: str | Iterable[str] = "png") -> list[Path]:
         return replot(self, formats)
 
+    def __getitem__(self, key: str):
+        """A key of sweep.json, or ``"path"``: the folder as a string."""
+        return str(self.path) if key == "path" else self.summary[key]
+
     def __repr__(self) -> str:
         done = sum(c["outcome"] == "completed" for c in self.cases)
         seeds = (self.summary.get("replicates") or {}).get("seeds") or []
