@@ -105,7 +105,7 @@ def test_replicates_over_a_scenario_without_randomness_are_one_warning(tmp_path,
     err = capsys.readouterr().err
     summary = json.loads((tmp_path / "out" / "plain" / "sweep.json").read_text())
     assert summary["warnings"] == [
-        "--seeds / replicates.seeds: 3 seeds, but run.seed reach no random draw of these "
-        "scenarios (no localisation noise, no link fault under best-effort delivery): the "
-        "replicates are identical runs"]
+        "--seeds / replicates.seeds: 3 seeds written to run.seed, which no random draw of these "
+        "scenarios reads (no localisation noise, no link fault under best-effort delivery): "
+        "the replicates are identical runs"]
     assert err.count("covtrack: warning: ") == 1 and summary["warnings"][0] in err

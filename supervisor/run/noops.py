@@ -73,9 +73,9 @@ def seeds_reach_nothing(scenarios: Iterable[Scenario], seed_keys: Iterable[str],
 
 def replicates_warning(n_seeds: int, seed_keys: Iterable[str]) -> str:
     keys = ", ".join(seed_keys)
-    return (f"--seeds / replicates.seeds: {n_seeds} seeds, but {keys} reach no random draw of "
-            "these scenarios (no localisation noise, no link fault under best-effort delivery): "
-            "the replicates are identical runs")
+    return (f"--seeds / replicates.seeds: {n_seeds} seeds written to {keys}, which no random "
+            "draw of these scenarios reads (no localisation noise, no link fault under "
+            "best-effort delivery): the replicates are identical runs")
 
 
 def announce(lines: Iterable[str]) -> None:
