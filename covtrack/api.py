@@ -141,7 +141,8 @@ def _in_memory(sc: Scenario, run_id: str, opts: RunOptions) -> Run:
     """A centralised run in a temporary folder, read back whole, the folder removed."""
     import dataclasses
 
-    opts = dataclasses.replace(opts, rerun="off")  # a recording needs a file or a viewer
+    opts = dataclasses.replace(opts, rerun="off", plots=False)  # figures and a recording need
+    # files or a viewer: a run kept in memory has neither
     with tempfile.TemporaryDirectory(prefix="covtrack-") as tmp:
         path = Path(tmp) / run_id
         execute(sc, path, opts, mode="centralized", run_id=run_id)

@@ -163,7 +163,7 @@ def test_out_none_keeps_a_centralised_run_in_memory(api_run, tmp_path, monkeypat
     assert mem.positions.equals(api_run.positions)
     wall = ["step_wall_ms"]
     assert mem.metrics.drop(columns=wall).equals(api_run.metrics.drop(columns=wall))
-    assert "in memory" in repr(mem)
+    assert "in memory" in repr(mem) and mem.summary["plots"] == []
     with pytest.raises(covtrack.UsageError, match="^run_a: a run kept in memory"):
         covtrack.compare(mem, api_run)
     with pytest.raises(covtrack.UsageError, match="^out: None keeps a run in memory, which "

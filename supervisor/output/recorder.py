@@ -127,15 +127,18 @@ def metrics_for(params: Params, record: dict) -> dict[str, float]:
 class Recorder:
     def __init__(self, path: Path, sc: Scenario, params: Params, mode: str, *,
                  rerun: str | None = None, rerun_url: str | None = None, resume: bool = False,
-                 lock: RunLock | None = None, warnings: tuple[str, ...] = ()):
+                 lock: RunLock | None = None, warnings: tuple[str, ...] = (),
+                 plots: bool = True):
         """``rerun``: None (the default: a file recording if rerun-sdk is installed), "file",
         "serve", "spawn", "connect" or "off" (``supervisor.output.rerun_sink``).  ``lock``:
         the run directory's lock if the caller took it already (``covtrack resume``).
         ``warnings``: lines known before the run (``supervisor.run.noops``), first in
-        summary.json ``warnings``."""
+        summary.json ``warnings``; ``plots=False``: no figures at the end (as
+        ``COVTRACK_PLOTS=off``)."""
         self.path, self.sc, self.params, self.mode = Path(path), sc, params, mode
         self.notes = list(warnings)
         sink_class, plotter, self.missing = outputs(rerun)
+        plotter = plotter if plots else None
         self.run = RunDir(self.path, sc, resume=resume, lock=lock)
         self.params_summary = summary_params(sc, params)
         self.records: list[dict] = read_steps(self.path) if resume else []

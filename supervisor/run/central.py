@@ -32,7 +32,7 @@ def run_centralized(sc: Scenario, out: Path, options: RunOptions | None = None,
     noops = centralized_noops(sc, opts)
     announce(noops)
     rec = Recorder(out, sc, params, "centralized", rerun=opts.rerun, rerun_url=opts.rerun_url,
-                   warnings=tuple(noops))
+                   warnings=tuple(noops), plots=opts.plots)
     bar = Progress(sc.run.steps, "steps", enabled=opts.progress)
     with run_outcome() as end:
         try:

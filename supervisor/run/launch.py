@@ -151,7 +151,8 @@ def _run_distributed(sc: Scenario, out: Path, run_id: str, opts: RunOptions, adm
     preload(opts.rerun)
     with interrupts_noted() as noted:  # a run directory, then its summary
         rec = Recorder(out, sc, params, "distributed", rerun=opts.rerun,
-                       rerun_url=opts.rerun_url, resume=resume_from is not None, lock=lock)
+                       rerun_url=opts.rerun_url, resume=resume_from is not None, lock=lock,
+                       plots=opts.plots)
     fleet = Fleet(out / "logs")
     first, positions, headings = (resume_from or (0, None, None))[:3]
     startup = events = None

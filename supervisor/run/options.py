@@ -49,7 +49,8 @@ class RunOptions:
     timeouts: the barrier's timeouts (``--step-timeout`` is ``Timeouts(step_s=S)``; None: the
     defaults); connect_timeout_ms: ``--connect-timeout-ms``; zenoh_config_file:
     ``--zenoh-config``; low_latency: ``--low-latency`` (True, False or ``"auto"``); open_run:
-    ``--open``; secret_file: ``--secret-file``.
+    ``--open``; secret_file: ``--secret-file``; plots: figures at the end of the run
+    (False: none, as ``COVTRACK_PLOTS=off``; a run kept in memory draws none).
     """
 
     rerun: str | None = None
@@ -62,6 +63,7 @@ class RunOptions:
     low_latency: bool | str = False
     open_run: bool = False
     secret_file: str | None = None
+    plots: bool = True
 
     @classmethod
     def of(cls, options: RunOptions | None, **given) -> RunOptions:
