@@ -148,3 +148,14 @@ def test_sigint_and_sigterm_stop_a_distributed_run_cleanly(tmp_path, request):
         summary = json.loads((tmp_path / rid / "summary.json").read_text())
         assert summary["outcome"] == "interrupted" and summary["steps_completed"] >= 1
         _assert_no_orphans(procs, agents=6)  # all reaped by the time the CLI exits
+
+
+@pytest.mark.parametrize("verb", ["agent", "target", "router"])
+def test_a_process_verb_has_the_same_flags_alone_and_in_covtrack_help(verb, capsys):
+    """``covtrack VERB --help`` (runtime.process_cli, no supervisor) and the same verb inside
+    the full command line (supervisor.cli) are one parser."""
+    res = _run(verb, "--help")
+    with pytest.raises(SystemExit):
+        build_parser().parse_args([verb, "--help"])
+    assert res.returncode == 0 and res.stdout == capsys.readouterr().out
+    assert "--secret-file FILE" in res.stdout and "--credentials-fd N" in res.stdout
