@@ -1,220 +1,245 @@
-"""The Python API: run a scenario and read a run directory from a script or a notebook.
+"""The Python API: the ``covtrack`` verbs as functions, for a script or a notebook.
 
     import covtrack
-    run = covtrack.simulate("scenarios/base.toml", overrides={"run.steps": 20})
-    run.metrics["cost_H"]          # one value per step (numpy array)
-    run.positions("agents")        # (steps, agents, 2) array, NaN where an agent was absent
-    run.records()                  # positions.csv: one dict per (step, robot)
-    run.positions_table()["x"]     # the same table as columns (numpy arrays)
-    run.to_pandas()                # {"metrics": DataFrame, "positions": DataFrame} (needs pandas)
-    run.plot(formats="png,pdf")    # its figures again, into run.path / "plots"
-    again = covtrack.open_run(run.path)
-    study = covtrack.sweep("scenarios/sweeps/velocity.toml", seeds=[0, 1], steps=20)
-    covtrack.plot(study["path"], formats="svg")   # a sweep's curves and layouts again
+    run = covtrack.simulate("base", {"run.steps": 20})     # covtrack run base --centralized
+    run.metrics["cost_H"]          # metrics.csv as a pandas DataFrame, one row per step
+    run.positions                  # positions.csv as a DataFrame, one row per (step, robot)
+    run.trajectories("agents")     # (steps, agents, 2) numpy array, NaN where one was absent
+    covtrack.simulate("base", {"run.steps": 20}, out=None)    # kept in memory, nothing written
+    covtrack.simulate("base", mode="distributed", loss=0.2)  # covtrack run base --loss 0.2
+    covtrack.compare(run, "runs/other").equal                 # covtrack compare
+    study = covtrack.sweep("velocity", seeds="0-2", steps=20) # covtrack sweep velocity ...
+    study.table                    # <name>.csv as a DataFrame: one row per case and seed
+    covtrack.plot(study, formats="svg")                       # covtrack plot SWEEP_DIR
+    covtrack.open_run(run.path), covtrack.resume("runs/x")    # covtrack resume runs/x
 
-``simulate`` goes through the same runner functions as ``covtrack run`` (``execute`` below is
-what the CLI calls too), so an API run and a CLI run of one scenario write the same run
-directory.  ``mode`` is ``"centralized"`` (one process, the reference) or ``"distributed"`` (one
-process per robot over Zenoh).  pandas is optional: only ``to_pandas`` needs it.
+Each function goes through the code of its ``covtrack`` verb (the same checks, runners and run
+directory), and takes the verb's flags as keyword arguments of the same names (``--step-timeout
+S`` is ``step_timeout=S``; a ``--no-X`` flag is ``X=False``; ``--set`` is ``overrides``;
+``--format`` is ``formats``), with the same defaults, but for one: ``simulate`` runs
+centralised unless ``mode="distributed"`` (``covtrack run`` needs ``--centralized``).  A bad
+argument raises ``UsageError`` (a ``ValueError``) whose message starts with the parameter's
+name, as the CLI's line names the flag; a bad scenario file raises ``ScenarioError`` (its base
+class) naming the file and key.  The options of a run reach the runners as one
+``RunOptions`` (``supervisor.run.options``).  pandas (the ``supervisor`` extra) is imported
+when a table is first asked for.
 """
 
 from __future__ import annotations
 
-import json
 import math
+import tempfile
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
 
+from covtrack.arguments import (
+    MODES,
+    RERUN_MODES,
+    UsageError,
+    as_param,
+    blamed,
+    check_run_args,
+    choice,
+    fault_items,
+    override_items,
+)
+from covtrack.common.defaults import CONNECT_TIMEOUT_MS
 from covtrack.common.scenario.schema import Scenario, ScenarioError, load
-from covtrack.supervisor.output.tidy import column_type
+from covtrack.results import Comparison, Run, Sweep, read_run, replot
+from covtrack.results import run_dir as _run_dir
+from covtrack.supervisor.run.options import RunOptions
 
-MODES = ("centralized", "distributed")
-
-
-def _override_items(overrides: Mapping[str, object] | Iterable[str] | None,
-                    faults: Mapping[str, object] | None) -> list[str]:
-    """``{"run.steps": 20}`` / ``["run.steps=20"]`` and ``{"loss": 0.2}`` as ``--set`` items."""
-    items: list[str] = []
-    if isinstance(overrides, Mapping):
-        items += [f"{k}={json.dumps(v)}" for k, v in overrides.items()]
-    elif overrides is not None:
-        items += list(overrides)
-    items += [f"faults.{k}={json.dumps(v)}" for k, v in (faults or {}).items()]
-    return items
+__all__ = ["MODES", "Comparison", "Run", "RunOptions", "ScenarioError", "Sweep", "UsageError",
+           "compare", "execute", "open_run", "plot", "resume", "scenarios", "simulate", "sweep",
+           "view"]
 
 
-def load_scenario(scenario: str | Path | Scenario, overrides=None, faults=None) -> Scenario:
-    """A Scenario from a path (with ``--set``-style overrides) or as given."""
-    items = _override_items(overrides, faults)
+def load_scenario(scenario: str | Path | Scenario, overrides=None, faults=None,
+                  **fault_flags) -> Scenario:
+    """A Scenario from a file or a shipped scenario's name (``"base"``, as ``covtrack run``
+    takes it), with ``--set``-style ``overrides`` and fault parameters; or ``scenario`` as
+    given if it is a Scenario (then without overrides)."""
+    return _load(scenario, [*override_items(overrides), *fault_items(faults, fault_flags)])
+
+
+def _load(scenario: str | Path | Scenario, items: list[tuple[str, str]]) -> Scenario:
+    from covtrack.supervisor import shipped
+
     if isinstance(scenario, Scenario):
         if items:
-            raise ScenarioError("overrides need a scenario file, not a Scenario object")
+            raise UsageError(f"{items[0][0]}: overrides need a scenario file or name, not a "
+                             "Scenario object")
         return scenario
-    return load(scenario, items)
+    try:
+        path = shipped.resolve(str(scenario))
+    except ScenarioError as exc:
+        raise UsageError(f"scenario: {exc}") from None
+    try:
+        return load(path, [item for _param, item in items])
+    except ScenarioError as exc:
+        raise blamed(exc, items) from None
 
 
-def execute(sc: Scenario, out: Path, *, mode: str = "centralized", run_id: str | None = None,
-            rerun: str = "off", rerun_url: str | None = None, progress: bool = False,
-            **distributed) -> dict:
-    """Run ``sc`` into the run directory ``out``; return its summary (the CLI's path too)."""
-    if mode not in MODES:
-        raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
+def execute(sc: Scenario, out: Path, options: RunOptions | None = None, *,
+            mode: str = "centralized", run_id: str | None = None, **fields) -> dict:
+    """Run ``sc`` into the run directory ``out`` with ``options`` (``fields``: RunOptions
+    fields as keywords); return its summary.  ``covtrack run`` calls this too."""
+    choice("mode", mode, MODES)
+    opts = RunOptions.of(options, **fields)
     if mode == "centralized":
         from covtrack.supervisor.run.central import run_centralized
 
-        return run_centralized(sc, out, rerun=rerun, rerun_url=rerun_url, progress=progress)
+        return run_centralized(sc, out, opts)
     from covtrack.supervisor.run.launch import run_distributed
 
-    return run_distributed(sc, out, run_id or out.name, rerun=rerun, rerun_url=rerun_url,
-                           progress=progress, **distributed)
+    return run_distributed(sc, out, run_id or out.name, opts)
 
 
 def simulate(scenario: str | Path | Scenario, overrides=None, *, mode: str = "centralized",
-             faults: Mapping[str, object] | None = None, out: str | Path = "runs",
-             run_id: str | None = None, rerun: str = "off", progress: bool = False,
-             **distributed) -> Run:
-    """Run a scenario and return the ``Run`` it wrote under ``out/<run_id>``.
+             out: str | Path | None = "runs", run_id: str | None = None,
+             rerun: str | None = None, rerun_connect: str | None = None, progress: bool = True,
+             step_timeout: float = 60.0, low_latency: bool | str = False,
+             connect: str | None = None, connect_timeout_ms: int = CONNECT_TIMEOUT_MS,
+             lease_ms: int | None = None, zenoh_config: str | None = None, open: bool = False,
+             secret_file: str | None = None, faults: Mapping[str, object] | None = None,
+             **fault_flags) -> Run:
+    """``covtrack run SCENARIO``: run a scenario, return the ``Run`` it wrote to
+    ``out/<run_id>`` (``out=None``: a centralised run kept in memory, nothing left on disk).
 
-    ``overrides``: ``{"agents.count": 8}`` or ``["agents.count=8"]`` (the CLI's ``--set``);
-    ``faults``: ``{"loss": 0.2, "seed": 1}`` (the ``[faults]`` keys); ``distributed``: the
-    keyword arguments of ``run_distributed`` (``connect``, ``timeouts``, ``low_latency`` ...).
+    ``scenario``: a file, a shipped scenario's name (``"base"``) or a Scenario; ``overrides``:
+    ``{"agents.count": 8}`` or ``["agents.count=8"]`` (``--set``); ``faults``: ``{"loss": 0.2}``
+    (the ``[faults]`` keys); ``fault_flags``: the fault flags of ``covtrack run`` by name
+    (``loss``, ``latency_ms``, ``jitter_ms``, ``duplicate``, ``reorder``, ``fault_seed``,
+    ``policy``, ``chaos_kill``, ``delivery``, ``deadline_ms``, ``max_age_steps``, ``kill`` a
+    list of ``"agent:3@step:10"``); the rest as the flags of ``covtrack run`` say.
     """
+    check_run_args(locals())
+    lease = [] if lease_ms is None else [("lease_ms", f"faults.lease_ms={lease_ms}")]
+    sc = _load(scenario, [*override_items(overrides), *fault_items(faults, fault_flags),
+                          *lease])
     from covtrack.supervisor.output.rundir import new_run_id
+    from covtrack.supervisor.run.distributed import Timeouts
 
-    sc = load_scenario(scenario, overrides, faults)
-    path = Path(out) / (run_id or new_run_id(sc.run.name))
-    execute(sc, path, mode=mode, run_id=path.name, rerun=rerun, progress=progress,
-            **distributed)
+    opts = RunOptions(rerun=rerun, rerun_url=rerun_connect, progress=progress, connect=connect,
+                      timeouts=Timeouts(step_s=step_timeout),
+                      connect_timeout_ms=connect_timeout_ms, zenoh_config_file=zenoh_config,
+                      low_latency=low_latency, open_run=open, secret_file=secret_file)
+    run_id = run_id or new_run_id(sc.run.name)
+    if out is None:
+        return _in_memory(sc, run_id, opts)
+    from covtrack.supervisor import preflight
+
+    path = Path(out) / run_id
+    as_param(preflight.out_dir, Path(out), path, "out")
+    if mode == "distributed":
+        preflight.processes(sc, local_router=connect is None)
+    execute(sc, path, opts, mode=mode, run_id=run_id)
     return open_run(path)
 
 
-def sweep(sweep_file: str | Path, *, out: str | Path = "runs/sweeps", seeds=None,
-          steps: int | None = None, overrides: Iterable[str] = (), workers: int | None = None,
-          distributed: bool = False, limit: bool = True, progress: bool = False) -> dict:
-    """Run a sweep file (``covtrack sweep``, the same code path); return its ``sweep.json``
-    summary with ``"path"``, the sweep's output folder, added.  ``seeds``: replicates, replacing
-    the file's ``replicates.seeds`` (``--seeds``); ``overrides``: ``--set`` items for every
-    case.  ``covtrack.open_run(Path(s["path"]) / s["cases"][0]["run_dir"])`` opens a case.
-    With ``workers`` > 1 (the default: one per CPU) the cases run in spawned processes, which
-    import the calling script: a script needs the ``if __name__ == "__main__":`` guard."""
-    from covtrack.supervisor.study.sweep import load_sweep, run_sweep
+def _in_memory(sc: Scenario, run_id: str, opts: RunOptions) -> Run:
+    """A centralised run in a temporary folder, read back whole, the folder removed."""
+    import dataclasses
 
-    sw = load_sweep(sweep_file, steps, tuple(overrides),
-                    None if seeds is None else tuple(seeds))
-    summary = run_sweep(sw, Path(out), workers=workers, distributed=distributed,
-                        progress=progress, limit=limit)
-    return {**summary, "path": str(Path(out) / sw.name)}
+    opts = dataclasses.replace(opts, rerun="off", plots=False)  # figures and a recording need
+    # files or a viewer: a run kept in memory has neither
+    with tempfile.TemporaryDirectory(prefix="covtrack-") as tmp:
+        path = Path(tmp) / run_id
+        execute(sc, path, opts, mode="centralized", run_id=run_id)
+        run = open_run(path)
+        held = run.records()
+    return Run(None, run.summary, run.steps, run.rows, name=run.name, held=held)
 
 
-def plot(run_or_sweep: str | Path | Run, formats: str | Iterable[str] = "png") -> list[Path]:
-    """Draw a run's figures (or a sweep folder's curves and layouts) again into its ``plots/``,
-    as ``covtrack plot RUN_OR_SWEEP --format ...``; the paths written, PNG first per figure.
+def sweep(sweep_file: str | Path, *, out: str | Path = "runs/sweeps",
+          workers: int | None = None, distributed: bool = False, steps: int | None = None,
+          seeds: Iterable[int] | str | None = None, overrides: Iterable[str] | Mapping = (),
+          limit: bool = True, progress: bool = True) -> Sweep:
+    """``covtrack sweep SWEEP_FILE``: run a sweep file (or a shipped sweep's name,
+    ``"velocity"``); the ``Sweep`` it wrote under ``out/<name>``.  ``seeds``: replicates,
+    replacing the file's (``[0, 1, 2]`` or ``"0-2"``, as ``--seeds``); ``overrides``: ``--set``
+    items for every case; ``limit=False`` is ``--no-limit``.  With ``workers`` > 1 (the
+    default: one per CPU) the cases run in spawned processes, which import the calling script:
+    a script needs the ``if __name__ == "__main__":`` guard."""
+    import argparse
+
+    from covtrack.supervisor import preflight
+    from covtrack.supervisor.shipped import resolve
+    from covtrack.supervisor.study import sweep as study
+
+    if isinstance(seeds, str):
+        try:
+            seeds = study._seeds(seeds)
+        except argparse.ArgumentTypeError as exc:
+            raise UsageError(f"seeds: {exc}") from None
+    as_param(study._check_args, argparse.Namespace(workers=workers, distributed=distributed))
+    try:
+        path = resolve(str(sweep_file), "sweeps")
+    except ScenarioError as exc:
+        raise UsageError(f"sweep_file: {exc}") from None
+    items = override_items(overrides)
+    try:
+        sw = study.load_sweep(path, steps, tuple(i for _p, i in items),
+                              None if seeds is None else tuple(seeds))
+    except ScenarioError as exc:
+        raise blamed(exc, items) from None
+    as_param(preflight.out_dir, Path(out), None, "out")
+    summary = study.run_sweep(sw, Path(out), workers=workers, distributed=distributed,
+                              progress=progress, limit=limit)
+    return Sweep(Path(out) / sw.name, summary)
+
+
+def compare(run_a: str | Path | Run, run_b: str | Path | Run, *, tol: float = 1e-9
+            ) -> Comparison:
+    """``covtrack compare RUN_A RUN_B [--tol M]`` on two run directories (or ``Run``s)."""
+    from covtrack.supervisor.output.compare import compare_runs, parameter_differences
+
+    if not (isinstance(tol, int | float) and math.isfinite(tol) and tol >= 0):
+        raise UsageError(f"tol: must be a finite number >= 0, got {tol!r}")
+    a, b = _run_dir("run_a", run_a), _run_dir("run_b", run_b)
+    diffs = compare_runs(a, b, tol)
+    return Comparison(not diffs, diffs, parameter_differences(a, b))
+
+
+def plot(run_or_sweep: str | Path | Run | Sweep, formats: str | Iterable[str] = "png"
+         ) -> list[Path]:
+    """``covtrack plot RUN_OR_SWEEP --format ...``: a run's figures (or a sweep's curves and
+    layouts) again, into its ``plots/``; the paths written, PNG first per figure.
     ``formats``: ``"png,pdf,svg"`` or a list; PNG is always written."""
-    from covtrack.supervisor.output.figures_cli import replot
+    return replot(run_or_sweep, formats)
 
-    return replot(run_or_sweep.path if isinstance(run_or_sweep, Run) else run_or_sweep, formats)
+
+def resume(run_dir: str | Path, *, rerun: str | None = None, progress: bool = True,
+           low_latency: bool | str = False) -> Run:
+    """``covtrack resume RUN_DIR``: continue a distributed run whose supervisor died."""
+    from covtrack.supervisor.run.resume import resume as resume_run
+
+    choice("rerun", rerun, RERUN_MODES)
+    choice("low_latency", low_latency, (True, False, "auto"))
+    path = _run_dir("run_dir", run_dir)
+    resume_run(path, rerun=rerun, progress=progress, low_latency=low_latency)
+    return open_run(path)
+
+
+def scenarios(*, sweeps: bool = False) -> dict[str, Path]:
+    """``covtrack scenarios``: ``{name: file}`` of the shipped scenarios (``sweeps=True``: the
+    shipped sweeps), the names ``simulate`` and ``sweep`` take."""
+    from covtrack.supervisor.shipped import shipped
+
+    return {name: Path(path) for name, path in shipped("sweeps" if sweeps else "").items()}
+
+
+def view(run: str | Path | Run) -> bool:
+    """``covtrack view RUN_DIR``: open the run's Rerun recording in the viewer; True if it was
+    launched (False: no display here, and what to do instead is printed)."""
+    from covtrack.supervisor.output.viewer import view as open_viewer
+
+    path = _run_dir("run", run)
+    if not (path / "recording.rrd").is_file():
+        raise UsageError(f"run: {path}: no Rerun recording (recording.rrd; rerun='off'?)")
+    return open_viewer(path) == 0
 
 
 def open_run(path: str | Path) -> Run:
-    """The run directory ``path`` as a ``Run`` (ScenarioError naming the file if it is not one)."""
-    from covtrack.supervisor.output.rundir import read_metrics, read_steps
-
-    path = Path(path)
-    try:
-        summary = json.loads((path / "summary.json").read_text(encoding="utf-8"))
-        steps, rows = read_steps(path), read_metrics(path)
-    except FileNotFoundError as exc:
-        raise ScenarioError(f"{exc.filename}: no such file (not a run directory?)") from None
-    except json.JSONDecodeError as exc:
-        raise ScenarioError(f"{path / 'summary.json'}: not JSON ({exc})") from None
-    return Run(path, summary, steps, rows)
-
-
-@dataclass(frozen=True)
-class Run:
-    """A completed (or stopped) run: its summary, step records and metrics rows."""
-
-    path: Path
-    summary: dict = field(repr=False)
-    steps: list[dict] = field(repr=False)
-    rows: list[dict] = field(repr=False)
-
-    @property
-    def outcome(self) -> str:
-        return self.summary["outcome"]
-
-    @property
-    def metrics(self) -> dict:
-        """Each metrics.csv column as a numpy array, one value per step: int for ``step`` and
-        the counts, bool for ``connected``, float for the rest (an older run's file: float)."""
-        import numpy as np
-
-        cols = self.rows[0].keys() if self.rows else ()
-        out = {}
-        for c in cols:
-            values = [r[c] for r in self.rows]
-            kind = column_type(c)
-            same = all(type(v) is kind for v in values)
-            out[c] = np.asarray(values, dtype=kind if same else float)
-        return out
-
-    def positions(self, kind: str = "agents"):
-        """``(steps, n, 2)`` positions of ``kind`` ("agents" or "targets") by id; NaN if absent."""
-        import numpy as np
-
-        if kind not in ("agents", "targets"):
-            raise ValueError(f"kind: expected 'agents' or 'targets', got {kind!r}")
-        ids = sorted({it["id"] for rec in self.steps for it in rec[kind]})
-        col = {i: n for n, i in enumerate(ids)}
-        out = np.full((len(self.steps), len(ids), 2), math.nan)
-        for k, rec in enumerate(self.steps):
-            for it in rec[kind]:
-                out[k, col[it["id"]]] = it["pos"]
-        return out
-
-    def records(self) -> list[dict]:
-        """The long positions table (``positions.csv``): one dict per (step, agent or target),
-        None where a cell is empty.  A run directory without the file (an older covtrack, or a
-        run stopped before its first step) gets the same rows from ``steps.jsonl``."""
-        from covtrack.supervisor.output.readers import read_positions
-        from covtrack.supervisor.output.tidy import position_rows
-
-        if (self.path / "positions.csv").is_file():
-            return read_positions(self.path)
-        return [row for rec in self.steps for row in position_rows(rec, self.summary["params"])]
-
-    def positions_table(self) -> dict:
-        """``records()`` as columns: numpy arrays, int for ``step`` and ``id``, str for
-        ``kind``, float for the rest (booleans as 1.0 / 0.0, NaN where a cell is empty)."""
-        import numpy as np
-
-        from covtrack.supervisor.output.tidy import POSITION_COLUMNS
-
-        rows = self.records()
-        fixed = {"step": int, "id": int, "kind": str}
-        return {c: np.asarray([r[c] for r in rows], dtype=fixed[c]) if c in fixed else
-                np.asarray([math.nan if r[c] is None else float(r[c]) for r in rows])
-                for c in POSITION_COLUMNS}
-
-    def to_pandas(self) -> dict:
-        """``{"metrics": DataFrame, "positions": DataFrame}``; needs pandas.  The columns have
-        the types of docs/outputs.md: int64 / bool / float64 metrics; in the positions, int64
-        ``step`` and ``id``, pandas' nullable ``Int64`` and ``boolean`` for the agent-only
-        counts and flags (``<NA>`` on a target's row), float64 (NaN where empty) for the
-        coordinates and ``heading``."""
-        try:
-            import pandas as pd
-        except ImportError:
-            raise ImportError("Run.to_pandas needs pandas: pip install pandas") from None
-        from covtrack.supervisor.output.tidy import POSITION_COLUMNS, POSITION_TYPES
-
-        nullable = {int: "Int64", bool: "boolean", float: "float64", str: "str"}
-        dtypes = {c: nullable[POSITION_TYPES.get(c, float)] for c in POSITION_COLUMNS}
-        positions = pd.DataFrame(self.records(), columns=list(POSITION_COLUMNS))
-        positions = positions.astype(dtypes | {"step": "int64", "id": "int64"})
-        return {"metrics": pd.DataFrame(self.rows), "positions": positions}
-
-    def plot(self, formats: str | Iterable[str] = "png") -> list[Path]:
-        """``covtrack.plot(self, formats)``: this run's figures again, into ``plots/``."""
-        return plot(self, formats)
+    """The run directory ``path`` as a ``Run`` (UsageError naming the file if it is not one)."""
+    return read_run(path)
