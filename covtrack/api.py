@@ -51,7 +51,9 @@ def load_scenario(scenario: str | Path | Scenario, overrides=None, faults=None) 
         if items:
             raise ScenarioError("overrides need a scenario file, not a Scenario object")
         return scenario
-    return load(scenario, items)
+    from covtrack.supervisor.shipped import resolve
+
+    return load(resolve(scenario), items)  # a file, or a shipped scenario's name
 
 
 def execute(sc: Scenario, out: Path, *, mode: str = "centralized", run_id: str | None = None,
@@ -98,9 +100,10 @@ def sweep(sweep_file: str | Path, *, out: str | Path = "runs/sweeps", seeds=None
     case.  ``covtrack.open_run(Path(s["path"]) / s["cases"][0]["run_dir"])`` opens a case.
     With ``workers`` > 1 (the default: one per CPU) the cases run in spawned processes, which
     import the calling script: a script needs the ``if __name__ == "__main__":`` guard."""
+    from covtrack.supervisor.shipped import resolve
     from covtrack.supervisor.study.sweep import load_sweep, run_sweep
 
-    sw = load_sweep(sweep_file, steps, tuple(overrides),
+    sw = load_sweep(resolve(sweep_file, "sweeps"), steps, tuple(overrides),
                     None if seeds is None else tuple(seeds))
     summary = run_sweep(sw, Path(out), workers=workers, distributed=distributed,
                         progress=progress, limit=limit)

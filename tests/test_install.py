@@ -186,12 +186,21 @@ def test_the_wheel_holds_covtrack_only_and_every_package(wheel, tree, tracked):
     assert len(expected) >= 50 and "covtrack/common/geometry/density.py" in expected
     assert "covtrack/supervisor/output/recorder.py" in expected
     assert sorted(expected - names) == []  # a package missing from pyproject's list fails here
+    data = {f"covtrack/{n}" for n in tracked
+            if re.fullmatch(r"scenarios/(sweeps/)?[^/]+\.toml", n)}
+    assert len(data) >= 17 and "covtrack/scenarios/sweeps/velocity.toml" in data
+    assert sorted(data - names) == []  # the shipped scenarios and sweeps are package data
+
+
+def _empty(work: Path, name: str) -> Path:
+    cwd = work / name
+    cwd.mkdir()
+    return cwd
 
 
 @pytest.mark.plots
-def test_the_installed_wheel_runs_from_outside_the_repository(full, work, tree):
-    cwd = work / "elsewhere"
-    cwd.mkdir()
+def test_the_installed_wheel_runs_from_outside_the_repository(full, work, tree, tracked):
+    cwd = _empty(work, "elsewhere")
     where = _run(["python", "-c", "import covtrack, covtrack.supervisor.cli as c; "
                   "print(covtrack.__version__, covtrack.__file__, c.__file__)"], cwd, full)
     version, *files = where.stdout.split()
@@ -199,13 +208,79 @@ def test_the_installed_wheel_runs_from_outside_the_repository(full, work, tree):
     assert all(Path(f).is_relative_to(full) for f in files), files
     assert _run(["covtrack", "--help"], cwd, full).returncode == 0
     assert _run(["covtrack", "--version"], cwd, full).stdout.strip() == "covtrack 0.1.0"
-    shutil.copy(tree / "scenarios" / "base.toml", cwd / "base.toml")
-    res = _run(["covtrack", "run", "base.toml", "--centralized", "--rerun", "off", "--out",
+    listed = _run(["covtrack", "scenarios"], cwd, full)
+    assert listed.returncode == 0, listed.stderr[-3000:]
+    for name in tracked:  # every shipped file by name, found in the installed package
+        if re.fullmatch(r"scenarios/(sweeps/)?[^/]+\.toml", name):
+            assert f"  {Path(name).stem} " in listed.stdout, name
+    assert str(full) in listed.stdout and "6 agents, 12 targets, boundaries" in listed.stdout
+    res = _run(["covtrack", "run", "base", "--centralized", "--rerun", "off", "--out",
                 cwd / "runs", "--run-id", "w", "--no-progress"], cwd, full)
     assert res.returncode == 0, res.stderr[-3000:]
     steps = (cwd / "runs" / "w" / "steps.jsonl").read_text().splitlines()
     assert [json.loads(line)["step"] for line in steps] == list(range(60))
     assert (cwd / "runs" / "w" / "plots" / "final_layout.png").stat().st_size > 0
+    assert sorted(p.name for p in cwd.iterdir()) == ["runs"]  # nothing else written here
+
+
+def test_the_installed_wheel_copies_its_scenarios_out_and_names_the_closest(full, work, tree):
+    cwd = _empty(work, "copy")
+    bad = _run(["covtrack", "run", "bse", "--centralized"], cwd, full)
+    assert (bad.returncode, bad.stdout) == (2, "")
+    assert bad.stderr == "covtrack: error: bse: file not found; did you mean base?\n"
+    copied = _run(["covtrack", "scenarios", "--copy", "mine"], cwd, full)
+    assert copied.returncode == 0, copied.stderr[-3000:]
+    assert copied.stdout.startswith("copied 9 scenarios and 8 sweeps to mine")
+    for sub in ("", "sweeps/"):
+        names = sorted(p.name for p in (tree / "scenarios" / sub).glob("*.toml"))
+        assert sorted(p.name for p in (cwd / "mine" / sub).glob("*.toml")) == names
+        for n in names:
+            assert (cwd / "mine" / sub / n).read_bytes() == (tree / "scenarios" / sub / n
+                                                              ).read_bytes()
+    (cwd / "mine" / "base.toml").write_text("# edited\n")
+    again = _run(["covtrack", "scenarios", "--copy", "mine"], cwd, full)
+    assert again.returncode == 2 and again.stdout == ""
+    assert again.stderr == ("covtrack: error: --copy mine: mine/base.toml exists; nothing "
+                            "copied (a new folder, or move the file away)\n")
+    assert (cwd / "mine" / "base.toml").read_text() == "# edited\n"  # not overwritten
+    near = _run(["covtrack", "run", "mine/bse.toml", "--centralized"], cwd, full)
+    assert near.returncode == 2
+    assert near.stderr == ("covtrack: error: mine/bse.toml: file not found; did you mean base "
+                           "or mine/base.toml?\n")
+
+
+@pytest.mark.slow
+def test_the_installed_wheel_runs_a_shipped_scenario_as_processes(full, work):
+    cwd = _empty(work, "processes")
+    res = _run(["covtrack", "run", "base", "--set", "run.steps=4", "--rerun", "off",
+                "--run-id", "d", "--no-progress"], cwd, full, timeout=240)
+    assert res.returncode == 0, res.stderr[-3000:]
+    summary = json.loads((cwd / "runs" / "d" / "summary.json").read_text())
+    assert (summary["outcome"], summary["mode"], summary["steps_completed"]) == (
+        "completed", "distributed", 4)
+
+
+@pytest.mark.slow
+def test_the_installed_wheel_sweeps_a_shipped_sweep(full, work):
+    cwd = _empty(work, "sweep")
+    res = _run(["covtrack", "sweep", "velocity", "--steps", "16", "--no-limit", "--workers", "1",
+                "--no-progress"], cwd, full, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    summary = json.loads((cwd / "runs" / "sweeps" / "velocity" / "sweep.json").read_text())
+    assert summary["sweep"] == "velocity" and len(summary["cases"]) >= 2
+    assert Path(summary["base"]).name == "base.toml" and Path(summary["base"]).is_relative_to(
+        full)
+
+
+@pytest.mark.slow
+def test_the_installed_wheel_simulates_a_shipped_scenario_from_python(full, work):
+    cwd = _empty(work, "api")
+    res = _run(["python", "-c", "import covtrack; r = covtrack.simulate('base', "
+                "{'run.steps': 3}, run_id='a'); print(r.summary['steps_completed'], "
+                "r.summary['outcome'])"], cwd, full)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert res.stdout.split()[-2:] == ["3", "completed"]
+    assert (cwd / "runs" / "a" / "steps.jsonl").is_file()
 
 
 def test_a_robot_host_runs_its_processes_without_the_supervisor_extra(robot, work, tree):

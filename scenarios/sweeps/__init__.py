@@ -1,0 +1,1 @@
+"""The shipped sweeps (``*.toml``), installed as package data: ``covtrack sweep NAME``."""
