@@ -91,7 +91,7 @@ def test_lossy_slow_duplicating_reordering_links_give_the_same_run(tmp_path):
     assert sum(r["msgs_retransmitted"] for r in rows) > 0
 
 
-def test_an_agent_killed_mid_run_is_respawned_and_the_run_is_unchanged(tmp_path):
+def test_an_agent_killed_mid_run_is_respawned_and_the_run_is_unchanged(tmp_path, capsys):
     sc = _base(8, 'faults.kill=["agent:3@step:4", "target:5@step:6"]')
     with ProcessWatch() as procs:
         summary = run_distributed(sc, tmp_path / "dist", "kill" + str(free_port()),
@@ -102,7 +102,24 @@ def test_an_agent_killed_mid_run_is_respawned_and_the_run_is_unchanged(tmp_path)
     lost = [e["process"] for e in summary["faults"]["lost"]]
     assert lost == ["agent:3", "target:5"]
     assert summary["faults"]["redone_steps"] == 2
+    for key in ("lost", "respawned"):  # the step each cut, and when since the run started
+        events = summary["faults"][key]
+        assert [(e["process"], e["step"]) for e in events] == [("agent:3", 4), ("target:5", 6)]
+        assert 0 < events[0]["since_start_s"] < events[1]["since_start_s"] < summary[
+            "total_wall_s"]
+    err = capsys.readouterr().err.splitlines()  # one line each, with the bar off too
+    assert [e for e in err if e.startswith("covtrack: step ")] == [
+        "covtrack: step 4: agent:3 lost",
+        "covtrack: step 4: agent:3 respawned at ({:.3f}, {:.3f}); the step is redone".format(
+            *_agent(read_steps(tmp_path / "dist")[4], 3)["pos"]),
+        "covtrack: step 6: target:5 lost",
+        "covtrack: step 6: target:5 respawned; the step is redone"]
     assert compare_runs(tmp_path / "dist", _reference(sc, tmp_path)) == []
+
+
+def _agent(record: dict, i: int) -> dict:
+    (a,) = (a for a in record["agents"] if a["id"] == i)
+    return a
 
 
 def test_drop_policy_goes_on_without_the_lost_agent(tmp_path):
@@ -110,7 +127,9 @@ def test_drop_policy_goes_on_without_the_lost_agent(tmp_path):
     summary = run_distributed(sc, tmp_path / "dist", "drop" + str(free_port()), rerun="off",
                               progress=False, timeouts=Timeouts(step_s=30.0))
     assert summary["outcome"] == "completed", summary["error"]
-    assert summary["faults"]["dropped"] == [{"process": "agent:5", "step": 2}]
+    (dropped,) = summary["faults"]["dropped"]
+    assert (dropped["process"], dropped["step"]) == ("agent:5", 2)
+    assert 0 < dropped["since_start_s"] < summary["total_wall_s"]
     recs = read_steps(tmp_path / "dist")
     assert [len(r["agents"]) for r in recs] == [6, 6, 5, 5, 5, 5]
 

@@ -94,6 +94,13 @@ def test_a_router_killed_mid_run_is_named_at_once_and_nothing_is_respawned(
     assert summary["processes"] == 19  # router, 6 agents, 12 targets: nobody respawned
     assert len(procs.started_with("agent", run_id)) == 6
     procs.assert_none_alive(grace_s=10)
+    faults = summary["faults"]  # the crash is the router's: the robots seen gone are not lost
+    assert (faults["lost"], faults["respawned"], faults["dropped"]) == ([], [], [])
+    (crash,) = faults["outages"]
+    assert crash["cause"] == "router crashed" and crash["error"] == summary["error"]
+    assert crash["step"] == summary["stopped_at_step"] and crash["duration_s"] is None
+    assert 0 < crash["since_start_s"] < summary["total_wall_s"]
+    assert 0 <= crash["seen_gone"] <= 18 and crash["redone_step"] is None
 
 
 @pytest.mark.slow
@@ -111,6 +118,7 @@ def test_a_router_paused_for_five_seconds_is_waited_for(tmp_path, at_step):
     assert acted and summary["outcome"] == "completed", summary["error"]
     assert summary["processes"] == 19 and summary["faults"]["lost"] == []
     assert summary["faults"]["redone_steps"] >= 1  # the step the outage cut was redone
+    assert summary["faults"]["outages"] and summary["faults"]["respawned"] == []
     procs.assert_none_alive(grace_s=10)
     _equals_central(sc, tmp_path / "d", tmp_path)
 
@@ -131,6 +139,9 @@ def test_a_router_this_run_did_not_start_is_waited_for_then_the_run_aborts(tmp_p
     assert acted and summary["outcome"] == "aborted"
     assert summary["error"] == "lost the router: no connection to it for 10 s"
     assert summary["processes"] == 18 and summary["faults"]["lost"] == []
+    (outage,) = summary["faults"]["outages"]
+    assert outage["cause"] == "connection lost" and outage["step"] == 3
+    assert outage["redone_step"] is None and outage["duration_s"] >= 10.0  # never back
 
 
 def _recorded(run: Path) -> int:
@@ -160,6 +171,18 @@ def test_a_supervisor_paused_for_five_seconds_goes_on(tmp_path):
     assert (p.returncode, summary["outcome"]) == (0, "completed"), err
     assert summary["processes"] == 19
     assert len(procs.started_with("agent", run_id)) == 6  # nobody respawned
+    faults = summary["faults"]  # every token vanished with its session: an outage, not losses
+    assert (faults["lost"], faults["respawned"]) == ([], [])
+    (outage,) = faults["outages"]
+    assert outage["cause"] == "supervisor stalled" and outage["seen_gone"] == 18
+    assert PAUSE_S <= outage["duration_s"] < PAUSE_S + 5 and outage["redone_step"] == outage[
+        "step"] and faults["redone_steps"] >= 1
+    assert 4 <= outage["step"] <= 6 and 0 < outage["since_start_s"] < summary["total_wall_s"]
+    step = outage["step"]
+    assert (f"covtrack: step {step}: lost the connection to the router (supervisor stalled); "
+            "waiting for it") in err.splitlines()
+    assert f"covtrack: step {step}: the router is back after " in err
+    assert "lost\n" not in err and "respawned" not in err
     _equals_central(sc, run, tmp_path)
 
 

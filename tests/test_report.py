@@ -250,3 +250,44 @@ def test_an_exception_a_ctrl_c_caused_ends_the_run_interrupted_and_others_failed
         except ValueError as cause:
             raise ImportError("initialization failed") from cause
     assert end.outcome == "failed" and "initialization failed" in end.error
+
+
+def test_a_note_on_a_terminal_replaces_the_bar_line_and_the_bar_is_redrawn_below():
+    clock, out = Clock(), Tty()
+    bar = Progress(10, "steps", stream=out, clock=clock)
+    clock.t += 1.0
+    bar.update()  # 1/10 drawn, its line open
+    bar.note("covtrack: step 1: agent:3 lost")
+    head, tail = out.getvalue().rsplit("\n", 1)
+    assert head.split("\r")[-1].rstrip() == "covtrack: step 1: agent:3 lost"
+    assert len(head.split("\r")[-1]) >= len(head.split("\r")[-2])  # the bar's text blanked
+    assert tail.startswith("[###...........................] 1/10 steps")  # drawn again
+    clock.t += 1.0
+    bar.update()
+    assert out.getvalue().split("\r")[-1].startswith("[######........................] 2/10")
+    bar.end()
+    assert out.getvalue().endswith("\n")
+
+
+def test_a_note_off_a_terminal_or_with_the_bar_off_is_its_line_alone():
+    for enabled in (True, False):
+        clock, out = Clock(), io.StringIO()
+        bar = Progress(10, "steps", stream=out, clock=clock, enabled=enabled)
+        bar.ready(1.0)
+        bar.note("covtrack: step 0: target:2 respawned; the step is redone")
+        bar.end()
+        assert out.getvalue().splitlines()[-1] == (
+            "covtrack: step 0: target:2 respawned; the step is redone")
+
+
+def test_the_outcome_line_counts_lost_respawned_and_dropped_processes_and_outages():
+    lost = [{"process": "agent:3", "step": 5, "time": 1.0, "since_start_s": 2.0}]
+    assert report.fault_counts({"faults": None}) == ""
+    assert report.fault_counts({"faults": {"lost": [], "dropped": [], "outages": []}}) == ""
+    assert report.fault_counts({"faults": {"lost": lost, "respawned": lost}}) == (
+        "1 lost, 1 respawned, 0 dropped")
+    outage = {"cause": "supervisor stalled", "duration_s": 5.25}
+    crash = {"cause": "router crashed", "duration_s": None}
+    assert report.fault_counts({"faults": {"lost": [], "outages": [outage, crash]}}) == (
+        "0 lost, 0 respawned, 0 dropped, 1 outage of the router connection (5.2 s), "
+        "router crashed")

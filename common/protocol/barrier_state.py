@@ -24,6 +24,10 @@ class Events:
     lost: list[dict] = field(default_factory=list)  # {"process": "agent:3", "time": at}
     dropped: list[dict] = field(default_factory=list)  # {"process": "agent:3", "step": k}
     redone_steps: int = 0
+    # filled by the shell (supervisor.run.fault_record): {"process", "step", ...} per respawn;
+    # {"cause", "step", "duration_s", ...} per outage of the supervisor's router connection
+    respawned: list[dict] = field(default_factory=list)
+    outages: list[dict] = field(default_factory=list)
 
 
 class Phase(Enum):

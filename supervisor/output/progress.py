@@ -7,7 +7,8 @@ distributed run: until every process is present) and the steps are timed from th
 bar shows the steps' elapsed time, an ETA and the recent step time: the median of the last
 ``recent`` steps, so neither start-up nor one slow step weighs on it for long.  On a terminal
 the bar is redrawn at most every 0.1 s; elsewhere (a log) a line is written at most every 2 s,
-the first one 2 s after start-up, and the last one always.  No progress
+the first one 2 s after start-up, and the last one always.  ``note(text)`` writes a line of
+news above the bar without breaking it.  No progress
 library is used, and robot processes never import this module (the supervisor draws it).
 """
 
@@ -72,6 +73,19 @@ class Progress:
         self.stream.write(line + end)
         self.stream.flush()
         self._open = self.tty and not end
+
+    def note(self, text: str) -> None:
+        """One line of news (a lost or respawned process), written above the bar: on a
+        terminal the bar's line is overwritten with it and the bar redrawn below; elsewhere,
+        and with the bar off, the line alone."""
+        if self._open:
+            self.stream.write("\r" + text.ljust(self._width) + "\n")
+            line = self.line(self.clock())
+            self.stream.write(line)
+            self._width = len(line)
+        else:
+            self.stream.write(text + "\n")
+        self.stream.flush()
 
     def end(self) -> None:
         """End the terminal line a bar was drawn on (it is kept), so that whatever is written

@@ -5,7 +5,9 @@
     plots: runs/base-20261213-041500-ab12/plots/final_layout.png ...
     open the recording: .venv/bin/rerun runs/base-20261213-041500-ab12/recording.rrd
 
-The first line is the outcome (as before); the others appear when there is something to show:
+The first line is the outcome; when processes were lost or the router's connection went, it
+ends with how many (``completed: 60 steps -> runs/x; faults: 1 lost, 1 respawned, 0
+dropped``; ``fault_counts``).  The others appear when there is something to show:
 the last recorded step's metrics, the figures written, and a command that opens the Rerun
 recording here (the ``rerun`` next to this Python, else the one on PATH).  Plain ASCII, so any
 terminal shows it.  ``report_end`` prints it all and gives the exit status;
@@ -46,6 +48,25 @@ def final_line(summary: dict) -> str | None:
     return (f"{which} step {n - 1}: covered {covered}/{targets}, "
             f"sum d = {_num(final.get('sum_dist_to_center'))} m, "
             f"H = {_num(final.get('cost_H'))} m^4, {state}")
+
+
+def fault_counts(summary: dict) -> str:
+    """``1 lost, 1 respawned, 0 dropped`` (and ``1 outage (5.2 s)``, ``router crashed``) from
+    ``summary["faults"]``; empty if nothing of the kind happened (or a centralised run)."""
+    faults = summary.get("faults") or {}
+    counts = {k: len(faults.get(k) or ()) for k in ("lost", "respawned", "dropped")}
+    outages = faults.get("outages") or []
+    if not any(counts.values()) and not outages:
+        return ""
+    parts = [f"{n} {k}" for k, n in counts.items()]
+    waits = [o.get("duration_s") for o in outages if o.get("cause") != "router crashed"]
+    if waits:
+        took = ", ".join("not back" if t is None else f"{t:.1f} s" for t in waits)
+        parts.append(f"{len(waits)} outage{'s' * (len(waits) > 1)} of the router connection "
+                     f"({took})")
+    if len(waits) < len(outages):
+        parts.append("router crashed")
+    return ", ".join(parts)
 
 
 def _shown(path: Path) -> str:
@@ -126,7 +147,9 @@ def report_end(summary: dict, out: Path) -> int:
         print(f"covtrack: run interrupted{where}", file=sys.stderr)
     elif outcome != "completed":
         print(f"covtrack: error: run {outcome}{where}: {summary.get('error')}", file=sys.stderr)
-    print(f"{outcome}: {summary['steps_completed']} steps -> {out}")
+    faults = fault_counts(summary)
+    print(f"{outcome}: {summary['steps_completed']} steps -> {out}"
+          + (f"; faults: {faults}" if faults else ""))
     for line in end_lines(summary, out):
         print(line)
     return EXIT_STATUS.get(outcome, 1)

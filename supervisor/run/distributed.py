@@ -10,12 +10,10 @@ fault-injection hook once StepStart(k) is out, and writes each completed step
 run directory and Rerun stay off the critical path — with its message counts.
 The step protocol is described message by message in docs/architecture.md.
 
-Liveness (docs/faults.md, "Pauses and the loss of the router or the supervisor"): losses that
-come with the loss of this process's own connection to the router are an outage, not crashes:
-it waits up to ``OUTAGE_S`` for the connection, blaming and respawning nobody, then the step is
-redone (``Barrier.on_outage_over``); a router whose exit the launcher saw aborts the run at once
-(``Hooks.watchdog``).  A deadline counts only time this process was watching: a stall of its own
-(SIGSTOP, a long write) longer than ``STALL_S`` moves the deadline on by as much.
+Liveness (docs/faults.md, "Pauses and the loss of the router or the supervisor"): what a loss
+or a silence was is decided in ``liveness`` (an outage of this process's own connection, a
+router crash, a lost process), and recorded in ``fault_record`` (``summary.json`` ``faults``,
+one console line per event).
 """
 
 from __future__ import annotations
@@ -42,17 +40,19 @@ from covtrack.common.protocol.barrier import Barrier, Events, Phase, Timeouts
 from covtrack.common.scenario.schema import Scenario
 from covtrack.common.types import Addr
 from covtrack.runtime.bus import Presence
-from covtrack.runtime.lifetime import OUTAGE_S
 from covtrack.runtime.transport import Delivery, Transport
 from covtrack.supervisor.output.recorder import Recorder
+from covtrack.supervisor.run.fault_record import FaultRecord
+from covtrack.supervisor.run.liveness import (  # noqa: F401  (re-exported)
+    STALL_S,
+    Liveness,
+    RouterCrashed,
+    RunAborted,
+    router_link,
+)
 
 # the transport's counters of what it dropped unused: undecodable, not a frame, not on its link
 REJECTED = ("rejected", "rejected.payload", "rejected.kind", "rejected.link")
-STALL_S = 1.0  # a gap this long between two looks at the clock: this process was not running
-
-
-class RunAborted(RuntimeError):
-    """The run cannot go on (a process is missing, died for good, or a step timed out)."""
 
 
 @dataclass
@@ -65,7 +65,7 @@ class Hooks:
     lost: Callable[[Addr, int], None] = lambda who, k: None  # a process lost during step k
 
 
-class Supervisor:
+class Supervisor(Liveness):
     def __init__(self, tr: Transport, sc: Scenario, params: Params, rec: Recorder, *,
                  timeouts: Timeouts | None = None, hooks: Hooks | None = None,
                  positions=None, headings=None, first_step: int = 0):
@@ -75,8 +75,10 @@ class Supervisor:
                            can_respawn=self.hooks.respawn is not None,
                            positions=positions, headings=headings)
         self.events: Events = self.bar.events
+        started = time.time() - (time.perf_counter() - getattr(rec, "t0", time.perf_counter()))
+        self.faults = FaultRecord(self.events, started, sc.faults.lease_ms / 1e3)
         self.deadline: float | None = None  # time.monotonic() of the barrier's Wait
-        self.link_up = _router_link(tr)
+        self.link_up = router_link(tr)
         self.outage_since: float | None = None  # time.monotonic() the router connection went
         self._tick = time.monotonic()
         self.began = self.ended = False
@@ -113,8 +115,11 @@ class Supervisor:
         while not done():
             if self.ended:
                 raise RunAborted(f"the run has ended ({self.bar.status()})")
-            self.hooks.watchdog()
+            self._watch()
             now = self._clock()
+            if self.bar.phase is Phase.GATHERING and self.outage_since is None \
+                    and not self.link_up():
+                self.faults.link_down(now)
             if self.deadline is not None and now >= self.deadline:
                 self.deadline = None
                 self._apply(self._deadline_passed(now))
@@ -124,33 +129,6 @@ class Supervisor:
             if item is not None:
                 self._apply(self._feed(item))
 
-    def _clock(self) -> float:
-        """time.monotonic(); a stall of this process moves the deadline on by its length."""
-        now = time.monotonic()
-        if now - self._tick > STALL_S and self.deadline is not None:
-            self.deadline += now - self._tick
-        self._tick = now
-        return now
-
-    def _deadline_passed(self, now: float) -> list[Action]:
-        """The barrier's Wait is over; unless the losses it gathered came with the loss of the
-        connection to the router (an outage): then that is waited for, up to OUTAGE_S."""
-        if self.outage_since is None:
-            if self.bar.phase is not Phase.GATHERING or self.link_up():
-                return self._report_losses(self.bar.on_timeout(time.time()))
-            self.outage_since = now
-            self._event("WARN", "lost the connection to the router; waiting for it")
-        if self.link_up():
-            self._event("INFO", f"the router is back after {now - self.outage_since:.1f} s; "
-                        "the step is redone")
-            self.outage_since = None
-            return self.bar.on_outage_over()
-        if now - self.outage_since >= OUTAGE_S:
-            self.bar.forgive_gathered()  # the router was lost, not each process
-            raise RunAborted(f"lost the router: no connection to it for {OUTAGE_S:g} s")
-        self.deadline = now + 0.1
-        return []
-
     def _feed(self, item: Delivery | Presence) -> list[Action]:
         if isinstance(item, Presence):
             who = (item.kind, item.pid)
@@ -158,17 +136,12 @@ class Supervisor:
                 return self.bar.on_alive(who)
             if self.bar.running:
                 self._event("WARN", f"{who[0]}:{who[1]} lost (its liveliness token vanished)")
-            return self.bar.on_lost(who, time.time())
+            was = self.bar.phase
+            out = self.bar.on_lost(who, time.time())
+            if was is not Phase.GATHERING and self.bar.phase is Phase.GATHERING:
+                self.faults.gathering(time.monotonic())
+            return out
         return self.bar.handle(item.src, item.round, item.msg)
-
-    def _report_losses(self, out: list[Action]) -> list[Action]:
-        """Tell the hook of each process the barrier now counts lost (once a gathering is over,
-        so that the losses of an outage, forgiven, are never told); returns ``out``."""
-        for e in self.events.lost[self.reported:]:
-            kind, pid = e["process"].split(":")
-            self.hooks.lost((kind, int(pid)), self.completed + 1)
-        self.reported = len(self.events.lost)
-        return out
 
     def _event(self, level: str, text: str) -> None:
         """A text event on the recording's step timeline, at the step under way."""
@@ -194,8 +167,9 @@ class Supervisor:
         if a.who[0] == "agent":
             self.prev_counters.pop(a.who[1], None)  # the new process counts from zero
         where = "" if a.start is None else f" at ({a.start[0]:.3f}, {a.start[1]:.3f})"
-        self.hooks.watchdog()  # never respawn against a dead router
+        self._watch()  # never respawn against a dead router
         self._event("INFO", f"{a.who[0]}:{a.who[1]} respawned{where}; the step is redone")
+        self.faults.respawned(a.who, self.bar.step, where)
         self.hooks.respawn(a.who, a.start, a.heading)
 
     def _started(self, a: Started) -> None:
@@ -263,14 +237,6 @@ class Supervisor:
         actions = self.bar.stop(reason, step)
         if self.link_up():
             self._apply(actions)
-
-
-def _router_link(tr: Transport) -> Callable[[], bool]:
-    """Whether ``tr``'s session (a Zenoh client) is connected to its router now."""
-    session = getattr(getattr(tr, "bus", None), "session", None)
-    if session is None:
-        return lambda: True
-    return lambda: bool(session.info.routers_zid())
 
 
 def _tally(delta: dict, sent: dict, totals: dict, exclude_done: bool) -> None:

@@ -46,7 +46,13 @@ from covtrack.runtime.transport import open_transport
 from covtrack.supervisor.output.progress import Progress
 from covtrack.supervisor.output.recorder import Recorder, describe, run_outcome
 from covtrack.supervisor.output.rundir import RunLock
-from covtrack.supervisor.run.distributed import Hooks, RunAborted, Supervisor, Timeouts
+from covtrack.supervisor.run.distributed import (
+    Hooks,
+    RouterCrashed,
+    RunAborted,
+    Supervisor,
+    Timeouts,
+)
 from covtrack.supervisor.run.fleet import Child, Fleet  # noqa: F401  (Child: re-exported)
 from covtrack.supervisor.run.whole import interrupts_noted, kill_all, preload, spawn
 
@@ -110,7 +116,7 @@ class Launch:
         router = self.fleet.children.get("router")
         code = None if router is None else router.proc.poll()
         if code is not None:
-            raise RunAborted(f"router crashed: {exit_text(code)} (log {router.log})")
+            raise RouterCrashed(f"router crashed: {exit_text(code)} (log {router.log})")
         self.fleet.check()
 
 
@@ -224,9 +230,10 @@ def fault_summary(sc: Scenario, events) -> dict:
     out = {**{name: getattr(f, name) for name in FAULT_NAMES}, "seed": f.seed, "policy": f.policy,
            "kill": list(f.kill), "chaos_kill_prob": f.chaos_kill_prob,
            "per_node": len(f.nodes), "per_link": len(f.links)}
-    if events is not None:
+    if events is not None:  # docs/outputs.md, docs/faults.md "The fault record"
         out |= {"lost": events.lost, "dropped": events.dropped,
-                "redone_steps": events.redone_steps}
+                "redone_steps": events.redone_steps, "respawned": events.respawned,
+                "outages": events.outages}
     return out
 
 
@@ -243,6 +250,7 @@ def supervise(sc, params, rec, run_id, connect, hooks=None, timeouts=None, progr
         sup = Supervisor(tr, sc, params, rec, timeouts=timeouts, hooks=hooks,
                          positions=positions, headings=headings, first_step=first_step)
         bar = Progress(sc.run.steps - first_step, "steps", enabled=progress)
+        sup.faults.console = bar.note  # a fault's line, above the bar
         step = first_step
         try:
             sup.wait_ready()
