@@ -283,3 +283,30 @@ def test_quiet_interrupts_call_hurry_instead_of_raising():
         assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     finally:
         signal.signal(signal.SIGINT, old)
+
+
+def test_the_fault_record_tells_an_outage_of_its_own_connection_from_lost_processes():
+    from covtrack.common.protocol.barrier import Events
+    from covtrack.supervisor.run.fault_record import FaultRecord
+
+    rec = FaultRecord(Events(), started=1000.0, lease_s=1.0)
+    rec.stalled(10.0, 15.0)  # this process did not run for 5 s: its session was dropped
+    rec.gathering(15.01)
+    assert rec.own_link_dropped(all_gone=True)
+    assert not rec.own_link_dropped(all_gone=False)  # Zenoh ran on: one process's own loss
+    rec.stalled(20.0, 20.5)  # shorter than the lease: not a loss of the session
+    rec.gathering(40.0)  # long after the 5 s stall
+    assert not rec.own_link_dropped(all_gone=True)
+    rec.link_down(40.2)  # seen without its router during the gathering
+    assert rec.own_link_dropped(all_gone=False)
+    rec.gathering(60.0)
+    rec.stalled(59.0, 64.0)
+    begun = rec.outage_began(7, 64.6, seen_gone=18)
+    assert begun == 59.0 and rec.outage_over(65.0, redone=True) == 6.0
+    (outage,) = rec.events.outages
+    assert (outage["cause"], outage["step"], outage["duration_s"], outage["redone_step"],
+            outage["seen_gone"]) == ("supervisor stalled", 7, 6.0, 7, 18)
+    rec.events.lost.append({"process": "agent:2", "time": 1002.5})
+    rec.report(3)
+    assert rec.events.lost == [{"process": "agent:2", "time": 1002.5, "step": 3,
+                                "since_start_s": 2.5}]

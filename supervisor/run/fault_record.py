@@ -7,8 +7,10 @@ with the loss of the supervisor's own connection to the router are an **outage**
 connection, listed under ``faults.outages`` (when, how long, the step redone, how many processes
 were seen gone with it), and nobody is listed lost.  The connection counts as lost when the
 shell saw it down during the gathering, or when this process stalled for at least the Zenoh
-lease (SIGSTOP, a stalled VM): the router has then dropped its session, and every token it
-saw vanished with it, even if the session is back by the time the gathering ends.  A router
+lease (SIGSTOP, a stalled VM) and every process of the run vanished in the gathering: the
+router has then dropped its session, and every token it saw went with it, even if the session
+is back by the time the gathering ends.  (A stall of the Python thread alone, with Zenoh's own
+threads running, drops no session: then some process's loss is its own.)  A router
 crash (``RouterCrashed``) is the router's: the losses seen with it are forgiven and it is one
 outage entry whose cause is ``router crashed``.
 """
@@ -29,7 +31,8 @@ class FaultRecord:
         self.events, self.started, self.lease_s = events, started, lease_s
         self.console: Callable[[str], None] = lambda text: None  # Progress.note
         self.told_lost = self.told_dropped = 0
-        self.gap: tuple[float, float] | None = None  # monotonic (from, to): link surely down
+        self.stall: tuple[float, float] | None = None  # monotonic: this process did not run
+        self.down: tuple[float, float] | None = None  # monotonic: its session had no router
         self.gather_t: float | None = None  # monotonic: when the gathering under way began
         self.outage: dict | None = None  # the outage under way (also in events.outages)
         self.outage_t = 0.0  # monotonic: when it began
@@ -41,20 +44,24 @@ class FaultRecord:
     # -- evidence that this process's own connection went ---------------------------------
     def stalled(self, since: float, now: float) -> None:
         """This process did not run from ``since`` to ``now`` (monotonic)."""
-        if now - since >= self.lease_s:  # the router has dropped this session meanwhile
-            self.gap = (since, now)
+        if now - since >= self.lease_s:  # the router may have dropped this session meanwhile
+            self.stall = (since, now)
 
     def link_down(self, now: float) -> None:
         """The session was seen without its router at ``now`` (monotonic)."""
-        self.gap = (now if self.gap is None else min(self.gap[0], now), now)
+        self.down = (now if self.down is None else self.down[0], now)
 
     def gathering(self, now: float) -> None:
         self.gather_t = now
 
-    def own_link_dropped(self) -> bool:
-        """Whether the gathering under way came with a loss of this process's connection."""
-        return (self.gap is not None and self.gather_t is not None
-                and self.gap[1] >= self.gather_t - self.lease_s - GAP_SLACK_S)
+    def _recent(self, gap: tuple[float, float] | None) -> bool:
+        return (gap is not None and self.gather_t is not None
+                and gap[1] >= self.gather_t - self.lease_s - GAP_SLACK_S)
+
+    def own_link_dropped(self, all_gone: bool) -> bool:
+        """Whether the gathering under way (``all_gone``: every process of the run vanished
+        in it) came with a loss of this process's connection."""
+        return self._recent(self.down) or (all_gone and self._recent(self.stall))
 
     # -- events ----------------------------------------------------------------------------
     def report(self, step: int, quiet: bool = False) -> None:
@@ -71,7 +78,7 @@ class FaultRecord:
             say(f"covtrack: step {e['step']}: {e['process']} dropped (policy drop); "
                          "the run goes on without it")
         self.told_lost, self.told_dropped = len(self.events.lost), len(self.events.dropped)
-        self.gap = self.gather_t = None
+        self.stall = self.down = self.gather_t = None
 
     def forgiven(self) -> None:
         """The barrier deleted the gathering's losses (an outage's): nothing more to tell."""
@@ -87,14 +94,14 @@ class FaultRecord:
 
     def outage_began(self, step: int, now: float, seen_gone: int) -> float:
         """An outage of the router connection cut ``step``; returns its monotonic start."""
-        begun = now if self.gap is None else min(self.gap[0], now)
+        gaps = [g for g in (self.stall, self.down) if self._recent(g)]
+        begun = min([now, *(g[0] for g in gaps)])
         at = time.time() - (now - begun)
-        cause = ("connection lost" if self.gap is None or self.gap[1] - self.gap[0] < self.lease_s
-                 else "supervisor stalled")
+        cause = "supervisor stalled" if self._recent(self.stall) else "connection lost"
         self.outage = {"cause": cause, "step": step, "time": at, "since_start_s": self.since(at),
                        "duration_s": None, "seen_gone": seen_gone, "redone_step": None}
         self.events.outages.append(self.outage)
-        self.outage_t, self.gap = begun, None
+        self.outage_t, self.stall, self.down = begun, None, None
         self.console(f"covtrack: step {step}: lost the connection to the router ({cause}); "
                      "waiting for it")
         return begun

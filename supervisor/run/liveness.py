@@ -48,7 +48,7 @@ class Liveness:
         ``FaultRecord.own_link_dropped``): then that is waited for, up to OUTAGE_S."""
         if self.outage_since is None:
             if self.bar.phase is not Phase.GATHERING or (
-                    self.link_up() and not self.faults.own_link_dropped()):
+                    self.link_up() and not self.faults.own_link_dropped(self._all_gone())):
                 return self._report_losses(self.bar.on_timeout(time.time()))
             self.outage_since = self.faults.outage_began(self.bar.step, now, self._gathered())
             self._event("WARN", "lost the connection to the router; waiting for it")
@@ -79,6 +79,11 @@ class Liveness:
     def _gathered(self) -> int:
         """How many processes the gathering under way saw vanish."""
         return len(self.events.lost) - self.bar.gather_mark
+
+    def _all_gone(self) -> bool:
+        """Whether every process of the run vanished in the gathering under way."""
+        gone = {e["process"] for e in self.events.lost[self.bar.gather_mark:]}
+        return len(gone) >= len(self.bar.positions) + len(self.bar.targets)
 
     def _watch(self) -> None:
         """``hooks.watchdog``; a router crash forgives the losses seen with it."""
