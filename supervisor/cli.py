@@ -20,9 +20,11 @@ from covtrack.supervisor.cli_args import (
     add_processes,
     add_run,
     fault_overrides,
+    flag_keys,
     lease_override,
     use_formatter,
 )
+from covtrack.supervisor.cli_hints import CliParser, blame_flag
 from covtrack.supervisor.deploy import compose
 from covtrack.supervisor.output import figures_cli
 from covtrack.supervisor.output.report import report_end, report_interrupted
@@ -30,9 +32,10 @@ from covtrack.supervisor.study import sweep
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="covtrack", description=DESCRIPTION, epilog=EPILOG)
+    parser = CliParser(prog="covtrack", description=DESCRIPTION, epilog=EPILOG)
     parser.add_argument("--version", action="version", version=f"covtrack {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="SUBCOMMAND")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="SUBCOMMAND",
+                                parser_class=CliParser)
     add_run(sub)
     shipped.add_parser(sub)
     add_compare(sub)
@@ -51,7 +54,7 @@ def cmd_run(args) -> int:
     from covtrack.supervisor.output.rundir import new_run_id
 
     preflight.run_flags(args)  # everything is checked before anything is written or started
-    sc = load(shipped.resolve(args.scenario), [*args.overrides, *fault_overrides(args)])
+    sc = load_flagged(args, fault_overrides(args))
     run_id = args.run_id if args.run_id is not None else new_run_id(sc.run.name)
     out = Path(args.out) / run_id
     preflight.out_dir(Path(args.out), out)
@@ -74,6 +77,15 @@ def cmd_run(args) -> int:
     summary = execute(sc, out, mode=mode, run_id=run_id, rerun=args.rerun,
                       rerun_url=args.rerun_connect, progress=not args.no_progress, **distributed)
     return report_end(summary, out)
+
+
+def load_flagged(args, flag_items: list[str]):
+    """The scenario of ``args`` with its ``--set`` items, then the items its flags stand for;
+    an error about a key a flag set names the flag (``cli_hints.blame_flag``)."""
+    try:
+        return load(shipped.resolve(args.scenario), [*args.overrides, *flag_items])
+    except ScenarioError as exc:
+        raise blame_flag(exc, flag_keys(args)) from None
 
 
 def low_latency_line(mode) -> None:
@@ -168,7 +180,7 @@ def cmd_supervisor(args) -> int:
 
     sigterm_as_interrupt()  # docker stop ends it as Ctrl-C: robots told, summary, recording
     preflight.supervisor_flags(args)  # before the run directory or the session
-    sc = load(shipped.resolve(args.scenario), [*args.overrides, *lease_override(args)])
+    sc = load_flagged(args, lease_override(args))
     low_latency_line(args.low_latency)
     with cpu_latency_request(args.low_latency) as held:
         return _supervisor(args, sc, held)

@@ -108,6 +108,30 @@ def fault_overrides(args) -> list[str]:
     return [*out, *lease_override(args)]
 
 
+def flag_keys(args) -> dict[str, str]:
+    """``{scenario key: "--flag value"}`` for every flag given that sets a scenario key (the
+    fault flags, ``--kill``, ``--lease-ms``): an error about that key names the flag
+    (``cli_hints.blame_flag``)."""
+    out = {f"faults.{key}": f"{flag} {getattr(args, f'fault_{key}')}"
+           for flag, key, *_ in FAULT_FLAGS if getattr(args, f"fault_{key}", None) is not None}
+    kills = getattr(args, "kill", None) or []
+    out |= {f"faults.kill[{i}]": f"--kill {k}" for i, k in enumerate(kills)}
+    if kills:
+        out["faults.kill"] = "--kill " + " --kill ".join(kills)
+    if getattr(args, "lease_ms", None) is not None:
+        out["faults.lease_ms"] = f"--lease-ms {args.lease_ms}"
+    return out
+
+
+def set_item(text: str) -> str:
+    """``--set KEY=VALUE``: the syntax checked on the command line (the value by the scenario's
+    validator)."""
+    key, sep, _value = text.partition("=")
+    if not sep or not all(part.strip() for part in key.split(".")):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected KEY=VALUE, e.g. run.steps=30")
+    return text
+
+
 def lease_override(args) -> list[str]:
     """``--lease-ms`` of ``run`` and ``supervisor`` as the ``--set`` item it stands for."""
     return [] if args.lease_ms is None else [f"faults.lease_ms={args.lease_ms}"]
@@ -125,7 +149,7 @@ def add_run(sub) -> None:
     p.add_argument("scenario", help=SCENARIO_HELP)
     p.add_argument("--centralized", action="store_true", help="run in one process (reference)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scenario key (repeatable), e.g. --set "
+                   type=set_item, help="override a scenario key (repeatable), e.g. --set "
                         "agents.sensing_radius_m=2.5 (keys: docs/scenarios.md)")
     p.add_argument("--run-id", default=None, metavar="ID",
                    help="run directory name (default: <run.name>-<date>-<time>-<hex>)")
@@ -218,7 +242,7 @@ def add_processes(sub) -> None:
     p.add_argument("--run-id", required=True, metavar="ID",
                    help="the run's id (every process of the run is given the same)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scenario key (repeatable)")
+                   type=set_item, help="override a scenario key (repeatable)")
     output_flags(p)
     p.add_argument("--process-timeout", type=float, default=60.0, metavar="S",
                    help="how long to wait for the robot processes: at the start, and for a lost "

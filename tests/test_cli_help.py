@@ -125,3 +125,58 @@ def test_compare_prints_parameter_differences_first_and_judges_the_steps(tmp_pat
     assert diff.returncode == 1 and lines[1] == "  agents.sensing_radius_m: 3.0 vs 2.9"
     assert lines[-1].endswith("differences") and "step 0" in diff.stdout
     assert diff.stdout.index("agents.sensing_radius_m") < diff.stdout.index("step 0")
+
+
+def _refused(argv: list[str], capsys) -> str:
+    """The one stderr line of a command line argparse refuses (exit status 2)."""
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    out, err = capsys.readouterr()
+    assert exc.value.code == 2 and out == "" and err.count("\n") == 1, err
+    return err.rstrip("\n")
+
+
+@pytest.mark.parametrize(("argv", "line"), [
+    (["rn"], "covtrack: error: 'rn' is not a subcommand; did you mean run? (see covtrack --help)"),
+    (["scenaros"], "covtrack: error: 'scenaros' is not a subcommand; did you mean scenarios? "
+                   "(see covtrack --help)"),
+    (["run", "base", "--centralised"], "covtrack: error: unrecognized arguments: --centralised; "
+                                       "did you mean --centralized? (see covtrack run --help)"),
+    (["run", "base", "--rerun", "fiel"],
+     "covtrack: error: argument --rerun: invalid choice 'fiel' (choose from file, spawn, serve, "
+     "connect, off); did you mean file? (see covtrack run --help)"),
+    (["run", "base", "--set", "run.steps"],
+     "covtrack: error: argument --set: 'run.steps': expected KEY=VALUE, e.g. run.steps=30 (see "
+     "covtrack run --help)"),
+    (["sweep", "velocity", "--set", "=3"],
+     "covtrack: error: argument --set: '=3': expected KEY=VALUE, e.g. run.steps=30 (see "
+     "covtrack sweep --help)"),
+    (["supervisor", "base", "--run-id", "a", "--sett", "run.steps=3"],
+     "covtrack: error: unrecognized arguments: --sett run.steps=3; did you mean --set? (see "
+     "covtrack supervisor --help)"),
+    (["compare", "a", "b", "--toll", "1"], "covtrack: error: unrecognized arguments: --toll 1; "
+                                           "did you mean --tol? (see covtrack compare --help)"),
+])
+def test_a_command_line_mistake_is_one_line_naming_the_closest(argv, line, capsys, tmp_path,
+                                                                 monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert _refused(argv, capsys) == line
+    assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize(("flags", "line"), [
+    (["--loss", "1.5"], "--loss 1.5: faults.loss: must be in [0, 0.95], got 1.5"),
+    (["--policy", "bogus"], "--policy bogus: faults.policy: must be respawn or drop, got 'bogus'"),
+    (["--kill", "agent:1@step:2", "--kill", "agent:99@step:3"],
+     "--kill agent:99@step:3: faults.kill[1]: no such process: the scenario has 6 agents (ids 0 "
+     "to 5), got 'agent:99'"),
+])
+def test_an_error_a_flag_caused_names_the_flag_not_the_scenario_file(flags, line, tmp_path,
+                                                                      capsys):
+    code = main(["run", "base", "--centralized", "--out", str(tmp_path), *flags])
+    err = capsys.readouterr().err
+    assert code == 2 and err == f"covtrack: error: {line}\n"
+    assert not any(tmp_path.iterdir())
+    same = main(["run", "base", "--centralized", "--out", str(tmp_path), "--set",
+                 "faults.loss=1.5"])  # set by --set: the file's key, named as before
+    assert same == 2 and capsys.readouterr().err.startswith("covtrack: error: scenarios/base.toml")

@@ -22,6 +22,7 @@ import sys
 from pathlib import Path
 
 from covtrack.common.scenario.schema import Scenario, ScenarioError
+from covtrack.supervisor.cli_args import set_item
 from covtrack.supervisor.output.tidy import strict_json
 from covtrack.supervisor.study.sweep_cases import (  # noqa: F401 - the sweep's public interface
     Case,
@@ -188,6 +189,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help="replicates: one run per seed and grid point, e.g. 0,1,2 or 0-4; "
                         "replaces replicates.seeds (default: the file's, or none)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   type=set_item,
                    help="override a scenario key in every case (repeatable), after sweep.set")
     p.add_argument("--no-limit", action="store_true", help="skip the [limit] grid")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
