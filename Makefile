@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run test test-slow lint bench bench-distributed clean images compose-test
+.PHONY: setup run test test-slow lint bench bench-distributed clean images compose-test cli-doc
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -25,6 +25,10 @@ test-slow: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
+
+# docs/cli.md and README.md's command synopsis, from the argparse parsers (tests/test_cli_doc.py)
+cli-doc: $(STAMP)
+	$(BIN)/python -m covtrack.supervisor.cli_doc --write
 
 # Benchmarks print tables (docs/performance.md, docs/ghs.md, docs/faults.md); none asserts times.
 bench: $(STAMP)
