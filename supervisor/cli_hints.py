@@ -30,6 +30,7 @@ def _mean(close: list[str]) -> str:
 
 class CliParser(argparse.ArgumentParser):
     def parse_known_args(self, args=None, namespace=None):
+        self.argv = list(sys.argv[1:] if args is None else args)
         ns, extras = super().parse_known_args(args, namespace)
         if extras:  # a subcommand's own mistake, named with its own flags
             self.error(f"unrecognized arguments: {' '.join(extras)}")
@@ -51,6 +52,11 @@ class CliParser(argparse.ArgumentParser):
             close = [c for w in unknown.group(1).split() if w.startswith("-")
                      for c in _closest(w.split("=")[0], flags)]
             return message + _mean(list(dict.fromkeys(close)))
+        if message.endswith("required: SUBCOMMAND"):  # `covtrack --verison`: what was meant
+            unknown = [a for a in getattr(self, "argv", []) if a.startswith("-")
+                       and a.split("=")[0] not in self._option_string_actions]
+            if unknown:
+                return self.hint(f"unrecognized arguments: {' '.join(unknown)}")
         return message
 
     def error(self, message: str):

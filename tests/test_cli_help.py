@@ -140,6 +140,10 @@ def _refused(argv: list[str], capsys) -> str:
     (["rn"], "covtrack: error: 'rn' is not a subcommand; did you mean run? (see covtrack --help)"),
     (["scenaros"], "covtrack: error: 'scenaros' is not a subcommand; did you mean scenarios? "
                    "(see covtrack --help)"),
+    (["--verison"], "covtrack: error: unrecognized arguments: --verison; did you mean "
+                    "--version? (see covtrack --help)"),
+    ([], "covtrack: error: the following arguments are required: SUBCOMMAND (see covtrack "
+         "--help)"),
     (["run", "base", "--centralised"], "covtrack: error: unrecognized arguments: --centralised; "
                                        "did you mean --centralized? (see covtrack run --help)"),
     (["run", "base", "--rerun", "fiel"],
