@@ -1,7 +1,7 @@
 """The shipped scenarios and sweeps: ``covtrack scenarios``, scenario names, "did you mean".
 
-The shipped scenarios are the package data ``covtrack.scenarios`` (``*.toml``; the sweeps:
-``covtrack.scenarios.sweeps``), built from the repository's ``scenarios/`` folder and read with
+The shipped scenarios are the package data ``covtrack.scenario_files`` (``*.toml``; the sweeps:
+``covtrack.scenario_files.sweeps``), built from the repository's ``scenarios/`` folder and read with
 ``importlib.resources``, so that an installed wheel has them wherever it runs.  A
 ``scenarios/`` folder in the current directory (e.g. one ``covtrack scenarios --copy
 scenarios`` wrote, then edited) is searched first.  ``covtrack run base`` runs the shipped
@@ -20,7 +20,7 @@ from pathlib import Path
 
 from covtrack.common.scenario.schema import ScenarioError, load
 
-PACKAGE = "covtrack.scenarios"
+PACKAGE = "covtrack.scenario_files"
 
 
 def package_folder() -> Path | None:

@@ -29,7 +29,7 @@ from packaging.requirements import Requirement
 
 ROOT = Path(__file__).resolve().parents[1]
 SITE = Path(sysconfig.get_paths()["purelib"])
-NOT_SHIPPED = ("tests", "benchmarks")
+NOT_SHIPPED = ("tests", "benchmarks", "tools")
 pytestmark = pytest.mark.integration
 
 
@@ -186,9 +186,9 @@ def test_the_wheel_holds_covtrack_only_and_every_package(wheel, tree, tracked):
     assert len(expected) >= 50 and "covtrack/common/geometry/density.py" in expected
     assert "covtrack/supervisor/output/recorder.py" in expected
     assert sorted(expected - names) == []  # a package missing from pyproject's list fails here
-    data = {f"covtrack/{n}" for n in tracked
+    data = {f"covtrack/scenario_files/{n.removeprefix('scenarios/')}" for n in tracked
             if re.fullmatch(r"scenarios/(sweeps/)?[^/]+\.toml", n)}
-    assert len(data) >= 17 and "covtrack/scenarios/sweeps/velocity.toml" in data
+    assert len(data) >= 17 and "covtrack/scenario_files/sweeps/velocity.toml" in data
     assert sorted(data - names) == []  # the shipped scenarios and sweeps are package data
 
 

@@ -214,8 +214,8 @@ def sweep_figure(series: dict[str, list[float]], ylabel: str, title: str | None,
     head = "\n".join(t for t in (title, note) if t) if style.titles else None
     legend_title = None if style.titles else note
     if panels:
-        return _panels_figure(series, ylabel, head, colors, spread or {}, panels, style,
-                              legend_title)
+        return _panels_figure(series, ylabel, head, colors, spread or {}, panels, style=style,
+                              legend_title=legend_title)
     own = ax is None
     if own:
         fig = Figure(figsize=(style.width_in * 0.75, 3.2 * style.width_in / 7 + 1.0
@@ -246,7 +246,7 @@ def sweep_figure(series: dict[str, list[float]], ylabel: str, title: str | None,
 
 
 def _panels_figure(series: dict, ylabel: str, title: str | None, colors: list, spread: dict,
-                   panels: dict[str, tuple[str, str]], style: FigureStyle,
+                   panels: dict[str, tuple[str, str]], *, style: FigureStyle,
                    legend_title: str | None) -> Figure:
     """``sweep_figure`` with ``panels``: up to 3 panels a row (2 in a narrow figure), shared
     axes, one legend."""

@@ -51,7 +51,6 @@ from covtrack.supervisor.run.distributed import (
     RouterCrashed,
     RunAborted,
     Supervisor,
-    Timeouts,
 )
 from covtrack.supervisor.run.fleet import Child, Fleet  # noqa: F401  (Child: re-exported)
 from covtrack.supervisor.run.options import RunOptions
