@@ -21,7 +21,7 @@ import shutil
 import sys
 from pathlib import Path
 
-from covtrack.common.scenario.schema import Scenario, ScenarioError
+from covtrack.common.scenario.schema import ScenarioError
 from covtrack.supervisor.output.tidy import strict_json
 from covtrack.supervisor.study.sweep_cases import (  # noqa: F401 - the sweep's public interface
     Case,
@@ -31,6 +31,20 @@ from covtrack.supervisor.study.sweep_cases import (  # noqa: F401 - the sweep's 
     limit_values,
 )
 from covtrack.supervisor.study.sweep_cases import near_base as _near_base  # noqa: F401
+from covtrack.supervisor.study.sweep_exec import (
+    Job,
+    LocalExecutor,
+    SweepStopped,
+    run_case,  # noqa: F401
+    run_jobs,
+)
+from covtrack.supervisor.study.sweep_ledger import (
+    LEDGER,
+    Ledger,
+    check_same,
+    clear_unfinished,
+    header,
+)
 from covtrack.supervisor.study.sweep_outputs import (  # noqa: F401
     COLUMNS,
     LIMIT_COLUMNS,
@@ -48,45 +62,9 @@ from covtrack.supervisor.study.sweep_outputs import (  # noqa: F401
     write_steps,
 )
 from covtrack.supervisor.study.sweep_spec import METRICS, Limit, Sweep, load_sweep  # noqa: F401
+from covtrack.supervisor.study.sweep_table import PARQUET_ROWS, column_types, write_parquet
 
 MARKER, MAX_WORKERS = ".covtrack-sweep", 256  # the sweep folder's marker file; --workers at most
-
-
-def run_case(sc: Scenario, out: Path, distributed: bool, run_id: str) -> dict:
-    """One case, centralised or as real processes (a top-level function: workers pickle it)."""
-    if distributed:
-        from covtrack.supervisor.run.launch import run_distributed
-
-        summary = run_distributed(sc, out, run_id, rerun="off", progress=False)
-    else:
-        from covtrack.supervisor.run.central import run_centralized
-
-        summary = run_centralized(sc, out, rerun="off", progress=False)
-    return {"outcome": summary["outcome"], "wall_time_s": summary["wall_time_s"],
-            "error": summary.get("error")}
-
-
-def _execute(jobs: list[tuple], workers: int, progress: bool) -> list[dict]:
-    """Run the jobs: in ``workers`` spawned processes, or here one after the other."""
-    from covtrack.supervisor.output.progress import Progress
-
-    bar = Progress(len(jobs), "cases", enabled=progress)
-    results: list = [None] * len(jobs)
-    if workers <= 1:
-        for n, job in enumerate(jobs):
-            results[n] = run_case(*job)
-            bar.update()
-        return results
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = {pool.submit(run_case, *job): n for n, job in enumerate(jobs)}
-        for fut in as_completed(futures):
-            results[futures[fut]] = fut.result()
-            bar.update()
-    return results
 
 
 def _prepare(out: Path) -> None:
@@ -105,7 +83,14 @@ def _case_entry(sw: Sweep, c: Case, r: dict) -> dict:
     return {"value": c.value if len(sw.axes) == 1 else list(c.values),
             "values": dict(zip(sw.keys, c.values, strict=True)), "label": c.label,
             "replicate": c.replicate, "seed": c.seed, "run_dir": c.slug,
-            "overrides": list(c.overrides), "outcome": r["outcome"], "error": r["error"]}
+            "overrides": list(c.overrides), "outcome": r["outcome"], "error": r["error"],
+            "executor": r["executor"], "worker": r["worker"], "attempts": r["attempts"]}
+
+
+def _failure(sw: Sweep, c: Case, r: dict) -> dict:
+    return {"case": c.slug, "values": dict(zip(sw.keys, c.values, strict=True)),
+            "seed": c.seed, "outcome": r["outcome"], "error": r["error"],
+            "attempts": r["attempts"]}
 
 
 def _limit(sw: Sweep, out: Path, extra: list[Case], results: list[dict]) -> dict:
@@ -113,15 +98,44 @@ def _limit(sw: Sweep, out: Path, extra: list[Case], results: list[dict]) -> dict
             for c, r in zip(extra, results, strict=True)]
     write_csv(out / "limit.csv", LIMIT_COLUMNS, rows)
     best, first_bad = max_trackable(rows)
-    return {sw.limit.name: best, "first_untrackable_value": first_bad,
+    return {sw.limit.name: best, "limit_name": sw.limit.name, "first_untrackable_value": first_bad,
             "limit_grid": limit_values(sw.limit), "limit_table": "limit.csv",
             "limit_definition": "all targets covered at every one of the last "
                                 f"{sw.limit.window_steps} of {sw.steps} steps"}
 
 
+def _executor(dask, workers: int | None, distributed: bool):
+    """The local pool (or this process), or a checked Dask cluster (before anything is
+    written)."""
+    if dask is None:
+        return LocalExecutor(1 if distributed else max(1, workers or os.cpu_count() or 1))
+    from covtrack.supervisor.study.sweep_dask import connect
+
+    return connect(dask, workers or os.cpu_count() or 1)
+
+
+def _start(sw: Sweep, out: Path, todo: list[Case], head: dict, resume: bool) -> tuple:
+    """(the ledger, the cases still to run): a new sweep folder, or the resumed one's."""
+    if not resume:
+        _prepare(out)
+        return Ledger.create(out, head), todo
+    ledger = Ledger.read(out)
+    check_same(ledger, head)
+    left = [c for c in todo if c.slug not in ledger.done]
+    clear_unfinished(out, [c.slug for c in left])
+    return ledger, left
+
+
 def run_sweep(sw: Sweep, out_root: Path, *, workers: int | None = None,
-              distributed: bool = False, progress: bool = True, limit: bool = True) -> dict:
-    """Run every case (and the ``[limit]`` grid); write the figures, CSVs and sweep.json."""
+              distributed: bool = False, progress: bool = True, limit: bool = True,
+              dask=None, resume: bool = False) -> dict:
+    """Run every case (and the ``[limit]`` grid); write the figures, CSVs and sweep.json.
+
+    ``dask``: None (the local pool of ``workers`` processes), a scheduler address, "local"
+    (a LocalCluster of ``workers`` processes) or a ``distributed.Client``.  ``resume``:
+    continue the interrupted sweep in ``out_root/<name>`` (its finished cases are kept).
+    A failed case is in sweep.json's ``failed``; an interrupted sweep raises ``SweepStopped``.
+    """
     import time
 
     t0 = time.perf_counter()
@@ -130,35 +144,75 @@ def run_sweep(sw: Sweep, out_root: Path, *, workers: int | None = None,
     from covtrack.supervisor import preflight
 
     preflight.plots()  # before the previous sweep's output is replaced
-    if distributed:  # every case is checked before the first one starts
+    if distributed and dask is None:  # every case is checked before the first one starts
         for c in (*cases, *extra):
             preflight.processes(c.scenario)
-    _prepare(out)
-    workers = 1 if distributed else max(1, workers or os.cpu_count() or 1)
-    jobs = [(c.scenario, out / c.slug, distributed, c.scenario.run.name)
-            for c in (*cases, *extra)]
-    results = _execute(jobs, workers, progress)
-    results, lresults = results[:len(cases)], results[len(cases):]
+    every = [*cases, *extra]
+    head = header(sw, every, distributed=distributed, limit=limit)
+    executor = _executor(dask, workers, distributed)
+    if progress and dask is not None:
+        d = executor.describe()
+        print(f"dask: {d['workers']} worker(s) on {d['scheduler']}", file=sys.stderr)
+    try:
+        ledger, todo = _start(sw, out, every, head, resume)
+        jobs = [Job(n, c, out / c.slug, distributed) for n, c in enumerate(todo)]
+        run_jobs(executor, jobs, ledger, out, total=len(every), progress=progress)
+        ran_on = executor.describe()
+    finally:
+        executor.close()
+    return _write_outputs(sw, out, cases, extra, ledger, ran_on, distributed, t0)
+
+
+def _write_outputs(sw: Sweep, out: Path, cases: list[Case], extra: list[Case], ledger: Ledger,
+                   ran_on: dict, distributed: bool, t0: float) -> dict:
+    import time
+
+    results = [ledger.done[c.slug] for c in cases]
     pairs = list(zip(cases, results, strict=True))
-    write_csv(out / f"{sw.name}.csv", columns(sw),
-              [case_row(sw, c, out / c.slug, r["outcome"]) for c, r in pairs])
-    write_steps(out / STEPS_TABLE, sw, cases, out)
+    cols = columns(sw)
+    rows = [case_row(sw, c, out / c.slug, r["outcome"]) for c, r in pairs]
+    write_csv(out / f"{sw.name}.csv", cols, rows)
+    n_steps = write_steps(out / STEPS_TABLE, sw, cases, out)
+    parquet = None
+    if len(rows) >= PARQUET_ROWS:
+        types = column_types(cols, {a.key: list(a.values) for a in sw.axes})
+        if write_parquet(out / f"{sw.name}.parquet", cols, rows, types):
+            parquet = f"{sw.name}.parquet"
     summary = {"sweep": sw.name, "source": str(Path(sw.source).resolve()), "base": str(sw.base),
                "sets": list(sw.cli_sets), "key": sw.key,
                "keys": list(sw.keys), "mode": "distributed" if distributed else "centralized",
-               "workers": workers, "steps": sw.steps, "metric": sw.metric,
-               "settle_tolerance": SETTLE_TOL,
+               "workers": ran_on["workers"], "executor": ran_on, "steps": sw.steps,
+               "metric": sw.metric, "settle_tolerance": SETTLE_TOL,
                "replicates": ({"seeds": list(sw.seeds), "keys": list(sw.seed_keys)}
                               if sw.seeds else None),
                "cases": [_case_entry(sw, c, r) for c, r in pairs],
+               "failed": [_failure(sw, c, r) for c, r in zip([*cases, *extra],
+                                                             [ledger.done[c.slug] for c in
+                                                              (*cases, *extra)], strict=True)
+                          if r["outcome"] != "completed"],
                "figures": figures(sw, out, cases), "table": f"{sw.name}.csv",
-               "steps_table": STEPS_TABLE}
+               "table_parquet": parquet, "steps_table": STEPS_TABLE,
+               "steps_table_rows": n_steps, "ledger": LEDGER}
     if extra:
-        summary.update(_limit(sw, out, extra, lresults))
+        summary.update(_limit(sw, out, extra, [ledger.done[c.slug] for c in extra]))
     summary["wall_time_s"] = time.perf_counter() - t0
     (out / "sweep.json").write_text(json.dumps(strict_json(summary), indent=2, allow_nan=False)
                                     + "\n")
     return summary
+
+
+def resume_sweep(sweep_dir: str | Path, **kwargs) -> dict:
+    """``covtrack sweep --resume SWEEP_DIR``: the sweep its ledger names, continued
+    (``run_sweep``'s keyword arguments: ``workers``, ``dask``, ``progress``)."""
+    sweep_dir = Path(sweep_dir)
+    head = Ledger.read(sweep_dir).head
+    sw = load_sweep(head["source"], head["steps"], tuple(head["sets"]),
+                    None if head["seeds"] is None else tuple(head["seeds"]))
+    if sw.name != sweep_dir.name:
+        raise ScenarioError(f"{sweep_dir}: the sweep {sw.name!r} writes into a folder of that "
+                            "name; rename the folder back to resume it")
+    return run_sweep(sw, sweep_dir.parent, distributed=head["mode"] == "distributed",
+                     limit=head["limit"], resume=True, **kwargs)
 
 
 def _seeds(text: str) -> tuple[int, ...]:
@@ -174,12 +228,20 @@ def _seeds(text: str) -> tuple[int, ...]:
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("sweep_file", help="a sweep TOML file, or the name of a shipped one "
-                   "(scenarios/sweeps/*.toml, e.g. velocity)")
+    p.add_argument("sweep_file", nargs="?", default=None,
+                   help="a sweep TOML file, or the name of a shipped one "
+                   "(scenarios/sweeps/*.toml, e.g. velocity); not with --resume")
     p.add_argument("--out", default="runs/sweeps", metavar="PATH", help="output root")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help=f"parallel worker processes for centralised cases, 1 to {MAX_WORKERS} "
-                        "(default: CPU count)")
+                        "(default: CPU count); with --dask local: the cluster's workers")
+    p.add_argument("--dask", default=None, metavar="ADDRESS",
+                   help="run the cases on a dask.distributed cluster: a scheduler "
+                        "(tcp://HOST:8786) or local (a LocalCluster of --workers processes "
+                        "on 127.0.0.1); needs pip install 'covtrack[dask]' (docs/studies.md)")
+    p.add_argument("--resume", default=None, metavar="SWEEP_DIR",
+                   help="continue an interrupted sweep: its finished cases are kept, the "
+                        "others run (with --dask, --workers, --no-progress only)")
     p.add_argument("--distributed", action="store_true",
                    help="run each case as real processes over Zenoh, one case at a time")
     p.add_argument("--steps", type=int, default=None, metavar="N",
@@ -209,8 +271,24 @@ def _check_args(args) -> None:
     """The flags that the sweep file does not check (before anything is written)."""
     from covtrack.supervisor.preflight import UsageError
 
+    if (args.sweep_file is None) == (args.resume is None):
+        raise UsageError("covtrack sweep: give a sweep file, or --resume SWEEP_DIR (not both)"
+                         if args.resume else "covtrack sweep: a sweep file is required")
+    if args.resume is not None:
+        given = [f for f, on in (("--out", args.out != "runs/sweeps"),
+                                 ("--distributed", args.distributed),
+                                 ("--steps", args.steps is not None),
+                                 ("--seeds", args.seeds is not None),
+                                 ("--set", bool(args.overrides)), ("--no-limit", args.no_limit))
+                 if on]
+        if given:
+            raise UsageError(f"{given[0]}: a resumed sweep keeps the settings it was started "
+                             f"with ({Path(args.resume) / LEDGER})")
+    if args.dask is not None and args.workers is not None and args.dask != "local":
+        raise UsageError(f"--workers: the workers of the scheduler {args.dask} run the cases "
+                         f"(--workers sizes --dask local), got --workers {args.workers}")
     if args.workers is not None:
-        if args.distributed:
+        if args.distributed and args.dask is None:
             raise UsageError(f"--workers: --distributed runs one case at a time, got "
                              f"--workers {args.workers}")
         if not 1 <= args.workers <= MAX_WORKERS:
@@ -222,22 +300,42 @@ def cmd_sweep(args) -> int:
     from covtrack.supervisor.shipped import resolve
 
     _check_args(args)
-    sw = load_sweep(resolve(args.sweep_file, "sweeps"), args.steps, tuple(args.overrides),
-                    getattr(args, "seeds", None))
-    preflight.out_dir(Path(args.out))
-    s = run_sweep(sw, Path(args.out), workers=args.workers, distributed=args.distributed,
-                  progress=not args.no_progress, limit=not args.no_limit)
-    out = Path(args.out) / sw.name
+    progress = not args.no_progress
+    try:
+        if args.resume is not None:
+            out = Path(args.resume)
+            s = resume_sweep(out, workers=args.workers, dask=args.dask, progress=progress)
+        else:
+            sw = load_sweep(resolve(args.sweep_file, "sweeps"), args.steps,
+                            tuple(args.overrides), getattr(args, "seeds", None))
+            preflight.out_dir(Path(args.out))
+            out = Path(args.out) / sw.name
+            s = run_sweep(sw, Path(args.out), workers=args.workers,
+                          distributed=args.distributed, progress=progress,
+                          limit=not args.no_limit, dask=args.dask)
+    except SweepStopped as exc:
+        print(f"covtrack: {'' if exc.interrupted else 'error: '}{exc}", file=sys.stderr)
+        return 130 if exc.interrupted else 1
+    _report(s, out)
+    return 0 if not s["failed"] else 1
+
+
+def _report(s: dict, out: Path) -> None:
+    """The cases, the limit, the failures (stderr) and where everything is."""
     for row in read_csv(out / s["table"]):
         print(_describe(row))
-    if sw.limit is not None and sw.limit.name in s:
-        print(f"{sw.limit.name} = {s[sw.limit.name]} ({s['limit_definition']})")
-    failed = [c for c in s["cases"] if c["outcome"] != "completed"]
-    print(f"{len(s['cases']) - len(failed)}/{len(s['cases'])} cases completed in "
-          f"{s['wall_time_s']:.1f} s -> {out}")
-    print(f"tables: {out / s['table']} {out / s['steps_table']}")
+    if s.get("limit_name"):
+        print(f"{s['limit_name']} = {s[s['limit_name']]} ({s['limit_definition']})")
+    for f in s["failed"]:
+        what = ", ".join(f"{k} = {v!r}" for k, v in f["values"].items())
+        print(f"covtrack: case {f['case']} ({what}, seed {f['seed']}) {f['outcome']} after "
+              f"{f['attempts']} attempt(s): {f['error']}", file=sys.stderr)
+    n = len(s["cases"])
+    failed = sum(c["outcome"] != "completed" for c in s["cases"])
+    print(f"{n - failed}/{n} cases completed in {s['wall_time_s']:.1f} s -> {out}")
+    tables = [s["table"], s["steps_table"], *([s["table_parquet"]] if s["table_parquet"] else [])]
+    print("tables: " + " ".join(str(out / t) for t in tables))
     print("figures: " + " ".join(str(out / f) for f in s["figures"]))
-    return 0 if not failed else 1
 
 
 def _describe(row: dict) -> str:

@@ -35,6 +35,11 @@ LIMIT_COLUMNS = ("value", "final_targets_covered", "min_covered_in_window", "n_t
 STEPS_TABLE = "sweep_steps.csv"
 
 
+def case_metrics(run_dir: Path) -> list[dict]:
+    """A case's metrics.csv rows; none for a case that failed before writing any."""
+    return read_metrics(run_dir) if (Path(run_dir) / "metrics.csv").exists() else []
+
+
 def steps_to_settle(series: list[float], tol: float = SETTLE_TOL) -> int | None:
     """The first step k after which the metric stays within ``tol`` x |final| of its final
     value; None if only the last step does (it had not settled)."""
@@ -70,8 +75,8 @@ def _case_columns(sw: Sweep, case: Case) -> dict:
 
 def case_row(sw: Sweep, case: Case, run_dir: Path, outcome: str) -> dict:
     """The CSV row of one case, from its run directory's metrics.csv."""
-    rows = read_metrics(run_dir)
-    if not rows:  # a failed distributed case
+    rows = case_metrics(run_dir)
+    if not rows:  # a failed case
         return {**dict.fromkeys(columns(sw)), **_case_columns(sw, case), "outcome": outcome,
                 "run_dir": str(run_dir)}
     last, n = rows[-1], case.scenario.n_targets
@@ -87,7 +92,7 @@ def case_row(sw: Sweep, case: Case, run_dir: Path, outcome: str) -> dict:
 
 
 def limit_row(case: Case, run_dir: Path, window: int, outcome: str) -> dict:
-    rows = read_metrics(run_dir)
+    rows = case_metrics(run_dir)
     if outcome != "completed" or len(rows) < window:  # a failed case is not a tracked one
         return {**dict.fromkeys(LIMIT_COLUMNS), "value": case.value, "trackable": 0,
                 "run_dir": str(run_dir)}
@@ -128,7 +133,7 @@ def write_steps(path: Path, sw: Sweep, cases: list[Case], out: Path) -> int:
         f.write(csv_line((*head, *METRIC_COLUMNS)))
         for case in cases:
             front = _case_columns(sw, case)
-            for row in read_metrics(out / case.slug):
+            for row in case_metrics(out / case.slug):
                 f.write(csv_line([*(front[k] for k in head),
                                   *(row.get(k) for k in METRIC_COLUMNS)]))
                 n += 1
@@ -166,7 +171,7 @@ def curves(sw: Sweep, cases: list[Case], out: Path, metric: str) -> dict:
     series, spread, values, styles = {}, {}, [], {}
     second = sw.axes[1].values if len(sw.axes) > 1 else ()
     for group in points.values():
-        runs = [[float(r[metric]) for r in read_metrics(out / c.slug)] for c in group]
+        runs = [[float(r[metric]) for r in case_metrics(out / c.slug)] for c in group]
         first = group[0]
         series[first.label], spread[first.label] = _mean_sd(runs)
         values.append(first.values[0])
