@@ -205,8 +205,8 @@ class DaskExecutor:
             for fut in as_completed(list(futures)):
                 job = futures.pop(fut)
                 result = self._result(fut)
-                with lock:
-                    result["attempts"] = max(1, starts[job.case.slug])
+                with lock:  # a KilledWorker result knows its own (a start event may be lost)
+                    result.setdefault("attempts", max(1, starts[job.case.slug]))
                 yield job, result
         finally:
             if futures:
@@ -223,9 +223,10 @@ class DaskExecutor:
         try:
             return fut.result()
         except KilledWorker as exc:
-            return {"outcome": "failed", "wall_time_s": None, "worker": None,
-                    "error": f"its worker died in each of {exc.allowed_failures + 1} "
-                             "attempts (the scheduler's allowed-failures + 1)"}
+            n = exc.allowed_failures + 1
+            return {"outcome": "failed", "wall_time_s": None, "worker": None, "attempts": n,
+                    "error": f"its worker died in each of {n} attempts (the scheduler's "
+                             "allowed-failures + 1)"}
         except CancelledError as exc:
             raise ExecutorLost(f"the Dask scheduler {self.address} stopped running the "
                                f"cases ({_line(exc)})") from None

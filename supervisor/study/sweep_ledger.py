@@ -65,10 +65,14 @@ class Ledger:
         """The ledger of the sweep folder ``out`` (ScenarioError naming the file if none)."""
         path = Path(out) / LEDGER
         try:
-            lines = path.read_text(encoding="utf-8").splitlines()
+            data = path.read_bytes()
         except FileNotFoundError:
             raise ScenarioError(f"{path}: no such file: {out} is not a sweep that "
                                 "covtrack sweep can resume") from None
+        if data and not data.endswith(b"\n"):  # a last line cut short: cut it off
+            data = data[:data.rfind(b"\n") + 1]
+            os.truncate(path, len(data))
+        lines = data.decode("utf-8", errors="replace").splitlines()
         try:
             head = json.loads(lines[0]) if lines else None
         except json.JSONDecodeError:
