@@ -91,19 +91,23 @@ def simulate(scenario: str | Path | Scenario, overrides=None, *, mode: str = "ce
 
 def sweep(sweep_file: str | Path, *, out: str | Path = "runs/sweeps", seeds=None,
           steps: int | None = None, overrides: Iterable[str] = (), workers: int | None = None,
-          distributed: bool = False, limit: bool = True, progress: bool = False) -> dict:
+          distributed: bool = False, limit: bool = True, progress: bool = False,
+          dask=None, resume: bool = False) -> dict:
     """Run a sweep file (``covtrack sweep``, the same code path); return its ``sweep.json``
     summary with ``"path"``, the sweep's output folder, added.  ``seeds``: replicates, replacing
     the file's ``replicates.seeds`` (``--seeds``); ``overrides``: ``--set`` items for every
     case.  ``covtrack.open_run(Path(s["path"]) / s["cases"][0]["run_dir"])`` opens a case.
     With ``workers`` > 1 (the default: one per CPU) the cases run in spawned processes, which
-    import the calling script: a script needs the ``if __name__ == "__main__":`` guard."""
+    import the calling script: a script needs the ``if __name__ == "__main__":`` guard.
+    ``dask``: run the cases on a Dask cluster: a scheduler address, ``"local"`` (a
+    LocalCluster of ``workers`` processes) or a ``distributed.Client`` (``--dask``);
+    ``resume``: continue the interrupted sweep of this file in ``out`` (``--resume``)."""
     from covtrack.supervisor.study.sweep import load_sweep, run_sweep
 
     sw = load_sweep(sweep_file, steps, tuple(overrides),
                     None if seeds is None else tuple(seeds))
     summary = run_sweep(sw, Path(out), workers=workers, distributed=distributed,
-                        progress=progress, limit=limit)
+                        progress=progress, limit=limit, dask=dask, resume=resume)
     return {**summary, "path": str(Path(out) / sw.name)}
 
 

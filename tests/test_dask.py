@@ -201,6 +201,40 @@ def test_a_worker_with_another_covtrack_is_refused_before_anything_is_written(tm
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
+@pytest.mark.integration
+def test_the_api_takes_a_client_and_leaves_it_open(cluster, tmp_path):
+    import covtrack
+
+    text = spec("api", "2.5, 3.0", 6)
+    local = _local(tmp_path, text)
+    with cluster.client() as client:
+        s = covtrack.sweep(write_sweep(tmp_path, text), out=tmp_path / "dask", dask=client)
+        assert client.status == "running"  # the caller's client: not closed by the sweep
+        assert sorted(client.run(os.getpid)) == sorted(cluster.worker_pids())
+    assert {c["executor"] for c in s["cases"]} == {"dask"}
+    assert_same_tables(local, Path(s["path"]), "api.csv")
+
+
+@pytest.mark.slow
+@pytest.mark.integration
+def test_dask_local_runs_a_local_cluster_of_workers_processes(tmp_path):
+    text = spec("loc", "2.5, 3.0, 3.5", 6)
+    local = _local(tmp_path, text)
+    path = write_sweep(tmp_path, text)
+    res = subprocess.run([sys.executable, "-m", "covtrack.supervisor.cli", "sweep", str(path),
+                          "--dask", "local", "--workers", "2", "--out", str(tmp_path / "dask")],
+                         capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "COVTRACK_PLOTS": "off"})
+    assert res.returncode == 0, res.stderr
+    assert "dask: 2 worker(s) on tcp://127.0.0.1:" in res.stderr
+    assert "3/3 cases" in res.stderr  # the client's progress bar
+    out = tmp_path / "dask" / "loc"
+    meta = json.loads((out / "sweep.json").read_text())
+    assert meta["executor"]["workers"] == 2 and meta["executor"]["worker_retries"] == 2
+    assert_same_tables(local, out, "loc.csv")
+
+
 def test_an_unreachable_scheduler_is_one_line_before_anything_is_written(tmp_path, capsys,
                                                                           monkeypatch):
     import socket

@@ -5,8 +5,10 @@
   threads or sockets, calls a clock function or prints.
 - ``covtrack.runtime`` loads nothing of ``covtrack.supervisor``, rerun or matplotlib.
 - The robot processes (``covtrack.agent.main``, ``covtrack.target.main``) load none of rerun,
-  matplotlib, networkx, shapely, ``covtrack.supervisor``; the target loads no numpy or scipy,
-  the agent no scipy (``scipy.special`` is imported where the importance centroid needs it).
+  matplotlib, networkx, shapely, ``covtrack.supervisor``, dask, distributed, pyarrow; the target
+  loads no numpy or scipy, the agent no scipy (``scipy.special`` is imported where the
+  importance centroid needs it).
+- The CLI, the API and the sweep module load no dask, distributed or pyarrow (``--dask`` does).
 
 Each module is imported in a fresh interpreter and ``sys.modules`` is inspected afterwards, so an
 indirect import or ``importlib.import_module("zenoh")`` counts as much as ``import zenoh``.
@@ -28,7 +30,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 COMMON = ROOT / "common"
 GUI = ("rerun", "matplotlib")
-ROBOT_FORBIDDEN = (*GUI, "networkx", "shapely", "covtrack.supervisor")
+ROBOT_FORBIDDEN = (*GUI, "networkx", "shapely", "covtrack.supervisor", "dask", "distributed",
+                   "pyarrow")
 # modules that give access to a clock, threads or the network: none in the pure core
 IMPURE_MODULES = {"zenoh", "rerun", "matplotlib", "time", "datetime", "socket", "threading",
                   "asyncio", "sched"}
@@ -88,6 +91,13 @@ def test_runtime_loads_no_supervisor_and_no_gui():
 def test_robot_processes_load_no_gui_graph_or_geometry_libraries():
     bad = forbidden_loads(["covtrack.agent.main", "covtrack.target.main"], ROBOT_FORBIDDEN)
     assert bad == {}
+
+
+def test_the_cli_and_the_sweep_load_no_dask_until_asked():
+    """dask, distributed and pyarrow are loaded by ``covtrack sweep --dask`` (and pyarrow for a
+    large sweep's Parquet table) only: not by the CLI, the API or the sweep module."""
+    mods = ["covtrack", "covtrack.supervisor.cli", "covtrack.supervisor.study.sweep"]
+    assert forbidden_loads(mods, ("dask", "distributed", "pyarrow")) == {}
 
 
 def test_target_loads_no_numpy_or_scipy_and_the_agent_no_scipy():

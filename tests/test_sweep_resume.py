@@ -174,3 +174,24 @@ def test_the_table_as_typed_rows_a_dataframe_and_parquet(tmp_path, monkeypatch):
     (tmp_path / "small").mkdir()
     s, out = _run(tmp_path / "small")
     assert s["table_parquet"] is None and not (out / "r.parquet").exists()
+
+
+def test_a_local_sweep_never_loads_dask(tmp_path):
+    """A whole local sweep (a pool of two processes) in a fresh interpreter: no dask,
+    distributed or pyarrow in its sys.modules at the end."""
+    import subprocess
+    import sys
+
+    path = write_sweep(tmp_path, TEXT.replace("seeds = [0, 1]", "seeds = [0]"))
+    code = ("import json, sys\nfrom covtrack.supervisor.study import sweep\n"
+            "if __name__ == '__main__':\n"
+            f"    sw = sweep.load_sweep({str(path)!r})\n"
+            f"    sweep.run_sweep(sw, {str(tmp_path / 'out')!r}, workers=2, progress=False)\n"
+            "    print(json.dumps(sorted(sys.modules)))\n")
+    (tmp_path / "probe.py").write_text(code)
+    res = subprocess.run([sys.executable, str(tmp_path / "probe.py")], capture_output=True,
+                         text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    loaded = json.loads(res.stdout.strip().splitlines()[-1])
+    assert "covtrack.supervisor.study.sweep_exec" in loaded
+    assert [m for m in loaded if m.split(".")[0] in ("dask", "distributed", "pyarrow")] == []
