@@ -5,10 +5,12 @@ product grid; plus keys linked to them, ``r = 2 s``), optionally replicates over
 (``run.seed``, ``faults.seed``), the steps and the metric to plot (``sweep_spec``).  Every grid
 point and seed becomes one case (``sweep_cases``): the base scenario with ``--set`` overrides,
 run centralised in a pool of ``spawn``-ed worker processes, or with ``--distributed`` as real
-processes, one case after the other.  ``<out>/<name>/`` gets one run directory per case, the
-figures, ``<name>.csv`` (one row per case), ``sweep_steps.csv`` (one row per case and step),
+processes, one case after the other; with ``--dask`` on a Dask cluster (``sweep_exec``,
+``sweep_dask``).  ``<out>/<name>/`` gets one run directory per case, the figures,
+``<name>.csv`` (one row per case; ``sweep_table``), ``sweep_steps.csv`` (one row per case and
+step), the ledger ``sweep_cases.jsonl`` that ``--resume`` reads (``sweep_ledger``),
 ``sweep.json``, and with ``[limit]`` the trackable limit (``sweep_outputs``;
-``docs/reproduction.md`` has the format and the outputs).
+``docs/reproduction.md`` has the format and the outputs, ``docs/studies.md`` the executors).
 """
 
 from __future__ import annotations

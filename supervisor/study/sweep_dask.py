@@ -12,10 +12,10 @@ filesystem is assumed.
 
 A case whose worker dies is run again by the scheduler on another worker, up to its
 ``allowed-failures`` times (``RETRIES_LOCAL`` = 2 on ``--dask local``; Dask's default 3 on a
-scheduler started by hand); then it fails ("its worker died in N attempts").  Each attempt
-logs an event at its start, which the client counts (``attempts`` in ``sweep.json``).  The
-dask and distributed packages (``pip install 'covtrack[dask]'``) are imported only here, and
-this module only with ``--dask``.
+scheduler started by hand); then it fails ("its worker died in each of N attempts", N =
+allowed-failures + 1).  Each attempt logs an event at its start, which the client counts
+(``attempts`` in ``sweep.json``).  The dask and distributed packages (``pip install
+'covtrack[dask]'``) are imported only here, and this module only with ``--dask``.
 """
 
 from __future__ import annotations
