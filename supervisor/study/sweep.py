@@ -241,9 +241,10 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help="run the cases on a dask.distributed cluster: a scheduler "
                         "(tcp://HOST:8786) or local (a LocalCluster of --workers processes "
                         "on 127.0.0.1); needs pip install 'covtrack[dask]' (docs/studies.md)")
-    p.add_argument("--resume", default=None, metavar="SWEEP_DIR",
-                   help="continue an interrupted sweep: its finished cases are kept, the "
-                        "others run (with --dask, --workers, --no-progress only)")
+    p.add_argument("--resume", default=None, metavar="DIR",
+                   help="continue the interrupted sweep in DIR (OUT/<name>): its finished "
+                        "cases are kept, the others run (with --dask, --workers, "
+                        "--no-progress only)")
     p.add_argument("--distributed", action="store_true",
                    help="run each case as real processes over Zenoh, one case at a time")
     p.add_argument("--steps", type=int, default=None, metavar="N",
