@@ -203,6 +203,27 @@ def test_a_worker_with_another_covtrack_is_refused_before_anything_is_written(tm
 
 @pytest.mark.slow
 @pytest.mark.integration
+def test_distributed_cases_run_their_processes_on_the_worker_that_took_them(cluster, tmp_path):
+    """--distributed --dask: each case's router, agents and targets start on its worker; the
+    table is the local --distributed sweep's (the message counts aside: they vary with the
+    timing of real processes, from one local run to the next as much)."""
+    text = spec("dist", "2.5, 3.0", 5)
+    sw = sweep.load_sweep(write_sweep(tmp_path, text))
+    sweep.run_sweep(sw, tmp_path / "local", distributed=True, progress=False)
+    s = sweep.run_sweep(sw, tmp_path / "dask", distributed=True, dask=cluster.address,
+                        progress=False)
+    assert s["mode"] == "distributed" and [c["outcome"] for c in s["cases"]] == ["completed"] * 2
+    assert {c["worker"].split()[0] for c in s["cases"]} <= set(cluster.worker_pids())
+    for c in s["cases"]:
+        summary = json.loads((tmp_path / "dask" / "dist" / c["run_dir"] / "summary.json")
+                             .read_text())
+        assert summary["mode"] == "distributed"
+    assert_same_tables(tmp_path / "local" / "dist", tmp_path / "dask" / "dist", "dist.csv",
+                       ignore=("msgs_",))
+
+
+@pytest.mark.slow
+@pytest.mark.integration
 def test_the_api_takes_a_client_and_leaves_it_open(cluster, tmp_path):
     import covtrack
 

@@ -28,22 +28,24 @@ def assert_refused(tmp_path: Path, text: str, message: str) -> None:
 TIMINGS = ("step_wall_ms",)  # the columns and summary keys that are wall-clock times
 
 
-def _drop_timings(path: Path) -> list[list[str]]:
+def _drop_timings(path: Path, prefixes: tuple[str, ...] = ()) -> list[list[str]]:
     import csv
 
     with open(path, newline="") as f:
         rows = list(csv.reader(f))
-    keep = [n for n, c in enumerate(rows[0]) if c not in TIMINGS]
+    keep = [n for n, c in enumerate(rows[0]) if c not in TIMINGS and not c.startswith(prefixes)]
     return [[r[n] for n in keep] for r in rows]
 
 
-def assert_same_tables(a: Path, b: Path, table: str) -> None:
+def assert_same_tables(a: Path, b: Path, table: str, ignore: tuple[str, ...] = ()) -> None:
     """The case tables of sweeps ``a`` and ``b`` are the same bytes once each ``run_dir`` cell
-    names its own folder; their step tables the same cells, wall-clock times aside."""
+    names its own folder; their step tables the same cells, wall-clock times and the columns
+    starting with one of ``ignore`` aside."""
     text_a = (a / table).read_text().replace(str(a), "SWEEP")
     text_b = (b / table).read_text().replace(str(b), "SWEEP")
     assert text_a == text_b
-    assert _drop_timings(a / "sweep_steps.csv") == _drop_timings(b / "sweep_steps.csv")
+    assert _drop_timings(a / "sweep_steps.csv", ignore) == _drop_timings(b / "sweep_steps.csv",
+                                                                          ignore)
 
 
 def assert_same_run_dirs(a: Path, b: Path, cases: list[str]) -> None:
