@@ -154,6 +154,50 @@ def test_an_interrupted_client_resumes_with_every_case_once(cluster, tmp_path, s
 
 @pytest.mark.slow
 @pytest.mark.integration
+def test_a_lost_scheduler_stops_the_sweep_in_one_line_and_resume_finishes_it(tmp_path):
+    text = spec("lost", "2.5, 2.75, 3.0, 3.25", 600)
+    local = _local(tmp_path, text)
+    path = write_sweep(tmp_path, text)
+    out = tmp_path / "dask" / "lost"
+    cmd = [sys.executable, "-m", "covtrack.supervisor.cli", "sweep"]
+    env = {**os.environ, "COVTRACK_PLOTS": "off"}
+    (tmp_path / "a").mkdir()
+    first = start_cluster(tmp_path / "a", 1)
+    try:
+        client = subprocess.Popen([*cmd, str(path), "--dask", first.address, "--out",
+                                   str(tmp_path / "dask"), "--no-progress"], env=env,
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 120
+        while len(ledger_lines(out)) < 1:
+            assert time.monotonic() < deadline and client.poll() is None
+            time.sleep(0.05)
+        os.killpg(first.procs[0].pid, signal.SIGKILL)  # the scheduler
+        _, err = client.communicate(timeout=120)
+    finally:
+        first.stop()
+    assert client.returncode == 1
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and f"the Dask scheduler {first.address} stopped running" in lines[0]
+    assert lines[0].endswith(f"covtrack sweep --resume {out} continues")
+    done = len(ledger_lines(out))
+    assert 1 <= done < 4
+    (tmp_path / "b").mkdir()
+    second = start_cluster(tmp_path / "b", 2)
+    try:
+        res = subprocess.run([*cmd, "--resume", str(out), "--dask", second.address,
+                              "--no-progress"], env=env, capture_output=True, text=True,
+                             timeout=300)
+    finally:
+        second.stop()
+    assert res.returncode == 0, res.stderr
+    assert sorted(e["case"] for e in ledger_lines(out)) == sorted(
+        c["case"] for c in json.loads((out / "sweep_cases.jsonl").read_text().splitlines()[0])
+        ["cases"])
+    assert_same_tables(local, out, "lost.csv")
+
+
+@pytest.mark.slow
+@pytest.mark.integration
 def test_failing_cases_are_named_and_the_others_complete(tmp_path):
     """A case that raises every time and one that kills its worker every time: both in
     sweep.json's ``failed`` with their parameters and error, the exit status 1, the others

@@ -157,6 +157,9 @@ def run_sweep(sw: Sweep, out_root: Path, *, workers: int | None = None,
         print(f"dask: {d['workers']} worker(s) on {d['scheduler']}", file=sys.stderr)
     try:
         ledger, todo = _start(sw, out, every, head, resume)
+        if progress and resume:
+            print(f"resume: {len(every) - len(todo)}/{len(every)} cases finished before, "
+                  f"{len(todo)} to run", file=sys.stderr)
         jobs = [Job(n, c, out / c.slug, distributed) for n, c in enumerate(todo)]
         run_jobs(executor, jobs, ledger, out, total=len(every), progress=progress)
         ran_on = executor.describe()

@@ -151,9 +151,15 @@ class DaskExecutor:
     name = "dask"
 
     def __init__(self, client, address: str, cluster=None, owned: bool = True):
+        import logging
+
         self.client, self.address, self.cluster, self.owned = client, address, cluster, owned
         self.retries: int | None = None
         self.workers: list[str] = []
+        # a lost scheduler is one line of ours (ExecutorLost), not the client's traceback
+        self._log = logging.getLogger("distributed.client")
+        self._level = self._log.level
+        self._log.setLevel(logging.CRITICAL)
 
     def check(self) -> None:
         """A worker is there, and every worker runs this covtrack."""
@@ -235,7 +241,10 @@ class DaskExecutor:
                     "error": describe(exc)}
 
     def close(self) -> None:
-        if self.owned:
-            self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
+        try:
+            if self.owned:
+                self.client.close()
+            if self.cluster is not None:
+                self.cluster.close()
+        finally:
+            self._log.setLevel(self._level)
