@@ -195,3 +195,37 @@ def test_a_local_sweep_never_loads_dask(tmp_path):
     loaded = json.loads(res.stdout.strip().splitlines()[-1])
     assert "covtrack.supervisor.study.sweep_exec" in loaded
     assert [m for m in loaded if m.split(".")[0] in ("dask", "distributed", "pyarrow")] == []
+
+
+@pytest.mark.slow
+@pytest.mark.integration
+def test_ctrl_c_stops_the_local_pool_at_once_and_resume_finishes_it(tmp_path):
+    """Ctrl-C in a terminal reaches the client and the pool's processes: the sweep stops
+    without starting the queued cases (status 130), and --resume runs each missing case once."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    path = write_sweep(tmp_path, TEXT.replace("steps = 5", "steps = 800"))
+    out = tmp_path / "out" / "r"
+    cmd = [sys.executable, "-m", "covtrack.supervisor.cli", "sweep"]
+    env = {**os.environ, "COVTRACK_PLOTS": "off"}
+    p = subprocess.Popen([*cmd, str(path), "--workers", "2", "--out", str(tmp_path / "out"),
+                          "--no-progress"], env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while len(ledger_lines(out)) < 1:
+        assert time.monotonic() < deadline and p.poll() is None
+        time.sleep(0.05)
+    os.killpg(p.pid, signal.SIGINT)  # as the terminal sends it: to the whole process group
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130 and f"covtrack sweep --resume {out} continues" in err
+    done = [e["case"] for e in ledger_lines(out)]
+    assert 1 <= len(done) < 6
+    res = subprocess.run([*cmd, "--resume", str(out), "--workers", "2", "--no-progress"],
+                         env=env, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    cases = [e["case"] for e in ledger_lines(out)]
+    assert cases[:len(done)] == done and sorted(cases) == SLUGS

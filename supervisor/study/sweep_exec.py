@@ -75,6 +75,16 @@ def _local_case(sc: Scenario, out: Path, distributed: bool, run_id: str) -> dict
             "worker": f"{socket.gethostname()} pid {os.getpid()}", "attempts": 1}
 
 
+def _pool_case(sc: Scenario, out: Path, distributed: bool, run_id: str) -> dict:
+    """``_local_case`` in a pool process: a Ctrl-C that reached it (the terminal's process
+    group) ends the process once the case's summary is written, so that it starts no queued
+    case; the pool, broken, stops its other processes, and the client stops the sweep."""
+    try:
+        return _local_case(sc, out, distributed, run_id)
+    except KeyboardInterrupt:
+        os._exit(130)
+
+
 class LocalExecutor:
     """This process (``workers`` = 1) or a pool of ``workers`` spawned processes."""
 
@@ -99,7 +109,7 @@ class LocalExecutor:
         ctx = multiprocessing.get_context("spawn")
         pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx)
         try:
-            futures = {pool.submit(_local_case, j.case.scenario, j.run_dir, j.distributed,
+            futures = {pool.submit(_pool_case, j.case.scenario, j.run_dir, j.distributed,
                                    j.run_id): j for j in jobs}
             for fut in as_completed(futures):
                 try:
@@ -137,6 +147,11 @@ def ledger_entry(job: Job, result: dict, executor: str) -> dict:
             "worker": result.get("worker"), "wall_time_s": result.get("wall_time_s")}
 
 
+def _finished(ledger: Ledger) -> int:
+    """The cases on disk in the ledger (a Ctrl-C may land between its write and its count)."""
+    return len(Ledger.read(ledger.path.parent).done)
+
+
 def run_jobs(executor, jobs: list[Job], ledger: Ledger, out: Path, *, total: int,
              progress: bool) -> None:
     """Run ``jobs`` on ``executor``; write and record each finished case as it comes.
@@ -157,10 +172,10 @@ def run_jobs(executor, jobs: list[Job], ledger: Ledger, out: Path, *, total: int
             bar.update(note=f"{failed} failed" if failed else "")
     except KeyboardInterrupt:
         bar.end()
-        raise SweepStopped(out, len(ledger.done), total, "interrupted",
+        raise SweepStopped(out, _finished(ledger), total, "interrupted",
                            interrupted=True) from None
     except ExecutorLost as exc:
         bar.end()
-        raise SweepStopped(out, len(ledger.done), total, str(exc)) from None
+        raise SweepStopped(out, _finished(ledger), total, str(exc)) from None
     finally:
         bar.end()
