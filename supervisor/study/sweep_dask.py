@@ -74,15 +74,25 @@ def _check_address(address: str) -> None:
 
 
 def _local_cluster(workers: int):
+    """A LocalCluster on 127.0.0.1 whose worker processes ignore SIGINT: a Ctrl-C in the
+    terminal reaches the whole process group, and the client alone stops the sweep (and the
+    cluster) instead of every worker printing its KeyboardInterrupt."""
     import logging
+    import signal
 
     import dask
     from distributed import LocalCluster
 
-    with dask.config.set({"distributed.scheduler.allowed-failures": RETRIES_LOCAL}):
-        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                            host="127.0.0.1", scheduler_port=0,
-                            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:  # a spawned interpreter keeps an ignored SIGINT ignored
+        with dask.config.set({"distributed.scheduler.allowed-failures": RETRIES_LOCAL}):
+            return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                host="127.0.0.1", scheduler_port=0,
+                                dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, old)
 
 
 def _allowed_failures(dask_scheduler=None) -> int:
