@@ -191,7 +191,7 @@ def test_a_lost_scheduler_stops_the_sweep_in_one_line_and_resume_finishes_it(tmp
         second.stop()
     assert res.returncode == 0, res.stderr
     assert sorted(e["case"] for e in ledger_lines(out)) == sorted(
-        c["case"] for c in json.loads((out / "sweep_cases.jsonl").read_text().splitlines()[0])
+        c["case"] for c in json.loads((out / "sweep_ledger.jsonl").read_text().splitlines()[0])
         ["cases"])
     assert_same_tables(local, out, "lost.csv")
 

@@ -55,7 +55,7 @@ def _fail_at(monkeypatch, radius: float, exc: BaseException) -> list[str]:
 
 def test_the_ledger_has_the_sweep_and_every_finished_case_once(tmp_path):
     s, out = _run(tmp_path)
-    lines = (out / "sweep_cases.jsonl").read_text().splitlines()
+    lines = (out / "sweep_ledger.jsonl").read_text().splitlines()
     head = json.loads(lines[0])
     assert [c["case"] for c in head["cases"]] == SLUGS
     assert (head["steps"], head["seeds"], head["mode"], head["limit"]) == (5, [0, 1],
@@ -63,7 +63,7 @@ def test_the_ledger_has_the_sweep_and_every_finished_case_once(tmp_path):
     assert sorted(e["case"] for e in ledger_lines(out)) == SLUGS
     assert {(e["outcome"], e["attempts"], e["executor"]) for e in ledger_lines(out)} == {
         ("completed", 1, "local")}
-    assert s["ledger"] == "sweep_cases.jsonl" and s["failed"] == []
+    assert s["ledger"] == "sweep_ledger.jsonl" and s["failed"] == []
     assert s["executor"] == {"executor": "local", "workers": 1}
 
 
@@ -71,11 +71,11 @@ def test_resume_runs_what_a_killed_client_left_and_keeps_the_rest(tmp_path, monk
     s, out = _run(tmp_path)
     table = (out / "r.csv").read_bytes()
     kept = {c: (out / c / "summary.json").read_bytes() for c in SLUGS[:2]}
-    ledger = (out / "sweep_cases.jsonl").read_text().splitlines()
+    ledger = (out / "sweep_ledger.jsonl").read_text().splitlines()
     first_two = [ln for ln in ledger[1:] if json.loads(ln)["case"] in SLUGS[:2]]
     # as a client killed mid-sweep leaves it: two cases recorded, a line cut short, a run
     # directory half written, the rest not started
-    (out / "sweep_cases.jsonl").write_text("\n".join([ledger[0], *first_two]) + "\n"
+    (out / "sweep_ledger.jsonl").write_text("\n".join([ledger[0], *first_two]) + "\n"
                                            + ledger[3][:20])
     for c in SLUGS[3:]:
         import shutil
@@ -113,7 +113,7 @@ def test_an_interrupted_sweep_says_how_to_resume_and_resume_finishes_it(tmp_path
 def test_resume_refuses_a_sweep_file_that_changed(tmp_path):
     _, out = _run(tmp_path)
     write_sweep(tmp_path, TEXT.replace("3.5]", "4.0]"))
-    with pytest.raises(ScenarioError, match=r"sweep_cases.jsonl: case 02_3p5_seed0: the sweep "
+    with pytest.raises(ScenarioError, match=r"sweep_ledger.jsonl: case 02_3p5_seed0: the sweep "
                                             "file .* no longer gives the cases"):
         sweep.resume_sweep(out, workers=1, progress=False)
     write_sweep(tmp_path, TEXT.replace("steps = 5", "steps = 5\nset = "
@@ -126,7 +126,7 @@ def test_resume_refuses_a_sweep_file_that_changed(tmp_path):
     (["--resume", "X", "--steps", "3"], "--steps: a resumed sweep keeps the settings"),
     (["s.toml", "--resume", "X"], "give a sweep file, or --resume SWEEP_DIR (not both)"),
     ([], "a sweep file is required"),
-    (["--resume", "nope"], "nope/sweep_cases.jsonl: no such file"),
+    (["--resume", "nope"], "nope/sweep_ledger.jsonl: no such file"),
 ])
 def test_bad_resume_command_lines_are_one_line(tmp_path, capsys, monkeypatch, argv, message):
     monkeypatch.chdir(tmp_path)

@@ -8,7 +8,7 @@ run centralised in a pool of ``spawn``-ed worker processes, or with ``--distribu
 processes, one case after the other; with ``--dask`` on a Dask cluster (``sweep_exec``,
 ``sweep_dask``).  ``<out>/<name>/`` gets one run directory per case, the figures,
 ``<name>.csv`` (one row per case; ``sweep_table``), ``sweep_steps.csv`` (one row per case and
-step), the ledger ``sweep_cases.jsonl`` that ``--resume`` reads (``sweep_ledger``),
+step), the ledger ``sweep_ledger.jsonl`` that ``--resume`` reads (``sweep_ledger``),
 ``sweep.json``, and with ``[limit]`` the trackable limit (``sweep_outputs``;
 ``docs/reproduction.md`` has the format and the outputs, ``docs/studies.md`` the executors).
 """

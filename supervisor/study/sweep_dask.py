@@ -2,9 +2,9 @@
 
 ``connect`` reaches the scheduler (``tcp://HOST:8786``, a ``distributed.Client``, or ``local``:
 a ``LocalCluster`` of worker processes on 127.0.0.1), waits for a worker and checks that every
-worker runs this covtrack (``identity``: the version and a SHA-256 of its Python sources), all
-before the sweep folder is touched; a failure is one ``DaskUnavailable`` line naming the
-address.  ``DaskExecutor.run`` submits one task per case.  A task (``run_remote``) carries the
+worker runs this covtrack (``identity``: the version and a SHA-256 of its Python sources; and
+the same numpy and scipy), all before the sweep folder is touched; a failure is one
+``DaskUnavailable`` line naming the address.  ``DaskExecutor.run`` submits one task per case.  A task (``run_remote``) carries the
 case's scenario text, runs the case in a temporary folder of the worker (centralised, or with
 ``--distributed`` as real processes started on that worker) and returns the run's outcome and
 every file of its run directory; the client writes them (``sweep_exec.run_jobs``).  No shared
@@ -48,9 +48,14 @@ class DaskUnavailable(ConnectionError):
 
 @cache
 def identity() -> dict:
-    """This process's covtrack: its version and the SHA-256 of its Python sources."""
+    """This process's covtrack (its version and the SHA-256 of its Python sources) and the
+    numpy and scipy that compute the results: a worker must have the same to give the same
+    results bit for bit."""
     import importlib.metadata
     import pkgutil
+
+    import numpy
+    import scipy
 
     import covtrack
 
@@ -60,11 +65,13 @@ def identity() -> dict:
         base = Path(mod.module_finder.path) / mod.name.rsplit(".", 1)[-1]
         path = base / "__init__.py" if mod.ispkg else base.with_suffix(".py")
         h.update(mod.name.encode() + b"\0" + path.read_bytes() + b"\0")
-    return {"version": importlib.metadata.version("covtrack"), "sources": h.hexdigest()}
+    return {"version": importlib.metadata.version("covtrack"), "sources": h.hexdigest(),
+            "numpy": numpy.__version__, "scipy": scipy.__version__}
 
 
 def _describe(ident: dict) -> str:
-    return f"covtrack {ident['version']} (sources {ident['sources'][:12]})"
+    return (f"covtrack {ident.get('version')} (sources {str(ident.get('sources'))[:12]}) "
+            f"with numpy {ident.get('numpy')}, scipy {ident.get('scipy')}")
 
 
 def _check_address(address: str) -> None:

@@ -32,7 +32,7 @@ class SweepStopped(Exception):
     def __init__(self, out: Path, done: int, total: int, reason: str, interrupted: bool = False):
         self.out, self.done, self.total, self.interrupted = Path(out), done, total, interrupted
         super().__init__(f"{reason}; {done}/{total} cases finished, recorded in "
-                         f"{Path(out) / 'sweep_cases.jsonl'}: covtrack sweep --resume {out} "
+                         f"{Path(out) / 'sweep_ledger.jsonl'}: covtrack sweep --resume {out} "
                          "continues")
 
 

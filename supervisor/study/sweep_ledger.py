@@ -1,4 +1,4 @@
-"""A sweep's ledger, ``SWEEP_DIR/sweep_cases.jsonl``: what makes ``covtrack sweep --resume``.
+"""A sweep's ledger, ``SWEEP_DIR/sweep_ledger.jsonl``: what makes ``covtrack sweep --resume``.
 
 The first line is the header: the sweep as it was asked for (sweep file, steps, ``--set``
 items, seeds, the ``[limit]`` grid on or off, centralised or distributed) and every case it
@@ -26,7 +26,7 @@ from covtrack.common.scenario.schema import ScenarioError, dumps
 from covtrack.supervisor.study.sweep_cases import Case
 from covtrack.supervisor.study.sweep_spec import Sweep
 
-LEDGER = "sweep_cases.jsonl"
+LEDGER = "sweep_ledger.jsonl"
 FORMAT = 1
 
 

@@ -6,4 +6,5 @@ from __future__ import annotations
 def dask_setup(worker) -> None:
     from covtrack.supervisor.study import sweep_dask
 
-    sweep_dask.identity = lambda: {"version": "0.0.1", "sources": "0" * 64}
+    real = sweep_dask.identity()
+    sweep_dask.identity = lambda: {**real, "version": "0.0.1", "sources": "0" * 64}

@@ -71,7 +71,7 @@ def ledger_lines(out: Path) -> list[dict]:
     """The finished cases of a sweep's ledger (a line cut short is not one)."""
     import json
 
-    path = out / "sweep_cases.jsonl"
+    path = out / "sweep_ledger.jsonl"
     if not path.exists():
         return []
     out_lines = []
