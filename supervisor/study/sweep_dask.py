@@ -4,11 +4,11 @@
 a ``LocalCluster`` of worker processes on 127.0.0.1), waits for a worker and checks that every
 worker runs this covtrack (``identity``: the version and a SHA-256 of its Python sources; and
 the same numpy and scipy), all before the sweep folder is touched; a failure is one
-``DaskUnavailable`` line naming the address.  ``DaskExecutor.run`` submits one task per case.  A task (``run_remote``) carries the
-case's scenario text, runs the case in a temporary folder of the worker (centralised, or with
-``--distributed`` as real processes started on that worker) and returns the run's outcome and
-every file of its run directory; the client writes them (``sweep_exec.run_jobs``).  No shared
-filesystem is assumed.
+``DaskUnavailable`` line naming the address.  ``DaskExecutor.run`` submits one task per case.
+A task (``run_remote``) carries the case's scenario text, runs the case in a temporary folder
+of the worker (centralised, or with ``--distributed`` as real processes started on that
+worker) and returns the run's outcome and every file of its run directory; the client writes
+them (``sweep_exec.run_jobs``).  No shared filesystem is assumed.
 
 A case whose worker dies is run again by the scheduler on another worker, up to its
 ``allowed-failures`` times (``RETRIES_LOCAL`` = 2 on ``--dask local``; Dask's default 3 on a
