@@ -229,3 +229,18 @@ def test_ctrl_c_stops_the_local_pool_at_once_and_resume_finishes_it(tmp_path):
     assert res.returncode == 0, res.stderr
     cases = [e["case"] for e in ledger_lines(out)]
     assert cases[:len(done)] == done and sorted(cases) == SLUGS
+
+
+def test_the_api_resumes_a_sweep_of_the_same_file(tmp_path, monkeypatch):
+    import covtrack
+
+    path = write_sweep(tmp_path, TEXT)
+    started = _fail_at(monkeypatch, 3.5, KeyboardInterrupt())
+    with pytest.raises(sweep.SweepStopped, match="interrupted; 4/6 cases finished"):
+        covtrack.sweep(path, out=tmp_path / "out", workers=1)
+    monkeypatch.undo()
+    started = _fail_at(monkeypatch, -1.0, RuntimeError())
+    s = covtrack.sweep(path, out=tmp_path / "out", workers=1, resume=True)
+    assert started == ["r-02_3p5_seed0", "r-02_3p5_seed1"]
+    assert [c["outcome"] for c in s["cases"]] == ["completed"] * 6
+    assert sorted(e["case"] for e in ledger_lines(tmp_path / "out" / "r")) == SLUGS
