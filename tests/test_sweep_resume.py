@@ -176,6 +176,17 @@ def test_the_table_as_typed_rows_a_dataframe_and_parquet(tmp_path, monkeypatch):
     assert s["table_parquet"] is None and not (out / "r.parquet").exists()
 
 
+def test_a_large_table_without_pyarrow_is_the_csv_and_one_line(tmp_path, monkeypatch, capsys):
+    import sys
+
+    monkeypatch.setattr(sweep, "PARQUET_ROWS", 6)
+    monkeypatch.setitem(sys.modules, "pyarrow", None)  # import pyarrow: ImportError
+    s, out = _run(tmp_path)
+    assert s["table_parquet"] is None and not (out / "r.parquet").exists()
+    assert (out / "r.csv").exists()
+    assert "6 rows, but no r.parquet: pyarrow is not installed" in capsys.readouterr().err
+
+
 def test_a_local_sweep_never_loads_dask(tmp_path):
     """A whole local sweep (a pool of two processes) in a fresh interpreter: no dask,
     distributed or pyarrow in its sys.modules at the end."""

@@ -183,6 +183,11 @@ def _write_outputs(sw: Sweep, out: Path, cases: list[Case], extra: list[Case], l
         types = column_types(cols, {a.key: list(a.values) for a in sw.axes})
         if write_parquet(out / f"{sw.name}.parquet", cols, rows, types):
             parquet = f"{sw.name}.parquet"
+        else:
+            print(f"covtrack: {len(rows)} rows, but no {sw.name}.parquet: pyarrow is not "
+                  "installed (pip install 'covtrack[dask]')", file=sys.stderr)
+    failed = [_failure(sw, c, ledger.done[c.slug]) for c in (*cases, *extra)
+              if ledger.done[c.slug]["outcome"] != "completed"]
     summary = {"sweep": sw.name, "source": str(Path(sw.source).resolve()), "base": str(sw.base),
                "sets": list(sw.cli_sets), "key": sw.key,
                "keys": list(sw.keys), "mode": "distributed" if distributed else "centralized",
@@ -191,10 +196,7 @@ def _write_outputs(sw: Sweep, out: Path, cases: list[Case], extra: list[Case], l
                "replicates": ({"seeds": list(sw.seeds), "keys": list(sw.seed_keys)}
                               if sw.seeds else None),
                "cases": [_case_entry(sw, c, r) for c, r in pairs],
-               "failed": [_failure(sw, c, r) for c, r in zip([*cases, *extra],
-                                                             [ledger.done[c.slug] for c in
-                                                              (*cases, *extra)], strict=True)
-                          if r["outcome"] != "completed"],
+               "failed": failed,
                "figures": figures(sw, out, cases), "table": f"{sw.name}.csv",
                "table_parquet": parquet, "steps_table": STEPS_TABLE,
                "steps_table_rows": n_steps, "ledger": LEDGER}
