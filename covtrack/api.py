@@ -154,13 +154,17 @@ def _in_memory(sc: Scenario, run_id: str, opts: RunOptions) -> Run:
 def sweep(sweep_file: str | Path, *, out: str | Path = "runs/sweeps",
           workers: int | None = None, distributed: bool = False, steps: int | None = None,
           seeds: Iterable[int] | str | None = None, overrides: Iterable[str] | Mapping = (),
-          limit: bool = True, progress: bool = True) -> Sweep:
+          limit: bool = True, progress: bool = True, dask=None,
+          resume: bool = False) -> Sweep:
     """``covtrack sweep SWEEP_FILE``: run a sweep file (or a shipped sweep's name,
     ``"velocity"``); the ``Sweep`` it wrote under ``out/<name>``.  ``seeds``: replicates,
     replacing the file's (``[0, 1, 2]`` or ``"0-2"``, as ``--seeds``); ``overrides``: ``--set``
     items for every case; ``limit=False`` is ``--no-limit``.  With ``workers`` > 1 (the
     default: one per CPU) the cases run in spawned processes, which import the calling script:
-    a script needs the ``if __name__ == "__main__":`` guard."""
+    a script needs the ``if __name__ == "__main__":`` guard.  ``dask``: run the cases on a
+    Dask cluster: a scheduler address, ``"local"`` (a LocalCluster of ``workers`` processes)
+    or a ``distributed.Client`` (``--dask``); ``resume=True``: continue the interrupted sweep
+    of this file in ``out`` (``--resume``)."""
     import argparse
 
     from covtrack.supervisor import preflight
@@ -185,7 +189,7 @@ def sweep(sweep_file: str | Path, *, out: str | Path = "runs/sweeps",
         raise blamed(exc, items) from None
     as_param(preflight.out_dir, Path(out), None, "out")
     summary = study.run_sweep(sw, Path(out), workers=workers, distributed=distributed,
-                              progress=progress, limit=limit)
+                              progress=progress, limit=limit, dask=dask, resume=resume)
     return Sweep(Path(out) / sw.name, summary)
 
 

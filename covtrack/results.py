@@ -245,10 +245,11 @@ class Sweep:
     @property
     def table(self):
         """``<name>.csv`` as a pandas DataFrame: one row per case and seed, a column per varied
-        key (``true`` / ``false`` read as booleans)."""
-        pd = _pandas("Sweep.table")
-        return pd.read_csv(self.path / self.summary["table"], true_values=["true"],
-                           false_values=["false"])
+        key, typed as ``supervisor.study.sweep_table.column_types`` says (docs/studies.md)."""
+        _pandas("Sweep.table")
+        from covtrack.supervisor.study.sweep_table import read_table
+
+        return read_table(self.path)
 
     def run(self, case: int) -> Run:
         """The run of case number ``case`` (an index into ``cases``)."""
