@@ -176,7 +176,9 @@ def sweep(sweep_file: str | Path, *, out: str | Path = "runs/sweeps",
             seeds = study._seeds(seeds)
         except argparse.ArgumentTypeError as exc:
             raise UsageError(f"seeds: {exc}") from None
-    as_param(study._check_args, argparse.Namespace(workers=workers, distributed=distributed))
+    as_param(study._check_args, argparse.Namespace(
+        sweep_file=sweep_file, resume=None, dask=None if dask is None else str(dask),
+        workers=workers, distributed=distributed))
     try:
         path = resolve(str(sweep_file), "sweeps")
     except ScenarioError as exc:

@@ -102,7 +102,8 @@ def test_api_sweep_runs_the_cases_a_run_with_their_overrides_repeats(tmp_path):
     assert s.warnings == []  # the seeds reach the noise: no warning
     table = s.table  # the sweep's CSV: one row per case and seed, a column per varied key
     assert len(table) == 4 and table["agents.sensing_radius_m"].tolist() == [2.5, 2.5, 3.0, 3.0]
-    assert table["seed"].tolist() == [4, 9, 4, 9] and table["final_connected"].dtype == bool
+    assert table["seed"].tolist() == [4, 9, 4, 9]
+    assert str(table["final_connected"].dtype) == "boolean"  # nullable: a failed case's is empty
     assert table["final_cost_H"].dtype == "float64"
     assert "Sweep('a', centralized, 4 cases (4 completed), keys agents.sensing_radius_m" \
         in repr(s)
