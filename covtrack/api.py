@@ -170,13 +170,14 @@ def sweep(sweep_file: str | Path, *, out: str | Path = "runs/sweeps",
     from covtrack.supervisor import preflight
     from covtrack.supervisor.shipped import resolve
     from covtrack.supervisor.study import sweep as study
+    from covtrack.supervisor.study import sweep_cli
 
     if isinstance(seeds, str):
         try:
-            seeds = study._seeds(seeds)
+            seeds = sweep_cli.parse_seeds(seeds)
         except argparse.ArgumentTypeError as exc:
             raise UsageError(f"seeds: {exc}") from None
-    as_param(study._check_args, argparse.Namespace(
+    as_param(sweep_cli.check_args, argparse.Namespace(
         sweep_file=sweep_file, resume=None, dask=None if dask is None else str(dask),
         workers=workers, distributed=distributed))
     try:

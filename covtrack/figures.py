@@ -115,7 +115,7 @@ def diagnostics_figure(run, *, axes=None, style: str = "paper", width: float | N
 
 
 def _sweep(sweep):
-    from covtrack.supervisor.study.sweep_outputs import finished
+    from covtrack.supervisor.study.sweep_curves import finished
 
     path = _path(sweep)
     if not (path / "sweep.json").is_file():
@@ -129,7 +129,7 @@ def sweep_figure(sweep, metric: str | None = None, *, ax=None, style: str = "pap
     with replicates the mean and a band of ± one sd, or "identical replicates" when every
     seed gave the same values."""
     from covtrack.supervisor.output.figure_style import style_context
-    from covtrack.supervisor.study.sweep_outputs import curve_figure, figure_names
+    from covtrack.supervisor.study.sweep_curves import curve_figure, figure_names
 
     look = _look(style, width, font_size)
     path, sw, cases = _sweep(sweep)
@@ -148,7 +148,7 @@ def sweep_layouts_figure(sweep, *, axes=None, style: str = "paper", width: float
     grid point."""
     from covtrack.supervisor.output.figure_style import style_context
     from covtrack.supervisor.output.sweep_figures import sweep_layouts_figure as draw
-    from covtrack.supervisor.study.sweep_outputs import layout_cases
+    from covtrack.supervisor.study.sweep_curves import layout_cases
 
     look = _look(style, width, font_size)
     path, sw, cases = _sweep(sweep)

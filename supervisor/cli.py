@@ -29,7 +29,7 @@ from covtrack.supervisor.cli_hints import CliParser, blame_flag
 from covtrack.supervisor.deploy import compose
 from covtrack.supervisor.output import figures_cli
 from covtrack.supervisor.output.report import report_end, report_interrupted
-from covtrack.supervisor.study import sweep
+from covtrack.supervisor.study import sweep_cli
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,7 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_run(sub)
     shipped.add_parser(sub)
     add_compare(sub)
-    sweep.add_parser(sub)
+    sweep_cli.add_parser(sub)
     figures_cli.add_parser(sub)
     add_processes(sub)
     compose.add_parser(sub)
@@ -209,7 +209,7 @@ def cmd_compare(args) -> int:
 COMMANDS = {"run": cmd_run, "scenarios": shipped.cmd_scenarios, "compare": cmd_compare,
             **process_cli.COMMANDS, "supervisor": cmd_supervisor, "resume": cmd_resume,
             "view": cmd_view, "compose": compose.cmd_compose,
-            "sweep": sweep.cmd_sweep, "plot": figures_cli.cmd_plot}
+            "sweep": sweep_cli.cmd_sweep, "plot": figures_cli.cmd_plot}
 
 
 def main(argv: list[str] | None = None) -> int:

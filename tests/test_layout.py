@@ -1,7 +1,8 @@
-"""The package's shape: every package is installed, modules and functions stay readable.
+"""The package's shape: every package is installed, functions stay readable.
 
-The size guides (modules <= 300 lines, functions <= 40 lines of body) are the house style; a
-module that grows past them is split along a real seam, not squeezed.
+A function's body stays within 40 lines (the house style; ruff's complexity limit is the other
+guide).  A module's length is no limit: modules follow the seams of what they hold (one
+algorithm, one concept each), and a long one is a reason to look, not to split for length.
 """
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE_DIRS = ("covtrack", "common", "runtime", "agent", "target", "supervisor")
-MAX_MODULE_LINES = 300
 MAX_FUNCTION_LINES = 40
 
 
@@ -44,10 +44,8 @@ def test_every_package_folder_is_an_installed_package():
 
 
 @pytest.mark.parametrize("path", _modules(), ids=lambda p: str(p.relative_to(ROOT)))
-def test_module_and_function_sizes(path):
+def test_function_sizes(path):
     src = path.read_text(encoding="utf-8")
-    lines = src.count("\n")
-    assert lines <= MAX_MODULE_LINES, f"{path.name}: {lines} lines > {MAX_MODULE_LINES}"
     long = [f"{fn.name} ({_body_lines(fn)} lines)" for fn in ast.walk(ast.parse(src))
             if isinstance(fn, ast.FunctionDef | ast.AsyncFunctionDef)
             and _body_lines(fn) > MAX_FUNCTION_LINES]

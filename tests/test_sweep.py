@@ -13,7 +13,7 @@ import pytest
 
 from covtrack.common.scenario.schema import ScenarioError, load
 from covtrack.supervisor.output.rundir import metric_columns, read_metrics
-from covtrack.supervisor.study import sweep
+from covtrack.supervisor.study import sweep, sweep_cli
 from tests.support.sweeps import assert_refused, write_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -269,7 +269,7 @@ def test_bad_case_names_the_sweep_file_and_the_key(tmp_path, vary, message):
 
 def test_main_reports_a_bad_file_with_status_2(tmp_path, capsys):
     path = write_sweep(tmp_path, _sweep_text(vary='values = [1.0]'))
-    assert sweep.main([str(path), "--out", str(tmp_path / "out")]) == 2
+    assert sweep_cli.main([str(path), "--out", str(tmp_path / "out")]) == 2
     assert "vary.key: required key is missing" in capsys.readouterr().err
 
 
@@ -302,7 +302,7 @@ def test_add_parser_wires_the_sweep_subcommand():
     import argparse
 
     parser = argparse.ArgumentParser(prog="covtrack")
-    sweep.add_parser(parser.add_subparsers(dest="command", required=True))
+    sweep_cli.add_parser(parser.add_subparsers(dest="command", required=True))
     args = parser.parse_args(["sweep", "v.toml", "--workers", "3", "--distributed", "--steps",
                               "9", "--set", "agents.sensing_radius_m=2.0", "--no-limit"])
     assert (args.command, args.sweep_file, args.workers, args.distributed, args.steps) == (

@@ -16,7 +16,7 @@ from covtrack.supervisor.output import sweep_figures
 from covtrack.supervisor.output.figure_series import sweep_figure
 from covtrack.supervisor.output.figure_style import paper_style
 from covtrack.supervisor.output.rundir import read_metrics
-from covtrack.supervisor.study import sweep, sweep_outputs
+from covtrack.supervisor.study import sweep, sweep_cli, sweep_curves
 from tests.support.sweeps import assert_refused, write_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -102,7 +102,7 @@ def test_the_steps_table_holds_every_case_and_step(grid):
 def test_the_figure_draws_the_mean_and_a_band_of_one_sd_per_point(grid):
     sw, out, _ = grid
     cases = sweep.expand(sw)
-    args = sweep_outputs.curves(sw, cases, out, "sum_dist_to_center")
+    args = sweep_curves.curves(sw, cases, out, "sum_dist_to_center")
     label = cases[0].label
     runs = [[r["sum_dist_to_center"] for r in read_metrics(out / c.slug)] for c in cases[:3]]
     for k in range(4):
@@ -133,12 +133,12 @@ def test_a_two_key_grid_lays_its_final_layouts_out_as_the_grid(grid, monkeypatch
     monkeypatch.setattr(sweep_figures, "sweep_layouts_figure",
                         lambda cases, title=None, shape=None, **kw: shapes.append(shape) or
                         real(cases, title, shape, **kw))
-    sweep_outputs.figures(sw, out, sweep.expand(sw))
+    sweep_curves.figures(sw, out, sweep.expand(sw))
     assert shapes == [(2, 2)]  # rows: the first key's values, columns: the second's
 
 
 def test_mean_sd_of_ragged_runs():
-    mean, sd = sweep_outputs._mean_sd([[1.0, 2.0, 3.0], [3.0, 4.0]])
+    mean, sd = sweep_curves.mean_sd([[1.0, 2.0, 3.0], [3.0, 4.0]])
     assert mean == [2.0, 3.0, 3.0]
     assert sd[:2] == pytest.approx([math.sqrt(2), math.sqrt(2)]) and math.isnan(sd[2])
 
@@ -149,7 +149,7 @@ def test_fault_seed_replicates_and_the_seeds_flag(tmp_path):
     assert sw.seeds == (3, 4, 8) and sw.seed_keys == ("run.seed", "faults.seed")
     case = sweep.expand(sw)[2]
     assert (case.scenario.run.seed, case.scenario.faults.seed) == (8, 8)
-    assert sweep._seeds("0-3") == (0, 1, 2, 3) and sweep._seeds("5,-2") == (5, -2)
+    assert sweep_cli.parse_seeds("0-3") == (0, 1, 2, 3) and sweep_cli.parse_seeds("5,-2") == (5, -2)
 
 
 def test_an_old_single_key_file_has_no_replicates(tmp_path):

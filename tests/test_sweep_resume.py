@@ -11,7 +11,7 @@ import pytest
 
 from covtrack.common.scenario.schema import ScenarioError
 from covtrack.supervisor.run import central
-from covtrack.supervisor.study import sweep, sweep_table
+from covtrack.supervisor.study import sweep, sweep_cli, sweep_table
 from tests.support.sweeps import ledger_lines, write_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -97,14 +97,14 @@ def test_an_interrupted_sweep_says_how_to_resume_and_resume_finishes_it(tmp_path
                                                                        monkeypatch, capsys):
     _fail_at(monkeypatch, 3.0, KeyboardInterrupt())
     path = write_sweep(tmp_path, TEXT)
-    assert sweep.main([str(path), "--out", str(tmp_path / "out"), "--workers", "1",
+    assert sweep_cli.main([str(path), "--out", str(tmp_path / "out"), "--workers", "1",
                        "--no-progress"]) == 130
     out = tmp_path / "out" / "r"
     assert "interrupted; 2/6 cases finished" in capsys.readouterr().err
     assert [e["case"] for e in ledger_lines(out)] == SLUGS[:2]
     assert not (out / "sweep.json").exists()
     monkeypatch.undo()
-    assert sweep.main(["--resume", str(out), "--workers", "1", "--no-progress"]) == 0
+    assert sweep_cli.main(["--resume", str(out), "--workers", "1", "--no-progress"]) == 0
     assert [e["case"] for e in ledger_lines(out)] == SLUGS
     meta = json.loads((out / "sweep.json").read_text())
     assert [c["outcome"] for c in meta["cases"]] == ["completed"] * 6
@@ -130,7 +130,7 @@ def test_resume_refuses_a_sweep_file_that_changed(tmp_path):
 ])
 def test_bad_resume_command_lines_are_one_line(tmp_path, capsys, monkeypatch, argv, message):
     monkeypatch.chdir(tmp_path)
-    assert sweep.main(argv) == 2
+    assert sweep_cli.main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
 
@@ -138,7 +138,7 @@ def test_bad_resume_command_lines_are_one_line(tmp_path, capsys, monkeypatch, ar
 def test_a_failing_case_is_named_and_the_others_complete(tmp_path, monkeypatch, capsys):
     _fail_at(monkeypatch, 3.0, RuntimeError("the sensor exploded"))
     path = write_sweep(tmp_path, TEXT)
-    assert sweep.main([str(path), "--out", str(tmp_path / "out"), "--workers", "1",
+    assert sweep_cli.main([str(path), "--out", str(tmp_path / "out"), "--workers", "1",
                        "--no-progress"]) == 1
     err = capsys.readouterr().err
     assert "case 01_3_seed0 (agents.sensing_radius_m = 3.0, seed 0) failed after 1 " \

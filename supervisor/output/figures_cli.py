@@ -12,7 +12,7 @@ the layout step by step instead, ``plots/run.gif`` (and ``run.mp4`` with ffmpeg;
 
 A sweep's folder (it holds ``sweep.json``) gets its curves and layouts figures again, drawn from
 its cases' run directories into ``SWEEP_DIR/plots/``, where ``covtrack sweep`` writes them
-(``sweep_outputs.replot_sweep``).
+(``sweep_curves.replot_sweep``).
 
 Every file written is printed, one a line.  matplotlib is imported only when the command runs
 (the CLI module is imported by the robot processes too).
@@ -104,7 +104,7 @@ def replot(run_dir: str | Path, formats="png", *, style: str = "paper",
         if animate:
             raise ScenarioError(f"--animate: {run_dir} is a sweep's folder; animate one of its "
                                 "run directories")
-        from covtrack.supervisor.study.sweep_outputs import replot_sweep
+        from covtrack.supervisor.study.sweep_curves import replot_sweep
 
         return replot_sweep(run_dir, fmts, style=look)
     if max_frames is not None and not animate:
