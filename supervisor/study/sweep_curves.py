@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from covtrack.supervisor.output.readers import read_metrics
 from covtrack.supervisor.study.sweep_cases import Case
 from covtrack.supervisor.study.sweep_outputs import case_metrics
 from covtrack.supervisor.study.sweep_spec import Sweep, label
@@ -72,7 +71,7 @@ def identical_replicates(sw: Sweep, cases: list[Case], out: Path) -> bool:
     points: dict[int, list[list[dict]]] = {}
     for c in cases:
         rows = [{k: v for k, v in r.items() if k not in IDENTICAL_KEYS_SKIPPED}
-                for r in read_metrics(out / c.slug)]
+                for r in case_metrics(out / c.slug)]
         points.setdefault(c.point, []).append(rows)
     return all(_same_rows(runs[0], other) for runs in points.values() for other in runs[1:])
 
