@@ -215,13 +215,14 @@ ENUMS = {("agents", "kinematics"): ("integrator", "unicycle"),
          ("tracking", "method"): METHODS,
          ("faults", "policy"): ("respawn", "drop"),
          ("faults", "delivery"): DELIVERIES,
+         ("ros2", "range"): ("localhost", "subnet"),
          ("targets.formation", "kind"): tj.FORMATION_KINDS,
          ("targets.motion", "kind"): tj.MOTION_KINDS}
 
 
 def _doc_tables() -> dict[str, dict[str, list[str]]]:
     """{table: {key: [default, unit, allowed, meaning]}} from the '### `[table]`' sections."""
-    return doc_tables(DOC, r"###\s+`\[([a-z_.]+)\]`\s*")
+    return doc_tables(DOC, r"###\s+`\[([a-z0-9_.]+)\]`\s*")
 
 
 def _doc_default(cell: str):

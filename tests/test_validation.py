@@ -349,7 +349,7 @@ def test_one_line_on_the_real_stderr(tmp_path):
 def _doc_allowed() -> dict[tuple[str, str], str]:
     cells, table = {}, None
     for line in (ROOT / "docs" / "scenarios.md").read_text().splitlines():
-        head = re.fullmatch(r"###\s+`\[([a-z_.]+)\]`\s*", line)
+        head = re.fullmatch(r"###\s+`\[([a-z0-9_.]+)\]`\s*", line)
         if head:
             table = head.group(1)
         elif line.startswith("#"):

@@ -122,6 +122,24 @@ class FaultSpec(_FaultFields):
 
 
 @dataclass(frozen=True, slots=True)
+class RobotSpec:
+    """One agent in the loop: agent ``agent`` drives the ROS 2 robot ``name`` (docs/ros2.md)."""
+
+    agent: int
+    name: str
+
+
+@dataclass(frozen=True, slots=True)
+class Ros2Spec:
+    """ROS 2 on the wire (docs/ros2.md): the mirror's step time, discovery, robots in the loop."""
+
+    step_s: float = 1.0  # [s] the period one step stands for: step k is stamped k * step_s
+    range: str = "localhost"  # "localhost" | "subnet": how far DDS discovery reaches
+    odom_timeout_s: float = 5.0  # [s] an agent in the loop waits this long for odometry
+    robots: tuple[RobotSpec, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
 class Scenario:
     run: RunSpec
     agents: AgentSpec
@@ -129,6 +147,7 @@ class Scenario:
     targets: TargetSpec | None
     source: str = "<memory>"
     faults: FaultSpec = field(default_factory=FaultSpec)
+    ros2: Ros2Spec = field(default_factory=Ros2Spec)
 
     @property
     def n_agents(self) -> int:
@@ -139,7 +158,11 @@ class Scenario:
         return 0 if self.targets is None else tj.count(self.targets.formation)
 
 
-TABLES = {"run": RunSpec, "agents": AgentSpec, "tracking": TrackingSpec, "faults": FaultSpec}
+TABLES = {"run": RunSpec, "agents": AgentSpec, "tracking": TrackingSpec, "faults": FaultSpec,
+          "ros2": Ros2Spec}
+OPTIONAL_TABLES = {"ros2": Ros2Spec()}
+"""Tables that ``to_dict`` leaves out when they hold their defaults (a run's scenario.toml
+without ROS 2 is what it was before the table existed)."""
 TARGET_TABLES = {"formation": tj.Formation, "motion": tj.Motion}
 REQUIRED_CHOICES = {"targets.formation.kind": tj.FORMATION_KINDS,
                     "targets.motion.kind": tj.MOTION_KINDS}
@@ -154,6 +177,7 @@ class _File:
     tracking: TrackingSpec
     faults: FaultSpec
     targets: TargetSpec | None = None
+    ros2: Ros2Spec = field(default_factory=Ros2Spec)
 
 
 def load(path: str | Path, overrides: list[str] | None = None, *,
@@ -194,7 +218,7 @@ def from_dict(raw: dict, src: str = "<memory>", *, check_layout: bool = True) ->
     """Check and convert the TOML data ``raw`` (``common.scenario.tables``), lay out the agents
     and run the semantic checks (``common.scenario.validate``)."""
     f = Reader(src, REQUIRED_CHOICES).build(_File, raw)
-    sc = Scenario(f.run, _layout(f.agents, src), f.tracking, f.targets, src, f.faults)
+    sc = Scenario(f.run, _layout(f.agents, src), f.tracking, f.targets, src, f.faults, f.ros2)
     from covtrack.common.scenario.validate import validate
 
     validate(sc, check_layout=check_layout)
@@ -230,7 +254,8 @@ def to_dict(sc: Scenario) -> dict:
     """The scenario with every default filled in (what ``scenario.toml`` records), as plain TOML
     data (tables, lists, scalars; None for 'not set'): ``from_dict(to_dict(sc), sc.source) == sc``.
     """
-    out = {name: plain(dataclasses.asdict(getattr(sc, name))) for name in TABLES}
+    out = {name: plain(dataclasses.asdict(getattr(sc, name))) for name in TABLES
+           if OPTIONAL_TABLES.get(name) != getattr(sc, name)}
     if sc.targets is not None:
         out["targets"] = {n: plain(dataclasses.asdict(getattr(sc.targets, n)))
                           for n in TARGET_TABLES}

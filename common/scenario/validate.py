@@ -15,6 +15,7 @@ from covtrack.common.control.tracking import INFORMATION, METHODS
 from covtrack.common.geometry.mst import components, disk_graph
 from covtrack.common.protocol.channel import DELIVERIES
 from covtrack.common.protocol.faults import FAULT_FIELDS, parse_addr, parse_kill
+from covtrack.common.scenario.ros2_names import robot_topics
 from covtrack.common.scenario import schema as s
 from covtrack.common.scenario.schema import Scenario, ScenarioError
 
@@ -63,6 +64,7 @@ BOUNDS: dict[str, dict[str, Bound]] = {
     "faults": {"seed": Bound(-s.MAX_SEED - 1, s.MAX_SEED), "chaos_kill_prob": Bound(0, 1),
                "lease_ms": Bound(100, s.MAX_LEASE_MS), "max_attempts": Bound(1, s.MAX_ATTEMPTS),
                "deadline_ms": Bound(0, s.MAX_LEASE_MS), "max_age_steps": Bound(0, s.MAX_STEPS)},
+    "ros2": {"step_s": Bound(0, s.MAX_DT_S, True), "odom_timeout_s": Bound(0, s.MAX_DT_S, True)},
     "targets.formation": {"rows": Bound(1, s.MAX_TARGETS), "cols": Bound(1, s.MAX_TARGETS),
                           "spacing_m": _POS, "center": _COORD, "points": _COORD},
     "targets.motion": {**dict.fromkeys(("velocity_m_per_step", "speed_m_per_step", "turn_x_m",
@@ -105,6 +107,7 @@ def validate(sc: Scenario, *, check_layout: bool = True) -> None:
     if sc.targets is not None:
         _check_targets(sc.targets, src)
     _check_faults(sc, src)
+    _check_ros2(sc, src)
     if check_layout:
         _check_connected(sc, src)
 
@@ -154,6 +157,33 @@ def _check_faults(sc: Scenario, src: str) -> None:
     if f.delivery not in DELIVERIES:
         raise ScenarioError(f"{src}: faults.delivery: must be reliable or best-effort, "
                             f"got {f.delivery!r}")
+
+
+RANGES = ("localhost", "subnet")
+
+
+def _check_ros2(sc: Scenario, src: str) -> None:
+    """``[ros2]``: the numbers, the discovery range, robots of existing agents named by ROS 2's
+    rules, each agent and each name at most once."""
+    r = sc.ros2
+    check_bounds(r, "ros2", src)
+    if r.range not in RANGES:
+        raise ScenarioError(f"{src}: ros2.range: must be localhost or subnet, got {r.range!r}")
+    agents, names = set(), set()
+    for n, robot in enumerate(r.robots):
+        key = f"ros2.robots[{n}]"
+        if not 0 <= robot.agent < sc.n_agents:
+            raise ScenarioError(f"{src}: {key}.agent: no such agent: the scenario has "
+                                f"{sc.n_agents} (ids 0 to {sc.n_agents - 1}), got {robot.agent}")
+        try:
+            robot_topics(robot.name, f"{key}.name")
+        except ValueError as exc:
+            raise ScenarioError(f"{src}: {exc}") from None
+        if robot.agent in agents or robot.name.strip("/") in names:
+            raise ScenarioError(f"{src}: {key}: agent {robot.agent} or robot {robot.name!r} "
+                                "is named twice")
+        agents.add(robot.agent)
+        names.add(robot.name.strip("/"))
 
 
 def _check_addr(sc: Scenario, text: str, key: str, src: str) -> tuple[str, int]:
