@@ -26,6 +26,7 @@ from covtrack.supervisor.cli_args import (
 from covtrack.supervisor.deploy import compose
 from covtrack.supervisor.output import figures_cli
 from covtrack.supervisor.output.report import report_end, report_interrupted
+from covtrack.supervisor.ros2 import cli as ros2_cli
 from covtrack.supervisor.study import sweep
 
 
@@ -41,6 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_processes(sub)
     compose.add_parser(sub)
     cli_access.add_flags(sub)
+    ros2_cli.add_export(sub)
     use_formatter(parser)
     return parser
 
@@ -51,7 +53,9 @@ def cmd_run(args) -> int:
     from covtrack.supervisor.output.rundir import new_run_id
 
     preflight.run_flags(args)  # everything is checked before anything is written or started
-    sc = load(shipped.resolve(args.scenario), [*args.overrides, *fault_overrides(args)])
+    sc = load(shipped.resolve(args.scenario), [*args.overrides, *fault_overrides(args),
+                                               *ros2_cli.overrides(args)])
+    ros2_cli.check_run(args, sc, args.centralized)
     run_id = args.run_id if args.run_id is not None else new_run_id(sc.run.name)
     out = Path(args.out) / run_id
     preflight.out_dir(Path(args.out), out)
@@ -70,7 +74,14 @@ def cmd_run(args) -> int:
                        "timeouts": Timeouts(step_s=args.step_timeout),
                        "zenoh_config_file": args.zenoh_config, "low_latency": args.low_latency,
                        "connect_timeout_ms": args.connect_timeout_ms,
-                       "open_run": args.open, "secret_file": args.secret_file}
+                       "open_run": args.open, "secret_file": args.secret_file,
+                       **({"ros2": True} if args.ros2 else {})}
+    elif args.ros2:  # execute's centralised path takes no ROS 2 option
+        from covtrack.supervisor.run.central import run_centralized
+
+        summary = run_centralized(sc, out, rerun=args.rerun, rerun_url=args.rerun_connect,
+                                  progress=not args.no_progress, ros2=True)
+        return report_end(summary, out)
     summary = execute(sc, out, mode=mode, run_id=run_id, rerun=args.rerun,
                       rerun_url=args.rerun_connect, progress=not args.no_progress, **distributed)
     return report_end(summary, out)
@@ -127,16 +138,18 @@ ROBOT_EXIT = {"supervisor-gone": 3}
 def cmd_agent(args) -> int:
     from covtrack.agent.main import AgentConfig, main
 
+    ros2_cli.check_robot(args)
     why = main(AgentConfig(args.run_id, args.id, args.scenario, _point(args.start), args.heading,
-                           args.parent), _client(args, "agent"))
+                           args.parent, args.ros2_robot, args.ros2_range), _client(args, "agent"))
     return ROBOT_EXIT.get(why, 0)
 
 
 def cmd_target(args) -> int:
     from covtrack.target.main import TargetConfig, main
 
-    why = main(TargetConfig(args.run_id, args.id, args.scenario, args.parent),
-               _client(args, "target"))
+    ros2_cli.check_robot(args)
+    why = main(TargetConfig(args.run_id, args.id, args.scenario, args.parent, args.ros2_pose,
+                            args.ros2_range), _client(args, "target"))
     return ROBOT_EXIT.get(why, 0)
 
 
@@ -168,7 +181,9 @@ def cmd_supervisor(args) -> int:
 
     sigterm_as_interrupt()  # docker stop ends it as Ctrl-C: robots told, summary, recording
     preflight.supervisor_flags(args)  # before the run directory or the session
-    sc = load(shipped.resolve(args.scenario), [*args.overrides, *lease_override(args)])
+    sc = load(shipped.resolve(args.scenario), [*args.overrides, *lease_override(args),
+                                               *ros2_cli.overrides(args)])
+    ros2_cli.check_run(args, sc)
     low_latency_line(args.low_latency)
     with cpu_latency_request(args.low_latency) as held:
         return _supervisor(args, sc, held)
@@ -191,6 +206,10 @@ def _supervisor(args, sc, low_latency: bool) -> int:
     rec = Recorder(out, sc, params, "distributed", rerun=args.rerun)
     events = None
     with run_outcome() as end:
+        if args.ros2:  # before the robots are told the run is on
+            from covtrack.supervisor.ros2.mirror import attach
+
+            attach(rec, sc)
         _startup, error, events = supervise(sc, params, rec, args.run_id, connect,
                                              hooks=rejoin_hooks(args.process_timeout),
                                              timeouts=rejoin_timeouts(sc, args.process_timeout),
@@ -242,7 +261,8 @@ COMMANDS = {"run": cmd_run, "scenarios": shipped.cmd_scenarios, "compare": cmd_c
             "agent": cmd_agent, "target": cmd_target,
             "supervisor": cmd_supervisor, "router": cmd_router, "resume": cmd_resume,
             "view": cmd_view, "compose": compose.cmd_compose,
-            "sweep": sweep.cmd_sweep, "plot": figures_cli.cmd_plot}
+            "sweep": sweep.cmd_sweep, "plot": figures_cli.cmd_plot,
+            "export": ros2_cli.cmd_export}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -18,6 +18,7 @@ import textwrap
 
 from covtrack.common.defaults import CONNECT_TIMEOUT_MS, LEASE_MS, LOCAL_ENDPOINT
 from covtrack.common.protocol.faults import FAULT_FIELDS
+from covtrack.supervisor.ros2 import cli as ros2_cli
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -138,6 +139,7 @@ def add_run(sub) -> None:
     low_latency_flag(p)
     zenoh_flags(p, lease_default=None)
     fault_flags(p)
+    ros2_cli.add_run_flags(p)
 
 
 def output_flags(p) -> None:
@@ -208,6 +210,7 @@ def add_robots(sub) -> None:
             p.add_argument("--heading", type=float, default=0.0, metavar="RAD",
                            help="start heading [rad]")
         zenoh_flags(p)
+        ros2_cli.add_robot_flags(p, kind)
 
 
 def add_processes(sub) -> None:
@@ -225,6 +228,7 @@ def add_processes(sub) -> None:
                         "one to come back (a restart policy, a reconnection) [s]")
     low_latency_flag(p)
     zenoh_flags(p, lease_default=None)
+    ros2_cli.add_run_flags(p)
     p = sub.add_parser("router", help="run a Zenoh router (a Python session in router mode)")
     p.add_argument("-l", "--listen", action="append", default=None, metavar="ENDPOINT",
                    help=f"endpoint to listen on (default {LOCAL_ENDPOINT})")

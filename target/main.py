@@ -2,10 +2,16 @@
 
 It feeds every message the link layer delivers to the protocol and sends what comes back.
 Imports stay light (no numpy, scipy or networkx): zenoh, msgpack and the standard library.
+
+A target that follows a real aerial robot (``ros2_pose``: a ROS 2 ``geometry_msgs/PoseStamped``
+topic, as a motion-capture system publishes) answers each step with the newest pose received
+there instead of its motion model (``runtime.ros2.bridge.PoseFollower``, docs/ros2.md); the
+position of a step is taken once, so a resent or redone step gets the same one.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 from covtrack.common.protocol.link import ATTEMPTS_PER_STEP
@@ -21,6 +27,26 @@ class TargetConfig:
     target_id: int
     scenario: str
     parent: int | None = None
+    ros2_pose: str | None = None  # follow this PoseStamped topic instead of the motion model
+    ros2_range: str | None = None  # DDS discovery range (default: the scenario's ros2.range)
+
+
+def _follower(cfg: TargetConfig, sc):
+    """``positions(step)`` from the pose topic (each step's taken once), or None."""
+    if cfg.ros2_pose is None:
+        return None
+    from covtrack.runtime.ros2.bridge import PoseFollower
+
+    follow = PoseFollower(cfg.ros2_pose, cfg.ros2_range or sc.ros2.range,
+                          sc.ros2.odom_timeout_s)
+    taken: dict[int, tuple[float, float]] = {}
+
+    def position(step: int) -> tuple[float, float]:
+        if step not in taken:
+            taken[step] = follow.position()
+        return taken[step]
+
+    return position
 
 
 def main(cfg: TargetConfig, zenoh_config) -> str:
@@ -30,6 +56,7 @@ def main(cfg: TargetConfig, zenoh_config) -> str:
         proto = TargetProtocol.from_scenario(sc, cfg.target_id)
     except ValueError as exc:
         raise ValueError(f"{cfg.scenario}: {exc}") from None
+    follow = _follower(cfg, sc)
     with open_transport(zenoh_config, cfg.run_id, ("target", cfg.target_id), sc) as tr:
 
         def handle(d: Delivery) -> None:
@@ -39,6 +66,8 @@ def main(cfg: TargetConfig, zenoh_config) -> str:
                 # runs, and with importance functions the agents may still need o(k) resent
                 tr.advance(d.round - ATTEMPTS_PER_STEP)
             for s in outs:
-                tr.send(s.round, s.dst, s.msg)
+                msg = s.msg if follow is None else dataclasses.replace(
+                    s.msg, pos=follow(s.msg.step))
+                tr.send(s.round, s.dst, msg)
 
         return serve(tr, handle, parent=cfg.parent)

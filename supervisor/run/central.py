@@ -18,14 +18,19 @@ from covtrack.supervisor.output.recorder import Recorder, run_outcome
 
 
 def run_centralized(sc: Scenario, out: Path, *, rerun: str | None = None, progress: bool = True,
-                    rerun_url: str | None = None) -> dict:
+                    rerun_url: str | None = None, ros2: bool = False) -> dict:
     """Run every step in this process; write the run directory ``out``; return the summary
-    (``outcome`` "completed" or "failed"; Ctrl-C raises RunInterrupted once it is written)."""
+    (``outcome`` "completed" or "failed"; Ctrl-C raises RunInterrupted once it is written).
+    ``ros2``: mirror every step on ROS 2 (``supervisor.ros2.mirror``)."""
     params = Params.from_scenario(sc)
     rec = Recorder(out, sc, params, "centralized", rerun=rerun, rerun_url=rerun_url)
     bar = Progress(sc.run.steps, "steps", enabled=progress)
     with run_outcome() as end:
         try:
+            if ros2:
+                from covtrack.supervisor.ros2.mirror import attach
+
+                attach(rec, sc)
             state = initial_state(sc)
             for _ in range(sc.run.steps):
                 t0 = time.perf_counter()

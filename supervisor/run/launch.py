@@ -119,7 +119,8 @@ def run_distributed(sc: Scenario, out: Path, run_id: str, *, connect: str | None
                     timeouts: Timeouts | None = None, resume_from=None,
                     zenoh_config_file: str | None = None, low_latency: bool | str = False,
                     connect_timeout_ms: int = CONNECT_TIMEOUT_MS, lock: RunLock | None = None,
-                    open_run: bool = False, secret_file: str | None = None) -> dict:
+                    open_run: bool = False, secret_file: str | None = None,
+                    ros2: bool = False) -> dict:
     """Run ``sc`` as real processes; write the run directory ``out``; return the summary.
 
     ``resume_from`` = (first step, positions, headings) continues a run (``lock``: taken by it).
@@ -128,6 +129,7 @@ def run_distributed(sc: Scenario, out: Path, run_id: str, *, connect: str | None
     ``"auto"`` (if it can be made). ``summary["low_latency"]`` says whether it was held.
     ``open_run``: admit anybody (a warning line); ``secret_file``: the passwords derived from
     that secret (``runtime.access.admission``; ``summary["access"]`` says which).
+    ``ros2``: mirror every step on ROS 2 (``supervisor.ros2.mirror``), up before the robots.
 
     A bad run id, endpoint or Zenoh config file: ValueError before anything is written.  Then
     every end is in summary.json: completed, aborted (the barrier gave up), failed (an exception,
@@ -141,12 +143,12 @@ def run_distributed(sc: Scenario, out: Path, run_id: str, *, connect: str | None
     with cpu_latency_request(low_latency) as held:
         return _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeouts,
                                 resume_from, zenoh_config_file, held, connect_timeout_ms, lock,
-                                adm)
+                                adm, ros2=ros2)
 
 
 def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeouts,
                      resume_from, zenoh_config_file, low_latency, connect_timeout_ms,
-                     lock, adm: Admission) -> dict:
+                     lock, adm: Admission, *, ros2: bool = False) -> dict:
     params = Params.from_scenario(sc)
     preload(rerun)
     with interrupts_noted() as noted:  # a run directory, then its summary
@@ -161,6 +163,10 @@ def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeo
             if noted:
                 raise KeyboardInterrupt
             fleet.logs.mkdir(exist_ok=True)
+            if ros2:  # the participant and its writers exist before any robot does
+                from covtrack.supervisor.ros2.mirror import attach
+
+                attach(rec, sc)
             launch = _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions, adm)
             startup, error, events = supervise(
                 sc, params, rec, run_id, launch.connect, launch.hooks(), timeouts, progress, t0,

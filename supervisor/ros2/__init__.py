@@ -1,0 +1,3 @@
+"""ROS 2 on the supervisor's side (docs/ros2.md): the live mirror of a run's steps
+(``mirror``), the messages of one step (``content``), the ROS 2 bag of a run directory
+(``bag``), and the command-line flags (``cli``)."""
