@@ -7,6 +7,8 @@
 - The robot processes (``covtrack.agent.main``, ``covtrack.target.main``) load none of rerun,
   matplotlib, networkx, shapely, ``covtrack.supervisor``; the target loads no numpy or scipy,
   the agent no scipy (``scipy.special`` is imported where the importance centroid needs it).
+- Nothing loads Cyclone DDS or the mcap libraries (``DDS``) unless ROS 2 is asked for: not the
+  robot processes, started; not the command line, the runners and the API; not a run.
 
 Each module is imported in a fresh interpreter and ``sys.modules`` is inspected afterwards, so an
 indirect import or ``importlib.import_module("zenoh")`` counts as much as ``import zenoh``.
@@ -28,7 +30,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 COMMON = ROOT / "common"
 GUI = ("rerun", "matplotlib")
-ROBOT_FORBIDDEN = (*GUI, "networkx", "shapely", "covtrack.supervisor")
+DDS = ("cyclonedds", "mcap", "mcap_ros2")
+ROBOT_FORBIDDEN = (*GUI, "networkx", "shapely", "covtrack.supervisor", *DDS)
 # modules that give access to a clock, threads or the network: none in the pure core
 IMPURE_MODULES = {"zenoh", "rerun", "matplotlib", "time", "datetime", "socket", "threading",
                   "asyncio", "sched"}
@@ -223,3 +226,36 @@ def test_the_supervisors_load_of_a_large_team_uses_the_k_d_tree(tmp_path):
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120, cwd=ROOT)
     assert res.stdout.strip() == "True", res.stderr[-2000:]
+
+
+@pytest.mark.parametrize("kind", ["agent", "target"])
+def test_a_started_robot_without_ros2_loads_no_dds(kind):
+    names = _started_robot_loads(kind, ROOT / "scenarios/base.toml")
+    assert "covtrack.common.scenario.schema" in names
+    assert [n for n in names if n.split(".")[0] in DDS] == []
+
+
+def test_the_command_line_runners_and_api_load_no_dds():
+    modules = ["covtrack.supervisor.cli", "covtrack.supervisor.run.launch",
+               "covtrack.supervisor.run.central", "covtrack.api", "covtrack.supervisor.ros2.cli",
+               "covtrack.common.scenario.ros2_names", "covtrack.runtime.ros2.commands"]
+    assert forbidden_loads(modules, DDS) == {}
+
+
+def test_a_run_without_ros2_loads_no_dds(tmp_path):
+    code = ("import json, sys; from covtrack.supervisor.cli import main; "
+            f"code = main(['run', 'base', '--centralized', '--set', 'run.steps=2', '--out', "
+            f"{str(tmp_path)!r}, '--rerun', 'off', '--no-progress']); "
+            "print(json.dumps([code, sorted(sys.modules)]))")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, cwd=ROOT)
+    code, names = json.loads(res.stdout.splitlines()[-1])
+    assert code == 0 and "covtrack.supervisor.run.central" in names
+    assert [n for n in names if n.split(".")[0] in DDS] == []
+
+
+def test_the_dds_probe_sees_the_mirror():
+    """The guard itself: the mirror's module does load Cyclone DDS."""
+    pytest.importorskip("cyclonedds")
+    assert forbidden_loads(["covtrack.supervisor.ros2.mirror"], DDS) == {
+        "covtrack.supervisor.ros2.mirror": ["cyclonedds"]}

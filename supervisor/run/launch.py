@@ -163,10 +163,7 @@ def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeo
             if noted:
                 raise KeyboardInterrupt
             fleet.logs.mkdir(exist_ok=True)
-            if ros2:  # the participant and its writers exist before any robot does
-                from covtrack.supervisor.ros2.mirror import attach
-
-                attach(rec, sc)
+            _mirror(rec, sc, ros2)
             launch = _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions, adm)
             startup, error, events = supervise(
                 sc, params, rec, run_id, launch.connect, launch.hooks(), timeouts, progress, t0,
@@ -190,6 +187,14 @@ def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeo
         restore()
     end.interrupted(summary, out)
     return summary
+
+
+def _mirror(rec: Recorder, sc: Scenario, ros2: bool) -> None:
+    """With ``ros2``: the mirror's participant and writers, created before any robot exists."""
+    if ros2:
+        from covtrack.supervisor.ros2.mirror import attach
+
+        attach(rec, sc)
 
 
 def _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions,
