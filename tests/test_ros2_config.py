@@ -131,3 +131,24 @@ def test_robot_process_refuses_a_bad_name(kind, flag, value, capsys):
                  f"{flag}={value}"])
     assert code == 2
     assert f"{flag}: {value!r} is not a valid ROS 2 name" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["base", "importance", "experiment"])
+def test_the_mirrors_cdr_equals_cyclonedds_serialising_the_idl_messages(name):
+    """The mirror writes ``cdr.step_messages``; they must be the bytes cyclonedds-python gives
+    for the IDL messages of ``content`` (rectangle or fixed area; headings of unicycles)."""
+    pytest.importorskip("cyclonedds")
+    from covtrack.common.centralized import initial_state, simulate_step
+    from covtrack.common.control.lloyd import Params
+    from covtrack.common.scenario.schema import load
+    from covtrack.supervisor.output.recorder import metrics_for
+    from covtrack.supervisor.ros2 import cdr, content
+
+    sc = load(f"scenarios/{name}.toml")
+    params, state = Params.from_scenario(sc), initial_state(sc)
+    for _ in range(3):
+        record, state = simulate_step(sc, params, state)
+        row = metrics_for(params, record)
+        args = (record, row, 0.3, params.sensing_radius, params.area)
+        idl = [(t, m.serialize()) for t, m in content.step_messages(*args)]
+        assert cdr.step_messages(*args) == idl

@@ -3,7 +3,8 @@
 ``attach(rec, sc)`` creates the participant and the four writers at once (before the robots are
 launched, so that a subscriber already running is matched before step 0 is written) and puts
 the mirror in front of the recorder's sink: each step handed to the recording is queued for
-the mirror's writer thread, which builds the messages (``content``) and writes them.  The step
+the mirror's writer thread, which encodes the messages (``cdr``: the bytes of
+``content.step_messages``, without building IDL objects) and writes them.  The step
 loop only enqueues, so the cost on the step's path is one ``queue.put``; ``close`` (the end of
 the run) writes what is queued and waits for the subscribers' acknowledgements (2 s at most).
 
@@ -22,7 +23,8 @@ from cyclonedds.util import duration
 from covtrack.common.control.lloyd import Params
 from covtrack.runtime.ros2 import msgs as M
 from covtrack.runtime.ros2.dds import Node, latched, reliable
-from covtrack.supervisor.ros2.content import TOPICS, step_messages
+from covtrack.supervisor.ros2 import cdr
+from covtrack.supervisor.ros2.content import TOPICS
 
 DEPTH = 1000  # steps a slow subscriber may lag behind without losing one
 ACK_S = 2.0
@@ -34,6 +36,7 @@ class Mirror:
         self.step_s, self.radius, self.area = sc.ros2.step_s, params.sensing_radius, params.area
         self.node = node or Node(reach or sc.ros2.range)
         types = (M.PoseArray, M.PoseArray, M.MarkerArray, M.Float64MultiArray)
+        self.types = dict(zip(TOPICS, types, strict=True))
         qos = (reliable(DEPTH), reliable(DEPTH), latched(), reliable(DEPTH))
         self.writers = {t: self.node.writer(t, cls, q) for t, cls, q in zip(TOPICS, types, qos,
                                                                            strict=True)}
@@ -47,8 +50,8 @@ class Mirror:
 
     def publish(self, record: dict, row: dict) -> None:
         """Write one step's four messages (the writer thread calls this)."""
-        for topic, message in step_messages(record, row, self.step_s, self.radius, self.area):
-            self.writers[topic].write(message)
+        for topic, data in cdr.step_messages(record, row, self.step_s, self.radius, self.area):
+            self.writers[topic].write(encoded(self.types[topic], data))
 
     def _run(self) -> None:
         while (item := self.queue.get()) is not None:
@@ -65,6 +68,14 @@ class Mirror:
             w.wait_for_acks(duration(seconds=ACK_S))
         if self.error is not None:
             print(f"covtrack: warning: the ROS 2 mirror stopped: {self.error}", file=sys.stderr)
+
+
+def encoded(cls, data: bytes):
+    """A sample of ``cls`` whose serialisation is ``data`` (CDR bytes already encoded):
+    ``DataWriter.write`` checks the sample's type, then writes what its ``serialize`` gives."""
+    sample = cls.__new__(cls)
+    sample.serialize = lambda **_: data
+    return sample
 
 
 class MirroredSink:

@@ -209,15 +209,15 @@ def until_stop(folder: Path, tick):
 
 
 def sub(folder: Path):
-    readers = {name: endpoint("r", name, cls) for name, cls in (
-        ("/covtrack/agents", PoseArray), ("/covtrack/targets", PoseArray),
-        ("/covtrack/markers", MarkerArray), ("/covtrack/step", F64Array))}
+    types = {"/covtrack/agents": PoseArray, "/covtrack/targets": PoseArray,
+             "/covtrack/markers": MarkerArray, "/covtrack/step": F64Array}
+    readers = {name: endpoint("r", name, cls) for name, cls in types.items()}
     files = {n: open(folder / (n.strip("/").replace("/", "_") + ".jsonl"), "w") for n in readers}
 
     def tick():
         for name, r in readers.items():
             for s in r.take(100):
-                if hasattr(s, "__dataclass_fields__"):
+                if isinstance(s, types[name]):  # not the InvalidSample of a writer gone
                     files[name].write(json.dumps(as_plain(name, s)) + "\n")
                     files[name].flush()
     until_stop(folder, tick)
