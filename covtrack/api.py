@@ -218,3 +218,15 @@ class Run:
     def plot(self, formats: str | Iterable[str] = "png") -> list[Path]:
         """``covtrack.plot(self, formats)``: this run's figures again, into ``plots/``."""
         return plot(self, formats)
+
+
+def export(run: str | Path | Run, mcap: bool = True) -> Path:
+    """Write a run directory as a ROS 2 bag, ``RUN/run.mcap`` (``covtrack export RUN --mcap``,
+    the same code path; docs/ros2.md); returns its path.  Needs the ``ros2`` extra."""
+    from covtrack.runtime.ros2 import require
+    from covtrack.supervisor.ros2.bag import export_mcap
+
+    if not mcap:
+        raise ValueError("export: mcap=True is the one format")
+    require("export(mcap=True)")
+    return export_mcap(Path(run.path if isinstance(run, Run) else run))

@@ -150,6 +150,11 @@ def test_export_mcap_reads_back_one_message_per_topic_and_step(tmp_path):
             assert decoded.header.stamp.sec == k and decoded.header.frame_id == "map"
             got = [(p.position.x, p.position.y) for p in decoded.poses]
             assert_allclose(got, want[k], rtol=0, atol=1e-9)
+    from covtrack.api import export, open_run
+
+    first = (run / "run.mcap").read_bytes()
+    assert export(open_run(run)) == run / "run.mcap"  # the API twin writes the same bag
+    assert (run / "run.mcap").read_bytes() == first
 
 
 def covtrack_plain(*args) -> subprocess.CompletedProcess:
