@@ -165,18 +165,27 @@ def covtrack_plain(*args) -> subprocess.CompletedProcess:
 ROBOTS = "ros2.robots=[" + ", ".join(f'{{agent = {i}, name = "r{i}"}}' for i in range(6)) + "]"
 
 
+EXPERIMENT = ROOT / "scenarios" / "experiment.toml"
+UNICYCLE_STARTS = [(-0.3, -0.6), (0.0, -0.6), (0.3, -0.6), (-0.3, -0.3), (0.0, -0.3), (0.3, -0.3)]
+
+
 @pytest.mark.slow
-def test_every_agent_in_the_loop_equals_the_centralised_run(peers, tmp_path):
-    for i, (x, y) in enumerate(STARTS):
-        peers.start(f"r{i}", "robot", f"r{i}", x, y, 0.01, "integrator", 0.1)
-    common = ["--set", "run.steps=15", "--out", tmp_path]
-    res = covtrack("run", BASE, "--set", ROBOTS, "--set", "ros2.step_s=0.01", *common,
+@pytest.mark.parametrize("scenario, starts, model, steps", [
+    (BASE, STARTS, "integrator", 15), (EXPERIMENT, UNICYCLE_STARTS, "unicycle", 6)],
+    ids=["integrator", "unicycle"])
+def test_every_agent_in_the_loop_equals_the_centralised_run(peers, tmp_path, scenario, starts,
+                                                            model, steps):
+    for i, (x, y) in enumerate(starts):
+        peers.start(f"r{i}", "robot", f"r{i}", x, y, 0.01, model, 0.1)
+    common = ["--set", f"run.steps={steps}", "--out", tmp_path]
+    res = covtrack("run", scenario, "--set", ROBOTS, "--set", "ros2.step_s=0.01", *common,
                    "--run-id", "loop")
     assert res.returncode == 0, res.stderr
-    assert covtrack("run", BASE, "--centralized", *common, "--run-id", "ref").returncode == 0
+    assert covtrack("run", scenario, "--centralized", *common, "--run-id", "ref").returncode == 0
     assert compare_runs(tmp_path / "loop", tmp_path / "ref", 1e-9) == []
-    commands = lines(peers.root / "r0" / "r0.jsonl")
-    assert len([c for c in commands if c[:3] != [0.0, 0.0, 0.0]]) >= 10  # it was driven
+    moved = [c for i in range(6) for c in lines(peers.root / f"r{i}" / f"r{i}.jsonl")
+             if c[:3] != [0.0, 0.0, 0.0]]
+    assert len(moved) >= steps, "the robots were driven"
 
 
 @pytest.mark.slow

@@ -152,3 +152,34 @@ def test_the_mirrors_cdr_equals_cyclonedds_serialising_the_idl_messages(name):
         args = (record, row, 0.3, params.sensing_radius, params.area)
         idl = [(t, m.serialize()) for t, m in content.step_messages(*args)]
         assert cdr.step_messages(*args) == idl
+
+
+def test_a_failing_mirror_warns_at_the_end_and_the_run_goes_on(monkeypatch, capsys):
+    """The writer thread keeps the first error; the sink goes on feeding the recording, and
+    close() says in one line that the mirror stopped."""
+    pytest.importorskip("cyclonedds")
+    from covtrack.common.scenario.schema import load
+    from covtrack.supervisor.ros2 import mirror as mirror_module
+
+    monkeypatch.setenv("CYCLONEDDS_URI", config.localhost_xml())
+
+    def broken(*args):
+        raise OSError("disk on fire")
+
+    monkeypatch.setattr(mirror_module.cdr, "step_messages", broken)
+    logged = []
+
+    class Inner:
+        def log_step(self, record, row):
+            logged.append(record["step"])
+
+        def close(self):
+            logged.append("closed")
+
+    sink = mirror_module.MirroredSink(Inner(), mirror_module.Mirror(load("scenarios/base.toml")))
+    for k in range(3):
+        sink.log_step({"step": k}, {})
+    sink.close()
+    assert logged == [0, 1, 2, "closed"]
+    assert capsys.readouterr().err == ("covtrack: warning: the ROS 2 mirror stopped: "
+                                       "disk on fire\n")
