@@ -183,3 +183,34 @@ def test_a_failing_mirror_warns_at_the_end_and_the_run_goes_on(monkeypatch, caps
     assert logged == [0, 1, 2, "closed"]
     assert capsys.readouterr().err == ("covtrack: warning: the ROS 2 mirror stopped: "
                                        "disk on fire\n")
+
+
+@pytest.mark.parametrize("item, says", [
+    ('ros2.robots=[{agent = 6, name = "a"}]',
+     "ros2.robots[0].agent: no such agent: the scenario has 6 (ids 0 to 5), got 6"),
+    ('ros2.robots=[{agent = 0, name = "2a"}]',
+     "ros2.robots[0].name: '2a' is not a valid ROS 2 name: token '2a': a token must not start "
+     "with a digit"),
+    ('ros2.robots=[{agent = 0, name = "a"}, {agent = 1, name = "/a"}]',
+     "ros2.robots[1]: agent 1 or robot '/a' is named twice"),
+    ('ros2.range="wan"', "ros2.range: must be localhost or subnet, got 'wan'"),
+    ("ros2.step_s=0", "ros2.step_s: must be > 0, got 0.0"),
+    ("ros2.odom_timeout_s=-1", "ros2.odom_timeout_s: must be > 0, got -1.0")])
+def test_bad_ros2_table_is_one_line_naming_the_key(item, says):
+    from covtrack.common.scenario.schema import ScenarioError, load
+
+    with pytest.raises(ScenarioError) as exc:
+        load("scenarios/base.toml", [item])
+    assert str(exc.value) == f"scenarios/base.toml: {says}"
+
+
+def test_a_ros2_table_round_trips_through_scenario_toml():
+    import tomllib
+
+    from covtrack.common.scenario.schema import dumps, from_dict, load
+
+    sc = load("scenarios/base.toml", ['ros2.robots=[{agent = 2, name = "tb3_2"}]',
+                                      "ros2.step_s=0.5"])
+    assert "[ros2]" in dumps(sc)
+    assert from_dict(tomllib.loads(dumps(sc)), sc.source) == sc
+    assert "ros2" not in dumps(load("scenarios/base.toml"))  # the defaults: no table written

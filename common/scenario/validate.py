@@ -15,8 +15,8 @@ from covtrack.common.control.tracking import INFORMATION, METHODS
 from covtrack.common.geometry.mst import components, disk_graph
 from covtrack.common.protocol.channel import DELIVERIES
 from covtrack.common.protocol.faults import FAULT_FIELDS, parse_addr, parse_kill
-from covtrack.common.scenario.ros2_names import robot_topics
 from covtrack.common.scenario import schema as s
+from covtrack.common.scenario.ros2_names import robot_topics
 from covtrack.common.scenario.schema import Scenario, ScenarioError
 
 
