@@ -11,6 +11,7 @@ from pathlib import Path
 from covtrack import __version__
 from covtrack.common.defaults import LOCAL_ENDPOINT
 from covtrack.common.scenario.schema import ScenarioError, load
+from covtrack.runtime import process_cli
 from covtrack.runtime.lowlatency import LowLatencyUnavailable
 from covtrack.supervisor import cli_access, shipped
 from covtrack.supervisor.cli_args import (
@@ -20,9 +21,11 @@ from covtrack.supervisor.cli_args import (
     add_processes,
     add_run,
     fault_overrides,
+    flag_keys,
     lease_override,
     use_formatter,
 )
+from covtrack.supervisor.cli_hints import CliParser, blame_flag
 from covtrack.supervisor.deploy import compose
 from covtrack.supervisor.output import figures_cli
 from covtrack.supervisor.output.report import report_end, report_interrupted
@@ -31,9 +34,10 @@ from covtrack.supervisor.study import sweep
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="covtrack", description=DESCRIPTION, epilog=EPILOG)
+    parser = CliParser(prog="covtrack", description=DESCRIPTION, epilog=EPILOG)
     parser.add_argument("--version", action="version", version=f"covtrack {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="SUBCOMMAND")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="SUBCOMMAND",
+                                parser_class=CliParser)
     add_run(sub)
     shipped.add_parser(sub)
     add_compare(sub)
@@ -53,9 +57,8 @@ def cmd_run(args) -> int:
     from covtrack.supervisor.output.rundir import new_run_id
 
     preflight.run_flags(args)  # everything is checked before anything is written or started
-    sc = load(shipped.resolve(args.scenario), [*args.overrides, *fault_overrides(args),
-                                               *ros2_cli.overrides(args)])
-    ros2_cli.check_run(args, sc, args.centralized)
+    sc = load_flagged(args, [*fault_overrides(args), *ros2_cli.overrides(args)])
+    ros2_cli.check_run(args.ros2, args.ros2_range, sc, centralized=args.centralized)
     run_id = args.run_id if args.run_id is not None else new_run_id(sc.run.name)
     out = Path(args.out) / run_id
     preflight.out_dir(Path(args.out), out)
@@ -64,27 +67,35 @@ def cmd_run(args) -> int:
         low_latency_line(args.low_latency)
     _warn_reduced(sc)
     mode = "centralized" if args.centralized else "distributed"
-    distributed = {}
     if mode == "distributed":
         from covtrack.runtime.lifetime import sigterm_as_interrupt
-        from covtrack.supervisor.run.distributed import Timeouts
 
         sigterm_as_interrupt()  # stop like Ctrl-C: the children shut down cleanly
-        distributed = {"connect": args.connect[0] if args.connect else None,
-                       "timeouts": Timeouts(step_s=args.step_timeout),
-                       "zenoh_config_file": args.zenoh_config, "low_latency": args.low_latency,
-                       "connect_timeout_ms": args.connect_timeout_ms,
-                       "open_run": args.open, "secret_file": args.secret_file,
-                       **({"ros2": True} if args.ros2 else {})}
-    elif args.ros2:  # execute's centralised path takes no ROS 2 option
-        from covtrack.supervisor.run.central import run_centralized
-
-        summary = run_centralized(sc, out, rerun=args.rerun, rerun_url=args.rerun_connect,
-                                  progress=not args.no_progress, ros2=True)
-        return report_end(summary, out)
-    summary = execute(sc, out, mode=mode, run_id=run_id, rerun=args.rerun,
-                      rerun_url=args.rerun_connect, progress=not args.no_progress, **distributed)
+    summary = execute(sc, out, run_options(args), mode=mode, run_id=run_id)
     return report_end(summary, out)
+
+
+def run_options(args):
+    """The ``RunOptions`` that ``covtrack run``'s flags say (``supervisor.run.options``)."""
+    from covtrack.supervisor.run.distributed import Timeouts
+    from covtrack.supervisor.run.options import RunOptions
+
+    return RunOptions(rerun=args.rerun, rerun_url=args.rerun_connect,
+                      progress=not args.no_progress,
+                      connect=args.connect[0] if args.connect else None,
+                      timeouts=Timeouts(step_s=args.step_timeout),
+                      connect_timeout_ms=args.connect_timeout_ms,
+                      zenoh_config_file=args.zenoh_config, low_latency=args.low_latency,
+                      open_run=args.open, secret_file=args.secret_file, ros2=args.ros2)
+
+
+def load_flagged(args, flag_items: list[str]):
+    """The scenario of ``args`` with its ``--set`` items, then the items its flags stand for;
+    an error about a key a flag set names the flag (``cli_hints.blame_flag``)."""
+    try:
+        return load(shipped.resolve(args.scenario), [*args.overrides, *flag_items])
+    except ScenarioError as exc:
+        raise blame_flag(exc, flag_keys(args)) from None
 
 
 def low_latency_line(mode) -> None:
@@ -108,49 +119,6 @@ def _warn_reduced(sc) -> None:
         print(f"covtrack: warning: r = {sc.agents.comm_radius_m} m < 2s: the sensing radius is "
               f"reduced from {sc.agents.sensing_radius_m} m to r/2 = {s} m (paper, Sec. 3.3)",
               file=sys.stderr)
-
-
-def _client(args, kind: str):
-    from covtrack.runtime.access import client_auth
-    from covtrack.runtime.session import apply_zenoh_config_file, client_config
-
-    cred = cli_access.process_credentials(args, (kind, args.id))
-    cfg = client_config(args.connect or [LOCAL_ENDPOINT],
-                        timeout_ms=args.connect_timeout_ms, lease_ms=args.lease_ms)
-    return client_auth(apply_zenoh_config_file(cfg, args.zenoh_config), cred)
-
-
-def _point(text: str | None):
-    if text is None:
-        return None
-    try:
-        x, y = (float(v) for v in text.split(","))
-    except ValueError:
-        raise ScenarioError(f"--start: expected X,Y, got {text!r}") from None
-    return (x, y)
-
-
-# A robot that lost its supervisor mid-run exits 3, so that a restart policy ("on-failure",
-# docker-compose.yml) brings it back to rejoin the run; every other end is 0.
-ROBOT_EXIT = {"supervisor-gone": 3}
-
-
-def cmd_agent(args) -> int:
-    from covtrack.agent.main import AgentConfig, main
-
-    ros2_cli.check_robot(args)
-    why = main(AgentConfig(args.run_id, args.id, args.scenario, _point(args.start), args.heading,
-                           args.parent, args.ros2_robot, args.ros2_range), _client(args, "agent"))
-    return ROBOT_EXIT.get(why, 0)
-
-
-def cmd_target(args) -> int:
-    from covtrack.target.main import TargetConfig, main
-
-    ros2_cli.check_robot(args)
-    why = main(TargetConfig(args.run_id, args.id, args.scenario, args.parent, args.ros2_pose,
-                            args.ros2_range), _client(args, "target"))
-    return ROBOT_EXIT.get(why, 0)
 
 
 def cmd_view(args) -> int:
@@ -181,9 +149,8 @@ def cmd_supervisor(args) -> int:
 
     sigterm_as_interrupt()  # docker stop ends it as Ctrl-C: robots told, summary, recording
     preflight.supervisor_flags(args)  # before the run directory or the session
-    sc = load(shipped.resolve(args.scenario), [*args.overrides, *lease_override(args),
-                                               *ros2_cli.overrides(args)])
-    ros2_cli.check_run(args, sc)
+    sc = load_flagged(args, [*lease_override(args), *ros2_cli.overrides(args)])
+    ros2_cli.check_run(args.ros2, args.ros2_range, sc)
     low_latency_line(args.low_latency)
     with cpu_latency_request(args.low_latency) as held:
         return _supervisor(args, sc, held)
@@ -195,6 +162,7 @@ def _supervisor(args, sc, low_latency: bool) -> int:
     from covtrack.common.protocol.topics import check_run_id
     from covtrack.supervisor.output.recorder import Recorder, run_outcome
     from covtrack.supervisor.run.launch import fault_summary, session_config, supervise
+    from covtrack.supervisor.run.options import RunOptions
     from covtrack.supervisor.run.rejoin import rejoin_hooks, rejoin_timeouts
 
     connect = (args.connect or [LOCAL_ENDPOINT])[0]
@@ -206,16 +174,17 @@ def _supervisor(args, sc, low_latency: bool) -> int:
     rec = Recorder(out, sc, params, "distributed", rerun=args.rerun)
     events = None
     with run_outcome() as end:
-        if args.ros2:  # before the robots are told the run is on
+        opts = RunOptions(rerun=args.rerun, progress=not args.no_progress, connect=connect,
+                          timeouts=rejoin_timeouts(sc, args.process_timeout),
+                          connect_timeout_ms=args.connect_timeout_ms,
+                          zenoh_config_file=args.zenoh_config, low_latency=low_latency,
+                          ros2=args.ros2)
+        if opts.ros2:  # before the robots are told the run is on
             from covtrack.supervisor.ros2.mirror import attach
 
             attach(rec, sc)
-        _startup, error, events = supervise(sc, params, rec, args.run_id, connect,
+        _startup, error, events = supervise(sc, params, rec, args.run_id, connect, opts,
                                              hooks=rejoin_hooks(args.process_timeout),
-                                             timeouts=rejoin_timeouts(sc, args.process_timeout),
-                                             progress=not args.no_progress,
-                                             connect_timeout_ms=args.connect_timeout_ms,
-                                             zenoh_config_file=args.zenoh_config,
                                              credentials=cred)
         if error is not None:
             end.abort(error)
@@ -224,17 +193,6 @@ def _supervisor(args, sc, low_latency: bool) -> int:
                                        "faults": fault_summary(sc, events)},
                          error=end.error)
     return report_end(summary, out)
-
-
-def cmd_router(args) -> int:
-    import logging
-
-    from covtrack.runtime.router import run_router
-
-    logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(name)s: %(message)s")
-    run_router(args.listen or [LOCAL_ENDPOINT], zenoh_config_file=args.zenoh_config,
-               parent=args.parent, access=cli_access.router_access(args))
-    return 0
 
 
 def cmd_compare(args) -> int:
@@ -258,8 +216,7 @@ def cmd_compare(args) -> int:
 
 
 COMMANDS = {"run": cmd_run, "scenarios": shipped.cmd_scenarios, "compare": cmd_compare,
-            "agent": cmd_agent, "target": cmd_target,
-            "supervisor": cmd_supervisor, "router": cmd_router, "resume": cmd_resume,
+            **process_cli.COMMANDS, "supervisor": cmd_supervisor, "resume": cmd_resume,
             "view": cmd_view, "compose": compose.cmd_compose,
             "sweep": sweep.cmd_sweep, "plot": figures_cli.cmd_plot,
             "export": ros2_cli.cmd_export}

@@ -5,8 +5,8 @@ Help conventions: every flag's value has a short metavar saying what it is (``P`
 ``MS`` milliseconds, ``S`` seconds, ``N`` an integer, ``PATH``, ``ID``, ``URL``), the unit is in
 the help text, and the default is shown (``HelpFormatter``) unless there is none.
 
-The fault flags ``--loss`` … ``--reorder`` are generated from
-``common.protocol.faults.FAULT_FIELDS`` (flag, type, help, range); each flag given becomes a
+The fault flags (``supervisor.run.options.FAULT_FLAGS``: ``--loss`` … ``--reorder`` generated
+from ``common.protocol.faults.FAULT_FIELDS``, then the others); each flag given becomes a
 ``--set faults.<key>=<value>`` item (``fault_overrides``), so the scenario's validator checks it
 like a value in the file.
 """
@@ -14,32 +14,10 @@ like a value in the file.
 from __future__ import annotations
 
 import argparse
-import textwrap
 
-from covtrack.common.defaults import CONNECT_TIMEOUT_MS, LEASE_MS, LOCAL_ENDPOINT
-from covtrack.common.protocol.faults import FAULT_FIELDS
+from covtrack.runtime.process_cli import HelpFormatter, add_parsers, zenoh_flags
 from covtrack.supervisor.ros2 import cli as ros2_cli
-
-
-class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
-    """Descriptions wrapped paragraph by paragraph, an indented block (examples) kept as written;
-    ``(default: X)`` after a flag's help, unless the help already names its default or there is
-    none (None, False, an empty list)."""
-
-    def _fill_text(self, text, width, indent):
-        paragraphs = text.split("\n\n")
-        return "\n\n".join(
-            p if any(line.startswith("  ") for line in p.splitlines()[1:])
-            else textwrap.fill(" ".join(p.split()), width, initial_indent=indent,
-                               subsequent_indent=indent)
-            for p in paragraphs)
-
-    def _get_help_string(self, action):
-        text = action.help or ""
-        if (not action.option_strings or "default" in text.lower()
-                or action.default in (None, False, [], argparse.SUPPRESS)):
-            return text
-        return f"{text} (default: %(default)s)"
+from covtrack.supervisor.run.options import FAULT_FLAGS
 
 
 def use_formatter(parser: argparse.ArgumentParser) -> None:
@@ -49,42 +27,6 @@ def use_formatter(parser: argparse.ArgumentParser) -> None:
         if isinstance(action, argparse._SubParsersAction):
             for sub in action.choices.values():
                 use_formatter(sub)
-
-
-def zenoh_flags(p, *, lease_default: int | None = LEASE_MS) -> None:
-    """The Zenoh flags; ``lease_default=None``: ``--lease-ms`` overrides the scenario's
-    ``faults.lease_ms`` (the lease of every process of the run), as ``run`` and ``supervisor``
-    use it."""
-    p.add_argument("-e", "--connect", action="append", default=None, metavar="ENDPOINT",
-                   help=f"Zenoh router endpoint, e.g. {LOCAL_ENDPOINT}")
-    p.add_argument("--connect-timeout-ms", type=int, default=CONNECT_TIMEOUT_MS, metavar="MS",
-                   help="keep retrying the router this long before giving up [ms] (> 0)")
-    p.add_argument("--lease-ms", type=int, default=lease_default, metavar="MS",
-                   help="Zenoh lease: a hung process is seen gone after about this long [ms]"
-                        + ("" if lease_default is not None else
-                           "; sets faults.lease_ms (every process of the run; default: the "
-                           f"scenario's, {LEASE_MS} unless it says otherwise)"))
-    p.add_argument("--zenoh-config", default=None, metavar="FILE",
-                   help="JSON5 Zenoh config whose TLS / authentication sections are added")
-
-
-# (flag, [faults] key, type, help, metavar): the link faults from their one definition, then the
-# rest; a probability is P, a time MS (its unit), a seed N
-FAULT_FLAGS = (*((f.flag, f.name, f.type, f"{f.help}; allowed {f.range_text()}",
-                  f.unit.upper() or "P") for f in FAULT_FIELDS),
-               ("--fault-seed", "seed", int, "seed of every fault draw", "N"),
-               ("--policy", "policy", str, "what to do with a lost process", "{respawn,drop}"),
-               ("--chaos-kill", "chaos_kill_prob", float,
-                "per-step probability to kill an agent; allowed [0, 1]", "P"),
-               ("--delivery", "delivery", str, "data plane, reliable | best-effort: with "
-                                               "best-effort, lost and late beacons, targets and "
-                                               "rects change the run", "MODE"),
-               ("--deadline-ms", "deadline_ms", float, "best effort: a data message whose drawn "
-                                                       "latency exceeds this is late; 0 = none",
-                "MS"),
-               ("--max-age-steps", "max_age_steps", int,
-                "best effort: reuse a missing message's last copy this many steps old; 0 = never",
-                "N"))
 
 
 def fault_flags(p) -> None:
@@ -109,6 +51,30 @@ def fault_overrides(args) -> list[str]:
     return [*out, *lease_override(args)]
 
 
+def flag_keys(args) -> dict[str, str]:
+    """``{scenario key: "--flag value"}`` for every flag given that sets a scenario key (the
+    fault flags, ``--kill``, ``--lease-ms``, ``--ros2-range``): an error about that key names
+    the flag (``cli_hints.blame_flag``)."""
+    out = {f"faults.{key}": f"{flag} {getattr(args, f'fault_{key}')}"
+           for flag, key, *_ in FAULT_FLAGS if getattr(args, f"fault_{key}", None) is not None}
+    kills = getattr(args, "kill", None) or []
+    out |= {f"faults.kill[{i}]": f"--kill {k}" for i, k in enumerate(kills)}
+    if kills:
+        out["faults.kill"] = "--kill " + " --kill ".join(kills)
+    if getattr(args, "lease_ms", None) is not None:
+        out["faults.lease_ms"] = f"--lease-ms {args.lease_ms}"
+    return out | ros2_cli.flag_keys(args)
+
+
+def set_item(text: str) -> str:
+    """``--set KEY=VALUE``: the syntax checked on the command line (the value by the scenario's
+    validator)."""
+    key, sep, _value = text.partition("=")
+    if not sep or not all(part.strip() for part in key.split(".")):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected KEY=VALUE, e.g. run.steps=30")
+    return text
+
+
 def lease_override(args) -> list[str]:
     """``--lease-ms`` of ``run`` and ``supervisor`` as the ``--set`` item it stands for."""
     return [] if args.lease_ms is None else [f"faults.lease_ms={args.lease_ms}"]
@@ -126,7 +92,7 @@ def add_run(sub) -> None:
     p.add_argument("scenario", help=SCENARIO_HELP)
     p.add_argument("--centralized", action="store_true", help="run in one process (reference)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scenario key (repeatable), e.g. --set "
+                   type=set_item, help="override a scenario key (repeatable), e.g. --set "
                         "agents.sensing_radius_m=2.5 (keys: docs/scenarios.md)")
     p.add_argument("--run-id", default=None, metavar="ID",
                    help="run directory name (default: <run.name>-<date>-<time>-<hex>)")
@@ -194,34 +160,16 @@ Units: lengths in m, times as the flag says (MS milliseconds, S seconds); P is a
 Files written: docs/outputs.md; scenario keys: docs/scenarios.md."""
 
 
-def add_robots(sub) -> None:
-    """``agent`` and ``target``: one robot process each."""
-    for kind, what in (("agent", "one ground robot"), ("target", "one aerial robot")):
-        p = sub.add_parser(kind, help=f"run {what} process")
-        p.add_argument("--run-id", required=True, metavar="ID", help="the run's id")
-        p.add_argument("--id", type=int, required=True, metavar="N", help=f"{kind} id")
-        p.add_argument("--scenario", required=True, metavar="PATH",
-                       help="the run's scenario.toml")
-        p.add_argument("--parent", type=int, default=None, metavar="PID",
-                       help="exit when this pid is gone")
-        if kind == "agent":
-            p.add_argument("--start", default=None, metavar="X,Y",
-                           help="start position [m] (default: the scenario's)")
-            p.add_argument("--heading", type=float, default=0.0, metavar="RAD",
-                           help="start heading [rad]")
-        zenoh_flags(p)
-        ros2_cli.add_robot_flags(p, kind)
-
-
 def add_processes(sub) -> None:
-    """``agent``, ``target``, ``supervisor``, ``router``, ``view`` and ``resume``."""
-    add_robots(sub)
+    """``agent``, ``target``, ``router`` (``runtime.process_cli``), ``supervisor``, ``view``
+    and ``resume``."""
+    add_parsers(sub)
     p = sub.add_parser("supervisor", help="run the supervisor alone (compose, several hosts)")
     p.add_argument("scenario", help=SCENARIO_HELP)
     p.add_argument("--run-id", required=True, metavar="ID",
                    help="the run's id (every process of the run is given the same)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scenario key (repeatable)")
+                   type=set_item, help="override a scenario key (repeatable)")
     output_flags(p)
     p.add_argument("--process-timeout", type=float, default=60.0, metavar="S",
                    help="how long to wait for the robot processes: at the start, and for a lost "
@@ -229,13 +177,6 @@ def add_processes(sub) -> None:
     low_latency_flag(p)
     zenoh_flags(p, lease_default=None)
     ros2_cli.add_run_flags(p)
-    p = sub.add_parser("router", help="run a Zenoh router (a Python session in router mode)")
-    p.add_argument("-l", "--listen", action="append", default=None, metavar="ENDPOINT",
-                   help=f"endpoint to listen on (default {LOCAL_ENDPOINT})")
-    p.add_argument("--parent", type=int, default=None, metavar="PID",
-                   help="exit when this pid is gone")
-    p.add_argument("--zenoh-config", default=None, metavar="FILE",
-                   help="JSON5 Zenoh config whose TLS / authentication sections are added")
     p = sub.add_parser("view", help="open a run's Rerun recording in the viewer")
     p.add_argument("run_dir", help="a run directory (runs/<run_id>) holding recording.rrd")
     p = sub.add_parser("resume", help="continue a distributed run whose supervisor died")

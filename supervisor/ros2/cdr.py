@@ -73,8 +73,8 @@ def pose_array(items: list[dict], stamp: tuple[int, int]) -> bytes:
     return bytes(out.buf)
 
 
-def _marker(out: Cdr, stamp, ns: str, i: int, kind: int, action: int, points, color,
-            width: float) -> None:
+def _marker(out: Cdr, stamp, ns: str, i: int, kind: int, points, *, color, width: float,
+            action: int = 0) -> None:
     out.header(*stamp)
     out.string(ns)
     out.i32(i, kind, action)
@@ -109,21 +109,22 @@ def markers(record: dict, stamp, radius: float, area) -> bytes:
     rect = record.get("rect") or area
     out = Cdr()
     out.u32(1 + len(cells) + len(agents) + 1 + (rect is not None))
-    _marker(out, stamp, "", 0, 0, 3, (), (0.0, 0.0, 0.0, 0.0), 0.0)
+    _marker(out, stamp, "", 0, 0, (), color=(0.0, 0.0, 0.0, 0.0), width=0.0, action=3)
     for a in cells:
         cell = np.asarray(a["cell"], dtype=np.float64)
-        _marker(out, stamp, "cells", a["id"], 4, 0, np.vstack([cell, cell[:1]]), C.CELL, 0.03)
+        _marker(out, stamp, "cells", a["id"], 4, np.vstack([cell, cell[:1]]), color=C.CELL,
+                width=0.03)
     for a in agents:
-        _marker(out, stamp, "sensing", a["id"], 4, 0, np.asarray(a["pos"]) + radius * _UNIT,
-                C.DISK, 0.01)
+        _marker(out, stamp, "sensing", a["id"], 4, np.asarray(a["pos"]) + radius * _UNIT,
+                color=C.DISK, width=0.01)
     where = {a["id"]: a["pos"] for a in agents}
     edges = [where[e] for edge in record["mst_edges"] for e in edge]
-    _marker(out, stamp, "tree", 0, 5, 0, np.asarray(edges, dtype=np.float64).reshape(-1, 2),
-            C.TREE, 0.05)
+    _marker(out, stamp, "tree", 0, 5, np.asarray(edges, dtype=np.float64).reshape(-1, 2),
+            color=C.TREE, width=0.05)
     if rect is not None:
         x0, x1, y0, y1 = rect
         box = [(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)]
-        _marker(out, stamp, "rect", 0, 4, 0, box, C.RECT, 0.04)
+        _marker(out, stamp, "rect", 0, 4, box, color=C.RECT, width=0.04)
     return bytes(out.buf)
 
 

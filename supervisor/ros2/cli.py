@@ -1,46 +1,29 @@
-"""The ROS 2 flags of ``covtrack run``, ``supervisor``, ``agent`` and ``target``, and the
-``export`` verb (docs/ros2.md).
+"""The ROS 2 flags of ``covtrack run`` and ``supervisor``, and the ``export`` verb
+(docs/ros2.md); the robots' flags are ``runtime.ros2.cli``'s.
 
 Every check here comes before anything is written or started: the ``ros2`` extra
-(``runtime.ros2.require``: one line naming ``covtrack[ros2]``), ``--ros2`` or robots in the loop
-with ``--centralized`` (the mirror works there; robots do not, and are refused), the names.
+(``runtime.ros2.require``: one line naming ``covtrack[ros2]``), robots in the loop with
+``--centralized`` (the mirror works there; robots do not, and are refused), ``--ros2-range``
+with nothing that uses ROS 2.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from covtrack.common.scenario.ros2_names import absolute
 from covtrack.common.scenario.schema import ScenarioError
-
-RANGE_HELP = ("how far DDS discovery reaches: localhost (loopback only, no multicast) or subnet "
-              "(Cyclone DDS's defaults); sets ros2.range. A CYCLONEDDS_URI in the environment "
-              "wins over both (default: the scenario's, localhost)")
+from covtrack.runtime.ros2 import cli as robot_cli
+from covtrack.runtime.ros2 import require
+from covtrack.supervisor.preflight import UsageError
 
 
 def add_run_flags(p) -> None:
     """``--ros2`` and ``--ros2-range`` (``run``, ``supervisor``)."""
-    g = p.add_argument_group("ROS 2 (docs/ros2.md; needs covtrack[ros2])")
+    g = p.add_argument_group(robot_cli.GROUP)
     g.add_argument("--ros2", action="store_true",
                    help="publish every step on ROS 2: /covtrack/agents, /covtrack/targets, "
                         "/covtrack/markers, /covtrack/step (domain: ROS_DOMAIN_ID)")
-    g.add_argument("--ros2-range", choices=["localhost", "subnet"], default=None,
-                   help=RANGE_HELP)
-
-
-def add_robot_flags(p, kind: str) -> None:
-    """``agent --ros2-robot NAME`` / ``target --ros2-pose TOPIC``, and ``--ros2-range``."""
-    g = p.add_argument_group("ROS 2 (docs/ros2.md; needs covtrack[ros2])")
-    if kind == "agent":
-        g.add_argument("--ros2-robot", default=None, metavar="NAME",
-                       help="drive the ROS 2 robot NAME (/NAME/cmd_vel out, /NAME/odom in) "
-                            "instead of moving (default: the scenario's [ros2] robots)")
-    else:
-        g.add_argument("--ros2-pose", default=None, metavar="TOPIC",
-                       help="take the position each step from this geometry_msgs/PoseStamped "
-                            "topic instead of the motion model")
-    g.add_argument("--ros2-range", choices=["localhost", "subnet"], default=None,
-                   help=RANGE_HELP)
+    robot_cli.range_flag(g)
 
 
 def overrides(args) -> list[str]:
@@ -49,34 +32,26 @@ def overrides(args) -> list[str]:
     return [] if reach is None else [f'ros2.range="{reach}"']
 
 
-def check_run(args, sc, centralized: bool = False) -> None:
-    """Before anything starts: the extra if ROS 2 is used, and no robots with --centralized."""
-    from covtrack.runtime.ros2 import require
+def flag_keys(args) -> dict[str, str]:
+    """``{scenario key: "--flag value"}`` of the ROS 2 flags that set a key (``--ros2-range``:
+    ``ros2.range``), for ``cli_args.flag_keys``."""
+    reach = getattr(args, "ros2_range", None)
+    return {} if reach is None else {"ros2.range": f"--ros2-range {reach}"}
 
+
+def check_run(ros2: bool, ros2_range: str | None, sc, *, centralized: bool = False) -> None:
+    """Before anything starts: the extra if ROS 2 is used, no robots with --centralized, no
+    --ros2-range with nothing that uses ROS 2."""
     if centralized and sc.ros2.robots:
         raise ScenarioError(f"{sc.source}: ros2.robots: robots in the loop need the distributed "
                             "run; --centralized cannot drive them")
-    if args.ros2:
+    if ros2:
         require("--ros2")
     elif sc.ros2.robots:
         require("ros2.robots")
-    elif args.ros2_range is not None:
-        raise ScenarioError("--ros2-range: only with --ros2 or ros2.robots (nothing else uses "
+    elif ros2_range is not None:
+        raise UsageError("--ros2-range: only with --ros2 or ros2.robots (nothing else uses "
                             "ROS 2)")
-
-
-def check_robot(args) -> None:
-    """``covtrack agent/target``: the name and the extra, before the process starts."""
-    from covtrack.runtime.ros2 import require
-
-    for flag, value in (("--ros2-robot", getattr(args, "ros2_robot", None)),
-                        ("--ros2-pose", getattr(args, "ros2_pose", None))):
-        if value is not None:
-            try:
-                absolute(value, flag)
-            except ValueError as exc:
-                raise ScenarioError(str(exc)) from None
-            require(flag)
 
 
 def add_export(sub) -> None:
@@ -90,8 +65,6 @@ def add_export(sub) -> None:
 
 
 def cmd_export(args) -> int:
-    from covtrack.runtime.ros2 import require
-
     if not args.mcap:
         raise ScenarioError("export: name a format: --mcap")
     require("export --mcap")

@@ -22,6 +22,7 @@ import sys
 from pathlib import Path
 
 from covtrack.common.scenario.schema import Scenario, ScenarioError
+from covtrack.supervisor.cli_args import set_item
 from covtrack.supervisor.output.tidy import strict_json
 from covtrack.supervisor.study.sweep_cases import (  # noqa: F401 - the sweep's public interface
     Case,
@@ -133,6 +134,7 @@ def run_sweep(sw: Sweep, out_root: Path, *, workers: int | None = None,
     if distributed:  # every case is checked before the first one starts
         for c in (*cases, *extra):
             preflight.processes(c.scenario)
+    notes = _replicate_notes(sw, cases, distributed)
     _prepare(out)
     workers = 1 if distributed else max(1, workers or os.cpu_count() or 1)
     jobs = [(c.scenario, out / c.slug, distributed, c.scenario.run.name)
@@ -152,13 +154,25 @@ def run_sweep(sw: Sweep, out_root: Path, *, workers: int | None = None,
                               if sw.seeds else None),
                "cases": [_case_entry(sw, c, r) for c, r in pairs],
                "figures": figures(sw, out, cases), "table": f"{sw.name}.csv",
-               "steps_table": STEPS_TABLE}
+               "steps_table": STEPS_TABLE, "warnings": notes}
     if extra:
         summary.update(_limit(sw, out, extra, lresults))
     summary["wall_time_s"] = time.perf_counter() - t0
     (out / "sweep.json").write_text(json.dumps(strict_json(summary), indent=2, allow_nan=False)
                                     + "\n")
     return summary
+
+
+def _replicate_notes(sw: Sweep, cases: list[Case], distributed: bool) -> list[str]:
+    """The warning (printed, and for sweep.json) of replicates whose seeds reach no draw."""
+    from covtrack.supervisor.run.noops import announce, replicates_warning, seeds_reach_nothing
+
+    if len(sw.seeds) < 2 or not seeds_reach_nothing([c.scenario for c in cases], sw.seed_keys,
+                                                    distributed):
+        return []
+    notes = [replicates_warning(len(sw.seeds), sw.seed_keys)]
+    announce(notes)
+    return notes
 
 
 def _seeds(text: str) -> tuple[int, ...]:
@@ -188,6 +202,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help="replicates: one run per seed and grid point, e.g. 0,1,2 or 0-4; "
                         "replaces replicates.seeds (default: the file's, or none)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   type=set_item,
                    help="override a scenario key in every case (repeatable), after sweep.set")
     p.add_argument("--no-limit", action="store_true", help="skip the [limit] grid")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

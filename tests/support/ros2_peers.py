@@ -235,7 +235,7 @@ def as_plain(name, s):
                       for p in s.poses]}
 
 
-def robot(folder: Path, name, x, y, step_s, model, dt, silent=False):
+def robot(folder: Path, name, x, y, step_s, model, dt, *, silent=False):
     cmd, odom = endpoint("r", f"/{name}/cmd_vel", Twist), endpoint("w", f"/{name}/odom", Odometry)
     state = {"x": float(x), "y": float(y), "th": 0.0, "v": (0.0, 0.0, 0.0), "last": 0.0}
     log = open(folder / f"{name}.jsonl", "w")
@@ -287,4 +287,6 @@ def pose(folder: Path, topic, x0, y0, dx, period):
 if __name__ == "__main__":
     dp = DomainParticipant(0)
     what, folder, *rest = sys.argv[1:]
-    {"sub": sub, "robot": robot, "pose": pose}[what](Path(folder), *rest)
+    flags = {"silent": True} if what == "robot" and rest[-1:] == ["silent"] else {}
+    {"sub": sub, "robot": robot, "pose": pose}[what](Path(folder), *rest[:len(rest) - len(flags)],
+                                                     **flags)
