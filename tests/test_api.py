@@ -243,7 +243,7 @@ def test_a_centralised_api_run_lists_the_flags_that_change_nothing(tmp_path, cap
 
 def test_the_api_names_the_cli_verbs():
     for name in ("simulate", "sweep", "compare", "plot", "open_run", "resume", "scenarios",
-                 "view", "Run", "Sweep",
+                 "view", "export", "Run", "Sweep",
                  "Comparison", "RunOptions", "UsageError", "ScenarioError"):
         assert getattr(covtrack, name) is getattr(covtrack.api, name)
     assert covtrack.ScenarioError is ScenarioError
@@ -273,3 +273,23 @@ def test_scenarios_lists_the_names_simulate_and_sweep_take():
 def test_view_of_a_run_without_a_recording_names_the_parameter(api_run):
     with pytest.raises(covtrack.UsageError, match=r"^run: .*: no Rerun recording"):
         covtrack.view(api_run)
+
+
+@pytest.mark.parametrize("kwargs, says", [
+    ({"ros2_range": "subnet"}, "ros2_range: only with --ros2 or ros2.robots"),
+    ({"ros2_range": "wan"}, "ros2_range: expected one of None, 'localhost', 'subnet', got 'wan'"),
+    ({"ros2": "yes"}, "ros2: expected one of True, False, got 'yes'"),
+])
+def test_a_bad_ros2_argument_is_a_usage_error_naming_the_parameter(kwargs, says, tmp_path):
+    with pytest.raises(covtrack.UsageError) as exc:
+        covtrack.simulate(BASE, {"run.steps": 2}, out=tmp_path, progress=False, **kwargs)
+    assert str(exc.value).startswith(says)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_export_refuses_what_is_no_run_and_a_format_other_than_mcap(tmp_path):
+    with pytest.raises(covtrack.UsageError, match=r"^run: .*: not a run directory"):
+        covtrack.export(tmp_path)
+    with pytest.raises(covtrack.UsageError, match=r"^mcap: True is the one format"):
+        covtrack.export(tmp_path, mcap=False)
+    assert list(tmp_path.iterdir()) == []

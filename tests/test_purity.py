@@ -351,6 +351,29 @@ def test_python_m_covtrack_robot_that_loads_its_scenario_loads_nothing_of_the_su
     assert _hits(names) == []
 
 
+def test_python_m_covtrack_agent_in_the_loop_loads_dds_and_nothing_of_the_supervisor(tmp_path):
+    """``covtrack agent --ros2-robot NAME`` with no robot there: it opens a DDS participant,
+    waits ros2.odom_timeout_s for odometry, then ends in one line naming the topic."""
+    pytest.importorskip("cyclonedds")
+    from covtrack.runtime.ros2.config import localhost_xml
+
+    scenario = tmp_path / "loop.toml"
+    scenario.write_text((ROOT / "scenarios/base.toml").read_text()
+                        + "\n[ros2]\nodom_timeout_s = 0.5\n")
+    folder = tmp_path / "modules"
+    env = {**_probe_env(folder, "fork"), "CYCLONEDDS_URI": localhost_xml()}
+    res = subprocess.run([*CLI, "agent", "--run-id", "purity", "--id", "0", "--scenario",
+                          str(scenario), "--connect", "tcp/127.0.0.1:1", "--ros2-robot",
+                          "purity_tb3"], env=env, capture_output=True, text=True, timeout=120,
+                         cwd=tmp_path)
+    assert res.returncode == 2 and res.stderr == (
+        "covtrack: error: no nav_msgs/msg/Odometry on /purity_tb3/odom within 0.5 s at the "
+        "start (ros2.odom_timeout_s)\n")
+    (names,) = _probed(folder).values()
+    assert {"covtrack.agent.main", "covtrack.runtime.ros2.bridge", "cyclonedds"} <= names
+    assert [n for n in _hits(names) if n.split(".")[0] not in DDS] == []
+
+
 def test_python_m_covtrack_router_that_routes_loads_nothing_of_the_supervisor(tmp_path):
     """The router as a user starts it: it listens, then stops on SIGTERM (bounded waits)."""
     import select

@@ -27,8 +27,9 @@ REST = 1e-3  # [m/s, rad/s] a robot whose odometry twist is this slow is at rest
 POLL_S = 0.001
 
 
-class NoOdometry(RuntimeError):
-    """No odometry came in time; the message names the topic."""
+class NoOdometry(ConnectionError):
+    """No odometry (or pose) came in time; the message names the topic.  A ConnectionError, as
+    a router that cannot be reached: ``covtrack agent`` / ``target`` end with its one line."""
 
 
 def yaw_of(q: msgs.Quaternion) -> float:
