@@ -5,7 +5,7 @@ The installed package maps the repository's folders: ``covtrack.common`` (pure c
 ``covtrack.target`` (robot processes) and ``covtrack.supervisor`` (run control, output,
 studies, deployment, the CLI).  The Python API (``covtrack.api``, docs/api.md) is reached from
 here: ``covtrack.simulate``, ``sweep``, ``compare``, ``plot``, ``open_run``, ``resume``,
-``scenarios``, ``view``, the
+``scenarios``, ``view``, ``export``, the
 results ``Run``, ``Sweep`` and ``Comparison``, ``RunOptions``, and the errors ``UsageError``
 (a bad argument) and ``ScenarioError`` (its base: a bad scenario file).
 """
@@ -18,7 +18,7 @@ except PackageNotFoundError:  # a source tree that was never installed
     __version__ = "0+unknown"
 
 _API = ("simulate", "sweep", "compare", "plot", "open_run", "resume", "scenarios", "view",
-        "Run", "Sweep",
+        "export", "Run", "Sweep",
         "Comparison", "RunOptions", "UsageError", "ScenarioError")
 
 

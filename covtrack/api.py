@@ -12,6 +12,8 @@
     study.table                    # <name>.csv as a DataFrame: one row per case and seed
     covtrack.plot(study, formats="svg")                       # covtrack plot SWEEP_DIR
     covtrack.open_run(run.path), covtrack.resume("runs/x")    # covtrack resume runs/x
+    covtrack.simulate("base", ros2=True)   # covtrack run base --centralized --ros2 (docs/ros2.md)
+    covtrack.export(run)                   # covtrack export RUN_DIR --mcap: RUN_DIR/run.mcap
 
 Each function goes through the code of its ``covtrack`` verb (the same checks, runners and run
 directory), and takes the verb's flags as keyword arguments of the same names (``--step-timeout
@@ -38,6 +40,7 @@ from covtrack.arguments import (
     UsageError,
     as_param,
     blamed,
+    check_ros2,
     check_run_args,
     choice,
     fault_items,
@@ -50,8 +53,8 @@ from covtrack.results import run_dir as _run_dir
 from covtrack.supervisor.run.options import RunOptions
 
 __all__ = ["MODES", "Comparison", "Run", "RunOptions", "ScenarioError", "Sweep", "UsageError",
-           "compare", "execute", "open_run", "plot", "resume", "scenarios", "simulate", "sweep",
-           "view"]
+           "compare", "execute", "export", "open_run", "plot", "resume", "scenarios", "simulate",
+           "sweep", "view"]
 
 
 def load_scenario(scenario: str | Path | Scenario, overrides=None, faults=None,
@@ -101,8 +104,8 @@ def simulate(scenario: str | Path | Scenario, overrides=None, *, mode: str = "ce
              step_timeout: float = 60.0, low_latency: bool | str = False,
              connect: str | None = None, connect_timeout_ms: int = CONNECT_TIMEOUT_MS,
              lease_ms: int | None = None, zenoh_config: str | None = None, open: bool = False,
-             secret_file: str | None = None, faults: Mapping[str, object] | None = None,
-             **fault_flags) -> Run:
+             secret_file: str | None = None, ros2: bool = False, ros2_range: str | None = None,
+             faults: Mapping[str, object] | None = None, **fault_flags) -> Run:
     """``covtrack run SCENARIO``: run a scenario, return the ``Run`` it wrote to
     ``out/<run_id>`` (``out=None``: a centralised run kept in memory, nothing left on disk).
 
@@ -111,19 +114,24 @@ def simulate(scenario: str | Path | Scenario, overrides=None, *, mode: str = "ce
     (the ``[faults]`` keys); ``fault_flags``: the fault flags of ``covtrack run`` by name
     (``loss``, ``latency_ms``, ``jitter_ms``, ``duplicate``, ``reorder``, ``fault_seed``,
     ``policy``, ``chaos_kill``, ``delivery``, ``deadline_ms``, ``max_age_steps``, ``kill`` a
-    list of ``"agent:3@step:10"``); the rest as the flags of ``covtrack run`` say.
+    list of ``"agent:3@step:10"``); ``ros2``: mirror every step on ROS 2 topics, in either mode
+    (``--ros2``, docs/ros2.md; needs the ``ros2`` extra); the rest as the flags of ``covtrack
+    run`` say.
     """
     check_run_args(locals())
     lease = [] if lease_ms is None else [("lease_ms", f"faults.lease_ms={lease_ms}")]
+    reach = [] if ros2_range is None else [("ros2_range", f'ros2.range="{ros2_range}"')]
     sc = _load(scenario, [*override_items(overrides), *fault_items(faults, fault_flags),
-                          *lease])
+                          *lease, *reach])
+    check_ros2(sc, ros2=ros2, ros2_range=ros2_range, mode=mode)
     from covtrack.supervisor.output.rundir import new_run_id
     from covtrack.supervisor.run.distributed import Timeouts
 
     opts = RunOptions(rerun=rerun, rerun_url=rerun_connect, progress=progress, connect=connect,
                       timeouts=Timeouts(step_s=step_timeout),
                       connect_timeout_ms=connect_timeout_ms, zenoh_config_file=zenoh_config,
-                      low_latency=low_latency, open_run=open, secret_file=secret_file)
+                      low_latency=low_latency, open_run=open, secret_file=secret_file,
+                      ros2=ros2)
     run_id = run_id or new_run_id(sc.run.name)
     if out is None:
         return _in_memory(sc, run_id, opts)
@@ -245,6 +253,23 @@ def view(run: str | Path | Run) -> bool:
     if not (path / "recording.rrd").is_file():
         raise UsageError(f"run: {path}: no Rerun recording (recording.rrd; rerun='off'?)")
     return open_viewer(path) == 0
+
+
+def export(run: str | Path | Run, mcap: bool = True) -> Path:
+    """``covtrack export RUN_DIR --mcap``: write the run directory as a ROS 2 bag,
+    ``RUN_DIR/run.mcap`` (docs/ros2.md); its path.  Needs the ``ros2`` extra."""
+    from covtrack.runtime.ros2 import Ros2Unavailable, require
+
+    if mcap is not True:
+        raise UsageError(f"mcap: True is the one format (RUN_DIR/run.mcap), got {mcap!r}")
+    path = _run_dir("run", run)
+    try:
+        require("mcap")
+    except Ros2Unavailable as exc:
+        raise UsageError(str(exc)) from None
+    from covtrack.supervisor.ros2.bag import export_mcap
+
+    return export_mcap(path)
 
 
 def open_run(path: str | Path) -> Run:

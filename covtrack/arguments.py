@@ -85,6 +85,8 @@ def check_run_args(a: dict) -> None:
     choice("mode", a["mode"], MODES)
     choice("rerun", a["rerun"], RERUN_MODES)
     choice("low_latency", a["low_latency"], (True, False, "auto"))
+    choice("ros2", a["ros2"], (True, False))
+    choice("ros2_range", a["ros2_range"], (None, "localhost", "subnet"))
     if a["rerun_connect"] is not None and a["rerun"] != "connect":
         raise UsageError(f"rerun_connect: needs rerun='connect', got rerun={a['rerun']!r}")
     as_param(preflight.run_id, a["run_id"], "run_id")
@@ -100,3 +102,17 @@ def check_run_args(a: dict) -> None:
         raise UsageError("out: None keeps a run in memory, which only a centralised run can (a "
                          "distributed run's processes log to its run directory, and "
                          "`covtrack resume` needs it); give a folder")
+
+
+def check_ros2(sc, *, ros2: bool, ros2_range: str | None, mode: str) -> None:
+    """``covtrack run``'s ROS 2 checks (``supervisor.ros2.cli.check_run``) on ``simulate``'s
+    arguments: the ``ros2`` extra, no robots in the loop centralised, ``ros2_range`` only with
+    ROS 2; the error of a flag names the parameter."""
+    from covtrack.runtime.ros2 import Ros2Unavailable
+    from covtrack.supervisor.ros2.cli import check_run
+
+    try:
+        as_param(check_run, ros2, ros2_range, sc, centralized=mode == "centralized")
+    except Ros2Unavailable as exc:
+        text = str(exc)
+        raise UsageError(text[2:] if text.startswith("--") else text) from None

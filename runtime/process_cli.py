@@ -12,6 +12,9 @@ pipe); the router takes ``--secret-file FILE`` with ``--agents N --targets M`` (
 admits) and ``--run-id ID`` (the run they may talk in; every run if absent), or
 ``--credentials-fd N``; without either it admits anybody, with a warning line.
 
+ROS 2 (``runtime.ros2.cli``, docs/ros2.md): ``agent --ros2-robot NAME`` drives a ROS 2 robot,
+``target --ros2-pose TOPIC`` follows a ``PoseStamped``; Cyclone DDS is imported only then.
+
 ``COVTRACK_MODULES_DIR``: when set, the process writes ``sorted(sys.modules)`` as JSON to
 ``<dir>/<verb>-<pid>.json`` as :func:`main` returns (after the process's work, before it
 exits): the probe with which ``tests/test_purity.py`` checks from inside a real robot what it
@@ -32,6 +35,7 @@ from covtrack.common.scenario.schema import ScenarioError
 from covtrack.common.types import Addr
 from covtrack.runtime import access
 from covtrack.runtime.access import Credentials, RunAccess
+from covtrack.runtime.ros2 import cli as ros2_cli
 
 VERBS = ("agent", "target", "router")
 MODULES_DIR = "COVTRACK_MODULES_DIR"
@@ -99,6 +103,7 @@ def add_parsers(sub) -> None:
                            help="start heading [rad]")
         zenoh_flags(p)
         _credential_flags(p)
+        ros2_cli.add_robot_flags(p, kind)
     p = sub.add_parser("router", help="run a Zenoh router (a Python session in router mode)",
                        formatter_class=HelpFormatter)
     p.add_argument("-l", "--listen", action="append", default=None, metavar="ENDPOINT",
@@ -187,16 +192,18 @@ def _point(text: str | None):
 def cmd_agent(args) -> int:
     from covtrack.agent.main import AgentConfig, main
 
+    ros2_cli.check_robot(args)
     why = main(AgentConfig(args.run_id, args.id, args.scenario, _point(args.start), args.heading,
-                           args.parent), _client(args, "agent"))
+                           args.parent, args.ros2_robot, args.ros2_range), _client(args, "agent"))
     return ROBOT_EXIT.get(why, 0)
 
 
 def cmd_target(args) -> int:
     from covtrack.target.main import TargetConfig, main
 
-    why = main(TargetConfig(args.run_id, args.id, args.scenario, args.parent),
-               _client(args, "target"))
+    ros2_cli.check_robot(args)
+    why = main(TargetConfig(args.run_id, args.id, args.scenario, args.parent, args.ros2_pose,
+                            args.ros2_range), _client(args, "target"))
     return ROBOT_EXIT.get(why, 0)
 
 

@@ -29,6 +29,7 @@ from covtrack.supervisor.cli_hints import CliParser, blame_flag
 from covtrack.supervisor.deploy import compose
 from covtrack.supervisor.output import figures_cli
 from covtrack.supervisor.output.report import report_end, report_interrupted
+from covtrack.supervisor.ros2 import cli as ros2_cli
 from covtrack.supervisor.study import sweep_cli
 
 
@@ -45,6 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_processes(sub)
     compose.add_parser(sub)
     cli_access.add_flags(sub)
+    ros2_cli.add_export(sub)
     use_formatter(parser)
     return parser
 
@@ -55,7 +57,8 @@ def cmd_run(args) -> int:
     from covtrack.supervisor.output.rundir import new_run_id
 
     preflight.run_flags(args)  # everything is checked before anything is written or started
-    sc = load_flagged(args, fault_overrides(args))
+    sc = load_flagged(args, [*fault_overrides(args), *ros2_cli.overrides(args)])
+    ros2_cli.check_run(args.ros2, args.ros2_range, sc, centralized=args.centralized)
     run_id = args.run_id if args.run_id is not None else new_run_id(sc.run.name)
     out = Path(args.out) / run_id
     preflight.out_dir(Path(args.out), out)
@@ -83,7 +86,7 @@ def run_options(args):
                       timeouts=Timeouts(step_s=args.step_timeout),
                       connect_timeout_ms=args.connect_timeout_ms,
                       zenoh_config_file=args.zenoh_config, low_latency=args.low_latency,
-                      open_run=args.open, secret_file=args.secret_file)
+                      open_run=args.open, secret_file=args.secret_file, ros2=args.ros2)
 
 
 def load_flagged(args, flag_items: list[str]):
@@ -146,7 +149,8 @@ def cmd_supervisor(args) -> int:
 
     sigterm_as_interrupt()  # docker stop ends it as Ctrl-C: robots told, summary, recording
     preflight.supervisor_flags(args)  # before the run directory or the session
-    sc = load_flagged(args, lease_override(args))
+    sc = load_flagged(args, [*lease_override(args), *ros2_cli.overrides(args)])
+    ros2_cli.check_run(args.ros2, args.ros2_range, sc)
     low_latency_line(args.low_latency)
     with cpu_latency_request(args.low_latency) as held:
         return _supervisor(args, sc, held)
@@ -173,7 +177,12 @@ def _supervisor(args, sc, low_latency: bool) -> int:
         opts = RunOptions(rerun=args.rerun, progress=not args.no_progress, connect=connect,
                           timeouts=rejoin_timeouts(sc, args.process_timeout),
                           connect_timeout_ms=args.connect_timeout_ms,
-                          zenoh_config_file=args.zenoh_config, low_latency=low_latency)
+                          zenoh_config_file=args.zenoh_config, low_latency=low_latency,
+                          ros2=args.ros2)
+        if opts.ros2:  # before the robots are told the run is on
+            from covtrack.supervisor.ros2.mirror import attach
+
+            attach(rec, sc)
         _startup, error, events = supervise(sc, params, rec, args.run_id, connect, opts,
                                              hooks=rejoin_hooks(args.process_timeout),
                                              credentials=cred)
@@ -209,7 +218,8 @@ def cmd_compare(args) -> int:
 COMMANDS = {"run": cmd_run, "scenarios": shipped.cmd_scenarios, "compare": cmd_compare,
             **process_cli.COMMANDS, "supervisor": cmd_supervisor, "resume": cmd_resume,
             "view": cmd_view, "compose": compose.cmd_compose,
-            "sweep": sweep_cli.cmd_sweep, "plot": figures_cli.cmd_plot}
+            "sweep": sweep_cli.cmd_sweep, "plot": figures_cli.cmd_plot,
+            "export": ros2_cli.cmd_export}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 
 from covtrack.runtime.process_cli import HelpFormatter, add_parsers, zenoh_flags
+from covtrack.supervisor.ros2 import cli as ros2_cli
 from covtrack.supervisor.run.options import FAULT_FLAGS
 
 
@@ -52,8 +53,8 @@ def fault_overrides(args) -> list[str]:
 
 def flag_keys(args) -> dict[str, str]:
     """``{scenario key: "--flag value"}`` for every flag given that sets a scenario key (the
-    fault flags, ``--kill``, ``--lease-ms``): an error about that key names the flag
-    (``cli_hints.blame_flag``)."""
+    fault flags, ``--kill``, ``--lease-ms``, ``--ros2-range``): an error about that key names
+    the flag (``cli_hints.blame_flag``)."""
     out = {f"faults.{key}": f"{flag} {getattr(args, f'fault_{key}')}"
            for flag, key, *_ in FAULT_FLAGS if getattr(args, f"fault_{key}", None) is not None}
     kills = getattr(args, "kill", None) or []
@@ -62,7 +63,7 @@ def flag_keys(args) -> dict[str, str]:
         out["faults.kill"] = "--kill " + " --kill ".join(kills)
     if getattr(args, "lease_ms", None) is not None:
         out["faults.lease_ms"] = f"--lease-ms {args.lease_ms}"
-    return out
+    return out | ros2_cli.flag_keys(args)
 
 
 def set_item(text: str) -> str:
@@ -104,6 +105,7 @@ def add_run(sub) -> None:
     low_latency_flag(p)
     zenoh_flags(p, lease_default=None)
     fault_flags(p)
+    ros2_cli.add_run_flags(p)
 
 
 def output_flags(p) -> None:
@@ -174,6 +176,7 @@ def add_processes(sub) -> None:
                         "one to come back (a restart policy, a reconnection) [s]")
     low_latency_flag(p)
     zenoh_flags(p, lease_default=None)
+    ros2_cli.add_run_flags(p)
     p = sub.add_parser("view", help="open a run's Rerun recording in the viewer")
     p.add_argument("run_dir", help="a run directory (runs/<run_id>) holding recording.rrd")
     p = sub.add_parser("resume", help="continue a distributed run whose supervisor died")

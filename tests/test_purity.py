@@ -9,12 +9,13 @@
   loads no numpy or scipy, the agent no scipy (``scipy.special`` is imported where the
   importance centroid needs it).
 - The CLI, the API and the sweep module load no dask, distributed or pyarrow (``--dask`` does).
-
+- Nothing loads Cyclone DDS or the mcap libraries (``DDS``) unless ROS 2 is asked for: not the
+  robot processes, started; not the command line, the runners and the API; not a run.
 - The processes of a run (``covtrack agent``, ``target``, ``router``), forked by the fork server
   or started as ``python -m covtrack agent ...``, load nothing of ``covtrack.supervisor``, no
-  pandas, matplotlib, rerun, networkx or shapely: each writes its own ``sys.modules`` as it ends
-  (``COVTRACK_MODULES_DIR``, ``runtime.process_cli``), so a forked robot is probed with what it
-  inherited from the fork server.
+  pandas, matplotlib, rerun, networkx, shapely or Cyclone DDS (a run without ROS 2): each
+  writes its own ``sys.modules`` as it ends (``COVTRACK_MODULES_DIR``, ``runtime.process_cli``),
+  so a forked robot is probed with what it inherited from the fork server.
 
 Each module is imported in a fresh interpreter and ``sys.modules`` is inspected afterwards, so an
 indirect import or ``importlib.import_module("zenoh")`` counts as much as ``import zenoh``.
@@ -36,8 +37,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 COMMON = ROOT / "common"
 GUI = ("rerun", "matplotlib")
+DDS = ("cyclonedds", "mcap", "mcap_ros2")
 ROBOT_FORBIDDEN = (*GUI, "networkx", "shapely", "covtrack.supervisor", "dask", "distributed",
-                   "pyarrow")
+                   "pyarrow", *DDS)
 # modules that give access to a clock, threads or the network: none in the pure core
 IMPURE_MODULES = {"zenoh", "rerun", "matplotlib", "time", "datetime", "socket", "threading",
                   "asyncio", "sched"}
@@ -241,9 +243,43 @@ def test_the_supervisors_load_of_a_large_team_uses_the_k_d_tree(tmp_path):
     assert res.stdout.strip() == "True", res.stderr[-2000:]
 
 
+@pytest.mark.parametrize("kind", ["agent", "target"])
+def test_a_started_robot_without_ros2_loads_no_dds(kind):
+    names = _started_robot_loads(kind, ROOT / "scenarios/base.toml")
+    assert "covtrack.common.scenario.schema" in names
+    assert [n for n in names if n.split(".")[0] in DDS] == []
+
+
+def test_the_command_line_runners_and_api_load_no_dds():
+    modules = ["covtrack.supervisor.cli", "covtrack.supervisor.run.launch",
+               "covtrack.supervisor.run.central", "covtrack.api", "covtrack.supervisor.ros2.cli",
+               "covtrack.common.scenario.ros2_names", "covtrack.runtime.ros2.commands",
+               "covtrack.runtime.process_cli", "covtrack.runtime.ros2.cli"]
+    assert forbidden_loads(modules, DDS) == {}
+
+
+def test_a_run_without_ros2_loads_no_dds(tmp_path):
+    code = ("import json, sys; from covtrack.supervisor.cli import main; "
+            f"code = main(['run', 'base', '--centralized', '--set', 'run.steps=2', '--out', "
+            f"{str(tmp_path)!r}, '--rerun', 'off', '--no-progress']); "
+            "print(json.dumps([code, sorted(sys.modules)]))")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, cwd=ROOT)
+    code, names = json.loads(res.stdout.splitlines()[-1])
+    assert code == 0 and "covtrack.supervisor.run.central" in names
+    assert [n for n in names if n.split(".")[0] in DDS] == []
+
+
+def test_the_dds_probe_sees_the_mirror():
+    """The guard itself: the mirror's module does load Cyclone DDS."""
+    pytest.importorskip("cyclonedds")
+    assert forbidden_loads(["covtrack.supervisor.ros2.mirror"], DDS) == {
+        "covtrack.supervisor.ros2.mirror": ["cyclonedds"]}
+
+
 # --- the processes of a run, probed from inside (runtime.process_cli: COVTRACK_MODULES_DIR) ---
 PROCESS_FORBIDDEN = ("covtrack.supervisor", "pandas", "matplotlib", "rerun", "networkx",
-                     "shapely")
+                     "shapely", *DDS)
 CLI = [sys.executable, "-m", "covtrack"]
 
 
@@ -323,6 +359,29 @@ def test_python_m_covtrack_robot_that_loads_its_scenario_loads_nothing_of_the_su
     (names,) = _probed(folder).values()
     assert {f"covtrack.{kind}.main", "covtrack.common.scenario.schema"} <= names
     assert _hits(names) == []
+
+
+def test_python_m_covtrack_agent_in_the_loop_loads_dds_and_nothing_of_the_supervisor(tmp_path):
+    """``covtrack agent --ros2-robot NAME`` with no robot there: it opens a DDS participant,
+    waits ros2.odom_timeout_s for odometry, then ends in one line naming the topic."""
+    pytest.importorskip("cyclonedds")
+    from covtrack.runtime.ros2.config import localhost_xml
+
+    scenario = tmp_path / "loop.toml"
+    scenario.write_text((ROOT / "scenarios/base.toml").read_text()
+                        + "\n[ros2]\nodom_timeout_s = 0.5\n")
+    folder = tmp_path / "modules"
+    env = {**_probe_env(folder, "fork"), "CYCLONEDDS_URI": localhost_xml()}
+    res = subprocess.run([*CLI, "agent", "--run-id", "purity", "--id", "0", "--scenario",
+                          str(scenario), "--connect", "tcp/127.0.0.1:1", "--ros2-robot",
+                          "purity_tb3"], env=env, capture_output=True, text=True, timeout=120,
+                         cwd=tmp_path)
+    assert res.returncode == 2 and res.stderr == (
+        "covtrack: error: no nav_msgs/msg/Odometry on /purity_tb3/odom within 0.5 s at the "
+        "start (ros2.odom_timeout_s)\n")
+    (names,) = _probed(folder).values()
+    assert {"covtrack.agent.main", "covtrack.runtime.ros2.bridge", "cyclonedds"} <= names
+    assert [n for n in _hits(names) if n.split(".")[0] not in DDS] == []
 
 
 def test_python_m_covtrack_router_that_routes_loads_nothing_of_the_supervisor(tmp_path):

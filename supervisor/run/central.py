@@ -25,8 +25,9 @@ def run_centralized(sc: Scenario, out: Path, options: RunOptions | None = None,
                     **fields) -> dict:
     """Run every step in this process; write the run directory ``out``; return the summary
     (``outcome`` "completed" or "failed"; Ctrl-C raises RunInterrupted once it is written).
-    ``options`` (``fields``: any of its fields as keywords): ``rerun``, ``rerun_url`` and
-    ``progress`` are read, the distributed fields are not."""
+    ``options`` (``fields``: any of its fields as keywords): ``rerun``, ``rerun_url``,
+    ``progress``, ``plots`` and ``ros2`` (mirror every step on ROS 2, ``supervisor.ros2.mirror``)
+    are read, the distributed fields are not."""
     opts = RunOptions.of(options, **fields)
     params = Params.from_scenario(sc)
     noops = centralized_noops(sc, opts)
@@ -36,6 +37,10 @@ def run_centralized(sc: Scenario, out: Path, options: RunOptions | None = None,
     bar = Progress(sc.run.steps, "steps", enabled=opts.progress)
     with run_outcome() as end:
         try:
+            if opts.ros2:
+                from covtrack.supervisor.ros2.mirror import attach
+
+                attach(rec, sc)
             state = initial_state(sc)
             for _ in range(sc.run.steps):
                 t0 = time.perf_counter()

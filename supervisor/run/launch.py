@@ -131,8 +131,9 @@ def run_distributed(sc: Scenario, out: Path, run_id: str, options: RunOptions | 
     if it cannot be made), False, or ``"auto"`` (if it can be made); ``summary["low_latency"]``
     says whether it was held.  ``open_run``: admit anybody (a warning line); ``secret_file``:
     the passwords derived from that secret (``runtime.access.admission``; ``summary["access"]``
-    says which).  ``resume_from`` = (first step, positions, headings) continues a run
-    (``lock``: taken by it).
+    says which).  ``ros2``: mirror every step on ROS 2 (``supervisor.ros2.mirror``), up before
+    the robots.  ``resume_from`` = (first step, positions, headings) continues a run (``lock``:
+    taken by it).
 
     A bad run id, endpoint or Zenoh config file: ValueError before anything is written.  Then
     every end is in summary.json: completed, aborted (the barrier gave up), failed (an exception,
@@ -167,6 +168,7 @@ def _run_distributed(sc: Scenario, out: Path, run_id: str, opts: RunOptions, adm
             if noted:
                 raise KeyboardInterrupt
             fleet.logs.mkdir(exist_ok=True)
+            _mirror(rec, sc, opts.ros2)
             launch = _launch(sc, run_id, out, fleet, opts, positions=positions, adm=adm)
             startup, error, events = supervise(
                 sc, params, rec, run_id, launch.connect, opts, hooks=launch.hooks(), t0=t0,
@@ -189,6 +191,14 @@ def _run_distributed(sc: Scenario, out: Path, run_id: str, opts: RunOptions, adm
         restore()
     end.interrupted(summary, out)
     return summary
+
+
+def _mirror(rec: Recorder, sc: Scenario, ros2: bool) -> None:
+    """With ``ros2``: the mirror's participant and writers, created before any robot exists."""
+    if ros2:
+        from covtrack.supervisor.ros2.mirror import attach
+
+        attach(rec, sc)
 
 
 def _launch(sc: Scenario, run_id: str, out: Path, fleet: Fleet, opts: RunOptions, *, positions,

@@ -5,7 +5,7 @@ for a distributed run the router, the timeouts, the Zenoh config, low latency an
 ``covtrack run``'s flags build one (``supervisor.cli``), ``covtrack.simulate``'s keyword
 arguments build the same (``covtrack.api``), and ``run_centralized`` / ``run_distributed``
 (``supervisor.run.central``, ``supervisor.run.launch``) take it.  A centralised run reads only
-``rerun``, ``rerun_url`` and ``progress``.
+``rerun``, ``rerun_url``, ``progress``, ``plots`` and ``ros2``.
 
 ``FAULT_FLAGS`` is the other half of ``covtrack run``'s flags: those that override a
 ``[faults]`` key of the scenario (``supervisor.cli_args`` makes them flags, ``covtrack.api``
@@ -50,7 +50,8 @@ class RunOptions:
     defaults); connect_timeout_ms: ``--connect-timeout-ms``; zenoh_config_file:
     ``--zenoh-config``; low_latency: ``--low-latency`` (True, False or ``"auto"``); open_run:
     ``--open``; secret_file: ``--secret-file``; plots: figures at the end of the run
-    (False: none, as ``COVTRACK_PLOTS=off``; a run kept in memory draws none).
+    (False: none, as ``COVTRACK_PLOTS=off``; a run kept in memory draws none); ros2: ``--ros2``,
+    every step mirrored on ROS 2 topics in either mode (docs/ros2.md; needs the ``ros2`` extra).
     """
 
     rerun: str | None = None
@@ -64,6 +65,7 @@ class RunOptions:
     open_run: bool = False
     secret_file: str | None = None
     plots: bool = True
+    ros2: bool = False
 
     @classmethod
     def of(cls, options: RunOptions | None, **given) -> RunOptions:
