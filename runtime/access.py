@@ -38,6 +38,8 @@ import zenoh
 
 from covtrack.common.protocol import topics
 from covtrack.common.types import PROCESS_KINDS, SUPERVISOR, Addr
+from covtrack.runtime import seal
+from covtrack.runtime.seal import LinkKeys
 
 MIN_SECRET_CHARS = 16
 PIPE_LIMIT = 65_536  # bytes a pipe holds by default (Linux)
@@ -130,19 +132,36 @@ def _rule(rid: str, flow: str, messages: list[str], key: str) -> dict:
 
 @dataclass(frozen=True)
 class Credentials:
-    """One process's user and password."""
+    """One process's user and password (None: it presents none, an open run), and the keys of
+    its links (``runtime.seal``: None, its frames are not authenticated)."""
 
     user: str
-    password: str = field(repr=False)
+    password: str | None = field(default=None, repr=False)
+    keys: LinkKeys | None = field(default=None, repr=False, compare=False)
 
     def to_json(self) -> str:
-        return json.dumps({"user": self.user, "password": self.password})
+        data: dict = {"user": self.user}
+        if self.password is not None:
+            data["password"] = self.password
+        if self.keys is not None:
+            data["keys"] = {peer: key.hex() for peer, key in self.keys.table().items()}
+        return json.dumps(data)
 
     @classmethod
     def from_json(cls, text: str) -> Credentials:
         data = json.loads(text)
-        parse_user(data["user"])
-        return cls(data["user"], data["password"])
+        me = parse_user(data["user"])
+        password = data.get("password")
+        if password is not None and not isinstance(password, str):
+            raise ValueError("password: expected a string")
+        keys = None
+        if "keys" in data:
+            table = {}
+            for peer, key in dict(data["keys"]).items():
+                parse_user(peer)
+                table[peer] = bytes.fromhex(key)
+            keys = LinkKeys(me, "", table=table)
+        return cls(data["user"], password, keys)
 
 
 def derive_password(secret: bytes, who: Addr) -> str:
@@ -168,8 +187,8 @@ def read_secret(path: str | Path, flag: str = "--secret-file") -> bytes:
 
 
 def client_auth(config: zenoh.Config, cred: Credentials | None) -> zenoh.Config:
-    """Present ``cred`` (None: nothing) when ``config``'s session opens."""
-    if cred is not None:
+    """Present ``cred`` (None, or no password: nothing) when ``config``'s session opens."""
+    if cred is not None and cred.password is not None:
         config.insert_json5("transport/auth/usrpwd/user", json.dumps(cred.user))
         config.insert_json5("transport/auth/usrpwd/password", json.dumps(cred.password))
     return config
@@ -217,13 +236,21 @@ def warn(text: str) -> None:
 class Admission:
     """How a run admits its processes: ``mode`` (``summary.json``'s ``access``) is
     ``closed`` (``access``: the users and rules), ``open`` or ``zenoh-config`` (the user/password
-    of ``--zenoh-config``)."""
+    of ``--zenoh-config``).  ``frames``: the run's link keys (``runtime.seal``; None: frames are
+    not authenticated), whatever the mode."""
 
     mode: str
     access: RunAccess | None = None
+    frames: LinkKeys | None = field(default=None, repr=False)
 
     def credentials(self, who: Addr) -> Credentials | None:
-        return None if self.access is None else self.access.credentials(who)
+        """What process ``who`` gets: its password (if closed) and the keys of its links."""
+        password = None if self.access is None else self.access.credentials(who).password
+        if self.frames is None:
+            return None if password is None else Credentials(user(who), password)
+        keys = LinkKeys(who, self.frames.run_id,
+                        table=self.frames.table_for(who, self.frames.peers))
+        return Credentials(user(who), password, keys)
 
 
 def admission(run_id: str, n_agents: int, n_targets: int, *, local_router: bool,
@@ -235,7 +262,8 @@ def admission(run_id: str, n_agents: int, n_targets: int, *, local_router: bool,
     ``usrpwd`` section: its credentials are used as they are (no per-run rules).  Else the run's
     processes get passwords derived from ``secret_file``, or random ones when this run starts
     its own router; connecting to another router without a secret is open (that router's
-    own rules decide).
+    own rules decide).  In every mode the frames are authenticated (``runtime.seal``): with
+    keys derived from ``secret_file``, or from a master made for this run.
     """
     user_auth = zenoh_config_file is not None and sets_user_password(zenoh_config_file)
     if open_run and (secret_file is not None or user_auth):
@@ -244,17 +272,45 @@ def admission(run_id: str, n_agents: int, n_targets: int, *, local_router: bool,
     if secret_file is not None and user_auth:
         raise ValueError(f"--secret-file: contradicts the usrpwd section of {zenoh_config_file}")
     who = processes(n_agents, n_targets)
+    secret = None if secret_file is None else read_secret(secret_file)
+    master = seal.new_master() if secret is None else seal.master_from_secret(secret)
+    frames = LinkKeys(SUPERVISOR, run_id, master=master, peers=who)
     if open_run:
         warn("--open: this run's router admits anybody who reaches it, without credentials "
-             "(for debugging with outside tools)")
-        return Admission("open")
+             "(for debugging with outside tools; they can read, not write)")
+        return Admission("open", frames=frames)
     if user_auth:
-        return Admission("zenoh-config")
-    if secret_file is not None:
-        return Admission("closed", RunAccess.derive(read_secret(secret_file), run_id, who))
+        return Admission("zenoh-config", frames=frames)
+    if secret is not None:
+        return Admission("closed", RunAccess.derive(secret, run_id, who), frames)
     if local_router:
-        return Admission("closed", RunAccess.generate(run_id, who))
-    return Admission("open")  # another's router: its own rules decide who may join
+        return Admission("closed", RunAccess.generate(run_id, who), frames)
+    return Admission("open", frames=frames)  # another's router: its own rules decide who joins
+
+
+def frame_keys_apart(secret: bytes | None, run_id: str, who: Addr) -> LinkKeys | None:
+    """The link keys of process ``who`` started apart (``covtrack supervisor``, ``agent``,
+    ``target``): derived from the run's ``secret``, or None with a warning line (no secret:
+    its frames go unauthenticated, docs/security.md)."""
+    if secret is None:
+        warn(f"{user(who)} started without --secret-file: its frames carry no MAC and it "
+             "takes frames from anybody who reaches the router, in any process's name")
+        return None
+    return LinkKeys(who, run_id, master=seal.master_from_secret(secret))
+
+
+_PROCESS_KEYS: dict[Addr, LinkKeys | None] = {}
+
+
+def use_frame_keys(who: Addr, keys: LinkKeys | None) -> None:
+    """Note the link keys of this process, ``who`` (its command line read them), for
+    ``runtime.transport.open_transport``."""
+    _PROCESS_KEYS[who] = keys
+
+
+def frame_keys(who: Addr) -> LinkKeys | None:
+    """The link keys noted for ``who`` in this process (None: unauthenticated frames)."""
+    return _PROCESS_KEYS.get(who)
 
 
 def sets_user_password(path: str | Path) -> bool:

@@ -35,6 +35,7 @@ import zenoh
 from covtrack.common.protocol import messages, topics
 from covtrack.common.protocol.messages import DecodeError, Message
 from covtrack.runtime.alarm import Alarm
+from covtrack.runtime.seal import Rejected
 
 MATCH_WAIT_S = 2.0  # longest a put waits for the session to learn of a matching subscriber
 CHANNEL_CAPACITY = 4096  # frames queued for the loop; a full channel back-pressures Zenoh
@@ -68,6 +69,9 @@ class Bus:
         self.session = session
         self.run_id = topics.check_run_id(run_id)
         self.last_reject: str | None = None
+        # (key, payload) -> the payload to decode, or Rejected (counted ``rejected.<reason>``):
+        # the transport's check of a frame's MAC, before anything is decoded
+        self.opener = None
         self._scope = zenoh.KeyExpr(topics.run_all(run_id))
         self._limits = {"n_agents": n_agents, "n_targets": n_targets}
         self._lock = threading.Lock()
@@ -125,7 +129,10 @@ class Bus:
         respawn, the router lost): a subscriber goes only with its process, whose token goes
         with it, so until then a key that matched still does.
         """
-        payload = messages.encode(msg)
+        self.publish_bytes(key, messages.encode(msg), msg.KIND, wait)
+
+    def publish_bytes(self, key: str, payload: bytes, kind: str, wait: bool = True) -> None:
+        """:meth:`publish` of an encoded message of ``kind`` (a sealed frame, ``runtime.seal``)."""
         epoch = self._epoch
         publisher = self._publishers.get(key) or self._declare(key)
         if wait and self._matched.get(key) != epoch:
@@ -136,7 +143,7 @@ class Bus:
             else:
                 self._count("unmatched")
         publisher.put(payload)
-        self._loop_counts[f"sent.{msg.KIND}"] += 1
+        self._loop_counts[f"sent.{kind}"] += 1
 
     def _declare(self, key: str) -> zenoh.Publisher:
         publisher = self.session.declare_publisher(
@@ -208,9 +215,26 @@ class Bus:
             self._count(f"recv.{msg.KIND}")
         return msg
 
+    def _open(self, key: str, payload: bytes, loop: bool = False) -> bytes | None:
+        """``payload`` as ``opener`` lets it through, or None (counted)."""
+        try:
+            return self.opener(key, payload)
+        except Rejected as exc:
+            self.last_reject = f"{key}: {exc}"
+            if loop:
+                self._loop_counts[f"rejected.{exc.reason}"] += 1
+            else:
+                self._count(f"rejected.{exc.reason}")
+            return None
+
     def _on_sample(self, sample: zenoh.Sample) -> None:  # Zenoh's thread: decode and enqueue
         key = str(sample.key_expr)
-        msg = self._decode(key, sample.payload.to_bytes())
+        payload = sample.payload.to_bytes()
+        if self.opener is not None:
+            payload = self._open(key, payload)
+            if payload is None:
+                return
+        msg = self._decode(key, payload)
         if msg is not None:
             self._local.append((key, msg))
             self._wake()
@@ -267,15 +291,26 @@ class Bus:
                 self._alarm.arm(deadline)
                 sample = self._channel.recv()  # blocks without the GIL
                 self._alarm.disarm()
-            payload = sample.payload.to_bytes()
-            if payload == self._wake_token:  # look at the local items and the clock again
-                continue
-            msg = self._decode(self._channel_key, payload, loop=True)
-            if msg is not None:
-                return (str(sample.key_expr), msg)
+            item = self._take(sample)
+            if item is not None:
+                return item
+
+    def _take(self, sample: zenoh.Sample) -> tuple[str, Message] | None:
+        """The message of a sample from the loop's channel (None: a wake, or counted)."""
+        payload = sample.payload.to_bytes()
+        if payload == self._wake_token:  # look at the local items and the clock again
+            return None
+        key = str(sample.key_expr)
+        if self.opener is not None:
+            payload = self._open(key, payload, loop=True)
+            if payload is None:
+                return None
+        msg = self._decode(key, payload, loop=True)
+        return None if msg is None else (key, msg)
 
     def counters(self) -> dict[str, int]:
-        """Snapshot: ``sent.<Kind>``, ``recv.<Kind>`` and ``rejected``."""
+        """Snapshot: ``sent.<Kind>``, ``recv.<Kind>``, ``rejected`` (undecodable) and
+        ``rejected.<reason>`` (``opener``'s)."""
         loop = dict(self._loop_counts)  # one C-level copy: atomic under the GIL
         with self._lock:
             counts = Counter(self._counts)

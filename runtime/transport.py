@@ -11,6 +11,11 @@ Every frame is put on the key of its link (``topics.link``: receiver and sender)
 whose key does not name the sender and receiver it claims is dropped and counted
 (``rejected.link``): in a closed run the router lets a process put only on keys tagged with
 its own name (``runtime.access``), so a frame cannot claim another process as its sender.
+With link keys (``runtime.seal``, every run ``covtrack run`` starts) every frame is sealed
+with the MAC of its link, and an arriving one is verified before it is decoded: a key that
+names no link to this process is ``rejected.link``, a MAC that does not verify ``rejected.mac``,
+a replay ``rejected.stale`` (once the frame is known to claim its own link; ``all_counters``
+adds the bus's counts and the transport's up).
 
 ``get`` returns ``Delivery`` items (round, sender, message) or ``Presence`` changes, and keeps
 the link layer's timers (retransmissions, delayed acks, delayed frames) running while it waits.
@@ -28,7 +33,9 @@ from covtrack.common.protocol import messages, topics
 from covtrack.common.protocol.link import Addr, Endpoint, FaultModel, Injector, model_from_spec
 from covtrack.common.protocol.messages import PROTOCOL_TYPES
 from covtrack.common.types import SUPERVISOR
+from covtrack.runtime import access
 from covtrack.runtime.bus import Bus, Presence
+from covtrack.runtime.seal import LinkKeys, Rejected, Sealer
 from covtrack.runtime.session import open_session
 from covtrack.runtime.trace import tracer
 
@@ -44,8 +51,13 @@ class Delivery:
 
 class Transport:
     def __init__(self, bus: Bus, me: Addr, model: FaultModel | None = None, *,
-                 n_agents: int | None = None, n_targets: int | None = None, clock=time.monotonic):
+                 n_agents: int | None = None, n_targets: int | None = None, clock=time.monotonic,
+                 keys: LinkKeys | None = None):
         self.bus, self.me, self.clock = bus, me, clock
+        self.sealer = Sealer(me, keys)
+        self._counter = 0  # of the frame the bus's opener let through last (it is decoded next)
+        if self.sealer.on:
+            bus.opener = self._open
         self.model = model or FaultModel()
         # a fault somewhere: delayed frames, acks and retransmissions, so timers to run
         self.timers = not self.model.none
@@ -75,10 +87,13 @@ class Transport:
         key = self._keys.get(dst)
         if key is None:  # one key per peer, made once
             key = self._keys[dst] = topics.link(self.bus.run_id, *dst, *self.me)
-        self.bus.publish(key, fr, wait)
+        if self.sealer.on:
+            self.bus.publish_bytes(key, self.sealer.seal(dst, messages.encode(fr)), fr.KIND, wait)
+        else:
+            self.bus.publish(key, fr, wait)
 
-    def _tagged(self, key: str, fr: messages.Frame | messages.Ack) -> bool:
-        """Whether the key ``fr`` came on names the link it claims (else it is counted)."""
+    def _tag(self, key: str) -> tuple:
+        """The (dst, src) a link key names, or (None, None)."""
         tag = self._tags.get(key)
         if tag is None:  # parsed once per key (a key per sender), up to TAG_CACHE keys
             try:
@@ -87,7 +102,19 @@ class Transport:
                 tag = (None, None)
             if len(self._tags) < TAG_CACHE:
                 self._tags[key] = tag
-        dst, src = tag
+        return tag
+
+    def _open(self, key: str, payload: bytes) -> bytes:
+        """The bus's ``opener``: the frame's body once its MAC and counter verify."""
+        dst, src = self._tag(key)
+        if dst != self.me:
+            raise Rejected("link", "the key names no link to this process")
+        body, self._counter = self.sealer.open(src, payload)  # for _arrive, next
+        return body
+
+    def _tagged(self, key: str, fr: messages.Frame | messages.Ack) -> bool:
+        """Whether the key ``fr`` came on names the link it claims (else it is counted)."""
+        dst, src = self._tag(key)
         if dst == self.me == (fr.dst_kind, fr.dst) and src == (fr.src_kind, fr.src):
             return True
         self.counters["rejected.link"] += 1
@@ -151,6 +178,8 @@ class Transport:
             self.counters["rejected.kind"] += 1
         elif not self._tagged(key, msg):
             return  # counted
+        elif not self.sealer.fresh((msg.src_kind, msg.src), self._counter):
+            self.counters["rejected.stale"] += 1  # a replay
         elif self.timers:
             self.injector.arrive(msg, self.clock())
         else:
@@ -161,20 +190,27 @@ class Transport:
         out = Counter(self.counters)
         out.update(self.endpoint.counters)
         out.update(self.injector.counters)
-        out["rejected"] = self.bus.counters().get("rejected", 0)
+        for name, count in self.bus.counters().items():
+            if name == "rejected" or name.startswith("rejected."):
+                out[name] += count
         return dict(out)
 
 
 @contextmanager
-def open_transport(zenoh_config, run_id: str, me: Addr, sc) -> Iterator[Transport]:
+def open_transport(zenoh_config, run_id: str, me: Addr, sc, *,
+                   keys: LinkKeys | None | str = "noted") -> Iterator[Transport]:
     """The session, bus and transport of process ``me`` of a run of scenario ``sc``.
+
+    ``keys``: the link keys of ``me`` (``runtime.seal``; None: unauthenticated frames); by
+    default those its command line noted (``access.frame_keys``).
 
     Readiness rule (``runtime.bus``): the inbox is subscribed before the liveliness token is
     declared, so whoever sees the token can send to this process.
     """
     limits = {"n_agents": sc.n_agents, "n_targets": sc.n_targets}
     with open_session(zenoh_config) as session, Bus(session, run_id, **limits) as bus:
-        tr = Transport(bus, me, model_from_spec(sc.faults), **limits)
+        keys = access.frame_keys(me) if keys == "noted" else keys
+        tr = Transport(bus, me, model_from_spec(sc.faults), **limits, keys=keys)
         bus.watch_alive(None if me[0] == SUPERVISOR[0] else SUPERVISOR[0])  # robots: loop.serve
         bus.declare_alive(*me)
         try:

@@ -46,7 +46,15 @@ def add_flags(sub) -> None:
 
 
 def process_credentials(args, who: Addr) -> Credentials | None:
-    """The credentials process ``who`` presents (None: none); ValueError (one line) if bad."""
+    """The credentials process ``who`` presents (None: none); ValueError (one line) if bad.
+    The keys of its frames (``runtime.seal``) are noted for its transport
+    (``access.use_frame_keys``); with neither flag, a warning says its frames go unsigned."""
+    cred = _credentials(args, who)
+    access.use_frame_keys(who, None if cred is None else cred.keys)
+    return cred
+
+
+def _credentials(args, who: Addr) -> Credentials | None:
     if args.secret_file is not None and getattr(args, "credentials_fd", None) is not None:
         raise ValueError("--secret-file and --credentials-fd: give one")
     if getattr(args, "credentials_fd", None) is not None:
@@ -60,7 +68,9 @@ def process_credentials(args, who: Addr) -> Credentials | None:
         return cred
     if args.secret_file is not None:
         secret = access.read_secret(args.secret_file)
-        return Credentials(access.user(who), access.derive_password(secret, who))
+        return Credentials(access.user(who), access.derive_password(secret, who),
+                           access.frame_keys_apart(secret, args.run_id, who))
+    access.frame_keys_apart(None, getattr(args, "run_id", ""), who)  # the warning line
     return None
 
 

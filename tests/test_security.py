@@ -3,8 +3,10 @@
 While a run goes on (its ``steps.jsonl`` has a record and the run has not ended), a thread in
 this process attacks the run's router on loopback: sessions without or with wrong credentials,
 an eavesdropper with a valid identity, and forged ``TargetPos`` frames from a valid identity,
-both on another process's keys and on its own.  The run must complete, equal the centralised
-one, and count the frames it received and rejected in ``msgs_rejected``.
+both on another process's keys and on its own; in an ``--open`` run, an outside client that
+writes forged, garbage and replayed frames on the run's keys.  The run must complete, equal the
+centralised one, and count the frames it received and rejected in ``msgs_rejected`` (by reason:
+``msgs_rejected_mac``, ``_key``, ``_decode``, ``_stale``).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from covtrack.common.scenario.schema import load
 from covtrack.runtime import access
 from covtrack.runtime.access import Credentials, RunAccess
 from covtrack.runtime.router import free_port
+from covtrack.runtime.seal import LinkKeys, Sealer, master_from_secret
 from covtrack.runtime.session import client_config, open_session
 from covtrack.supervisor.output.compare import compare_runs
 from covtrack.supervisor.output.rundir import read_metrics
@@ -84,7 +87,7 @@ def _run_under_attack(tmp_path, monkeypatch, attack, **kw):
     assert not attacker.errors, attacker.errors
     assert attacker.done.is_set() and attacker.during_run, "the attack did not overlap the run"
     assert summary["outcome"] == "completed", summary["error"]
-    assert summary["access"] == "closed"
+    assert summary["access"] == ("open" if kw.get("open_run") else "closed")
     assert summary["faults"]["lost"] == [] and summary["faults"]["redone_steps"] == 0
     run_centralized(sc, tmp_path / "central", rerun="off", progress=False)
     assert compare_runs(run_dir, tmp_path / "central") == []
@@ -135,6 +138,9 @@ def test_a_run_s_own_identity_cannot_forge_another_s_frames(tmp_path, monkeypatc
                                    lambda s: eavesdropped.append(str(s.key_expr)))
             block = zenoh.CongestionControl.BLOCK
             own = forger.declare_publisher(topics.link(run, *SUP, *me), congestion_control=block)
+            # agent 0's own link key to the supervisor (it holds the secret): the MAC verifies
+            sealer = Sealer(me, LinkKeys(me, run, master=master_from_secret(
+                access.read_secret(secret))))
             for k in range(5, 15):
                 for t in range(12):
                     for seq in (0, 1):
@@ -142,7 +148,7 @@ def test_a_run_s_own_identity_cannot_forge_another_s_frames(tmp_path, monkeypatc
                         forger.put(topics.link(run, *SUP, "target", t), frame,
                                    congestion_control=block)  # another's key: never delivered
                         sent["theirs"] += 1
-                        own.put(frame)  # its own key, claiming to be target t: rejected
+                        own.put(sealer.seal(SUP, frame))  # its own key, claiming target t
                         sent["own"] += 1
 
     run_dir, summary = _run_under_attack(tmp_path, monkeypatch, attack,
@@ -151,4 +157,67 @@ def test_a_run_s_own_identity_cannot_forge_another_s_frames(tmp_path, monkeypatc
     rejected = sum(r["msgs_rejected"] for r in read_metrics(run_dir))
     assert 0 < rejected <= sent["own"]  # the frames that arrived: on agent 0's key, not its own
     assert summary["totals"]["msgs_rejected"] == rejected
+    assert summary["totals"]["msgs_rejected_key"] == rejected  # signed, but not by the target
     assert eavesdropped == []
+
+
+def _matched(session: zenoh.Session, key: str) -> zenoh.Publisher:
+    """A publisher on ``key`` once the router told this session of its subscriber (a client
+    drops a put it knows no subscriber for)."""
+    pub = session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
+    deadline = time.monotonic() + 10
+    while not pub.matching_status.matching:
+        assert time.monotonic() < deadline, f"nobody subscribes to {key}"
+        time.sleep(0.01)
+    return pub
+
+
+def test_an_outsider_cannot_write_into_an_open_run(tmp_path, monkeypatch):
+    """Anybody may join an open run and read it; nothing it writes is taken.  Positions of the
+    targets sent ahead of time (the attack that made every target "lost" before frames were
+    authenticated), agent 0's beacons raced to agent 1, garbage on link keys and on a bare
+    inbox key, and replays of frames it read: each delivered frame is dropped and counted,
+    by reason, and the result equals the centralised run."""
+    sent = {"mac": 0, "key": 0, "stale": 0}
+    heard: list[tuple[str, bytes]] = []
+
+    def attack(ep: str, run: str) -> None:
+        with _session(ep, None, 5000) as outsider:
+            spy = outsider.declare_subscriber(  # frames to the supervisor and to agent 1
+                topics.run_all(run), lambda s: heard.append((str(s.key_expr),
+                                                             s.payload.to_bytes())))
+            deadline = time.monotonic() + 20
+            while len(heard) < 300 and time.monotonic() < deadline:  # read the run first
+                time.sleep(0.01)
+            spy.undeclare()
+            replay = [(key, data) for key, data in heard[:300]  # to the supervisor and agents
+                      if "/from/" in key and "/inbox/target/" not in key]
+            a0, a1 = ("agent", 0), ("agent", 1)
+            targets = [_matched(outsider, topics.link(run, *SUP, "target", t)) for t in range(12)]
+            beacons = _matched(outsider, topics.link(run, *a1, *a0))
+            junk = _matched(outsider, topics.link(run, "agent", 2, "agent", 3))
+            bare = _matched(outsider, topics.inbox(run, *SUP))
+            for k in range(5, 15):
+                for t in range(12):
+                    for seq in (0, 1):
+                        targets[t].put(m.encode(_forged(k, t, seq)))
+                        sent["mac"] += 1
+                for seq in range(4):
+                    pos = m.encode(m.AgentPos(k, 0, (1.0, 1.0)))
+                    beacons.put(m.encode(m.Frame(round_of(k, 0), *a0, *a1, seq, pos)))
+                    sent["mac"] += 1
+                junk.put(bytes([k]) * 40)
+                sent["mac"] += 1
+                bare.put(m.encode(_forged(k, 0, 0)))
+                sent["key"] += 1
+            pubs = {key: _matched(outsider, key) for key, _ in replay}
+            for key, data in replay:
+                pubs[key].put(data)
+                sent["stale"] += 1
+
+    run_dir, summary = _run_under_attack(tmp_path, monkeypatch, attack, open_run=True)
+    totals = summary["totals"]
+    assert sent["stale"] > 50, sent
+    assert {r: totals[f"msgs_rejected_{r}"] for r in sent} == sent
+    assert totals["msgs_rejected_decode"] == 0
+    assert totals["msgs_rejected"] == sum(sent.values())

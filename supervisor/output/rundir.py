@@ -34,7 +34,8 @@ MESSAGE_KINDS = tuple(t.KIND for t in PROTOCOL_TYPES)
 COLUMNS = ("step", *REGISTRY, "divergence_m", "boundary_agents", "rects_sent", "rects_received",
            "rects_to_non_boundary",
            *(f"msgs_{k}" for k in MESSAGE_KINDS), "msgs_acks", "msgs_retransmitted",
-           "msgs_lost", "msgs_stale", "msgs_rejected", "step_wall_ms")
+           "msgs_lost", "msgs_stale", "msgs_rejected", "step_wall_ms",
+           *(f"msgs_rejected_{r}" for r in ("mac", "key", "decode", "stale")))
 LOCK_NAME = ".lock"
 
 

@@ -46,8 +46,12 @@ from covtrack.runtime.lifetime import OUTAGE_S
 from covtrack.runtime.transport import Delivery, Transport
 from covtrack.supervisor.output.recorder import Recorder
 
-# the transport's counters of what it dropped unused: undecodable, not a frame, not on its link
-REJECTED = ("rejected", "rejected.payload", "rejected.kind", "rejected.link")
+# the transport's counters of what it dropped unused, by reason (``msgs_rejected_<reason>``):
+# a MAC that does not verify, a key that names another link, undecodable or not a frame, a replay
+REJECTED_BY = {"mac": ("rejected.mac",), "key": ("rejected.link",),
+               "decode": ("rejected", "rejected.payload", "rejected.kind"),
+               "stale": ("rejected.stale",)}
+REJECTED = tuple(name for names in REJECTED_BY.values() for name in names)
 STALL_S = 1.0  # a gap this long between two looks at the clock: this process was not running
 
 
@@ -232,7 +236,8 @@ class Supervisor:
         sent: dict[str, int] = {}
         heard = 0  # TargetPos the agents received (network information model)
         totals = {"rects_received": 0, "rects_to_non_boundary": 0, "msgs_rejected": 0,
-                  "msgs_retransmitted": 0, "msgs_acks": 0, "msgs_lost": 0, "msgs_stale": 0}
+                  "msgs_retransmitted": 0, "msgs_acks": 0, "msgs_lost": 0, "msgs_stale": 0,
+                  **{f"msgs_rejected_{reason}": 0 for reason in REJECTED_BY}}
         for i, d in done.items():
             prev = self.prev_counters.get(i, {})
             delta = {key: v - prev.get(key, 0) for key, v in d.counters.items()}
@@ -278,6 +283,8 @@ def _tally(delta: dict, sent: dict, totals: dict, exclude_done: bool) -> None:
         if key.startswith("sent.") and not (exclude_done and key == "sent.Done"):
             sent[key[5:]] = sent.get(key[5:], 0) + v
     totals["msgs_rejected"] += sum(delta.get(k, 0) for k in REJECTED)
+    for reason, names in REJECTED_BY.items():
+        totals[f"msgs_rejected_{reason}"] += sum(delta.get(k, 0) for k in names)
     totals["msgs_retransmitted"] += delta.get("link.retransmits", 0)
     totals["msgs_acks"] += delta.get("link.acks_sent", 0)
     totals["msgs_lost"] += delta.get("fault.lost", 0)

@@ -239,7 +239,8 @@ def supervise(sc, params, rec, run_id, connect, hooks=None, timeouts=None, progr
     """
     t0 = time.perf_counter() if t0 is None else t0
     cfg = session_config(sc, connect, connect_timeout_ms, zenoh_config_file, credentials)
-    with interruptible(open_transport(cfg, run_id, ("supervisor", 0), sc)) as tr:
+    keys = None if credentials is None else credentials.keys
+    with interruptible(open_transport(cfg, run_id, ("supervisor", 0), sc, keys=keys)) as tr:
         sup = Supervisor(tr, sc, params, rec, timeouts=timeouts, hooks=hooks,
                          positions=positions, headings=headings, first_step=first_step)
         bar = Progress(sc.run.steps - first_step, "steps", enabled=progress)
