@@ -4,7 +4,8 @@
 second or more on a loaded machine) ends in one line and exit status 130, not a traceback. An
 interrupted command exits without the interpreter's teardown (~0.4 s of dropping Zenoh's
 objects), once its output is flushed (``_exit_now``): everything is written and every child is
-gone by then.
+gone by then.  Once the command has printed its report it is over: a Ctrl-C in the
+interpreter's exit is ignored (docs/faults.md, "Ctrl-C").
 """
 
 import os
@@ -36,6 +37,7 @@ def main() -> int:
         if _SWALLOWED:
             raise KeyboardInterrupt
         code = cli_main()
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the report is out: the command is over
     except KeyboardInterrupt:  # during the imports, or in the instant before the report
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # the message below is the last word
         print("covtrack: interrupted", file=sys.stderr)

@@ -6,6 +6,7 @@ Imports stay light (no numpy, scipy or networkx): zenoh, msgpack and the standar
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 
 from covtrack.common.protocol.link import ATTEMPTS_PER_STEP
@@ -41,4 +42,6 @@ def main(cfg: TargetConfig, zenoh_config) -> str:
             for s in outs:
                 tr.send(s.round, s.dst, s.msg)
 
-        return serve(tr, handle, parent=cfg.parent)
+        why = serve(tr, handle, parent=cfg.parent)
+        print(f"target {cfg.target_id}: {why}; link {tr.all_counters()}", file=sys.stderr)
+        return why

@@ -16,7 +16,7 @@ import pytest
 
 from covtrack.common.protocol import messages as m
 from covtrack.common.protocol import topics
-from covtrack.runtime import access
+from covtrack.runtime import access, seal
 from covtrack.runtime.access import Credentials, RunAccess
 from covtrack.runtime.bus import Bus, Presence
 from covtrack.runtime.router import free_port, run_router
@@ -198,3 +198,72 @@ def test_a_frame_on_its_sender_s_key_claiming_another_sender_is_counted():
 def test_an_open_router_admits_anybody():
     with closed_router(None) as ep, client(ep, None) as s:
         assert str(s.zid())
+
+
+# -- frames sealed with the MAC of their link (runtime.seal) ------------------------------------
+
+def _sealers(run: str = RUN):
+    adm = access.admission(run, 3, 2, local_router=True)
+    return adm, {who: seal.Sealer(who, adm.credentials(who).keys) for who in WHO}
+
+
+def test_a_sealed_frame_opens_at_its_receiver_only():
+    adm, s = _sealers()
+    a0, a1, a2 = ("agent", 0), ("agent", 1), ("agent", 2)
+    wire = s[a0].seal(a1, b"body")
+    body, counter = s[a1].open(a0, wire)
+    assert body == b"body" and s[a1].fresh(a0, counter)
+    assert not s[a1].fresh(a0, counter)  # the same frame again: a replay
+    with pytest.raises(seal.Rejected) as exc:
+        s[a2].open(a0, wire)  # another receiver: another link's key
+    assert exc.value.reason == "mac"
+    with pytest.raises(seal.Rejected):
+        s[a0].open(a1, wire)  # turned around: the direction is in the MAC
+    tampered = bytearray(wire)
+    tampered[0] ^= 1
+    with pytest.raises(seal.Rejected):
+        s[a1].open(a0, bytes(tampered))
+    with pytest.raises(seal.Rejected):
+        s[a1].open(a0, b"body")  # no trailer: no MAC
+    later = s[a0].seal(a1, b"next")
+    assert s[a1].fresh(a0, s[a1].open(a0, later)[1])
+
+
+def test_a_child_holds_the_keys_of_its_own_links_only():
+    adm, _ = _sealers()
+    a0, a1, a2 = ("agent", 0), ("agent", 1), ("agent", 2)
+    cred = Credentials.from_json(adm.credentials(a0).to_json())  # as the child reads its pipe
+    assert cred.password == adm.access.passwords["agent-0"]
+    assert sorted(cred.keys.table()) == sorted(access.user(w) for w in WHO if w != a0)
+    forger = seal.Sealer(a0, cred.keys)
+    theirs = adm.credentials(a1).keys  # both ends of a link hold its key, no one else
+    assert forger.keys.key(a1) == theirs.key(a0) != theirs.key(a2)
+    # agent 0 holds no key of the link agent 1 -> agent 2: what it makes fails there
+    victim = seal.Sealer(a2, adm.credentials(a2).keys)
+    cheat = seal.Sealer(a1, cred.keys)  # agent 0's table, used as if it were agent 1's
+    with pytest.raises(seal.Rejected):
+        victim.open(a1, cheat.seal(a2, b"forged"))
+    assert "password" not in repr(cred) and "keys" not in repr(cred)
+
+
+def test_every_mode_seals_and_each_run_has_its_own_keys(tmp_path):
+    one, two = access.admission(RUN, 1, 1, local_router=True, open_run=True), \
+        access.admission(RUN, 1, 1, local_router=True, open_run=True)
+    assert one.mode == "open" and one.access is None
+    cred = one.credentials(("agent", 0))
+    assert cred.password is None and cred.keys is not None
+    assert one.frames.key(("agent", 0)) != two.frames.key(("agent", 0))
+    secret = tmp_path / "s"
+    secret.write_text("a-secret-of-at-least-16\n")
+    secret.chmod(0o600)
+    derived = access.admission(RUN, 1, 1, local_router=False, secret_file=str(secret))
+    apart = access.frame_keys_apart(access.read_secret(secret), RUN, ("agent", 0))
+    assert apart.key(("target", 0)) == derived.credentials(("agent", 0)).keys.key(("target", 0))
+
+
+def test_a_process_started_apart_without_a_secret_warns(capsys):
+    assert access.frame_keys_apart(None, RUN, ("agent", 3)) is None
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["covtrack: warning: agent-3 started without --secret-file: its frames carry no "
+                   "MAC and it takes frames from anybody who reaches the router, in any "
+                   "process's name"]

@@ -97,13 +97,14 @@ CLI = [sys.executable, "-m", "covtrack"]
 # no program can handle a signal in, is over): the imports, the checks, the router and the
 # robots starting, the supervisor connecting, the first steps (a base run starts in 1-3 s)
 DELAYS = (0.0, 0.4, 0.8, 1.2, 1.7, 2.4)
-QUICK = ("0.0s", "1.2s", "step1")  # the default test run's points; every point: make test-slow
+QUICK = ()  # the default test run's point is the shutdown's (below); every point: make test-slow
 EXIT_BOUND_S = 10.0  # generous: the times measured are printed (pytest -s), not asserted
 
 
 
 
-def _interrupt(tmp_path: Path, when, steps: int = 500, second_after: float | None = None):
+def _interrupt(tmp_path: Path, when, steps: int = 500, second_after: float | None = None,
+               env: dict | None = None):
     """Start ``covtrack run`` (base, ``steps`` steps), SIGINT it once ``when(run, t)`` holds (t:
     seconds since the start), and a second time ``second_after`` s later; returns (status,
     stderr, run directory, seconds from the first signal to the exit)."""
@@ -113,7 +114,8 @@ def _interrupt(tmp_path: Path, when, steps: int = 500, second_after: float | Non
            str(tmp_path), "--run-id", run_id, "--rerun", "off", "--no-progress"]
     with ProcessWatch(interval=0.05) as procs:
         p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                             text=True, preexec_fn=default_sigint)
+                             text=True, preexec_fn=default_sigint,
+                             env=None if env is None else {**os.environ, **env})
         try:
             while not importing_zenoh(p.pid) and p.poll() is None:
                 time.sleep(0.002)
@@ -148,7 +150,26 @@ def _check_interrupted(code: int, err: str, run: Path, took: float) -> None:
     summary = json.loads((run / "summary.json").read_text())
     assert (summary["outcome"], summary["error"]) == ("interrupted", "interrupted by the user")
     assert summary["steps_completed"] == summary["stopped_at_step"] == steps_written(run)
+    assert summary["interrupted"] is True
     assert err == f"covtrack: run interrupted at step {steps_written(run)}\n"
+
+
+def _check_after_last_step(code: int, err: str, run: Path, took: float, steps: int,
+                           plots: bool = False) -> None:
+    """Every step written: the run completed, and the Ctrl-C is not lost (status 130, one
+    line naming what was skipped and the command that does it)."""
+    assert code == 130, err
+    assert "Traceback" not in err and err.count("\n") == 1, err
+    assert took < 2.0, took
+    summary = json.loads((run / "summary.json").read_text())
+    assert (summary["outcome"], summary["interrupted"]) == ("completed", True)
+    assert summary["steps_completed"] == steps_written(run) == steps
+    assert summary["stopped_at_step"] is None and summary["error"] is None
+    assert err.startswith("covtrack: run interrupted after its last step (every step is "
+                          "written)"), err
+    if plots and not summary["plots"]:  # plots on, and the Ctrl-C came before they were drawn
+        assert f"plots not drawn (interrupted): covtrack plot {run}" in summary["warnings"]
+        assert err.endswith(f"; plots not drawn: covtrack plot {run}\n"), err
 
 
 @pytest.mark.integration
@@ -168,21 +189,74 @@ def test_a_sigint_at_any_point_stops_a_distributed_run(tmp_path, point):
 
 
 @pytest.mark.integration
-@pytest.mark.slow
-def test_a_sigint_during_shutdown_still_ends_cleanly(tmp_path):
-    """The last step is written, the run is ending (Stop, children, summary): a Ctrl-C now
-    ends it interrupted, or it completed just before; either way it tells the truth."""
-    code, err, run, took = _interrupt(tmp_path, lambda run, t: steps_written(run) >= 3, steps=3)
+def test_a_sigint_during_shutdown_is_not_lost(tmp_path):
+    """The last step is written, the run is ending (Stop, children, plots, summary): a Ctrl-C
+    now leaves the data complete (``completed``), marks the summary ``interrupted`` and ends
+    with status 130 within 2 s, with one line."""
+    code, err, run, took = _interrupt(tmp_path, lambda run, t: steps_written(run) >= 3, steps=3,
+                                      env={"COVTRACK_PLOTS": "on"})
     print(f"\nSIGINT at shutdown: exit {code} {took:.3f} s after the signal")
-    summary = json.loads((run / "summary.json").read_text())
-    if code == 0:
-        assert (summary["outcome"], err) == ("completed", "")
-    else:
-        _check_interrupted(code, err, run, took)
+    _check_after_last_step(code, err, run, took, 3, plots=True)
 
 
 @pytest.mark.integration
-@pytest.mark.parametrize("gap_s", [pytest.param(0.0, marks=pytest.mark.slow), 0.15])
+@pytest.mark.slow
+@pytest.mark.parametrize("after_s", [0.0, 0.05, 0.2, 0.5, 0.9])
+def test_a_sigint_at_any_moment_of_the_shutdown_is_not_lost(tmp_path, after_s):
+    """As above, at moments spread over the shutdown, each three times; a second Ctrl-C
+    0.1 s later changes nothing."""
+    for i in range(3):
+        def when(run, t, mark={}):  # noqa: B006 - the moment the last step was written
+            if steps_written(run) < 3:
+                return False
+            mark.setdefault("t", t)
+            return t - mark["t"] >= after_s
+
+        code, err, run, took = _interrupt(tmp_path / str(i), when, steps=3,
+                                          second_after=0.1 if i == 2 else None,
+                                          env={"COVTRACK_PLOTS": "on"})
+        print(f"\nSIGINT {after_s} s after the last step: exit {code} {took:.3f} s")
+        _check_after_last_step(code, err, run, took, 3, plots=True)
+
+
+INTERPRETERS_OWN = ("", "Fatal Python error: init_import_site")
+
+
+@pytest.mark.integration
+@pytest.mark.slow
+@pytest.mark.parametrize("at_ms", [30, 40, 80])
+def test_a_sigint_in_the_first_milliseconds(tmp_path, at_ms):
+    """A Ctrl-C 30, 40 or 80 ms after ``covtrack run`` starts (its process, not its imports),
+    five times each: exit 130 and one line, unless it landed before covtrack's first line,
+    in Python's own start-up (killed by SIGINT with nothing said, or Python's
+    ``init_import_site`` error while it runs the venv's ``.pth`` files, docs/faults.md)."""
+    seen = []
+    for i in range(5):
+        run_id = f"early{i}"
+        cmd = [*CLI, "run", "scenarios/base.toml", "--set", "run.steps=3", "--out",
+               str(tmp_path), "--run-id", run_id, "--rerun", "off", "--no-progress"]
+        p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                             text=True, preexec_fn=default_sigint)
+        time.sleep(at_ms / 1e3)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+        if p.returncode == -signal.SIGINT and err == "" or \
+                err.startswith(INTERPRETERS_OWN[1]):
+            seen.append("python")
+            continue
+        seen.append(p.returncode)
+        assert "Traceback" not in err and err.count("\n") == 1, err
+        assert p.returncode == 130, err
+        if (tmp_path / run_id / "summary.json").is_file():
+            _check_interrupted(p.returncode, err, tmp_path / run_id, 0.0)
+        else:
+            assert err == "covtrack: interrupted\n"
+    print(f"\nSIGINT at {at_ms} ms: {seen}")
+
+
+@pytest.mark.integration
+@pytest.mark.slow
+@pytest.mark.parametrize("gap_s", [0.0, 0.15])
 def test_ctrl_c_twice_gives_a_summary_and_no_traceback(tmp_path, gap_s):
     code, err, run, took = _interrupt(tmp_path, lambda run, t: steps_written(run) >= 2,
                                       second_after=gap_s)

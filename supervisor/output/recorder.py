@@ -76,8 +76,9 @@ class Ending:
         self.outcome, self.error = "aborted", error
 
     def interrupted(self, summary: dict, path: Path) -> None:
-        """Raise RunInterrupted if the run was interrupted (after its summary was written)."""
-        if self.outcome == "interrupted":
+        """Raise RunInterrupted if the run was interrupted (after its summary was written),
+        its last step included (``summary["interrupted"]``, outcome completed)."""
+        if self.outcome == "interrupted" or summary.get("interrupted"):
             raise RunInterrupted(summary, path)
 
 
@@ -168,24 +169,31 @@ class Recorder:
         return row
 
     def finish(self, outcome: str, extra: dict | None = None, *,
-               error: str | None = None) -> dict:
+               error: str | None = None, interrupted: bool = False) -> dict:
         """Close the recording, draw the plots, write summary.json; return the summary.
 
         An interrupted run draws no plots (they take seconds; a Ctrl-C asks to stop now): a
-        warning says how to draw them.
+        warning says how to draw them.  A run whose every step is recorded stays ``completed``
+        when a Ctrl-C came after its last step (``interrupted`` True, or ``outcome``
+        "interrupted") or comes while this closes it: ``summary["interrupted"]`` is then true
+        and what was left undone is named in ``warnings`` (``covtrack plot RUN``).
 
         A plot or recording that cannot be finished is a warning, not a lost summary.  If
         summary.json itself cannot be written, RunWriteError says so and how the run ended.
         """
+        if outcome == "interrupted" and len(self.rows) >= self.sc.run.steps:
+            outcome, error, interrupted = "completed", None, True  # every step is on disk
+        interrupted = interrupted or outcome == "interrupted"
         warnings = self._warnings()
-        self._log_end(outcome, error, (extra or {}).get("faults") or {})
-        _finish_quietly(self.sink.close, "the Rerun recording", warnings)
-        plots = []
-        if outcome == "interrupted" and self._plotter is not None and self.records:
-            warnings.append(f"plots not drawn (interrupted): covtrack plot {self.path}")
-        elif self._plotter is not None and self.records:
-            plots = _finish_quietly(lambda: self._plotter(
-                self.path, self.records, self.rows, self.params_summary), "plots", warnings)
+        try:
+            self._log_end(outcome, error, (extra or {}).get("faults") or {})
+            _finish_quietly(self.sink.close, "the Rerun recording", warnings)
+        except KeyboardInterrupt:
+            interrupted = True
+            warnings.append("the Rerun recording not closed (interrupted): it holds the steps "
+                            "sent so far; steps.jsonl holds every step")
+        plots, stopped = self._plots(interrupted, warnings)
+        interrupted = interrupted or stopped
         last = self.rows[-1] if self.rows else {}
         summary = {
             "mode": self.mode, "outcome": outcome, "error": error,
@@ -195,14 +203,31 @@ class Recorder:
             "wall_time_s": time.perf_counter() - self.t0,
             "final": {k: v for k, v in last.items() if k != "step"},
             "totals": _totals(self.rows), "plots": [p.name for p in plots or []],
-            "warnings": warnings, **(extra or {}),
+            "warnings": warnings, **(extra or {}), "interrupted": interrupted,
         }
         try:
-            self.run.finish(summary)
+            with _interrupts_deferred():  # a Ctrl-C now lands once summary.json is whole
+                self.run.finish(summary)
         except RunWriteError as exc:
             how = f"the run {outcome}" + (f": {error}" if error else "")
             raise RunWriteError(f"{exc} ({how})") from exc
         return summary
+
+    def _plots(self, interrupted: bool, warnings: list[str]) -> tuple[list, bool]:
+        """The plots drawn, and whether a Ctrl-C stopped them (then a warning says so)."""
+        if self._plotter is None or not self.records:
+            return [], False
+        skipped = f"plots not drawn (interrupted): covtrack plot {self.path}"
+        if interrupted:
+            warnings.append(skipped)
+            return [], False
+        try:
+            return _finish_quietly(lambda: self._plotter(
+                self.path, self.records, self.rows, self.params_summary), "plots",
+                warnings) or [], False
+        except KeyboardInterrupt:
+            warnings.append(skipped)
+            return [], True
 
     def _log_end(self, outcome: str, error: str | None, faults: dict) -> None:
         """Text events of the recording known only now: each process the run went on without

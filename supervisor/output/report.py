@@ -90,7 +90,8 @@ def end_lines(summary: dict, out: Path) -> list[str]:
     plots = [out / "plots" / p for p in summary.get("plots") or []]
     if plots:
         lines.append("plots: " + " ".join(_shown(p) for p in plots))
-    elif summary.get("outcome") == "interrupted" and summary.get("steps_completed"):
+    elif (summary.get("outcome") == "interrupted" or summary.get("interrupted")) \
+            and summary.get("steps_completed"):
         lines.append(f"plots: not drawn (interrupted); covtrack plot {_shown(out)} draws them")
     rrd = out / "recording.rrd"
     if rrd.is_file() and rrd.stat().st_size > 0:
@@ -124,9 +125,15 @@ def report_end(summary: dict, out: Path) -> int:
     where = f" at step {at}" if at is not None else ""
     if outcome == "interrupted":
         print(f"covtrack: run interrupted{where}", file=sys.stderr)
+    elif outcome == "completed" and summary.get("interrupted"):
+        left = ("" if summary.get("plots") or not summary.get("steps_completed") else
+                f"; plots not drawn: covtrack plot {_shown(out)}")
+        print(f"covtrack: run interrupted after its last step (every step is written){left}",
+              file=sys.stderr)
+        outcome = "interrupted"  # its exit status
     elif outcome != "completed":
         print(f"covtrack: error: run {outcome}{where}: {summary.get('error')}", file=sys.stderr)
-    print(f"{outcome}: {summary['steps_completed']} steps -> {out}")
+    print(f"{summary['outcome']}: {summary['steps_completed']} steps -> {out}")
     for line in end_lines(summary, out):
         print(line)
     return EXIT_STATUS.get(outcome, 1)

@@ -153,6 +153,7 @@ def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeo
         rec = Recorder(out, sc, params, "distributed", rerun=rerun, rerun_url=rerun_url,
                        resume=resume_from is not None, lock=lock)
     fleet = Fleet(out / "logs")
+    late = LateInterrupts(lambda: kill_all(fleet))
     first, positions, headings = (resume_from or (0, None, None))[:3]
     startup = events = None
     t0 = time.perf_counter()
@@ -170,7 +171,7 @@ def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeo
             if error is not None:
                 end.abort(error)
         finally:  # a further Ctrl-C kills the children at once, and the summary is written
-            restore = quiet_interrupts(lambda: kill_all(fleet))
+            restore = quiet_interrupts(late.hurry)
             hurry = isinstance(sys.exc_info()[1], KeyboardInterrupt)
             fleet.shutdown(grace_s=1.0 if hurry else 5.0)
     extra = {"run_id": run_id, "startup_s": startup,
@@ -179,11 +180,28 @@ def _run_distributed(sc, out, run_id, connect, rerun, rerun_url, progress, timeo
              "access": adm.mode,
              "faults": fault_summary(sc, events)}
     try:
-        summary = rec.finish(end.outcome, extra, error=end.error)
+        late.down = True  # from now on a Ctrl-C stops what is left (plots): the data are whole
+        summary = rec.finish(end.outcome, extra, error=end.error, interrupted=bool(late.noted))
     finally:
         restore()
     end.interrupted(summary, out)
     return summary
+
+
+class LateInterrupts:
+    """The SIGINT / SIGTERM handler of a run shutting down: it notes the signal (the summary
+    says ``interrupted``) and calls ``kill`` (the children go at once); once ``down`` (every
+    child reaped, the summary is being written) it raises KeyboardInterrupt, which stops the
+    work left (plots), not the summary."""
+
+    def __init__(self, kill) -> None:
+        self.kill, self.noted, self.down = kill, [], False
+
+    def hurry(self) -> None:
+        self.noted.append(1)
+        self.kill()
+        if self.down:
+            raise KeyboardInterrupt
 
 
 def _launch(sc, run_id, out, connect, fleet, zenoh_config_file, positions,
