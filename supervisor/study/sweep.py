@@ -14,6 +14,7 @@ figures, ``<name>.csv`` (one row per case), ``sweep_steps.csv`` (one row per cas
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import re
@@ -83,10 +84,33 @@ def _execute(jobs: list[tuple], workers: int, progress: bool) -> list[dict]:
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
         futures = {pool.submit(run_case, *job): n for n, job in enumerate(jobs)}
-        for fut in as_completed(futures):
-            results[futures[fut]] = fut.result()
-            bar.update()
+        try:
+            for fut in as_completed(futures):
+                results[futures[fut]] = fut.result()
+                bar.update()
+        except KeyboardInterrupt:
+            _stop_workers(pool)
+            raise
     return results
+
+
+def _stop_workers(pool, grace_s: float = 1.0) -> None:
+    """A Ctrl-C: each worker is interrupted as well (its case's summary says so), and killed
+    if it is not gone within ``grace_s``; the cases not started are cancelled."""
+    import signal
+    import time
+
+    procs = list(getattr(pool, "_processes", {}).values())
+    for proc in procs:
+        with contextlib.suppress(OSError):
+            os.kill(proc.pid, signal.SIGINT)
+    deadline = time.monotonic() + grace_s
+    for proc in procs:
+        proc.join(max(0.0, deadline - time.monotonic()))
+        if proc.is_alive():
+            proc.kill()
+            proc.join(1.0)
+    pool.shutdown(wait=True, cancel_futures=True)  # its queues closed: nothing left behind
 
 
 def _prepare(out: Path) -> None:
@@ -151,8 +175,13 @@ def run_sweep(sw: Sweep, out_root: Path, *, workers: int | None = None,
                "replicates": ({"seeds": list(sw.seeds), "keys": list(sw.seed_keys)}
                               if sw.seeds else None),
                "cases": [_case_entry(sw, c, r) for c, r in pairs],
-               "figures": figures(sw, out, cases), "table": f"{sw.name}.csv",
-               "steps_table": STEPS_TABLE}
+               "figures": [], "table": f"{sw.name}.csv",
+               "steps_table": STEPS_TABLE, "interrupted": False, "warnings": []}
+    try:  # every case is written: a Ctrl-C now skips the figures, and says how to draw them
+        summary["figures"] = figures(sw, out, cases)
+    except KeyboardInterrupt:
+        summary["interrupted"] = True
+        summary["warnings"].append(f"figures not drawn (interrupted): covtrack plot {out}")
     if extra:
         summary.update(_limit(sw, out, extra, lresults))
     summary["wall_time_s"] = time.perf_counter() - t0
@@ -237,6 +266,10 @@ def cmd_sweep(args) -> int:
           f"{s['wall_time_s']:.1f} s -> {out}")
     print(f"tables: {out / s['table']} {out / s['steps_table']}")
     print("figures: " + " ".join(str(out / f) for f in s["figures"]))
+    if s.get("interrupted"):
+        print(f"covtrack: sweep interrupted after its last case (every case is written); "
+              f"figures not drawn: covtrack plot {out}", file=sys.stderr)
+        return 130
     return 0 if not failed else 1
 
 
