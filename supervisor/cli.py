@@ -53,6 +53,8 @@ def cmd_run(args) -> int:
     preflight.run_flags(args)  # everything is checked before anything is written or started
     sc = load(shipped.resolve(args.scenario), [*args.overrides, *fault_overrides(args)])
     run_id = args.run_id if args.run_id is not None else new_run_id(sc.run.name)
+    preflight.run_id(run_id, "--run-id" if args.run_id is not None else
+                     "run.name (the run id is made of it; or give --run-id)")
     out = Path(args.out) / run_id
     preflight.out_dir(Path(args.out), out)
     if not args.centralized:

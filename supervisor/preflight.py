@@ -144,9 +144,26 @@ def out_dir(out: Path, run_dir: Path | None = None, flag: str = "--out") -> None
             raise UsageError(f"{flag}: {out}: cannot be created: {parent} is a file")
         if not os.access(parent, os.W_OK | os.X_OK):
             raise UsageError(f"{flag}: {out}: cannot be created: {parent} is not writable")
+    holds_run_dirs(probe, out, flag)
     if run_dir is not None and (run_dir / "steps.jsonl").exists():
         raise UsageError(f"{flag}: {run_dir}: a run directory already exists there (pick "
                          "another --run-id, or `covtrack resume` it)")
+
+
+def holds_run_dirs(probe: Path, out: Path, flag: str = "--out") -> None:
+    """A folder can be made where ``out`` is (or in it): a probe folder is made in the nearest
+    existing one and removed at once (``/proc``, ``/sys`` and read-only file systems refuse
+    it, though their permission bits may say writable)."""
+    import tempfile
+
+    where = probe
+    while not where.exists():
+        where = where.parent
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".covtrack-probe-", dir=where))
+    except OSError as exc:
+        raise UsageError(f"{flag}: {out}: cannot hold a run directory: "
+                         f"{exc.strerror or exc}") from None
 
 
 def processes(sc: Scenario, local_router: bool = True) -> None:

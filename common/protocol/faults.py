@@ -101,17 +101,24 @@ class FaultModel:
 def parse_addr(text: str) -> Addr:
     """``"agent:3"`` -> ("agent", 3); ValueError naming the text otherwise."""
     kind, sep, pid = text.partition(":")
-    if not sep or kind not in PROCESS_KINDS or not pid.isdigit():
-        raise ValueError(f"expected kind:id with kind one of {PROCESS_KINDS}, got {text!r}")
+    if not sep or kind not in PROCESS_KINDS or not _canonical(pid):
+        raise ValueError(f"expected kind:id with kind one of {PROCESS_KINDS} and id a decimal "
+                         f"number without leading zeros (agent:3), got {text!r}")
     return (kind, int(pid))
+
+
+def _canonical(digits: str) -> bool:
+    """An ASCII decimal as ``str(int)`` writes it: ``3``, ``10``, ``0``; not ``03`` or ``３``."""
+    return digits.isascii() and digits.isdigit() and str(int(digits)) == digits
 
 
 def parse_kill(text: str) -> tuple[Addr, int]:
     """``"agent:3@step:10"`` -> (("agent", 3), 10)."""
     who, sep, when = text.partition("@")
     label, sep2, step = when.partition(":")
-    if not sep or label != "step" or not sep2 or not step.isdigit():
-        raise ValueError(f"expected kind:id@step:k, e.g. agent:3@step:10, got {text!r}")
+    if not sep or label != "step" or not sep2 or not _canonical(step):
+        raise ValueError(f"expected kind:id@step:k with decimal numbers without leading zeros, "
+                         f"e.g. agent:3@step:10, got {text!r}")
     return parse_addr(who), int(step)
 
 

@@ -30,14 +30,24 @@ from covtrack.common.types import PROCESS_KINDS
 ROOT = "covtrack"
 
 _RUN_ID = re.compile(r"[A-Za-z0-9_-]+")
+MAX_RUN_ID = 64
 _PID = re.compile(r"0|[1-9][0-9]*")
 
 
 def check_run_id(run: str) -> str:
-    """Return ``run`` if it is a valid run id (``[A-Za-z0-9_-]+``), else raise ValueError."""
+    """Return ``run`` if it is a valid run id (``[A-Za-z0-9_-]``, 1 to MAX_RUN_ID characters:
+    it names a folder, every key of the run and its users' rules), else raise ValueError."""
     if not isinstance(run, str) or _RUN_ID.fullmatch(run) is None:
-        raise ValueError(f"invalid run id {run!r}: expected one or more of [A-Za-z0-9_-]")
+        raise ValueError(f"invalid run id {_shown(run)}: expected one or more of [A-Za-z0-9_-]")
+    if len(run) > MAX_RUN_ID:
+        raise ValueError(f"invalid run id {_shown(run)}: {len(run)} characters, at most "
+                         f"{MAX_RUN_ID}")
     return run
+
+
+def _shown(run) -> str:
+    text = repr(run)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def _kind(kind: str) -> str:

@@ -28,7 +28,7 @@ def outputs(rerun: str | None):
     missing, sink_class, plotter = [], None, None
     if rerun != "off":
         try:
-            from covtrack.supervisor.output.rerun_sink import RerunSink as sink_class
+            sink_class = import_sink()
         except ModuleNotFoundError as exc:
             if not _is_missing(exc, "rerun"):
                 raise
@@ -47,6 +47,22 @@ def outputs(rerun: str | None):
     if missing:
         print(f"covtrack: {missing_line(missing)}", file=sys.stderr)
     return sink_class, plotter, missing
+
+
+def import_sink():
+    """``rerun_sink.RerunSink``, imported with Rerun's own log lines off: rerun-sdk sets up its
+    Rust logger when it is imported, from ``RUST_LOG``, so that variable is ``off`` meanwhile
+    (unless the user set it), then removed (the run's children do not inherit it).  A write
+    error of the recording (a full disk) is then told in covtrack's one line only."""
+    before = os.environ.get("RUST_LOG")
+    if before is None:
+        os.environ["RUST_LOG"] = "off"
+    try:
+        from covtrack.supervisor.output.rerun_sink import RerunSink
+    finally:
+        if before is None:
+            os.environ.pop("RUST_LOG", None)
+    return RerunSink
 
 
 def plots_wanted() -> bool:

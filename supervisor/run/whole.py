@@ -17,14 +17,14 @@ from covtrack.supervisor.run.fleet import Fleet
 def preload(rerun: str | None) -> None:
     """The Recorder's imports (seconds of matplotlib on a loaded machine), made before the
     Recorder is, so that a Ctrl-C meanwhile is not held back with its run directory."""
-    from covtrack.supervisor.output.extras import plots_wanted
+    from covtrack.supervisor.output.extras import import_sink, plots_wanted
 
     if plots_wanted():
         with contextlib.suppress(ImportError):
             import covtrack.supervisor.output.plots  # noqa: F401
     if rerun != "off":
         with contextlib.suppress(ImportError):
-            import covtrack.supervisor.output.rerun_sink  # noqa: F401
+            import_sink()
 
 
 @contextmanager
