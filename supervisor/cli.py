@@ -105,10 +105,10 @@ def _client(args, kind: str):
     from covtrack.runtime.access import client_auth
     from covtrack.runtime.session import apply_zenoh_config_file, client_config
 
-    cred = cli_access.process_credentials(args, (kind, args.id))
-    cfg = client_config(args.connect or [LOCAL_ENDPOINT],
-                        timeout_ms=args.connect_timeout_ms, lease_ms=args.lease_ms)
-    return client_auth(apply_zenoh_config_file(cfg, args.zenoh_config), cred)
+    cfg = apply_zenoh_config_file(client_config(args.connect or [LOCAL_ENDPOINT],
+                                                timeout_ms=args.connect_timeout_ms,
+                                                lease_ms=args.lease_ms), args.zenoh_config)
+    return client_auth(cfg, cli_access.process_credentials(args, (kind, args.id)))
 
 
 def _point(text: str | None):
@@ -186,8 +186,8 @@ def _supervisor(args, sc, low_latency: bool) -> int:
 
     connect = (args.connect or [LOCAL_ENDPOINT])[0]
     check_run_id(args.run_id)  # bad input is refused before anything is written
-    cred = cli_access.process_credentials(args, ("supervisor", 0))
     session_config(sc, connect, args.connect_timeout_ms, args.zenoh_config)
+    cred = cli_access.process_credentials(args, ("supervisor", 0))
     params = Params.from_scenario(sc)
     out = Path(args.out) / args.run_id
     rec = Recorder(out, sc, params, "distributed", rerun=args.rerun)
