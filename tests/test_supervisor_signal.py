@@ -1,19 +1,24 @@
 """``covtrack supervisor`` stopped by SIGTERM (``docker stop``, ``docker compose down``) ends
 as Ctrl-C ends it: the robots are told to stop, summary.json says ``interrupted``, and the
-recording holds every step of steps.jsonl (its buffered rows are sent before the exit).
+recording holds every step of steps.jsonl (its buffered rows are sent before the exit).  A
+Ctrl-C after its last step is not lost: completed, ``interrupted: true``, exit status 130.
 
 Router, robots and supervisor are separate processes on loopback, as on several hosts."""
 
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from covtrack.runtime.router import free_port
+from tests.support.procs import default_sigint
 from tests.support.split import base_scenario, steps_written
 from tests.test_rerun_sink import temporal_steps
 
@@ -21,14 +26,17 @@ ROOT = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, "-m", "covtrack"]
 
 
-def _spawn(logs: Path, name: str, *args: str) -> subprocess.Popen:
+def _spawn(logs: Path, name: str, *args: str, env: dict | None = None) -> subprocess.Popen:
     with open(logs / f"{name}.log", "wb") as log:
         return subprocess.Popen([*CLI, *args], cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, start_new_session=True)
+                                stdin=subprocess.DEVNULL, start_new_session=True,
+                                env=None if env is None else {**os.environ, **env},
+                                preexec_fn=default_sigint)
 
 
-def _start(tmp_path: Path, run_id: str) -> tuple[subprocess.Popen, list[subprocess.Popen]]:
-    sc, scenario = base_scenario(tmp_path, 2000)
+def _start(tmp_path: Path, run_id: str, steps: int = 2000,
+           env: dict | None = None) -> tuple[subprocess.Popen, list[subprocess.Popen]]:
+    sc, scenario = base_scenario(tmp_path, steps)
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     logs = tmp_path / "logs"
     logs.mkdir()
@@ -39,7 +47,7 @@ def _start(tmp_path: Path, run_id: str) -> tuple[subprocess.Popen, list[subproce
                          "--connect-timeout-ms", "30000") for i in range(n)]
     sup = _spawn(logs, "supervisor", "supervisor", str(scenario), "--run-id", run_id,
                  "--out", str(tmp_path / "runs"), "-e", endpoint, "--rerun", "file",
-                 "--no-progress")
+                 "--no-progress", env=env)
     return sup, procs
 
 
@@ -68,6 +76,37 @@ def test_sigterm_ends_covtrack_supervisor_as_ctrl_c_with_its_recording_whole(tmp
         assert agent0 >= set(written), (sorted(agent0)[-3:], written[-3:])
         for p in procs[1:]:  # the robots were told to stop: they end by themselves
             p.wait(timeout=30)  # TimeoutExpired if one did not
+    finally:
+        for p in (sup, *procs):
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+
+
+@pytest.mark.slow
+def test_a_sigint_after_the_last_step_of_covtrack_supervisor_is_not_lost(tmp_path):
+    sup, procs = _start(tmp_path, "last", steps=5, env={"COVTRACK_PLOTS": "on"})
+    out = tmp_path / "runs" / "last"
+    try:
+        deadline = time.monotonic() + 90
+        while steps_written(out / "steps.jsonl") < 5:
+            assert sup.poll() is None, _log(tmp_path, "supervisor")
+            assert time.monotonic() < deadline, _log(tmp_path, "supervisor")
+            time.sleep(0.002)
+        sup.send_signal(signal.SIGINT)  # the plots take seconds: it lands before the report
+        sent = time.monotonic()
+        code = sup.wait(timeout=60)
+        log = _log(tmp_path, "supervisor")
+        assert (code, time.monotonic() - sent < 2.0) == (130, True), log
+        summary = json.loads((out / "summary.json").read_text())
+        assert (summary["outcome"], summary["interrupted"]) == ("completed", True), log
+        assert summary["steps_completed"] == 5
+        assert "Traceback" not in log
+        assert [line for line in log.splitlines() if line.startswith("covtrack: ")] == [
+            "covtrack: warning: supervisor-0 started without --secret-file: its frames carry no "
+            "MAC and it takes frames from anybody who reaches the router, in any process's name",
+            "covtrack: run interrupted after its last step (every step is written); plots not "
+            f"drawn: covtrack plot {out}"], log
     finally:
         for p in (sup, *procs):
             if p.poll() is None:
