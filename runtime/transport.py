@@ -57,6 +57,9 @@ class Transport:
         self.sealer = Sealer(me, keys)
         self._counter = 0  # of the frame the bus's opener let through last (it is decoded next)
         if self.sealer.on:
+            if getattr(bus, "_channel", None) is not None:  # the inbox would be a callback's
+                raise ValueError("a Transport with link keys needs a Bus with no subscription "
+                                 "yet: its inbox is the loop's channel")
             bus.opener = self._open
         self.model = model or FaultModel()
         # a fault somewhere: delayed frames, acks and retransmissions, so timers to run
