@@ -4,8 +4,9 @@
 second or more on a loaded machine) ends in one line and exit status 130, not a traceback. An
 interrupted command exits without the interpreter's teardown (~0.4 s of dropping Zenoh's
 objects), once its output is flushed (``_exit_now``): everything is written and every child is
-gone by then.  Once the command has printed its report it is over: a Ctrl-C in the
-interpreter's exit is ignored (docs/faults.md, "Ctrl-C").
+gone by then.  Every other command exits so too, once its report is out and the ``atexit``
+functions have run: from the report to the exit (milliseconds) is the only time a Ctrl-C is
+ignored (docs/faults.md, "Interrupts").
 """
 
 import os
@@ -27,6 +28,21 @@ def _unraisable(hook):
     return unraisable
 
 
+def _redelivered(hook):
+    """``sys.unraisablehook`` for the command: a KeyboardInterrupt that Python would drop
+    inside a callback (a ``WeakSet`` callback while matplotlib draws, seen) is sent again as a
+    SIGINT 5 ms later, from a thread, for whatever handler is in place once the callback is
+    over (sent at once, its handler would run inside this hook, and be dropped again)."""
+    def unraisable(info) -> None:
+        if isinstance(info.exc_value, KeyboardInterrupt):
+            import threading
+
+            threading.Timer(0.005, os.kill, (os.getpid(), signal.SIGINT)).start()
+        else:
+            hook(info)
+    return unraisable
+
+
 def main() -> int:
     try:
         previous, sys.unraisablehook = sys.unraisablehook, _unraisable(sys.unraisablehook)
@@ -36,14 +52,17 @@ def main() -> int:
             sys.unraisablehook = previous
         if _SWALLOWED:
             raise KeyboardInterrupt
+        sys.unraisablehook = _redelivered(previous)
         code = cli_main()
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # the report is out: the command is over
     except KeyboardInterrupt:  # during the imports, or in the instant before the report
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # the message below is the last word
         print("covtrack: interrupted", file=sys.stderr)
         _exit_now(130)
-    if code == 130:
-        _exit_now(code)
+    import atexit
+
+    atexit._run_exitfuncs()  # as the interpreter would (rerun's, logging's), SIGINT ignored
+    _exit_now(code)  # everything is written: no teardown, in which a Ctrl-C would be lost
     return code
 
 

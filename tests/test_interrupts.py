@@ -123,6 +123,7 @@ def _interrupt(tmp_path: Path, when, steps: int = 500, second_after: float | Non
             while not when(run, time.monotonic() - t0) and p.poll() is None:
                 time.sleep(0.005)
             sent = time.monotonic()
+            _interrupt.exited_first = p.poll() is not None  # the moment came after its end
             p.send_signal(signal.SIGINT)
             if second_after is not None:
                 time.sleep(second_after)
@@ -216,6 +217,10 @@ def test_a_sigint_at_any_moment_of_the_shutdown_is_not_lost(tmp_path, after_s):
                                           second_after=0.1 if i == 2 else None,
                                           env={"COVTRACK_PLOTS": "on"})
         print(f"\nSIGINT {after_s} s after the last step: exit {code} {took:.3f} s")
+        if _interrupt.exited_first:  # the command had ended: nothing to interrupt
+            summary = json.loads((run / "summary.json").read_text())
+            assert (code, err, summary["interrupted"]) == (0, "", False)
+            continue
         _check_after_last_step(code, err, run, took, 3, plots=True)
 
 
