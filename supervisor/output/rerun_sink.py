@@ -30,6 +30,7 @@ default, so reachable from the network; its URL in `.url`), `spawn` (start a loc
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -66,6 +67,9 @@ from covtrack.supervisor.output.rerun_layout import (
 )
 
 MODES = ("file", "serve", "spawn", "connect", "off")
+# every recording not closed whole: referenced until closed, never collected otherwise (see
+# RerunSink.close; a command exits without the interpreter's teardown, covtrack.entry)
+_LIVE: list = []
 _NONE = np.zeros((0, 2))
 
 
@@ -111,6 +115,10 @@ class RerunSink:
         self._rec = rr.RecordingStream(
             app_id, recording_id=recording_id, batcher_config=batcher_config
         )
+        _LIVE.append(self._rec)
+        # every recording is closed here (close); rerun-sdk's own exit handler would flush
+        # them all again, and blocks forever on one whose file writer died (a full disk)
+        rr.unregister_shutdown()
         self._open(make_blueprint())
         self._log_static(run_warnings(params))
 
@@ -286,12 +294,18 @@ class RerunSink:
         """Flush everything and disconnect the sink (the file is complete afterwards)."""
         if self._rec is None:
             return
+        rec, self._rec = self._rec, None
         try:  # a file is flushed whole; a viewer that went away is not waited for forever
-            self._buf.flush(self._rec)
-            self._rec.flush() if self.mode == "file" else self._rec.flush(timeout_sec=10.0)
-        finally:
-            self._rec.disconnect()
-        self._rec = None
+            self._buf.flush(rec)
+            rec.flush() if self.mode == "file" else rec.flush(timeout_sec=10.0)
+            rec.disconnect()
+        except BaseException:
+            # kept referenced for good: rerun-sdk's RecordingStream.__del__ sweeps its orphaned
+            # recordings, and one whose file writer died (a full disk) blocks that sweep forever
+            with contextlib.suppress(Exception):
+                rec.disconnect()
+            raise
+        _LIVE.remove(rec)
 
     def __enter__(self) -> RerunSink:
         return self
