@@ -6,31 +6,42 @@ The installed package maps the repository's folders: ``covtrack.common`` (pure c
 studies, deployment, the CLI).  The Python API (``covtrack.api``, docs/api.md) is reached from
 here: ``covtrack.simulate``, ``sweep``, ``compare``, ``plot``, ``open_run``, ``resume``,
 ``scenarios``, ``view``, ``export``, the
-results ``Run``, ``Sweep`` and ``Comparison``, ``RunOptions``, and the errors ``UsageError``
-(a bad argument) and ``ScenarioError`` (its base: a bad scenario file).
+results ``Run``, ``Sweep`` and ``Comparison``, ``RunOptions``, the errors ``UsageError``
+(a bad argument) and ``ScenarioError`` (its base: a bad scenario file), and the figure
+functions of ``covtrack.figures`` (``covtrack.metrics_figure(run)`` returns a ``Figure``).
 """
-
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("covtrack")
-except PackageNotFoundError:  # a source tree that was never installed
-    __version__ = "0+unknown"
 
 _API = ("simulate", "sweep", "compare", "plot", "open_run", "resume", "scenarios", "view",
         "export", "Run", "Sweep",
         "Comparison", "RunOptions", "UsageError", "ScenarioError")
+_FIGURES = ("layout_figure", "trajectories_figure", "metrics_figure", "diagnostics_figure",
+            "sweep_figure", "sweep_layouts_figure", "animate")
 
 
 def __getattr__(name: str):
-    """The API's names, imported on first use: a robot process that imports
-    ``covtrack.agent`` does not pay for the API's imports."""
+    """The API's names and the figure functions (``covtrack.figures``), imported on first use:
+    a robot process that imports ``covtrack.agent`` does not pay for the API's imports.
+    ``__version__`` too: ``importlib.metadata`` (~10 ms) is imported inside the command's
+    Ctrl-C guard (``covtrack.entry``), not before it."""
+    if name == "__version__":
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            value = version("covtrack")
+        except PackageNotFoundError:  # a source tree that was never installed
+            value = "0+unknown"
+        globals()["__version__"] = value
+        return value
     if name in _API:
         from covtrack import api
 
         return getattr(api, name)
+    if name in _FIGURES or name == "figures":
+        import covtrack.figures as figures
+
+        return figures if name == "figures" else getattr(figures, name)
     raise AttributeError(f"module 'covtrack' has no attribute {name!r}")
 
 
 def __dir__() -> list[str]:
-    return sorted([*globals(), *_API])
+    return sorted([*globals(), *_API, *_FIGURES, "figures"])

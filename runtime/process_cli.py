@@ -127,7 +127,15 @@ def _credential_flags(p) -> None:
 
 
 def process_credentials(args, who: Addr) -> Credentials | None:
-    """The credentials process ``who`` presents (None: none); ValueError (one line) if bad."""
+    """The credentials process ``who`` presents (None: none); ValueError (one line) if bad.
+    The keys of its frames (``runtime.seal``) are noted for its transport
+    (``access.use_frame_keys``); with neither flag, a warning says its frames go unsigned."""
+    cred = _credentials(args, who)
+    access.use_frame_keys(who, None if cred is None else cred.keys)
+    return cred
+
+
+def _credentials(args, who: Addr) -> Credentials | None:
     if args.secret_file is not None and getattr(args, "credentials_fd", None) is not None:
         raise ValueError("--secret-file and --credentials-fd: give one")
     if getattr(args, "credentials_fd", None) is not None:
@@ -141,7 +149,9 @@ def process_credentials(args, who: Addr) -> Credentials | None:
         return cred
     if args.secret_file is not None:
         secret = access.read_secret(args.secret_file)
-        return Credentials(access.user(who), access.derive_password(secret, who))
+        return Credentials(access.user(who), access.derive_password(secret, who),
+                           access.frame_keys_apart(secret, args.run_id, who))
+    access.frame_keys_apart(None, getattr(args, "run_id", ""), who)  # the warning line
     return None
 
 
@@ -173,10 +183,10 @@ def _client(args, kind: str):
     from covtrack.runtime.access import client_auth
     from covtrack.runtime.session import apply_zenoh_config_file, client_config
 
-    cred = process_credentials(args, (kind, args.id))
-    cfg = client_config(args.connect or [LOCAL_ENDPOINT],
-                        timeout_ms=args.connect_timeout_ms, lease_ms=args.lease_ms)
-    return client_auth(apply_zenoh_config_file(cfg, args.zenoh_config), cred)
+    cfg = apply_zenoh_config_file(client_config(args.connect or [LOCAL_ENDPOINT],
+                                                timeout_ms=args.connect_timeout_ms,
+                                                lease_ms=args.lease_ms), args.zenoh_config)
+    return client_auth(cfg, process_credentials(args, (kind, args.id)))
 
 
 def _point(text: str | None):

@@ -60,6 +60,8 @@ def cmd_run(args) -> int:
     sc = load_flagged(args, [*fault_overrides(args), *ros2_cli.overrides(args)])
     ros2_cli.check_run(args.ros2, args.ros2_range, sc, centralized=args.centralized)
     run_id = args.run_id if args.run_id is not None else new_run_id(sc.run.name)
+    preflight.run_id(run_id, "--run-id" if args.run_id is not None else
+                     "run.name (the run id is made of it; or give --run-id)")
     out = Path(args.out) / run_id
     preflight.out_dir(Path(args.out), out)
     if not args.centralized:
@@ -167,8 +169,8 @@ def _supervisor(args, sc, low_latency: bool) -> int:
 
     connect = (args.connect or [LOCAL_ENDPOINT])[0]
     check_run_id(args.run_id)  # bad input is refused before anything is written
-    cred = cli_access.process_credentials(args, ("supervisor", 0))
     session_config(sc, connect, args.connect_timeout_ms, args.zenoh_config)
+    cred = cli_access.process_credentials(args, ("supervisor", 0))
     params = Params.from_scenario(sc)
     out = Path(args.out) / args.run_id
     rec = Recorder(out, sc, params, "distributed", rerun=args.rerun)

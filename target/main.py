@@ -12,6 +12,7 @@ position of a step is taken once, so a resent or redone step gets the same one.
 from __future__ import annotations
 
 import dataclasses
+import sys
 from dataclasses import dataclass
 
 from covtrack.common.protocol.link import ATTEMPTS_PER_STEP
@@ -70,4 +71,6 @@ def main(cfg: TargetConfig, zenoh_config) -> str:
                     s.msg, pos=follow(s.msg.step))
                 tr.send(s.round, s.dst, msg)
 
-        return serve(tr, handle, parent=cfg.parent)
+        why = serve(tr, handle, parent=cfg.parent)
+        print(f"target {cfg.target_id}: {why}; link {tr.all_counters()}", file=sys.stderr)
+        return why

@@ -160,6 +160,7 @@ def _run_distributed(sc: Scenario, out: Path, run_id: str, opts: RunOptions, adm
                        rerun_url=opts.rerun_url, resume=resume_from is not None, lock=lock,
                        plots=opts.plots)
     fleet = Fleet(out / "logs")
+    late = LateInterrupts(lambda: kill_all(fleet))
     first, positions, headings = (resume_from or (0, None, None))[:3]
     startup = events = None
     t0 = time.perf_counter()
@@ -177,7 +178,7 @@ def _run_distributed(sc: Scenario, out: Path, run_id: str, opts: RunOptions, adm
             if error is not None:
                 end.abort(error)
         finally:  # a further Ctrl-C kills the children at once, and the summary is written
-            restore = quiet_interrupts(lambda: kill_all(fleet))
+            restore = quiet_interrupts(late.hurry)
             hurry = isinstance(sys.exc_info()[1], KeyboardInterrupt)
             fleet.shutdown(grace_s=1.0 if hurry else 5.0)
     extra = {"run_id": run_id, "startup_s": startup,
@@ -186,7 +187,8 @@ def _run_distributed(sc: Scenario, out: Path, run_id: str, opts: RunOptions, adm
              "access": adm.mode,
              "faults": fault_summary(sc, events)}
     try:
-        summary = rec.finish(end.outcome, extra, error=end.error)
+        late.down = True  # from now on a Ctrl-C stops what is left (plots): the data are whole
+        summary = rec.finish(end.outcome, extra, error=end.error, interrupted=bool(late.noted))
     finally:
         restore()
     end.interrupted(summary, out)
@@ -199,6 +201,22 @@ def _mirror(rec: Recorder, sc: Scenario, ros2: bool) -> None:
         from covtrack.supervisor.ros2.mirror import attach
 
         attach(rec, sc)
+
+
+class LateInterrupts:
+    """The SIGINT / SIGTERM handler of a run shutting down: it notes the signal (the summary
+    says ``interrupted``) and calls ``kill`` (the children go at once); once ``down`` (every
+    child reaped, the summary is being written) it raises KeyboardInterrupt, which stops the
+    work left (plots), not the summary."""
+
+    def __init__(self, kill) -> None:
+        self.kill, self.noted, self.down = kill, [], False
+
+    def hurry(self) -> None:
+        self.noted.append(1)
+        self.kill()
+        if self.down:
+            raise KeyboardInterrupt
 
 
 def _launch(sc: Scenario, run_id: str, out: Path, fleet: Fleet, opts: RunOptions, *, positions,
@@ -258,7 +276,8 @@ def supervise(sc, params, rec, run_id: str, connect: str, opts: RunOptions, *, h
     t0 = time.perf_counter() if t0 is None else t0
     cfg = session_config(sc, connect, opts.connect_timeout_ms, opts.zenoh_config_file,
                          credentials)
-    with interruptible(open_transport(cfg, run_id, ("supervisor", 0), sc)) as tr:
+    keys = None if credentials is None else credentials.keys
+    with interruptible(open_transport(cfg, run_id, ("supervisor", 0), sc, keys=keys)) as tr:
         sup = Supervisor(tr, sc, params, rec, timeouts=opts.timeouts, hooks=hooks,
                          positions=positions, headings=headings, first_step=first_step)
         bar = Progress(sc.run.steps - first_step, "steps", enabled=opts.progress)

@@ -196,10 +196,15 @@ def _write_outputs(sw: Sweep, out: Path, cases: list[Case], extra: list[Case], l
                "replicates": ({"seeds": list(sw.seeds), "keys": list(sw.seed_keys)}
                               if sw.seeds else None),
                "cases": [_case_entry(sw, c, r) for c, r in pairs],
-               "failed": failed,
-               "figures": figures(sw, out, cases), "table": f"{sw.name}.csv",
+               "failed": failed, "figures": [], "table": f"{sw.name}.csv",
                "table_parquet": parquet, "steps_table": STEPS_TABLE,
-               "steps_table_rows": n_steps, "ledger": LEDGER, "warnings": notes}
+               "steps_table_rows": n_steps, "ledger": LEDGER, "interrupted": False,
+               "warnings": list(notes)}
+    try:  # every case is written: a Ctrl-C now skips the figures, and says how to draw them
+        summary["figures"] = figures(sw, out, cases)
+    except KeyboardInterrupt:
+        summary["interrupted"] = True
+        summary["warnings"].append(f"figures not drawn (interrupted): covtrack plot {out}")
     if extra:
         summary.update(_limit(sw, out, extra, [ledger.done[c.slug] for c in extra]))
     summary["wall_time_s"] = time.perf_counter() - t0

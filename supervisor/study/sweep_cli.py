@@ -128,6 +128,10 @@ def cmd_sweep(args) -> int:
         print(f"covtrack: {'' if exc.interrupted else 'error: '}{exc}", file=sys.stderr)
         return 130 if exc.interrupted else 1
     _report(s, out)
+    if s.get("interrupted"):
+        print(f"covtrack: sweep interrupted after its last case (every case is written); "
+              f"figures not drawn: covtrack plot {out}", file=sys.stderr)
+        return 130
     return 0 if not s["failed"] else 1
 
 

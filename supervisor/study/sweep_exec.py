@@ -14,6 +14,7 @@ of the sweep; Ctrl-C or a lost executor stops the sweep with every finished case
 
 from __future__ import annotations
 
+import contextlib
 import os
 import socket
 from collections.abc import Iterator
@@ -118,11 +119,33 @@ class LocalExecutor:
                     raise ExecutorLost(f"a worker process of the local pool died ({exc})") \
                         from None
                 yield futures[fut], result
+        except KeyboardInterrupt:
+            _stop_workers(pool)
+            raise
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
 
     def close(self) -> None:
         pass
+
+
+def _stop_workers(pool, grace_s: float = 1.0) -> None:
+    """A Ctrl-C: each worker is interrupted as well (its case's summary says so), and killed
+    if it is not gone within ``grace_s``; the cases not started are cancelled."""
+    import os
+    import signal
+    import time
+
+    procs = list(getattr(pool, "_processes", {}).values())
+    for proc in procs:
+        with contextlib.suppress(OSError):
+            os.kill(proc.pid, signal.SIGINT)
+    deadline = time.monotonic() + grace_s
+    for proc in procs:
+        proc.join(max(0.0, deadline - time.monotonic()))
+        if proc.is_alive():
+            proc.kill()
+            proc.join(1.0)
 
 
 class ExecutorLost(Exception):
