@@ -56,10 +56,10 @@ def test_a_full_disk_with_a_recording_is_one_line_for_run_and_resume(tiny_fs):
      "aaaaaaaaaaaaaaaaa...: 300 characters, at most 64\n"),
     (["--out", "/proc/covtrack-x"], "covtrack: error: --out: /proc/covtrack-x: cannot hold a "
      "run directory: No such file or directory\n"),
-    (["--kill", "agent:03@step:10"], "covtrack: error: scenarios/base.toml: faults.kill[0]: "
+    (["--kill", "agent:03@step:10"], "covtrack: error: --kill agent:03@step:10: faults.kill[0]: "
      "expected kind:id with kind one of ('agent', 'target', 'supervisor') and id a decimal "
      "number without leading zeros (agent:3), got 'agent:03'\n"),
-    (["--kill", "agent:3@step:010"], "covtrack: error: scenarios/base.toml: faults.kill[0]: "
+    (["--kill", "agent:3@step:010"], "covtrack: error: --kill agent:3@step:010: faults.kill[0]: "
      "expected kind:id@step:k with decimal numbers without leading zeros, e.g. "
      "agent:3@step:10, got 'agent:3@step:010'\n"),
 ])

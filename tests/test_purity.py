@@ -355,7 +355,9 @@ def test_python_m_covtrack_robot_that_loads_its_scenario_loads_nothing_of_the_su
                           str(ROOT / "scenarios/base.toml"), "--connect", "tcp/127.0.0.1:1",
                           "--connect-timeout-ms", "300"], env=_probe_env(folder, "fork"),
                          capture_output=True, text=True, timeout=120, cwd=tmp_path)
-    assert res.returncode == 2 and res.stderr.startswith("covtrack: error: "), res.stderr
+    warning, error = res.stderr.splitlines()  # no --secret-file: its frames go unsigned
+    assert res.returncode == 2 and error.startswith("covtrack: error: "), res.stderr
+    assert warning.startswith(f"covtrack: warning: {kind}-0 started without --secret-file")
     (names,) = _probed(folder).values()
     assert {f"covtrack.{kind}.main", "covtrack.common.scenario.schema"} <= names
     assert _hits(names) == []
@@ -376,9 +378,11 @@ def test_python_m_covtrack_agent_in_the_loop_loads_dds_and_nothing_of_the_superv
                           str(scenario), "--connect", "tcp/127.0.0.1:1", "--ros2-robot",
                           "purity_tb3"], env=env, capture_output=True, text=True, timeout=120,
                          cwd=tmp_path)
-    assert res.returncode == 2 and res.stderr == (
+    warning, error = res.stderr.splitlines()  # no --secret-file: its frames go unsigned
+    assert warning.startswith("covtrack: warning: agent-0 started without --secret-file")
+    assert res.returncode == 2 and error == (
         "covtrack: error: no nav_msgs/msg/Odometry on /purity_tb3/odom within 0.5 s at the "
-        "start (ros2.odom_timeout_s)\n")
+        "start (ros2.odom_timeout_s)")
     (names,) = _probed(folder).values()
     assert {"covtrack.agent.main", "covtrack.runtime.ros2.bridge", "cyclonedds"} <= names
     assert [n for n in _hits(names) if n.split(".")[0] not in DDS] == []
