@@ -178,14 +178,7 @@ def _write_outputs(sw: Sweep, out: Path, cases: list[Case], extra: list[Case], l
     rows = [case_row(sw, c, out / c.slug, r["outcome"]) for c, r in pairs]
     write_csv(out / f"{sw.name}.csv", cols, rows)
     n_steps = write_steps(out / STEPS_TABLE, sw, cases, out)
-    parquet = None
-    if len(rows) >= PARQUET_ROWS:
-        types = column_types(cols, {a.key: list(a.values) for a in sw.axes})
-        if write_parquet(out / f"{sw.name}.parquet", cols, rows, types):
-            parquet = f"{sw.name}.parquet"
-        else:
-            print(f"covtrack: {len(rows)} rows, but no {sw.name}.parquet: pyarrow is not "
-                  "installed (pip install 'covtrack[dask]')", file=sys.stderr)
+    parquet = _parquet(sw, out, cols, rows)
     failed = [_failure(sw, c, ledger.done[c.slug]) for c in (*cases, *extra)
               if ledger.done[c.slug]["outcome"] != "completed"]
     summary = {"sweep": sw.name, "source": str(Path(sw.source).resolve()), "base": str(sw.base),
@@ -211,6 +204,18 @@ def _write_outputs(sw: Sweep, out: Path, cases: list[Case], extra: list[Case], l
     (out / "sweep.json").write_text(json.dumps(strict_json(summary), indent=2, allow_nan=False)
                                     + "\n")
     return summary
+
+
+def _parquet(sw: Sweep, out: Path, cols: tuple, rows: list[dict]) -> str | None:
+    """The table's Parquet copy for ``PARQUET_ROWS`` rows or more (its file name), else None."""
+    if len(rows) < PARQUET_ROWS:
+        return None
+    types = column_types(cols, {a.key: list(a.values) for a in sw.axes})
+    if write_parquet(out / f"{sw.name}.parquet", cols, rows, types):
+        return f"{sw.name}.parquet"
+    print(f"covtrack: {len(rows)} rows, but no {sw.name}.parquet: pyarrow is not "
+          "installed (pip install 'covtrack[dask]')", file=sys.stderr)
+    return None
 
 
 def _replicate_notes(sw: Sweep, cases: list[Case], distributed: bool) -> list[str]:
