@@ -77,11 +77,13 @@ def scenario_file(n: int, tmp: Path, lease_ms: int | None = None) -> Path:
 def patience(src: Path) -> None:
     """Let the old tree wait 600 s for its processes, not 60: its 114 spawned interpreters
     took more than 60 s to start on a slow VM (35 s on the reference machine), and the run then
-    gave up at step 0. Only that constant changes; nothing a step does."""
+    gave up at step 0. Only that constant changes; nothing a step does. A tree without that
+    line (its start-up timeout defined elsewhere, its robots forked) is left as it is."""
     barrier = src / "common" / "protocol" / "barrier.py"
     text = barrier.read_text()
     if "    startup_s: float = 60.0\n" not in text:
-        raise SystemExit(f"{barrier}: no 'startup_s: float = 60.0' to lengthen")
+        print(f"{barrier}: no 'startup_s: float = 60.0' line; its start-up timeout unchanged")
+        return
     barrier.write_text(text.replace("startup_s: float = 60.0\n", "startup_s: float = 600.0\n"))
 
 

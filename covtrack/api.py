@@ -216,12 +216,20 @@ def compare(run_a: str | Path | Run, run_b: str | Path | Run, *, tol: float = 1e
     return Comparison(not diffs, diffs, parameter_differences(a, b))
 
 
-def plot(run_or_sweep: str | Path | Run | Sweep, formats: str | Iterable[str] = "png"
-         ) -> list[Path]:
-    """``covtrack plot RUN_OR_SWEEP --format ...``: a run's figures (or a sweep's curves and
-    layouts) again, into its ``plots/``; the paths written, PNG first per figure.
-    ``formats``: ``"png,pdf,svg"`` or a list; PNG is always written."""
-    return replot(run_or_sweep, formats)
+def plot(run_or_sweep: str | Path | Run | Sweep, formats: str | Iterable[str] = "png", *,
+         style: str = "paper", width: float | None = None, animate: bool = False,
+         max_frames: int | None = None, progress: bool = False) -> list[Path]:
+    """``covtrack plot RUN_OR_SWEEP --format ... --style ... --width ... [--animate]``: a
+    run's figures (or a sweep's curves and layouts) again, into its ``plots/``; the paths
+    written, PNG first per figure.  ``formats``: ``"png,pdf,svg"`` or a list; PNG is always
+    written.  ``style``: "paper" (no titles, one column wide) or "report"; ``width`` in
+    inches; ``animate``: a run's ``plots/run.gif`` (and ``run.mp4`` with ffmpeg) instead,
+    at most ``max_frames`` frames."""
+    choice("style", style, ("paper", "report"))
+    if width is not None and not (isinstance(width, int | float) and width > 0):
+        raise UsageError(f"width: inches, a number above 0, got {width!r}")
+    return replot(run_or_sweep, formats, style=style, width=width, animate=animate,
+                  max_frames=max_frames, progress=progress)
 
 
 def resume(run_dir: str | Path, *, rerun: str | None = None, progress: bool = True,

@@ -68,14 +68,17 @@ def run_dir(param: str, run: str | Path | Run | Sweep) -> Path:
     return path
 
 
-def replot(run_or_sweep: str | Path | Run | Sweep, formats: str | Iterable[str]) -> list[Path]:
-    """``covtrack.plot``: the figures of a run or sweep drawn again; the paths written."""
+def replot(run_or_sweep: str | Path | Run | Sweep, formats: str | Iterable[str],
+           **options) -> list[Path]:
+    """``covtrack.plot``: the figures of a run or sweep drawn again; the paths written.
+    ``options``: ``figures_cli.replot``'s (``style``, ``width``, ``animate``, ``max_frames``,
+    ``progress``)."""
     from covtrack.common.scenario.schema import ScenarioError
     from covtrack.supervisor.output.figures_cli import replot as draw
 
     path = run_dir("run_or_sweep", run_or_sweep)
     try:
-        return draw(path, formats)
+        return draw(path, formats, **options)
     except ScenarioError:
         raise
     except ValueError as exc:

@@ -272,14 +272,43 @@ def test_the_installed_wheel_sweeps_a_shipped_sweep(full, work):
         full)
 
 
+API_SCRIPT = """
+import json, covtrack
+if __name__ == "__main__":
+    r = covtrack.simulate("base", {"run.steps": 3}, run_id="a", progress=False)
+    mem = covtrack.simulate("base", {"run.steps": 3}, out=None, progress=False)
+    s = covtrack.sweep("velocity", steps=4, seeds=[0, 1], workers=1, limit=False,
+                       progress=False)
+    fig = covtrack.metrics_figure(r)
+    try:
+        covtrack.simulate("base", loss=1.5)
+        bad = None
+    except covtrack.UsageError as exc:
+        bad = str(exc)
+    print(json.dumps({
+        "steps": r.summary["steps_completed"], "outcome": r.summary["outcome"],
+        "repr": repr(r), "mem": repr(mem), "equal": covtrack.compare(r, mem).equal,
+        "metrics": str(r.metrics["connected"].dtype), "rows": len(r.positions),
+        "table": [len(s.table), str(s.table["seed"].dtype)], "axes": len(fig.axes),
+        "bad": bad}))
+"""
+
+
 @pytest.mark.slow
 def test_the_installed_wheel_simulates_a_shipped_scenario_from_python(full, work):
+    """Items of the API from the installed wheel, in an empty folder: a run by name, one kept in
+    memory, a shipped sweep's table, a comparison, a figure object and a named bad argument."""
     cwd = _empty(work, "api")
-    res = _run(["python", "-c", "import covtrack; r = covtrack.simulate('base', "
-                "{'run.steps': 3}, run_id='a'); print(r.summary['steps_completed'], "
-                "r.summary['outcome'])"], cwd, full)
+    (cwd / "api.py").write_text(API_SCRIPT)
+    res = _run(["python", "api.py"], cwd, full, timeout=600)
     assert res.returncode == 0, res.stderr[-3000:]
-    assert res.stdout.split()[-2:] == ["3", "completed"]
+    got = json.loads(res.stdout.splitlines()[-1])
+    assert (got["steps"], got["outcome"], got["equal"]) == (3, "completed", True)
+    assert got["repr"].startswith("Run('base', centralized, 3 steps, completed")
+    assert got["mem"].endswith("in memory)")
+    assert got["metrics"] == "bool" and got["rows"] == 3 * 18  # 6 agents + 12 targets a step
+    assert got["table"][0] >= 4 and got["axes"] == 3
+    assert got["bad"].startswith("loss: ")
     assert (cwd / "runs" / "a" / "steps.jsonl").is_file()
 
 

@@ -93,13 +93,26 @@ def _local_cluster(workers: int):
     main = threading.current_thread() is threading.main_thread()
     old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:  # a spawned interpreter keeps an ignored SIGINT ignored
-        with dask.config.set({"distributed.scheduler.allowed-failures": RETRIES_LOCAL}):
+        with dask.config.set({"distributed.scheduler.allowed-failures": RETRIES_LOCAL,
+                              "distributed.worker.profile.enabled": False}):
             return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                 host="127.0.0.1", scheduler_port=0,
                                 dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
     finally:
         if main:
             signal.signal(signal.SIGINT, old)
+
+
+def _no_profiler(dask_worker=None) -> bool:
+    """Stop a worker's statistical profiler (it samples the running task's stack every 10 ms:
+    +30-45 % on a case that draws its figures; docs/studies.md, "Benchmark"); True if it ran."""
+    stopped = False
+    for name in ("profile", "profile-cycle"):
+        callback = dask_worker.periodic_callbacks.get(name)
+        if callback is not None:
+            callback.stop()
+            stopped = True
+    return stopped
 
 
 def _allowed_failures(dask_scheduler=None) -> int:
@@ -197,6 +210,7 @@ class DaskExecutor:
                                       f"{_describe(ident)}, this client {_describe(mine)}: "
                                       "install the same covtrack on every worker")
         self.workers = sorted(theirs)
+        self.client.run(_no_profiler)
         self.retries = self.client.run_on_scheduler(_allowed_failures)
 
     def describe(self) -> dict:
