@@ -14,7 +14,7 @@ differential-drive robots with a go-to-goal controller that stops within a goal 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
 from covtrack.common.types import Point
@@ -67,14 +67,16 @@ class Unicycle:
     max_ticks: int = 10_000
 
 
-def drive_unicycle(p: Point, heading: float, goal: Point, u: Unicycle) -> tuple[Point, float]:
-    """Drive from (p, heading) until within the goal tolerance; returns (position, heading)."""
+def unicycle_ticks(p: Point, heading: float, goal: Point,
+                   u: Unicycle) -> Iterator[tuple[float, float, float, float, float]]:
+    """The go-to-goal controller tick by tick, from (p, heading) until within the goal
+    tolerance: each tick's speed v and turn rate ω, and the pose (x, y, θ) after it."""
     x, y, th = p[0], p[1], heading
     for _ in range(u.max_ticks):
         ex, ey = goal[0] - x, goal[1] - y
         dist = math.hypot(ex, ey)
         if dist <= u.goal_tolerance_m:
-            break
+            return
         err = math.atan2(ey, ex) - th
         err = math.atan2(math.sin(err), math.cos(err))
         w = max(-u.max_turn_rad_per_s, min(u.max_turn_rad_per_s, 2.0 * err))
@@ -82,4 +84,12 @@ def drive_unicycle(p: Point, heading: float, goal: Point, u: Unicycle) -> tuple[
         th += w * u.dt_s
         x += v * math.cos(th) * u.dt_s
         y += v * math.sin(th) * u.dt_s
+        yield v, w, x, y, th
+
+
+def drive_unicycle(p: Point, heading: float, goal: Point, u: Unicycle) -> tuple[Point, float]:
+    """Drive from (p, heading) until within the goal tolerance; returns (position, heading)."""
+    x, y, th = p[0], p[1], heading
+    for _v, _w, x, y, th in unicycle_ticks(p, heading, goal, u):  # noqa: B007 - the last pose
+        pass
     return (x, y), math.atan2(math.sin(th), math.cos(th))

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from covtrack.common.control.motion import Unicycle
+from covtrack.common.control.motion import Unicycle, unicycle_ticks
 from covtrack.common.types import Point
 
 Command = tuple[float, float, float, float]
@@ -28,22 +28,7 @@ def integrator_command(p: Point, goal: Point, yaw: float, step_s: float) -> Comm
 
 def unicycle_commands(p: Point, heading: float, goal: Point, u: Unicycle) -> list[Command]:
     """The controller's (v, 0, ω, dt) of every tick until it is within the goal tolerance."""
-    x, y, th = p[0], p[1], heading
-    out: list[Command] = []
-    for _ in range(u.max_ticks):
-        ex, ey = goal[0] - x, goal[1] - y
-        dist = math.hypot(ex, ey)
-        if dist <= u.goal_tolerance_m:
-            break
-        err = math.atan2(ey, ex) - th
-        err = math.atan2(math.sin(err), math.cos(err))
-        w = max(-u.max_turn_rad_per_s, min(u.max_turn_rad_per_s, 2.0 * err))
-        v = min(u.max_speed_m_per_s, dist / u.dt_s) * max(0.0, math.cos(err))
-        out.append((v, 0.0, w, u.dt_s))
-        th += w * u.dt_s
-        x += v * math.cos(th) * u.dt_s
-        y += v * math.sin(th) * u.dt_s
-    return out
+    return [(v, 0.0, w, u.dt_s) for v, w, *_pose in unicycle_ticks(p, heading, goal, u)]
 
 
 def integrate(p: Point, yaw: float, commands: list[Command]) -> tuple[Point, float]:
