@@ -46,7 +46,7 @@ def test_the_scenario_file_is_the_swarm_scale_scenario_for_this_code(tmp_path, n
     assert load(scenario_file(n, tmp_path, lease_ms=10_000)).faults.lease_ms == 10_000
 
 
-def test_the_old_tree_reads_the_same_scenario_and_takes_its_patch(tmp_path):
+def test_the_old_tree_reads_the_same_scenario_and_takes_its_patch(tmp_path, capsys):
     have = subprocess.run(["git", "-C", str(ROOT), "cat-file", "-e", f"{BASELINE}^{{commit}}"],
                           capture_output=True)
     if have.returncode != 0:
@@ -61,5 +61,7 @@ def test_the_old_tree_reads_the_same_scenario_and_takes_its_patch(tmp_path):
         assert old.pop("package").startswith(str(tmp_path))  # the old tree was the one read
         assert not new.pop("package").startswith(str(tmp_path))
         assert old == new and len(old["agents"]) == 100 and old["targets"] == 12
-    with pytest.raises(SystemExit, match="startup_s"):
-        patience(tmp_path / "src")  # applied already: nothing left to lengthen
+    patience(tmp_path / "src")  # applied already: nothing left to lengthen, said, unchanged
+    assert "no 'startup_s: float = 60.0' line" in capsys.readouterr().out
+    after = (tmp_path / "src" / "common" / "protocol" / "barrier.py").read_text()
+    assert after == barrier
