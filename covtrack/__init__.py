@@ -14,8 +14,6 @@ functions of ``covtrack.figures`` (``covtrack.metrics_figure(run)`` returns a ``
 _API = ("simulate", "sweep", "compare", "plot", "open_run", "resume", "scenarios", "view",
         "export", "Run", "Sweep",
         "Comparison", "RunOptions", "UsageError", "ScenarioError")
-_FIGURES = ("layout_figure", "trajectories_figure", "metrics_figure", "diagnostics_figure",
-            "sweep_figure", "sweep_layouts_figure", "animate")
 
 
 def __getattr__(name: str):
@@ -36,12 +34,14 @@ def __getattr__(name: str):
         from covtrack import api
 
         return getattr(api, name)
-    if name in _FIGURES or name == "figures":
-        import covtrack.figures as figures
+    import covtrack.figures as figures  # stdlib only until a figure is drawn
 
+    if name == "figures" or name in figures.__all__:
         return figures if name == "figures" else getattr(figures, name)
     raise AttributeError(f"module 'covtrack' has no attribute {name!r}")
 
 
 def __dir__() -> list[str]:
-    return sorted([*globals(), *_API, *_FIGURES, "figures"])
+    import covtrack.figures as figures
+
+    return sorted({*globals(), *_API, *figures.__all__, "figures"})
